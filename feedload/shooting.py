@@ -1,0 +1,724 @@
+"""Compiled kernels: the equilibrium of one guide as a 6-unknown shooting problem.
+
+MODEL.md section 4 asks for the minimum of
+
+    E = 1/2 sum_j (k_x psi_j^2 + k_y theta_j^2 + k_z phi_j^2 + k_d dz_j^2)
+
+subject to the 6 end-pose equations. Its KKT conditions say that every joint
+coordinate balances the end wrench lambda = (F, M) (the force and moment that the end
+fitting applies to the guide, moment about the end piece's centre):
+
+    k q = J(q)^T lambda - mu             (mu: multipliers of active joint limits)
+
+For a rotation coordinate with world axis a and pivot p, (J^T lambda) = a . M_p with
+M_p = M + (r_end - p) x F, the wrench's moment about the pivot; for the axial slide
+(J^T lambda) = F . t (t: the piece's axis). Because the axis of each rotation depends
+only on the coordinates before it (R_j = R_{j-1} Ry(theta) Rx(psi) Rz(phi), MODEL.md
+section 3), a given wrench fixes theta_j, then psi_j, then phi_j, then dz_j, joint by
+joint from B_0 outwards (the "march"). With a box domain D the separable energy makes
+each coordinate the clipped spring law. The end pose of the marched chain minus the
+target is a function of 6 unknowns, solved here by damped Newton with the exact
+(forward-mode) Jacobian: O(n) per iteration.
+
+The certificate (:func:`certify_one`) is computed afresh from the joint coordinates by
+forward kinematics and the analytic pose Jacobian, not from the march's internals.
+
+Everything here is numba-compiled, ``nogil`` so that joblib's threads run in parallel.
+Coordinate order inside a joint row: (theta, psi, phi, dz).
+"""
+
+import numpy as np
+from numba import njit
+
+# status codes of newton_one
+CONVERGED = 0
+MAX_ITERATIONS = 1
+SINGULAR = 2
+STALLED = 3
+
+# end pose tolerance targeted by Newton [m] and [rad]; MODEL.md requires 1e-9
+POSE_TOL = 1e-12
+
+
+@njit(cache=True, nogil=True)
+def _matmul(A, B, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True, nogil=True)
+def _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf):
+    """Q = Ry(theta) Rx(psi) Rz(phi) (MODEL.md section 3) and its three partials."""
+    c, s = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    cf, sf = np.cos(phi), np.sin(phi)
+    # rows of Ry Rx, d(Ry)/dtheta Rx and Ry d(Rx)/dpsi; Rz then mixes columns 0 and 1
+    A = ((c, s * sp, s * cp), (0.0, cp, -sp), (-s, c * sp, c * cp))
+    At = ((-s, c * sp, c * cp), (0.0, 0.0, 0.0), (-c, -s * sp, -s * cp))
+    Ap = ((0.0, s * cp, -s * sp), (0.0, -sp, -cp), (0.0, c * cp, -c * sp))
+    for i in range(3):
+        Q[i, 0] = A[i][0] * cf + A[i][1] * sf
+        Q[i, 1] = -A[i][0] * sf + A[i][1] * cf
+        Q[i, 2] = A[i][2]
+        Qt[i, 0] = At[i][0] * cf + At[i][1] * sf
+        Qt[i, 1] = -At[i][0] * sf + At[i][1] * cf
+        Qt[i, 2] = At[i][2]
+        Qp[i, 0] = Ap[i][0] * cf + Ap[i][1] * sf
+        Qp[i, 1] = -Ap[i][0] * sf + Ap[i][1] * cf
+        Qp[i, 2] = Ap[i][2]
+        Qf[i, 0] = -A[i][0] * sf + A[i][1] * cf
+        Qf[i, 1] = -A[i][0] * cf - A[i][1] * sf
+        Qf[i, 2] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def rotation_vector(R):
+    """Rotation vector (axis * angle) [rad] of a rotation matrix, robust near 0 and pi."""
+    v = np.empty(3)
+    v[0] = 0.5 * (R[2, 1] - R[1, 2])
+    v[1] = 0.5 * (R[0, 2] - R[2, 0])
+    v[2] = 0.5 * (R[1, 0] - R[0, 1])
+    cos_angle = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    sin_angle = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    angle = np.arctan2(sin_angle, cos_angle)
+    if cos_angle > 0.0 or sin_angle > 1e-4:
+        if sin_angle < 1e-300:
+            return v
+        return v * (angle / sin_angle)
+    # near pi the skew part vanishes: take the axis from the symmetric part
+    axis = np.empty(3)
+    for i in range(3):
+        axis[i] = np.sqrt(max(0.5 * (R[i, i] + 1.0) / max(1.0 - cos_angle, 1e-300), 0.0))
+    k = np.argmax(axis)
+    for i in range(3):
+        if i != k:
+            axis[i] = np.copysign(axis[i], R[i, k] + R[k, i])
+    if v[0] * axis[0] + v[1] * axis[1] + v[2] * axis[2] < 0.0:
+        axis = -axis
+    norm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    return axis * (angle / norm)
+
+
+@njit(cache=True, nogil=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, nogil=True)
+def _clip(value, lo, hi):
+    if value < lo:
+        return lo, True
+    if value > hi:
+        return hi, True
+    return value, False
+
+
+@njit(cache=True, nogil=True)
+def march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+          piece_length, q, residual, jacobian, with_jacobian):
+    """Joint coordinates that balance the end wrench ``lam``; end-pose residual.
+
+    Parameters
+    ----------
+    lam : (6,) end wrench on the guide, force [N] then moment about r_target [N m]
+    start_R, start_r : pose of B_0, (3, 3) and (3,) [m]
+    target_R, target_r : target pose of B_{n-1}
+    stiffness : (4,) k_y, k_x, k_z [N m/rad], k_d [N/m] in (theta, psi, phi, dz) order
+    lower, upper : (4,) joint limits in the same order [rad], [m] (+-inf when free)
+    piece_length : l [m]
+    q : (n-1, 4) output joint coordinates
+    residual : (6,) output: end position error [m], end rotation vector error [rad]
+    jacobian : (6, 6) output d residual / d lam (when ``with_jacobian``)
+    """
+    n_joints = q.shape[0]
+    F = lam[0:3]
+    M = lam[3:6]
+    R = start_R.copy()
+    r = start_r.copy()
+    dR = np.zeros((6, 3, 3))
+    dr = np.zeros((6, 3))
+    dR_next = np.empty((6, 3, 3))
+    Q = np.empty((3, 3))
+    Qt = np.empty((3, 3))
+    Qp = np.empty((3, 3))
+    Qf = np.empty((3, 3))
+    R_next = np.empty((3, 3))
+    arm = np.empty(3)
+    Mj = np.empty(3)
+    m = np.empty(3)
+    tmp = np.empty(3)
+    dMj = np.empty(3)
+    dm = np.empty(3)
+    u = np.empty(3)
+    t = np.empty(3)
+    du = np.empty(3)
+    dt = np.empty(3)
+    dQ = np.empty((3, 3))
+    T1 = np.empty((3, 3))
+    T2 = np.empty((3, 3))
+    ky, kx, kz, kd = stiffness[0], stiffness[1], stiffness[2], stiffness[3]
+    for j in range(n_joints):
+        # moment of the end wrench about this joint's pivot r_{j-1}
+        for i in range(3):
+            arm[i] = target_r[i] - r[i]
+        _cross(arm, F, tmp)
+        for i in range(3):
+            Mj[i] = M[i] + tmp[i]
+        for i in range(3):  # m = R_{j-1}^T M_j
+            m[i] = R[0, i] * Mj[0] + R[1, i] * Mj[1] + R[2, i] * Mj[2]
+        # spring laws, clipped to the box D: theta about y, psi about Ry x, phi about z_j
+        theta, clip_t = _clip(m[1] / ky, lower[0], upper[0])
+        c, s = np.cos(theta), np.sin(theta)
+        psi, clip_p = _clip((c * m[0] - s * m[2]) / kx, lower[1], upper[1])
+        cp, sp = np.cos(psi), np.sin(psi)
+        u[0] = s * cp
+        u[1] = -sp
+        u[2] = c * cp
+        phi, clip_f = _clip((u[0] * m[0] + u[1] * m[1] + u[2] * m[2]) / kz, lower[2], upper[2])
+        for i in range(3):
+            t[i] = R[i, 0] * u[0] + R[i, 1] * u[1] + R[i, 2] * u[2]
+        dz, clip_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) / kd, lower[3], upper[3])
+        _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf)
+        if with_jacobian:
+            for p in range(6):
+                # d M_j = dM - dr x F + arm x dF
+                _cross(dr[p], F, tmp)
+                for i in range(3):
+                    dMj[i] = -tmp[i]
+                if p < 3:
+                    dF_p = p
+                    # arm x e_p
+                    dMj[(p + 1) % 3] += arm[(p + 2) % 3]
+                    dMj[(p + 2) % 3] -= arm[(p + 1) % 3]
+                else:
+                    dF_p = -1
+                    dMj[p - 3] += 1.0
+                for i in range(3):
+                    dm[i] = (dR[p, 0, i] * Mj[0] + dR[p, 1, i] * Mj[1] + dR[p, 2, i] * Mj[2]
+                             + R[0, i] * dMj[0] + R[1, i] * dMj[1] + R[2, i] * dMj[2])
+                dth = 0.0 if clip_t else dm[1] / ky
+                dps = 0.0
+                if not clip_p:
+                    dps = (c * dm[0] - s * dm[2] - (s * m[0] + c * m[2]) * dth) / kx
+                du[0] = c * cp * dth - s * sp * dps
+                du[1] = -cp * dps
+                du[2] = -s * cp * dth - c * sp * dps
+                dph = 0.0
+                if not clip_f:
+                    dph = (u[0] * dm[0] + u[1] * dm[1] + u[2] * dm[2]
+                           + du[0] * m[0] + du[1] * m[1] + du[2] * m[2]) / kz
+                for i in range(3):
+                    dt[i] = (dR[p, i, 0] * u[0] + dR[p, i, 1] * u[1] + dR[p, i, 2] * u[2]
+                             + R[i, 0] * du[0] + R[i, 1] * du[1] + R[i, 2] * du[2])
+                ddz = 0.0
+                if not clip_d:
+                    ddz = dt[0] * F[0] + dt[1] * F[1] + dt[2] * F[2]
+                    if dF_p >= 0:
+                        ddz += t[dF_p]
+                    ddz /= kd
+                for a in range(3):
+                    for b in range(3):
+                        dQ[a, b] = Qt[a, b] * dth + Qp[a, b] * dps + Qf[a, b] * dph
+                _matmul(dR[p], Q, T1)
+                _matmul(R, dQ, T2)
+                for a in range(3):
+                    for b in range(3):
+                        dR_next[p, a, b] = T1[a, b] + T2[a, b]
+                for i in range(3):
+                    dr[p, i] += dt[i] * (piece_length + dz) + t[i] * ddz
+            dR[:, :, :] = dR_next
+        _matmul(R, Q, R_next)
+        R[:, :] = R_next
+        for i in range(3):
+            r[i] += t[i] * (piece_length + dz)
+        q[j, 0] = theta
+        q[j, 1] = psi
+        q[j, 2] = phi
+        q[j, 3] = dz
+    for i in range(3):
+        residual[i] = r[i] - target_r[i]
+    for a in range(3):
+        for b in range(3):
+            T1[a, b] = R[a, 0] * target_R[b, 0] + R[a, 1] * target_R[b, 1] + R[a, 2] * target_R[b, 2]
+    residual[3:6] = rotation_vector(T1)  # R_end R_target^T, world frame
+    if with_jacobian:
+        for p in range(6):
+            for i in range(3):
+                jacobian[i, p] = dr[p, i]
+            # world angular velocity: vee(dR R^T)
+            for a in range(3):
+                for b in range(3):
+                    T2[a, b] = dR[p, a, 0] * R[b, 0] + dR[p, a, 1] * R[b, 1] + dR[p, a, 2] * R[b, 2]
+            jacobian[3, p] = 0.5 * (T2[2, 1] - T2[1, 2])
+            jacobian[4, p] = 0.5 * (T2[0, 2] - T2[2, 0])
+            jacobian[5, p] = 0.5 * (T2[1, 0] - T2[0, 1])
+
+
+@njit(cache=True, nogil=True)
+def _solve(A, b, x):
+    """x = A^{-1} b by Gaussian elimination with partial pivoting; False if singular."""
+    n = b.shape[0]
+    M = A.copy()
+    y = b.copy()
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(M[i, j]))
+    if not scale > 0.0:
+        return False
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if abs(M[p, k]) < 1e-14 * scale:
+            return False
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            y[k], y[p] = y[p], y[k]
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            for j in range(k, n):
+                M[i, j] -= f * M[k, j]
+            y[i] -= f * y[k]
+    for k in range(n - 1, -1, -1):
+        acc = y[k]
+        for j in range(k + 1, n):
+            acc -= M[k, j] * x[j]
+        x[k] = acc / M[k, k]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _merit(residual, length_scale):
+    acc = 0.0
+    for i in range(3):
+        acc += (residual[i] / length_scale) ** 2 + residual[3 + i] ** 2
+    return np.sqrt(acc)
+
+
+@njit(cache=True, nogil=True)
+def _pose_errors(residual):
+    pos = np.sqrt(residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2)
+    rot = np.sqrt(residual[3] ** 2 + residual[4] ** 2 + residual[5] ** 2)
+    return pos, rot
+
+
+@njit(cache=True, nogil=True)
+def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+               piece_length, length_scale, max_iterations, lam, q):
+    """Damped Newton on the 6 end-wrench unknowns from ``lam0``.
+
+    Writes the solution wrench to ``lam`` and its joint coordinates to ``q``.
+    Returns (status, iterations).
+    """
+    residual = np.empty(6)
+    jacobian = np.empty((6, 6))
+    trial_res = np.empty(6)
+    trial_jac = np.empty((6, 6))
+    trial_q = np.empty_like(q)
+    step = np.empty(6)
+    trial = np.empty(6)
+    lam[:] = lam0
+    march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+          piece_length, q, residual, jacobian, True)
+    merit = _merit(residual, length_scale)
+    for iteration in range(max_iterations + 1):
+        pos, rot = _pose_errors(residual)
+        if pos <= POSE_TOL and rot <= POSE_TOL:
+            return CONVERGED, iteration
+        if iteration == max_iterations or not np.isfinite(merit):
+            return MAX_ITERATIONS, iteration
+        neg = -residual
+        if not _solve(jacobian, neg, step):
+            return SINGULAR, iteration
+        alpha = 1.0
+        accepted = False
+        for _ in range(30):
+            for i in range(6):
+                trial[i] = lam[i] + alpha * step[i]
+            march(trial, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+                  piece_length, trial_q, trial_res, trial_jac, True)
+            trial_merit = _merit(trial_res, length_scale)
+            if trial_merit < (1.0 - 1e-4 * alpha) * merit:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            # round-off floor: no further decrease is possible
+            if pos <= 1e-10 and rot <= 1e-10:
+                return CONVERGED, iteration
+            return STALLED, iteration
+        lam[:] = trial
+        q[:, :] = trial_q
+        residual[:] = trial_res
+        jacobian[:, :] = trial_jac
+        merit = trial_merit
+    return MAX_ITERATIONS, max_iterations
+
+
+@njit(cache=True, nogil=True)
+def newton_batch(lam0, target_index, start_R, start_r, target_R, target_r, stiffness,
+                 lower, upper, piece_length, length_scale, max_iterations,
+                 lam_out, q_out, status_out, iterations_out):
+    """:func:`newton_one` for every row of ``lam0``; row i aims at target ``target_index[i]``."""
+    for b in range(lam0.shape[0]):
+        k = target_index[b]
+        status, iterations = newton_one(
+            lam0[b], start_R, start_r, target_R[k], target_r[k], stiffness, lower, upper,
+            piece_length, length_scale, max_iterations, lam_out[b], q_out[b])
+        status_out[b] = status
+        iterations_out[b] = iterations
+
+
+@njit(cache=True, nogil=True)
+def forward_kinematics(q, start_R, start_r, piece_length, frames, centres):
+    """Frames (n, 3, 3) and centres (n, 3) [m] of all pieces (MODEL.md section 3)."""
+    Q = np.empty((3, 3))
+    Qt = np.empty((3, 3))
+    Qp = np.empty((3, 3))
+    Qf = np.empty((3, 3))
+    frames[0] = start_R
+    centres[0] = start_r
+    for j in range(q.shape[0]):
+        _joint_rotation(q[j, 0], q[j, 1], q[j, 2], Q, Qt, Qp, Qf)
+        _matmul(frames[j], Q, frames[j + 1])
+        for i in range(3):
+            centres[j + 1, i] = centres[j, i] + frames[j + 1, i, 2] * (piece_length + q[j, 3])
+
+
+@njit(cache=True, nogil=True)
+def joint_screws(q, frames, centres, axes, pivots, is_rotation):
+    """Axis (world) and pivot of every coordinate, in chain order.
+
+    Rotation coordinates turn everything after them about ``axes`` through ``pivots``;
+    an axial slide translates everything after it along ``axes``.
+    """
+    Q = np.empty((3, 3))
+    Qt = np.empty((3, 3))
+    Qp = np.empty((3, 3))
+    Qf = np.empty((3, 3))
+    for j in range(q.shape[0]):
+        Rprev = frames[j]
+        c, s = np.cos(q[j, 0]), np.sin(q[j, 0])
+        for i in range(3):
+            axes[4 * j, i] = Rprev[i, 1]                            # theta: R_{j-1} e_y
+            axes[4 * j + 1, i] = Rprev[i, 0] * c - Rprev[i, 2] * s  # psi: R_{j-1} Ry e_x
+            axes[4 * j + 2, i] = frames[j + 1, i, 2]                # phi: R_j e_z
+            axes[4 * j + 3, i] = frames[j + 1, i, 2]                # dz: along R_j e_z
+            for k in range(4):
+                pivots[4 * j + k, i] = centres[j, i]
+        is_rotation[4 * j] = True
+        is_rotation[4 * j + 1] = True
+        is_rotation[4 * j + 2] = True
+        is_rotation[4 * j + 3] = False
+
+
+@njit(cache=True, nogil=True)
+def pose_jacobian(axes, pivots, is_rotation, end_r, jac):
+    """Analytic Jacobian (6, N) of the end pose: rows position [m], world rotation [rad]."""
+    tmp = np.empty(3)
+    arm = np.empty(3)
+    for c in range(axes.shape[0]):
+        if is_rotation[c]:
+            for i in range(3):
+                arm[i] = end_r[i] - pivots[c, i]
+            _cross(axes[c], arm, tmp)
+            for i in range(3):
+                jac[i, c] = tmp[i]
+                jac[3 + i, c] = axes[c, i]
+        else:
+            for i in range(3):
+                jac[i, c] = axes[c, i]
+                jac[3 + i, c] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, stiffness_diag, hess):
+    """Hessian (N, N) of E - lambda . g with lambda held fixed (analytic).
+
+    Coordinate k before coordinate j moves j's axis and pivot rigidly; any coordinate
+    moves the end point. The result equals the true Lagrangian Hessian on the tangent
+    space of the constraints, which is all that the stability test uses.
+    """
+    n = axes.shape[0]
+    F = lam[0:3]
+    M = lam[3:6]
+    arm = np.empty(3)
+    wrench_moment = np.empty(3)
+    tmp = np.empty(3)
+    tmp2 = np.empty(3)
+    da = np.empty(3)
+    d_end = np.empty(3)
+    for j in range(n):
+        if is_rotation[j]:
+            for i in range(3):
+                arm[i] = end_r[i] - pivots[j, i]
+            _cross(arm, F, tmp)
+            for i in range(3):
+                wrench_moment[i] = tmp[i] + M[i]
+        for k in range(n):
+            value = 0.0
+            # how coordinate k moves the end point
+            if is_rotation[k]:
+                for i in range(3):
+                    tmp[i] = end_r[i] - pivots[k, i]
+                _cross(axes[k], tmp, d_end)
+            else:
+                for i in range(3):
+                    d_end[i] = axes[k, i]
+            if k < j:
+                if is_rotation[k]:
+                    _cross(axes[k], axes[j], da)
+                    if is_rotation[j]:
+                        # d(a_j . ((r_end - p_j) x F + M)), with r_end - p_j turning too
+                        _cross(axes[k], arm, tmp)
+                        _cross(tmp, F, tmp2)
+                        value = (da[0] * wrench_moment[0] + da[1] * wrench_moment[1]
+                                 + da[2] * wrench_moment[2]
+                                 + axes[j, 0] * tmp2[0] + axes[j, 1] * tmp2[1]
+                                 + axes[j, 2] * tmp2[2])
+                    else:
+                        value = da[0] * F[0] + da[1] * F[1] + da[2] * F[2]
+            else:
+                if is_rotation[j]:
+                    _cross(d_end, F, tmp)
+                    value = axes[j, 0] * tmp[0] + axes[j, 1] * tmp[1] + axes[j, 2] * tmp[2]
+            hess[j, k] = -value
+        hess[j, j] += stiffness_diag[j]
+
+
+@njit(cache=True, nogil=True)
+def _cholesky_is_pd(A):
+    """True when the symmetric matrix A is positive definite (relative pivot test)."""
+    n = A.shape[0]
+    L = A.copy()
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(A[i, i]))
+    if n == 0:
+        return True
+    tol = 1e-11 * max(scale, 1e-300)
+    for k in range(n):
+        d = L[k, k]
+        for p in range(k):
+            d -= L[k, p] * L[k, p]
+        if not d > tol:
+            return False
+        d = np.sqrt(d)
+        L[k, k] = d
+        for i in range(k + 1, n):
+            acc = L[i, k]
+            for p in range(k):
+                acc -= L[i, p] * L[k, p]
+            L[i, k] = acc / d
+    return True
+
+
+@njit(cache=True, nogil=True)
+def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+                piece_length, out):
+    """Certificate of one solution, recomputed from its joint coordinates.
+
+    ``out`` (8,): energy [J], position error [m], rotation error [rad], stationarity
+    residual (relative), stable (1/0), number of active limits, limits dual-feasible
+    (1/0), largest |bound multiplier| [N m or N].
+    """
+    n_joints = q.shape[0]
+    n = n_joints + 1
+    N = 4 * n_joints
+    frames = np.empty((n, 3, 3))
+    centres = np.empty((n, 3))
+    forward_kinematics(q, start_R, start_r, piece_length, frames, centres)
+    end_r = centres[n - 1]
+    pos = 0.0
+    for i in range(3):
+        pos += (end_r[i] - target_r[i]) ** 2
+    T = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            T[a, b] = (frames[n - 1, a, 0] * target_R[b, 0] + frames[n - 1, a, 1] * target_R[b, 1]
+                       + frames[n - 1, a, 2] * target_R[b, 2])
+    rv = rotation_vector(T)
+    axes = np.empty((N, 3))
+    pivots = np.empty((N, 3))
+    is_rotation = np.empty(N, dtype=np.bool_)
+    joint_screws(q, frames, centres, axes, pivots, is_rotation)
+    jac = np.empty((6, N))
+    pose_jacobian(axes, pivots, is_rotation, end_r, jac)
+    k_diag = np.empty(N)
+    energy = 0.0
+    active = np.zeros(N, dtype=np.bool_)
+    n_active = 0
+    dual_ok = True
+    worst_mu = 0.0
+    gen_force_scale = 0.0
+    stationarity = 0.0
+    for c in range(N):
+        kk = stiffness[c % 4]
+        k_diag[c] = kk
+        qc = q[c // 4, c % 4]
+        energy += 0.5 * kk * qc * qc
+        gen_force = 0.0
+        for i in range(6):
+            gen_force += jac[i, c] * lam[i]
+        gen_force_scale = max(gen_force_scale, abs(gen_force), abs(kk * qc))
+        lo = lower[c % 4]
+        hi = upper[c % 4]
+        at_hi = np.isfinite(hi) and qc >= hi - 1e-12 * max(1.0, abs(hi))
+        at_lo = np.isfinite(lo) and qc <= lo + 1e-12 * max(1.0, abs(lo))
+        if at_hi or at_lo:
+            mu = gen_force - kk * qc  # the stop's reaction, N m or N
+            active[c] = True
+            n_active += 1
+            worst_mu = max(worst_mu, abs(mu))
+            if (at_hi and mu < -1e-9 * max(1.0, abs(gen_force))) or (
+                    at_lo and mu > 1e-9 * max(1.0, abs(gen_force))):
+                dual_ok = False
+        else:
+            stationarity = max(stationarity, abs(kk * qc - gen_force))
+    if gen_force_scale > 0.0:
+        stationarity /= gen_force_scale
+    # stability: reduced Hessian on the null space of the free columns of J
+    n_free = N - n_active
+    free = np.empty(n_free, dtype=np.int64)
+    idx = 0
+    for c in range(N):
+        if not active[c]:
+            free[idx] = c
+            idx += 1
+    stable = True
+    if n_free > 6:
+        hess = np.empty((N, N))
+        lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, hess)
+        Jf = np.empty((6, n_free))
+        Hf = np.empty((n_free, n_free))
+        for a in range(n_free):
+            for i in range(6):
+                Jf[i, a] = jac[i, free[a]]
+            for b in range(n_free):
+                Hf[a, b] = hess[free[a], free[b]]
+        _, _, vt = np.linalg.svd(Jf)
+        Z = np.ascontiguousarray(vt[6:, :].T)
+        HZ = Hf @ Z
+        reduced = Z.T @ HZ
+        reduced = 0.5 * (reduced + reduced.T)
+        stable = _cholesky_is_pd(reduced)
+    out[0] = energy
+    out[1] = np.sqrt(pos)
+    out[2] = np.sqrt(rv[0] ** 2 + rv[1] ** 2 + rv[2] ** 2)
+    out[3] = stationarity
+    out[4] = 1.0 if stable else 0.0
+    out[5] = n_active
+    out[6] = 1.0 if dual_ok else 0.0
+    out[7] = worst_mu
+
+
+@njit(cache=True, nogil=True)
+def certify_batch(q, lam, target_index, start_R, start_r, target_R, target_r, stiffness,
+                  lower, upper, piece_length, out):
+    for b in range(q.shape[0]):
+        k = target_index[b]
+        certify_one(q[b], lam[b], start_R, start_r, target_R[k], target_r[k], stiffness,
+                    lower, upper, piece_length, out[b])
+
+
+@njit(cache=True, nogil=True)
+def target_pose(angle, axis_point, axis_direction, end_R, end_r, target_R, target_r):
+    """End pose turned by ``angle`` [rad] about the axis (right-hand rule, Rodrigues)."""
+    a = axis_direction
+    c, s = np.cos(angle), np.sin(angle)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    Rot = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    target_R[:, :] = Rot @ end_R
+    target_r[:] = axis_point + Rot @ (end_r - axis_point)
+
+
+@njit(cache=True, nogil=True)
+def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, end_R, end_r,
+         start_R, start_r, stiffness, lower, upper, piece_length, length_scale,
+         max_joint_step, max_halvings, out_lam, out_q, out_cert, out_iterations, out_valid):
+    """Follow one equilibrium branch by continuation from ``angles[begin]`` to ``angles[stop]``.
+
+    Each grid step is tried whole, with a secant predictor, and halved when Newton fails
+    or a joint coordinate moves by more than ``max_joint_step``. The walk ends where the
+    step cannot be made (a fold, or a branch that stops existing) or where the branch
+    turns unstable. Solutions are recorded at grid points ``begin + direction ... stop``
+    (``out_valid`` marks them). Returns the last grid index reached.
+    """
+    direction = 1 if stop >= begin else -1
+    n_joints = q_start.shape[0]
+    lam = lam_start.copy()
+    q = q_start.copy()
+    prev_lam = lam_start.copy()
+    prev_angle = angles[begin]
+    have_prev = False
+    cur_angle = angles[begin]
+    trial_lam = np.empty(6)
+    pred = np.empty(6)
+    trial_q = np.empty((n_joints, 4))
+    target_R = np.empty((3, 3))
+    target_r = np.empty(3)
+    last = begin
+    if begin == stop:
+        return last
+    for i in range(begin + direction, stop + direction, direction):
+        goal = angles[i]
+        sub = goal - cur_angle
+        halvings = 0
+        iterations = 0
+        while True:
+            trial_angle = cur_angle + sub
+            if (sub > 0 and trial_angle > goal) or (sub < 0 and trial_angle < goal):
+                trial_angle = goal
+            target_pose(trial_angle, axis_point, axis_direction, end_R, end_r, target_R, target_r)
+            if have_prev and cur_angle != prev_angle:
+                ratio = (trial_angle - cur_angle) / (cur_angle - prev_angle)
+                for k in range(6):
+                    pred[k] = lam[k] + (lam[k] - prev_lam[k]) * ratio
+            else:
+                pred[:] = lam
+            status, its = newton_one(pred, start_R, start_r, target_R, target_r, stiffness,
+                                     lower, upper, piece_length, length_scale, 20,
+                                     trial_lam, trial_q)
+            iterations += its
+            ok = status == CONVERGED
+            if ok:
+                for j in range(n_joints):
+                    for k in range(4):
+                        if abs(trial_q[j, k] - q[j, k]) > max_joint_step:
+                            ok = False
+            if ok:
+                prev_lam[:] = lam
+                prev_angle = cur_angle
+                have_prev = True
+                lam[:] = trial_lam
+                q[:, :] = trial_q
+                cur_angle = trial_angle
+                if cur_angle == goal:
+                    break
+            else:
+                sub *= 0.5
+                halvings += 1
+                if halvings > max_halvings:
+                    return last
+        certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+                    piece_length, out_cert[i])
+        if out_cert[i, 4] < 0.5:
+            return last
+        out_lam[i] = lam
+        out_q[i] = q
+        out_iterations[i] = iterations
+        out_valid[i] = True
+        last = i
+    return last
+
+
+@njit(cache=True, nogil=True)
+def targets_batch(angles, axis_point, axis_direction, end_R, end_r, target_R, target_r):
+    for i in range(angles.shape[0]):
+        target_pose(angles[i], axis_point, axis_direction, end_R, end_r, target_R[i], target_r[i])
