@@ -234,9 +234,13 @@ def _run(tasks, n_jobs):
 
 
 def anchor_angles(angles_deg, spacing_deg):
-    """Anchor lattice: multiples of ``spacing_deg`` inside the range, plus both ends [deg]."""
+    """Anchor lattice [deg]: multiples of ``spacing_deg`` covering the range, plus both ends.
+
+    The lattice reaches one multiple beyond each end, so that even a single angle is
+    approached by continuation from both sides.
+    """
     lo, hi = float(np.min(angles_deg)), float(np.max(angles_deg))
-    lattice = spacing_deg * np.arange(np.ceil(lo / spacing_deg), np.floor(hi / spacing_deg) + 1)
+    lattice = spacing_deg * np.arange(np.floor(lo / spacing_deg), np.ceil(hi / spacing_deg) + 1)
     return np.unique(np.round(np.concatenate([[lo, hi], lattice]), 10))
 
 
@@ -258,8 +262,8 @@ def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
         Largest change of any joint rotation accepted in one continuation step [deg].
     n_jobs : int
         Threads; the result does not depend on it.
-    progress : callable or None
-        Called with the number of work items finished, after each stage.
+    progress : callable(stage, items) or None
+        Called after each stage ('multi-start' or 'continuation') with its item count.
 
     Returns
     -------
@@ -276,7 +280,7 @@ def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     anchor_minima = _run([(lambda a=a: _anchor_search(problem, grid[a], start_wrenches, 40))
                           for a in anchor_index], n_jobs)
     if progress is not None:
-        progress(len(anchor_index))
+        progress("multi-start", len(anchor_index))
     # walks: (from grid index, lam, q, direction); each anchor's minima go both ways
     pending = []
     for position, (a, minima) in enumerate(zip(anchor_index, anchor_minima)):
@@ -291,7 +295,7 @@ def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
         results = _run([(lambda w=w: _walk(problem, grid, w[0], w[1], w[2][1], w[2][2], step))
                         for w in pending], n_jobs)
         if progress is not None:
-            progress(len(pending))
+            progress("continuation", len(pending))
         arrivals = []
         for (begin, stop, _), (last, found) in zip(pending, results):
             for i, item in found:

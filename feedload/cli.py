@@ -1,0 +1,265 @@
+"""``feedload`` command line: thin click commands that validate, call the library, print."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import __version__
+from .config import ConfigError, example_config_path, load_config, parse_range
+
+JOBS_HELP = "Worker threads (default: every core). Results do not depend on it."
+
+
+def _load(path) -> object:
+    try:
+        return load_config(path if path is not None else example_config_path())
+    except ConfigError as err:
+        raise click.UsageError(f"config {path or 'example'}: {err}") from None
+
+
+def _range(value, option):
+    if value is None:
+        return None
+    try:
+        return parse_range(value, option)
+    except ConfigError as err:
+        raise click.BadParameter(err.message, param_hint=option) from None
+
+
+def _jobs(value):
+    if value is None or value == -1:
+        import os
+        return os.cpu_count() or 1
+    if value < 1:
+        raise click.BadParameter(f"must be >= 1 (or -1 for every core), got {value}",
+                                 param_hint="--jobs")
+    return value
+
+
+config_option = click.option("--config", "config_path", type=click.Path(dir_okay=False),
+                             default=None, help="Mount config (YAML). Default: the packaged "
+                             "example mount, configs/naval30.yaml.")
+jobs_option = click.option("--jobs", "-j", type=int, default=None, help=JOBS_HELP)
+model_option = click.option("--model", type=click.Choice(["paper", "capstan", "both"]),
+                            default=None, help="Load model (default: the config's load_model).")
+quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="feedload")
+def main():
+    """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
+
+
+@main.command()
+@config_option
+@click.option("--train", type=float, required=True, help="Train angle [deg].")
+@click.option("--elev", type=float, required=True, help="Elevation angle [deg].")
+@model_option
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--attitude", type=click.Path(dir_okay=False), default=None,
+              help="Write both guides' attitudes, one row per piece (.parquet or .csv).")
+@jobs_option
+def point(config_path, train, elev, model, as_json, attitude, jobs):
+    """Solve and explain one firing direction."""
+    from .mount import evaluate_direction
+    if not (np.isfinite(train) and np.isfinite(elev)):
+        raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
+    if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
+        raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
+    config = _load(config_path)
+    result = evaluate_direction(config, train, elev, model=model, n_jobs=_jobs(jobs))
+    if attitude is not None:
+        _write_point_attitude(config, train, elev, result, attitude)
+    if as_json:
+        click.echo(json.dumps(result, indent=2))
+    else:
+        click.echo(_point_report(config, result))
+    if not result["ok"]:
+        sys.exit(1)
+
+
+def _write_point_attitude(config, train, elev, result, path):
+    from .equilibrium import solve_guide
+    from .io import file_metadata, write_table
+    from .mount import GUIDES, guide_angle, problems
+    from .sweep import UNITS, attitude_frame
+    import pandas as pd
+    probs = problems(config)
+    frames = [attitude_frame(probs[name], solve_guide(
+        probs[name], [guide_angle(config, name, train, elev)])) for name in GUIDES]
+    write_table(pd.concat(frames, ignore_index=True), path,
+                file_metadata(result["model"], config.source_text, UNITS))
+
+
+def _fmt(value, spec=".6g"):
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format(v, ".4g") for v in value) + "]"
+    return format(value, spec)
+
+
+def _point_report(config, result) -> str:
+    lower, upper = result["lower"], result["upper"]
+    rows = [
+        ("angle [deg]", "angle_deg", ".3f"), ("energy [J]", "energy_J", ".6g"),
+        ("friction F2 [N]", "friction_N", ".6g"), ("load [N]", "load_N", ".6g"),
+        ("minima found", "n_minima", "d"), ("energy gap to next [J]", "energy_gap_J", ".4g"),
+        ("reaction force [N]", "reaction_force_N", ""),
+        ("reaction moment [N m]", "reaction_moment_Nm", ""),
+        ("largest joint angle [deg]", "max_joint_deg", ".4g"),
+        ("end position error [m]", "position_error_m", ".2e"),
+        ("end rotation error [rad]", "rotation_error_rad", ".2e"),
+        ("stationarity residual [-]", "stationarity_residual", ".2e"),
+        ("stable (minimum)", "stable", ""), ("converged", "converged", ""),
+        ("Newton iterations", "iterations", "d"),
+    ]
+    if "exit_tension_N" in lower:
+        rows += [("capstan entry tension [N]", "entry_tension_N", ".6g"),
+                 ("capstan exit tension [N]", "exit_tension_N", ".6g"),
+                 ("capstan tension rise [N]", "tension_rise_N", ".6g"),
+                 ("largest normal force [N]", "max_normal_force_N", ".4g"),
+                 ("slack belt", "slack", "")]
+    source = config.source_path or "packaged example"
+    lines = [f"feedload {__version__}: train {result['train_deg']:g} deg, elevation "
+             f"{result['elevation_deg']:g} deg; model {result['model']}; config {source}",
+             "", f"{'':28s}{'lower guide':>30s}{'upper guide':>30s}"]
+    for label, key, spec in rows:
+        lines.append(f"{label:28s}{_fmt(lower.get(key), spec):>30s}{_fmt(upper.get(key), spec):>30s}")
+    for name, record in (("lower", lower), ("upper", upper)):
+        if record["active_limits"]:
+            limits = ", ".join(f"joint {a['joint']} {a['coordinate']} ({a['reaction']:.3g})"
+                               for a in record["active_limits"])
+            lines.append(f"{name} guide active limits: {limits}")
+        if not record["ok"]:
+            lines.append(f"{name} guide FAILED: {record['message']}")
+    lines += ["", "reaction: force and moment (about the end piece's centre) that the guide puts "
+              "on its end fitting;", "  lower guide in the ship frame, upper in the turret frame.",
+              "", f"F0 = rho v^2        {result['F0_N']:12.4f} N",
+              f"F1 = F0 + F_f       {result['F1_N']:12.4f} N"]
+    if "paper_total_load_N" in result:
+        lines.append(f"total load (paper)  {result['paper_total_load_N']:12.4f} N  "
+                     "= lower load + upper load")
+    if "tension_N" in result:
+        lines.append(f"total load (capstan){result['tension_N']:12.4f} N  "
+                     "= belt tension at the automat" + ("  SLACK BELT" if result["slack"] else ""))
+    if not result["ok"]:
+        lines.append("total load          not available: a guide failed (see above)")
+    return "\n".join(lines)
+
+
+@main.command()
+@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
+              default="feedload-out", show_default=True, help="Output directory.")
+@jobs_option
+@click.option("--train", "train_range", default=None, metavar="START:STOP:STEP",
+              help="Train grid override [deg], inclusive.")
+@click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
+              help="Elevation grid override [deg], inclusive.")
+@model_option
+@click.option("--overwrite", is_flag=True, help="Replace the files of an earlier sweep in DIR.")
+@quiet_option
+def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, quiet):
+    """Solve the whole train x elevation grid and write Parquet load maps."""
+    from .io import file_metadata, write_json, write_table
+    from .sweep import UNITS, run_sweep
+    train = _range(train_range, "--train")
+    elevation = _range(elev_range, "--elev")
+    n_jobs = _jobs(jobs)
+    config = _load(config_path)
+    out = Path(output_dir)
+    names = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
+             "summary.json")
+    if out.exists() and not out.is_dir():
+        raise click.BadParameter(f"{out} exists and is not a directory", param_hint="--output")
+    existing = [n for n in names if (out / n).exists()]
+    if existing and not overwrite:
+        raise click.UsageError(f"{out} already holds {', '.join(existing)}; "
+                               "pass --overwrite to replace them")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise click.BadParameter(f"cannot create {out}: {err.strerror}",
+                                 param_hint="--output") from None
+    show = not quiet and sys.stderr.isatty()
+
+    def progress(guide, stage, items):
+        if show:
+            click.echo(f"\r{guide} guide: {stage} ({items} work items) ...".ljust(60), err=True,
+                       nl=False)
+
+    result = run_sweep(config, train=train, elevation=elevation, model=model, n_jobs=n_jobs,
+                       progress=progress)
+    if show:
+        click.echo("\r".ljust(61) + "\r", err=True, nl=False)
+    model_name = "both" if len(result.models) > 1 else result.models[0]
+    meta = file_metadata(model_name, config.source_text, UNITS)
+    write_table(result.loadmap, out / "loadmap.parquet", meta)
+    for name, frame in result.guides.items():
+        write_table(frame, out / f"{name}.parquet", meta)
+    write_table(result.attitudes, out / "attitudes.parquet", meta)
+    write_json(result.summary, out / "summary.json")
+    click.echo(_sweep_summary(result.summary, out))
+    if result.summary["failed_cells"]:
+        sys.exit(1)
+
+
+def _sweep_summary(summary, out) -> str:
+    grid = summary["grid"]
+    solves = summary["attitude_solves"]
+    lines = [f"grid: {grid['train']} train x {grid['elevation']} elevation = {grid['cells']} cells "
+             f"({solves['lower']} + {solves['upper']} attitude solves); "
+             f"model {', '.join(summary['models'])}",
+             f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
+    for key in ("max", "min"):
+        extreme = summary.get(f"{key}_total_load")
+        if extreme:
+            lines.append(f"{key} total load: {extreme['load_N']:.4f} N at train "
+                         f"{extreme['train_deg']:g} deg, elevation {extreme['elevation_deg']:g} deg")
+    bistable = summary["bistable_angles"]
+    lines.append(f"angles with more than one minimum: lower {bistable['lower']}, "
+                 f"upper {bistable['upper']}")
+    lines.append(f"failed cells: {summary['failed_cells']}")
+    for failure in summary["failed_points"][:20]:
+        lines.append(f"  {failure['guide']} guide at {failure['angle_deg']:g} deg: "
+                     f"{failure['message']}")
+    if len(summary["failed_points"]) > 20:
+        lines.append(f"  ... {len(summary['failed_points']) - 20} more in summary.json")
+    lines.append(f"wrote {out}/: loadmap.parquet lower.parquet upper.parquet attitudes.parquet "
+                 "summary.json")
+    return "\n".join(lines)
+
+
+@main.command()
+@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+def validate(config_path):
+    """Check a config and the reach of each guide before a long run."""
+    from .reach import reach_report
+    config = _load(config_path)
+    report = reach_report(config)
+    click.echo(f"config {config_path}: valid")
+    for row in report:
+        click.echo(
+            f"{row['guide']} guide: {row['pieces']} pieces x {row['piece_length_m']:g} m, "
+            f"straight length {row['length_m']:.4f} m; moves with {row['moves_with']} over "
+            f"{row['angle_min_deg']:g}..{row['angle_max_deg']:g} deg; end-to-end distance "
+            f"{row['distance_min_m']:.4f}..{row['distance_max_m']:.4f} m; available "
+            f"{row['available_m']:.4f} m ({row['slide_note']}): "
+            + ("reachable" if row["reachable"] else
+               f"UNREACHABLE at {row['worst_angle_deg']:g} deg (needs "
+               f"{row['distance_max_m']:.4f} m)"))
+    if not all(row["reachable"] for row in report):
+        sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,77 @@
+"""Writing and reading feedload's files: Parquet (or CSV) with metadata, atomically."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from . import __version__
+
+METADATA_KEY = b"feedload"
+
+
+def file_metadata(model, config_text, units, extra=None) -> dict:
+    """The metadata every output carries: version, load model, config text, units."""
+    meta = {"feedload_version": __version__, "load_model": model, "config": config_text,
+            "units": units}
+    if extra:
+        meta.update(extra)
+    return meta
+
+
+def _atomic_target(path: Path):
+    """A temporary file beside ``path``; the caller renames it over ``path`` when complete."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(handle)
+    return Path(name)
+
+
+def write_table(frame: pd.DataFrame, path, metadata: dict) -> Path:
+    """Write ``frame`` to ``path`` (.parquet or .csv) atomically: temp file, then rename.
+
+    Parquet files carry ``metadata`` (JSON) in the Arrow schema under the key
+    ``feedload``; units per column are in ``metadata['units']``. A CSV gets no metadata.
+    """
+    path = Path(path)
+    temporary = _atomic_target(path)
+    try:
+        if path.suffix.lower() == ".csv":
+            frame.to_csv(temporary, index=False)
+        else:
+            units = metadata.get("units", {})
+            meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
+            table = pa.Table.from_pandas(frame, preserve_index=False)
+            schema_meta = dict(table.schema.metadata or {})
+            schema_meta[METADATA_KEY] = json.dumps(meta).encode()
+            pq.write_table(table.replace_schema_metadata(schema_meta), temporary)
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+    return path
+
+
+def write_json(data, path) -> Path:
+    """Write JSON atomically."""
+    path = Path(path)
+    temporary = _atomic_target(path)
+    try:
+        temporary.write_text(json.dumps(data, indent=2) + "\n")
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+    return path
+
+
+def read_metadata(path) -> dict:
+    """The feedload metadata of a Parquet file written by :func:`write_table`."""
+    schema = pq.read_schema(path)
+    return json.loads((schema.metadata or {})[METADATA_KEY])

@@ -1,0 +1,54 @@
+"""Can each guide reach its targets? Geometry checks made before any solve."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .mount import problems
+
+#: with an unlimited axial slide, a stretch beyond this fraction of the piece length is
+#: unphysical (a guide piece does not stretch 5 %)
+UNLIMITED_SLIDE_FRACTION = 0.05
+
+
+def available_length(problem) -> tuple[float, str]:
+    """Longest centre-to-centre reach of a guide [m] and how it was set."""
+    slide = problem.upper[3]
+    if np.isfinite(slide):
+        return problem.length + problem.n_joints * slide, "axial limit"
+    return (problem.length * (1.0 + UNLIMITED_SLIDE_FRACTION),
+            f"unlimited slide, {UNLIMITED_SLIDE_FRACTION:.0%} of piece length taken as the "
+            "physical limit")
+
+
+def reach_report(config, angles=None) -> list[dict]:
+    """Per guide: length, end-to-end distance range over its angles, and reachability.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    angles : dict of {'train', 'elevation'} -> array [deg], optional  (default: config grid)
+    """
+    if angles is None:
+        angles = {"train": config.grid.train.values(),
+                  "elevation": config.grid.elevation.values()}
+    rows = []
+    for name, problem in problems(config).items():
+        moves_with = config.guides[name].moves_with
+        guide_angles = np.asarray(angles[moves_with], dtype=float)
+        _, target_r = problem.targets(np.radians(guide_angles))
+        distance = np.linalg.norm(target_r - problem.start_r, axis=1)
+        available, note = available_length(problem)
+        worst = int(np.argmax(distance))
+        rows.append({
+            "guide": name, "pieces": problem.n_pieces, "piece_length_m": problem.piece_length,
+            "length_m": problem.length, "moves_with": moves_with,
+            "angle_min_deg": float(guide_angles.min()), "angle_max_deg": float(guide_angles.max()),
+            "distance_min_m": float(distance.min()), "distance_max_m": float(distance.max()),
+            "available_m": available, "slide_note": note,
+            "reachable": bool(distance.max() <= available),
+            "worst_angle_deg": float(guide_angles[worst]),
+        })
+    return rows
+
+

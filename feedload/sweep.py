@@ -1,0 +1,241 @@
+"""The train x elevation sweep: N + M attitude solves combined into an N x M load map.
+
+The lower guide sees only train and the upper guide only elevation (MODEL.md section
+1), so each guide is solved once per angle of its own axis and the map cells combine
+them. With the capstan model the tension march runs once per cell, vectorised.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from . import kinematics, loads
+from .equilibrium import COORDINATES, solve_guide
+from .mount import GUIDES, capstan_tensions, guide_record, models_for, problems
+
+#: unit of every column that the sweep writes
+UNITS = {
+    "angle_deg": "deg", "train_deg": "deg", "elevation_deg": "deg",
+    "energy_J": "J", "friction_N": "N", "load_N": "N", "energy_gap_J": "J", "minima_J": "J",
+    "constraint_residual": "m or rad", "position_error_m": "m", "rotation_error_rad": "rad",
+    "stationarity_residual": "1 (relative)", "max_joint_deg": "deg",
+    "lower_load_N": "N", "upper_load_N": "N", "total_load_N": "N", "tension_N": "N",
+    "lower_exit_tension_N": "N", "lower_max_normal_force_N": "N",
+    "upper_max_normal_force_N": "N", "upper_tension_rise_N": "N",
+    "x_m": "m", "y_m": "m", "z_m": "m", "theta_deg": "deg", "psi_deg": "deg",
+    "phi_deg": "deg", "dz_m": "m",
+}
+for _axis in "xyz":
+    UNITS[f"reaction_force_{_axis}_N"] = "N"
+    UNITS[f"reaction_moment_{_axis}_Nm"] = "N m"
+
+
+@dataclass
+class SweepResult:
+    """Everything a sweep produces: tables ready to write and a summary."""
+
+    models: tuple
+    loadmap: pd.DataFrame
+    guides: dict            # name -> per-angle DataFrame
+    attitudes: pd.DataFrame
+    summary: dict
+
+
+def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
+    """Per-angle table of one guide (flattened ``point --json`` fields) and its centres."""
+    rows, centres = [], []
+    for solution in solutions:
+        record = guide_record(config, problem, solution)
+        for key, unit_key in (("reaction_force_N", "reaction_force_{}_N"),
+                              ("reaction_moment_Nm", "reaction_moment_{}_Nm")):
+            vector = record.pop(key) or [None, None, None]
+            for axis, value in zip("xyz", vector):
+                record[unit_key.format(axis)] = value
+        record["active_limits"] = json.dumps(record["active_limits"])
+        rows.append(record)
+        centres.append(kinematics.forward_kinematics(problem, solution.joints)[1]
+                       if solution.success else None)
+    frame = pd.DataFrame(rows)
+    for column in frame.columns:
+        if column.endswith(("_J", "_N", "_Nm", "_deg", "_m", "_rad", "residual")) \
+                and column != "minima_J":
+            frame[column] = frame[column].astype(float)
+    return frame, centres
+
+
+def attitude_frame(problem, solutions) -> pd.DataFrame:
+    """Long per-piece table: centre, direction, normal and the joint before each piece.
+
+    Joint j sits between pieces j-1 and j; piece 0 (the start fitting) has no joint and
+    its joint columns are NaN.
+    """
+    blocks = []
+    n = problem.n_pieces
+    for solution in solutions:
+        if not solution.success:
+            continue
+        frames, centres = kinematics.forward_kinematics(problem, solution.joints)
+        joints = np.vstack([np.full((1, 4), np.nan), solution.joints])
+        block = {
+            "guide": np.full(n, problem.name), "angle_deg": np.full(n, solution.angle_deg),
+            "piece": np.arange(n),
+            "x_m": centres[:, 0], "y_m": centres[:, 1], "z_m": centres[:, 2],
+        }
+        for axis, k in zip("xyz", range(3)):
+            block[f"direction_{axis}"] = frames[:, k, 2]
+        for axis, k in zip("xyz", range(3)):
+            block[f"normal_{axis}"] = frames[:, k, 0]
+        for c, name in enumerate(COORDINATES[:3]):
+            block[f"{name}_deg"] = np.degrees(joints[:, c])
+        block["dz_m"] = joints[:, 3]
+        blocks.append(pd.DataFrame(block))
+    return pd.concat(blocks, ignore_index=True) if blocks else pd.DataFrame()
+
+
+def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progress=None,
+              with_attitudes=True) -> SweepResult:
+    """Solve a mount over its train x elevation grid.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    train, elevation : feedload.config.GridAxis or None
+        Grid overrides [deg]; None takes the config's ``grid``.
+    model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
+    n_jobs : int  Threads (-1: every core); results do not depend on it
+    progress : callable(guide, stage, items) or None
+    with_attitudes : bool  Build the per-piece attitude table
+
+    Returns
+    -------
+    SweepResult
+    """
+    start_time = time.perf_counter()
+    models = models_for(config, model)
+    axes = {"train": (train or config.grid.train).values(),
+            "elevation": (elevation or config.grid.elevation).values()}
+    probs = problems(config)
+    frames, centres, solutions = {}, {}, {}
+    for name in GUIDES:
+        angles = axes[config.guides[name].moves_with]
+        report = None if progress is None else (lambda stage, items, n=name: progress(n, stage, items))
+        solutions[name] = solve_guide(probs[name], angles, n_jobs=n_jobs, progress=report)
+        frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
+
+    train_deg, elevation_deg = axes["train"], axes["elevation"]
+    # which row of each guide's table serves each map cell
+    pick = {name: (np.arange(train_deg.size)[:, None]
+                   if config.guides[name].moves_with == "train"
+                   else np.arange(elevation_deg.size)[None, :]) for name in GUIDES}
+    shape = (train_deg.size, elevation_deg.size)
+    ok = np.ones(shape, dtype=bool)
+    for name in GUIDES:
+        ok &= np.broadcast_to(frames[name]["ok"].to_numpy(dtype=bool)[pick[name]], shape)
+    cells = {
+        "train_deg": np.repeat(train_deg, elevation_deg.size),
+        "elevation_deg": np.tile(elevation_deg, train_deg.size),
+    }
+    if "paper" in models:
+        for name in GUIDES:
+            values = frames[name]["load_N"].to_numpy(dtype=float)[pick[name]]
+            cells[f"{name}_load_N"] = np.broadcast_to(values, shape).ravel()
+        total = cells["lower_load_N"] + cells["upper_load_N"]
+        cells["total_load_N"] = np.where(ok.ravel(), total, np.nan)
+    if "capstan" in models:
+        cells.update(_capstan_cells(config, frames, centres, pick, train_deg, shape))
+        if models[0] == "capstan":
+            cells["total_load_N"] = np.where(ok.ravel(), cells["tension_N"], np.nan)
+    cells["ok"] = ok.ravel()
+    cells["message"] = _cell_messages(frames, pick, shape)
+    loadmap = pd.DataFrame(cells)
+    loadmap["message"] = loadmap["message"].astype("category")
+    attitudes = (pd.concat([attitude_frame(probs[name], solutions[name]) for name in GUIDES],
+                           ignore_index=True) if with_attitudes else pd.DataFrame())
+    summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
+    return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
+                       summary=summary)
+
+
+def _capstan_cells(config, frames, centres, pick, train_deg, shape):
+    """Tension of MODEL.md section 6 at every map cell (NaN where a guide failed)."""
+    # failed angles get straight stand-in centres; their cells are masked afterwards
+    stacked = {}
+    for name in GUIDES:
+        good = next((c for c in centres[name] if c is not None), None)
+        stand_in = np.zeros_like(good) if good is not None else None
+        stacked[name] = np.stack([c if c is not None else stand_in for c in centres[name]]) \
+            if good is not None else None
+    out = {}
+    if stacked["lower"] is None or stacked["upper"] is None:
+        nan = np.full(int(np.prod(shape)), np.nan)
+        return {"tension_N": nan, "lower_exit_tension_N": nan, "slack": np.zeros(nan.size, bool)}
+    if config.guides["lower"].moves_with != "train" or config.guides["upper"].moves_with != "elevation":
+        raise ValueError("the capstan model needs the lower guide on train and the upper on elevation")
+    lower, upper = capstan_tensions(config, stacked["lower"], stacked["upper"], train_deg)
+    lower_ok = frames["lower"]["ok"].to_numpy(dtype=bool)[:, None]
+    upper_ok = frames["upper"]["ok"].to_numpy(dtype=bool)[None, :]
+    good = np.broadcast_to(lower_ok & upper_ok, shape).ravel()
+    out["lower_exit_tension_N"] = np.where(
+        good, np.broadcast_to(lower.exit_tension[:, None], shape).ravel(), np.nan)
+    out["lower_max_normal_force_N"] = np.where(
+        good, np.broadcast_to(lower.max_normal_force[:, None], shape).ravel(), np.nan)
+    out["upper_tension_rise_N"] = np.where(good, upper.rise.ravel(), np.nan)
+    out["upper_max_normal_force_N"] = np.where(good, upper.max_normal_force.ravel(), np.nan)
+    out["tension_N"] = np.where(good, upper.exit_tension.ravel(), np.nan)
+    slack = np.broadcast_to(lower.slack[:, None], shape) | upper.slack
+    out["slack"] = slack.ravel() & good
+    return out
+
+
+def _cell_messages(frames, pick, shape):
+    """Per cell: '' when both guides solved, else which guide failed and why."""
+    messages = np.full(shape, "", dtype=object)
+    for name in GUIDES:
+        guide_ok = frames[name]["ok"].to_numpy(dtype=bool)
+        text = np.array([("" if good else f"{name}: {msg}")
+                         for good, msg in zip(guide_ok, frames[name]["message"])], dtype=object)
+        part = np.broadcast_to(text[pick[name]], shape)
+        messages = np.where(messages == "", part,
+                            np.where(part == "", messages, messages + "; " + part))
+    return messages.ravel()
+
+
+def summarise(loadmap, frames, wall_time_s, models) -> dict:
+    """Grid size, wall time, load extremes and where they occur, failed points."""
+    good = loadmap[loadmap["ok"]]
+    summary = {
+        "models": list(models),
+        "grid": {"train": int(loadmap["train_deg"].nunique()),
+                 "elevation": int(loadmap["elevation_deg"].nunique()),
+                 "cells": int(len(loadmap))},
+        "attitude_solves": {name: int(len(frames[name])) for name in GUIDES},
+        "wall_time_s": round(float(wall_time_s), 3),
+        "failed_cells": int((~loadmap["ok"]).sum()),
+        "failed_points": [
+            {"guide": name, "angle_deg": float(row.angle_deg), "message": row.message}
+            for name in GUIDES for row in frames[name][~frames[name]["ok"]].itertuples()],
+    }
+    if len(good):
+        hi = good["total_load_N"].idxmax()
+        lo = good["total_load_N"].idxmin()
+        for key, index in (("max", hi), ("min", lo)):
+            summary[f"{key}_total_load"] = {
+                "load_N": float(loadmap.at[index, "total_load_N"]),
+                "train_deg": float(loadmap.at[index, "train_deg"]),
+                "elevation_deg": float(loadmap.at[index, "elevation_deg"]),
+            }
+    summary["bistable_angles"] = {
+        name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
+    return summary
+
+
+def entry_loads(config):
+    """F0 and F1 [N] of the config's chain (MODEL.md section 5)."""
+    chain = config.chain
+    return (float(loads.momentum_flux(chain.linear_density, chain.speed)),
+            float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force)))
