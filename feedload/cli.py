@@ -67,15 +67,16 @@ def main():
 @jobs_option
 def point(config_path, train, elev, model, as_json, attitude, jobs):
     """Solve and explain one firing direction."""
-    from .mount import evaluate_direction
+    from .mount import evaluate_direction, solve_direction
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
     config = _load(config_path)
-    result = evaluate_direction(config, train, elev, model=model, n_jobs=_jobs(jobs))
+    solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
+    result = evaluate_direction(config, train, elev, model=model, solved=solved)
     if attitude is not None:
-        _write_point_attitude(config, train, elev, result, attitude)
+        _write_point_attitude(config, solved, result, attitude)
     if as_json:
         click.echo(json.dumps(result, indent=2))
     else:
@@ -84,15 +85,12 @@ def point(config_path, train, elev, model, as_json, attitude, jobs):
         sys.exit(1)
 
 
-def _write_point_attitude(config, train, elev, result, path):
-    from .equilibrium import solve_guide
-    from .io import file_metadata, write_table
-    from .mount import GUIDES, guide_angle, problems
-    from .sweep import UNITS, attitude_frame
+def _write_point_attitude(config, solved, result, path):
     import pandas as pd
-    probs = problems(config)
-    frames = [attitude_frame(probs[name], solve_guide(
-        probs[name], [guide_angle(config, name, train, elev)])) for name in GUIDES]
+
+    from .io import file_metadata, write_table
+    from .sweep import UNITS, attitude_frame
+    frames = [attitude_frame(problem, [solution]) for problem, solution in solved.values()]
     write_table(pd.concat(frames, ignore_index=True), path,
                 file_metadata(result["model"], config.source_text, UNITS))
 

@@ -131,7 +131,16 @@ def capstan_tensions(config, lower_centres, upper_centres, train_deg):
     return lower, upper
 
 
-def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1) -> dict:
+def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
+    """Both guides' lowest minima at one firing direction: name -> (problem, solution)."""
+    probs = problems(config)
+    return {name: (probs[name], solve_guide(
+        probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
+        seeds=POINT_SEEDS, n_jobs=n_jobs)[0]) for name in GUIDES}
+
+
+def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
+                       solved=None) -> dict:
     """Both guides solved for one firing direction, with loads and certificates.
 
     Parameters
@@ -139,6 +148,7 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1) -
     config : feedload.config.Config
     train_deg, elevation_deg : float  Firing direction [deg]
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
+    solved : dict or None  The result of :func:`solve_direction`, when already at hand
 
     Returns
     -------
@@ -149,11 +159,9 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1) -
     """
     chain = config.chain
     models = models_for(config, model)
-    probs = problems(config)
-    solutions = {
-        name: solve_guide(probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
-                          seeds=POINT_SEEDS, n_jobs=n_jobs)[0]
-        for name in GUIDES}
+    solved = solved or solve_direction(config, train_deg, elevation_deg, n_jobs=n_jobs)
+    probs = {name: solved[name][0] for name in GUIDES}
+    solutions = {name: solved[name][1] for name in GUIDES}
     records = {name: guide_record(config, probs[name], solutions[name]) for name in GUIDES}
     ok = all(records[name]["ok"] for name in GUIDES)
     result = {
