@@ -493,6 +493,50 @@ def lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, stiffness_diag, he
 
 
 @njit(cache=True, nogil=True)
+def null_space_basis(A):
+    """Orthonormal basis (N, N - 6) of the null space of A (6, N), by Householder QR of A^T."""
+    m = A.shape[1]
+    k_rows = A.shape[0]
+    work = np.ascontiguousarray(A.T).copy()
+    vs = np.zeros((k_rows, m))
+    for k in range(k_rows):
+        norm = 0.0
+        for i in range(k, m):
+            norm += work[i, k] ** 2
+        norm = np.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if work[k, k] >= 0.0 else norm
+        for i in range(k, m):
+            vs[k, i] = work[i, k]
+        vs[k, k] -= alpha
+        vnorm = 0.0
+        for i in range(k, m):
+            vnorm += vs[k, i] ** 2
+        vnorm = np.sqrt(vnorm)
+        for i in range(k, m):
+            vs[k, i] /= vnorm
+        for c in range(k, k_rows):
+            dot = 0.0
+            for i in range(k, m):
+                dot += vs[k, i] * work[i, c]
+            for i in range(k, m):
+                work[i, c] -= 2.0 * vs[k, i] * dot
+    # Z = H_0 ... H_{k-1} [0; I]
+    Z = np.zeros((m, m - k_rows))
+    for c in range(m - k_rows):
+        Z[k_rows + c, c] = 1.0
+    for k in range(k_rows - 1, -1, -1):
+        for c in range(m - k_rows):
+            dot = 0.0
+            for i in range(k, m):
+                dot += vs[k, i] * Z[i, c]
+            for i in range(k, m):
+                Z[i, c] -= 2.0 * vs[k, i] * dot
+    return Z
+
+
+@njit(cache=True, nogil=True)
 def _cholesky_is_pd(A):
     """True when the symmetric matrix A is positive definite (relative pivot test)."""
     n = A.shape[0]
@@ -602,10 +646,8 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
                 Jf[i, a] = jac[i, free[a]]
             for b in range(n_free):
                 Hf[a, b] = hess[free[a], free[b]]
-        _, _, vt = np.linalg.svd(Jf)
-        Z = np.ascontiguousarray(vt[6:, :].T)
-        HZ = Hf @ Z
-        reduced = Z.T @ HZ
+        Z = null_space_basis(Jf)
+        reduced = Z.T @ (Hf @ Z)
         reduced = 0.5 * (reduced + reduced.T)
         stable = _cholesky_is_pd(reduced)
     out[0] = energy
