@@ -318,7 +318,23 @@ def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     return solutions
 
 
+def _certified_lowest(problem, angle_deg, minima):
+    """Full certificate of the lowest minimum; continuation points carry only part of one."""
+    target_R, target_r = problem.targets([np.radians(angle_deg)])
+    while minima:
+        energy, lam, q, _, iterations = minima[0]
+        cert = np.empty(8)
+        shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
+                             problem.stiffness, problem.lower, problem.upper,
+                             problem.piece_length, cert)
+        if cert[4] > 0.5 and cert[6] > 0.5:
+            return [(energy, lam, q, cert, iterations)] + minima[1:]
+        minima = minima[1:]
+    return minima
+
+
 def _solution(problem, angle_deg, minima, seeds) -> GuideSolution:
+    minima = _certified_lowest(problem, angle_deg, minima)
     if not minima:
         return GuideSolution(
             angle_deg=angle_deg, success=False,

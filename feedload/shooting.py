@@ -38,6 +38,8 @@ STALLED = 3
 
 # end pose tolerance targeted by Newton [m] and [rad]; MODEL.md requires 1e-9
 POSE_TOL = 1e-12
+# step halvings in one Newton line search before the start is given up as stalled
+MAX_BACKTRACKS = 10
 
 
 @njit(cache=True, nogil=True)
@@ -294,6 +296,36 @@ def _solve(A, b, x):
 
 
 @njit(cache=True, nogil=True)
+def _det_sign(A):
+    """Sign of det(A) by LU with partial pivoting (0 when numerically singular)."""
+    n = A.shape[0]
+    M = A.copy()
+    sign = 1
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(M[i, j]))
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if not abs(M[p, k]) > 1e-14 * scale:
+            return 0
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            sign = -sign
+        if M[k, k] < 0.0:
+            sign = -sign
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            for j in range(k, n):
+                M[i, j] -= f * M[k, j]
+    return sign
+
+
+@njit(cache=True, nogil=True)
 def _merit(residual, length_scale):
     acc = 0.0
     for i in range(3):
@@ -338,7 +370,7 @@ def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upp
             return SINGULAR, iteration
         alpha = 1.0
         accepted = False
-        for _ in range(30):
+        for _ in range(MAX_BACKTRACKS):
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
             march(trial, start_R, start_r, target_R, target_r, stiffness, lower, upper,
@@ -708,6 +740,13 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
     last = begin
     if begin == stop:
         return last
+    residual = np.empty(6)
+    jacobian = np.empty((6, 6))
+    full = np.empty(8)
+    target_pose(angles[begin], axis_point, axis_direction, end_R, end_r, target_R, target_r)
+    march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper, piece_length,
+          trial_q, residual, jacobian, True)
+    sign = _det_sign(jacobian)
     for i in range(begin + direction, stop + direction, direction):
         goal = angles[i]
         sub = goal - cur_angle
@@ -748,10 +787,22 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
                 halvings += 1
                 if halvings > max_halvings:
                     return last
-        certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-                    piece_length, out_cert[i])
-        if out_cert[i, 4] < 0.5:
-            return last
+        march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper, piece_length,
+              trial_q, residual, jacobian, True)
+        new_sign = _det_sign(jacobian)
+        if new_sign == 0 or new_sign != sign:
+            certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+                        piece_length, full)
+            if full[4] < 0.5 or full[6] < 0.5:
+                return last
+            sign = new_sign
+        energy = 0.0
+        for j in range(n_joints):
+            for k in range(4):
+                energy += 0.5 * stiffness[k] * q[j, k] ** 2
+        out_cert[i, 0] = energy
+        out_cert[i, 1], out_cert[i, 2] = _pose_errors(residual)
+        out_cert[i, 4] = 1.0
         out_lam[i] = lam
         out_q[i] = q
         out_iterations[i] = iterations
