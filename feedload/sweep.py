@@ -50,7 +50,9 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
     """Per-angle table of one guide (flattened ``point --json`` fields) and its centres."""
     rows, centres = [], []
     for solution in solutions:
-        record = guide_record(config, problem, solution)
+        shape = (kinematics.forward_kinematics(problem, solution.joints)[1]
+                 if solution.success else None)
+        record = guide_record(config, problem, solution, centres=shape)
         for key, unit_key in (("reaction_force_N", "reaction_force_{}_N"),
                               ("reaction_moment_Nm", "reaction_moment_{}_Nm")):
             vector = record.pop(key) or [None, None, None]
@@ -58,8 +60,7 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
                 record[unit_key.format(axis)] = value
         record["active_limits"] = json.dumps(record["active_limits"])
         rows.append(record)
-        centres.append(kinematics.forward_kinematics(problem, solution.joints)[1]
-                       if solution.success else None)
+        centres.append(shape)
     frame = pd.DataFrame(rows)
     for column in frame.columns:
         if column.endswith(("_J", "_N", "_Nm", "_deg", "_m", "_rad", "residual")) \
@@ -74,27 +75,29 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
     Joint j sits between pieces j-1 and j; piece 0 (the start fitting) has no joint and
     its joint columns are NaN.
     """
-    blocks = []
+    solved = [s for s in solutions if s.success]
     n = problem.n_pieces
-    for solution in solutions:
-        if not solution.success:
-            continue
-        frames, centres = kinematics.forward_kinematics(problem, solution.joints)
-        joints = np.vstack([np.full((1, 4), np.nan), solution.joints])
-        block = {
-            "guide": np.full(n, problem.name), "angle_deg": np.full(n, solution.angle_deg),
-            "piece": np.arange(n),
-            "x_m": centres[:, 0], "y_m": centres[:, 1], "z_m": centres[:, 2],
-        }
-        for axis, k in zip("xyz", range(3)):
-            block[f"direction_{axis}"] = frames[:, k, 2]
-        for axis, k in zip("xyz", range(3)):
-            block[f"normal_{axis}"] = frames[:, k, 0]
-        for c, name in enumerate(COORDINATES[:3]):
-            block[f"{name}_deg"] = np.degrees(joints[:, c])
-        block["dz_m"] = joints[:, 3]
-        blocks.append(pd.DataFrame(block))
-    return pd.concat(blocks, ignore_index=True) if blocks else pd.DataFrame()
+    if not solved:
+        return pd.DataFrame()
+    shapes = [kinematics.forward_kinematics(problem, s.joints) for s in solved]
+    frames = np.concatenate([f for f, _ in shapes])            # (A n, 3, 3)
+    centres = np.concatenate([c for _, c in shapes])           # (A n, 3)
+    no_joint = np.full((1, 4), np.nan)
+    joints = np.concatenate([np.vstack([no_joint, s.joints]) for s in solved])
+    columns = {
+        "guide": np.full(len(solved) * n, problem.name),
+        "angle_deg": np.repeat([s.angle_deg for s in solved], n),
+        "piece": np.tile(np.arange(n), len(solved)),
+        "x_m": centres[:, 0], "y_m": centres[:, 1], "z_m": centres[:, 2],
+    }
+    for k, axis in enumerate("xyz"):
+        columns[f"direction_{axis}"] = frames[:, k, 2]
+    for k, axis in enumerate("xyz"):
+        columns[f"normal_{axis}"] = frames[:, k, 0]
+    for c, name in enumerate(COORDINATES[:3]):
+        columns[f"{name}_deg"] = np.degrees(joints[:, c])
+    columns["dz_m"] = joints[:, 3]
+    return pd.DataFrame(columns)
 
 
 def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progress=None,
@@ -153,7 +156,8 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     cells["ok"] = ok.ravel()
     cells["message"] = _cell_messages(frames, pick, shape)
     loadmap = pd.DataFrame(cells)
-    loadmap["message"] = loadmap["message"].astype("category")
+    if loadmap["message"].dtype != "category":
+        loadmap["message"] = loadmap["message"].astype("category")
     attitudes = (pd.concat([attitude_frame(probs[name], solutions[name]) for name in GUIDES],
                            ignore_index=True) if with_attitudes else pd.DataFrame())
     summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
@@ -194,6 +198,8 @@ def _capstan_cells(config, frames, centres, pick, train_deg, shape):
 
 def _cell_messages(frames, pick, shape):
     """Per cell: '' when both guides solved, else which guide failed and why."""
+    if all(frames[name]["ok"].all() for name in GUIDES):
+        return pd.Categorical.from_codes(np.zeros(int(np.prod(shape)), dtype=np.int8), [""])
     messages = np.full(shape, "", dtype=object)
     for name in GUIDES:
         guide_ok = frames[name]["ok"].to_numpy(dtype=bool)
