@@ -64,19 +64,26 @@ def main():
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--attitude", type=click.Path(dir_okay=False), default=None,
               help="Write both guides' attitudes, one row per piece (.parquet or .csv).")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as PNG.")
 @jobs_option
-def point(config_path, train, elev, model, as_json, attitude, jobs):
+def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     """Solve and explain one firing direction."""
     from .mount import evaluate_direction, solve_direction
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
+    if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
+        raise click.BadParameter("must end in .png", param_hint="--plot")
     config = _load(config_path)
     solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
     result = evaluate_direction(config, train, elev, model=model, solved=solved)
     if attitude is not None:
         _write_point_attitude(config, solved, result, attitude)
+    if plot_path is not None:
+        from .plots import plot_point
+        plot_point(config, train, elev, solved, result, plot_path)
     if as_json:
         click.echo(json.dumps(result, indent=2))
     else:
@@ -133,6 +140,10 @@ def _point_report(config, result) -> str:
     for label, key, spec in rows:
         lines.append(f"{label:28s}{_fmt(lower.get(key), spec):>30s}{_fmt(upper.get(key), spec):>30s}")
     for name, record in (("lower", lower), ("upper", upper)):
+        if len(record.get("branches", [])) > 1:
+            lines.append(f"{name} guide minima found (branch: energy, load): " + "; ".join(
+                f"{b['branch_id']}: {b['energy_J']:.5g} J, {b['load_N']:.5g} N"
+                for b in record["branches"]))
         if record["active_limits"]:
             limits = ", ".join(f"joint {a['joint']} {a['coordinate']} ({a['reaction']:.3g})"
                                for a in record["active_limits"])
@@ -165,8 +176,11 @@ def _point_report(config, result) -> str:
               help="Elevation grid override [deg], inclusive.")
 @model_option
 @click.option("--overwrite", is_flag=True, help="Replace the files of an earlier sweep in DIR.")
+@click.option("--plots", "with_plots", is_flag=True,
+              help="Also draw DIR/plots/*.png and write DIR/report.html.")
 @quiet_option
-def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, quiet):
+def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, quiet,
+          with_plots):
     """Solve the whole train x elevation grid and write Parquet load maps."""
     from .io import file_metadata, write_json, write_table
     from .sweep import UNITS, run_sweep
@@ -176,7 +190,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     config = _load(config_path)
     out = Path(output_dir)
     names = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
-             "summary.json")
+             "branches.parquet", "summary.json")
     if out.exists() and not out.is_dir():
         raise click.BadParameter(f"{out} exists and is not a directory", param_hint="--output")
     existing = [n for n in names if (out / n).exists()]
@@ -205,8 +219,11 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     for name, frame in result.guides.items():
         write_table(frame, out / f"{name}.parquet", meta)
     write_table(result.attitudes, out / "attitudes.parquet", meta)
+    write_table(result.branches, out / "branches.parquet", meta)
     write_json(result.summary, out / "summary.json")
     click.echo(_sweep_summary(result.summary, out))
+    if with_plots:
+        _draw(out, (), n_jobs, report=True)
     if result.summary["failed_cells"]:
         sys.exit(1)
 
@@ -226,6 +243,20 @@ def _sweep_summary(summary, out) -> str:
     bistable = summary["bistable_angles"]
     lines.append(f"angles with more than one minimum: lower {bistable['lower']}, "
                  f"upper {bistable['upper']}")
+    for name, ranges in summary.get("bistable_ranges", {}).items():
+        text = ", ".join(f"{a:g}..{b:g}" for a, b in ranges) or "none"
+        lines.append(f"{name} guide bistable (more than one minimum) over [deg]: {text}")
+    folds = summary.get("folds", [])
+    lines.append(f"folds (a branch ends, the guide snaps): {len(folds)}")
+    for fold in folds:
+        lands = fold["lands_on_branch_id"]
+        jump = ("" if fold["load_jump_N"] is None else
+                f", releases {fold['energy_released_J']:.4g} J, load jumps "
+                f"{fold['load_jump_N']:+.3f} N")
+        lines.append(f"  {fold['guide']} guide at {fold['angle_deg']:.3f} deg moving "
+                     f"{fold['moving']}: branch {fold['branch_id']} ends, lands on "
+                     f"{'branch ' + str(lands) if lands is not None else 'an unknown minimum'}"
+                     f"{jump}")
     lines.append(f"failed cells: {summary['failed_cells']}")
     for failure in summary["failed_points"][:20]:
         lines.append(f"  {failure['guide']} guide at {failure['angle_deg']:g} deg: "
@@ -233,8 +264,63 @@ def _sweep_summary(summary, out) -> str:
     if len(summary["failed_points"]) > 20:
         lines.append(f"  ... {len(summary['failed_points']) - 20} more in summary.json")
     lines.append(f"wrote {out}/: loadmap.parquet lower.parquet upper.parquet attitudes.parquet "
-                 "summary.json")
+                 "branches.parquet summary.json")
     return "\n".join(lines)
+
+
+def _directions(ctx, param, values):
+    """``--at TRAIN,ELEV`` values as (train, elevation) [deg] pairs."""
+    out = []
+    for value in values:
+        try:
+            train, elev = (float(v) for v in value.split(","))
+        except ValueError:
+            raise click.BadParameter(f"must be TRAIN,ELEV in deg, e.g. 45,30; got {value!r}",
+                                     param_hint="--at") from None
+        if not (np.isfinite(train) and np.isfinite(elev)):
+            raise click.BadParameter(f"angles must be finite, got {value!r}", param_hint="--at")
+        out.append((train, elev))
+    return out
+
+
+def _draw(directory, at, n_jobs, report):
+    """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands."""
+    from .plots import make_plots
+    from .report import write_report
+    try:
+        if report:
+            path = write_report(directory, at=at, n_jobs=n_jobs)
+            click.echo(f"wrote {directory}/plots/ and {path}")
+        else:
+            written = make_plots(directory, at=at, n_jobs=n_jobs)
+            click.echo(f"wrote {directory}/plots/: " + " ".join(p.name for p in written))
+    except FileNotFoundError as err:
+        raise click.UsageError(str(err)) from None
+
+
+dir_argument = click.argument("directory", metavar="DIR",
+                              type=click.Path(exists=True, file_okay=False))
+at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
+                         callback=_directions, help="Also draw the guides' attitude at this "
+                         "direction [deg] (repeatable; --at=-30,10 for a negative train).")
+
+
+@main.command()
+@dir_argument
+@at_option
+@jobs_option
+def plot(directory, at, jobs):
+    """Draw the pictures of a sweep into DIR/plots/ (no re-solve)."""
+    _draw(Path(directory), at, _jobs(jobs), report=False)
+
+
+@main.command()
+@dir_argument
+@at_option
+@jobs_option
+def report(directory, at, jobs):
+    """Write DIR/report.html: one self-contained file for a design review."""
+    _draw(Path(directory), at, _jobs(jobs), report=True)
 
 
 @main.command()
@@ -256,6 +342,84 @@ def validate(config_path):
                f"UNREACHABLE at {row['worst_angle_deg']:g} deg (needs "
                f"{row['distance_max_m']:.4f} m)"))
     if not all(row["reachable"] for row in report):
+        sys.exit(1)
+
+
+@main.command()
+@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@click.option("--vary", "varies", multiple=True, required=True, metavar="FIELD=VALUES",
+              help="Config field (dotted path, e.g. chain.speed) and its values, "
+              "START:STOP:STEP or a comma list. Several: their Cartesian product.")
+@click.option("--sample", type=int, default=None, metavar="N",
+              help="Latin hypercube of N variants over the --vary ranges instead.")
+@click.option("--seed", type=int, default=None, help="Seed of --sample (default 0).")
+@click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
+              default="feedload-study", show_default=True, help="Output directory.")
+@click.option("--backend", type=click.Choice(["loky", "dask"]), default=None,
+              help="joblib backend: loky (local cores, default) or dask.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="dask scheduler, e.g. tcp://host:8786 (implies --backend dask); "
+              "without it dask starts a LocalCluster of --jobs workers.")
+@click.option("--jobs", "-j", type=int, default=None,
+              help="Workers (default: every core; with --scheduler every worker thread).")
+@click.option("--unit", type=click.Choice(["auto", "variant", "sweep"]), default="auto",
+              show_default=True, help="Work unit: a variant, or one sweep's solver work "
+              "spread over the workers; auto: variant when enough are pending.")
+@click.option("--train", "train_range", default=None, metavar="START:STOP:STEP",
+              help="Train grid override [deg] for every variant.")
+@click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
+              help="Elevation grid override [deg] for every variant.")
+@model_option
+@click.option("--summary-only", is_flag=True, help="Keep only study.parquet, not the maps.")
+@click.option("--resume", is_flag=True, help="Keep finished variants, run the others.")
+@click.option("--overwrite", is_flag=True, help="Delete an earlier study in DIR first.")
+@quiet_option
+def study(config_path, varies, sample, seed, output_dir, backend, scheduler, jobs, unit,
+          train_range, elev_range, model, summary_only, resume, overwrite, quiet):
+    """Run a sweep per variant of CONFIG and tabulate the envelope (DIR/study.parquet)."""
+    from . import study as studies
+    train = _range(train_range, "--train")
+    elevation = _range(elev_range, "--elev")
+    if seed is not None and sample is None:
+        raise click.BadParameter("needs --sample", param_hint="--seed")
+    if resume and overwrite:
+        raise click.UsageError("--resume and --overwrite exclude each other")
+    config = _load(config_path)
+    try:
+        plan = studies.plan_study(config, list(varies), sample=sample, seed=seed, train=train,
+                                  elevation=elevation, model=model)
+    except ConfigError as err:
+        raise click.BadParameter(err.message, param_hint=err.field) from None
+    axes = [(train or config.grid.train).count, (elevation or config.grid.elevation).count]
+    design = plan.design if sample else " x ".join(f"{v.field} {len(v.values)}"
+                                                  for v in plan.varies)
+    click.echo(f"study: {len(plan.variants)} variant{'s' * (len(plan.variants) != 1)} "
+               f"({design}) of {config.source_path}; grid {axes[0]} train x {axes[1]} "
+               f"elevation; model {plan.model_name()}")
+    if plan.invalid:
+        click.echo(f"skipped {len(plan.invalid)} invalid variant"
+                   f"{'s' * (len(plan.invalid) != 1)}:")
+        for variant in plan.invalid:
+            click.echo(f"  {variant.id}  {studies.values_text(variant.values)}: "
+                       f"{variant.reason}")
+    try:
+        outcome = studies.run_study(
+            plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
+            scheduler=scheduler, n_jobs=jobs, unit=unit, summary_only=summary_only,
+            resume=resume, overwrite=overwrite, echo=None if quiet else click.echo)
+    except studies.StudyError as err:
+        raise click.UsageError(str(err)) from None
+    if len(outcome.table):
+        click.echo(studies.format_table(plan, outcome.table))
+        count = len(outcome.table)
+        click.echo(f"wrote {outcome.path}: {count} variant{'s' * (count != 1)} "
+                   f"({len(outcome.ran)} run now, {len(outcome.reused)} from an earlier run)")
+    if outcome.errors:
+        click.echo(f"{len(outcome.errors)} variant{'s' * (len(outcome.errors) != 1)} raised an "
+                   "error and are not in study.parquet (--resume retries them): "
+                   + ", ".join(outcome.errors))
+        sys.exit(1)
+    if int(outcome.table["failed_cells"].sum()):
         sys.exit(1)
 
 

@@ -126,6 +126,8 @@ class GuideSolution:
     minima_J : list of float  Energies of all minima found, lowest first [J]
     active_limits : list of (joint, coordinate, reaction)  Joint limits in contact;
         reaction in [N m] or [N]
+    branch_id : int or None  Branch of minima (connected by continuation) it belongs to
+    all_minima : list of GuideSolution  When filled in: every minimum found at this angle
     """
 
     angle_deg: float
@@ -144,6 +146,8 @@ class GuideSolution:
     energy_gap_J: float | None = None
     minima_J: list = field(default_factory=list)
     active_limits: list = field(default_factory=list)
+    branch_id: int | None = None
+    all_minima: list = field(default_factory=list, repr=False)
 
     @property
     def constraint_residual(self) -> float:
@@ -209,21 +213,29 @@ def _distinct(found):
 
 
 def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad):
+    """One continuation walk: (last index, [(index, item)], end angle [rad], reason, lam, q)."""
     W = angles_rad.size
     out_lam = np.zeros((W, 6))
     out_q = np.zeros((W, problem.n_joints, 4))
     out_cert = np.zeros((W, 8))
     out_iterations = np.zeros(W, dtype=np.int64)
     out_valid = np.zeros(W, dtype=np.bool_)
+    out_end = np.zeros(2)
+    end_lam = np.zeros(6)
+    end_q = np.zeros((problem.n_joints, 4))
     last = shooting.walk(lam, q, angles_rad, begin, stop, problem.axis_point,
                          problem.axis_direction, problem.end_R, problem.end_r, problem.start_R,
                          problem.start_r, problem.stiffness, problem.lower, problem.upper,
                          problem.piece_length, problem.length, max_joint_step_rad, 12,
-                         out_lam, out_q, out_cert, out_iterations, out_valid)
+                         out_lam, out_q, out_cert, out_iterations, out_valid,
+                         out_end, end_lam, end_q)
+    order = np.flatnonzero(out_valid)
+    if stop < begin:
+        order = order[::-1]  # in walk order
     found = [(int(i), (out_cert[i, 0], out_lam[i].copy(), out_q[i].copy(), out_cert[i].copy(),
                        int(out_iterations[i])))
-             for i in np.flatnonzero(out_valid)]
-    return last, found
+             for i in order]
+    return last, found, float(out_end[0]), int(out_end[1]), end_lam, end_q
 
 
 def _run(tasks, n_jobs):
@@ -244,10 +256,126 @@ def anchor_angles(angles_deg, spacing_deg):
     return np.unique(np.round(np.concatenate([[lo, hi], lattice]), 10))
 
 
-def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
-                anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
-                n_jobs: int = 1, progress=None) -> list[GuideSolution]:
-    """Lowest certified minimum of a guide at each angle.
+@dataclass
+class Fold:
+    """Where a branch of minima ends as the angle moves on, and where the guide lands.
+
+    Attributes
+    ----------
+    angle_deg : float  Fold angle [deg], to within ``FOLD_RESOLUTION_DEG``
+    direction : int  +1 when the branch ends moving to larger angles, -1 to smaller
+    branch_id : int  The branch that ends
+    lands_on_branch_id : int or None  Branch reached by descent from the fold (None: a
+        minimum that no branch of the sweep holds, or the descent failed)
+    energy_before_J, energy_after_J : float  Energy at the fold on the ending branch, and
+        of the minimum landed on, at the same angle [J]
+    joints_before, joints_after : ndarray (n-1, 4)  The two shapes
+    message : str  Notes on the landing
+    """
+
+    angle_deg: float
+    direction: int
+    branch_id: int
+    lands_on_branch_id: int | None
+    energy_before_J: float
+    energy_after_J: float
+    joints_before: np.ndarray
+    joints_after: np.ndarray | None
+    message: str = ""
+
+    @property
+    def energy_released_J(self) -> float:
+        return self.energy_before_J - self.energy_after_J
+
+
+@dataclass
+class GuideBranches:
+    """Every minimum found at every requested angle, grouped into branches, and the folds.
+
+    Attributes
+    ----------
+    solutions : list of GuideSolution  The lowest minimum per requested angle
+    minima : list of list of GuideSolution  All minima per requested angle, lowest first,
+        each with ``branch_id`` (certified in full: stable and converged)
+    folds : list of Fold  Folds inside the requested range
+    """
+
+    solutions: list
+    minima: list
+    folds: list
+
+    def bistable_ranges(self):
+        """Angle ranges [deg] (inclusive, on the grid) with more than one minimum."""
+        ranges, current = [], None
+        for solution, minima in zip(self.solutions, self.minima):
+            if len(minima) > 1:
+                current = [solution.angle_deg, solution.angle_deg] if current is None \
+                    else [current[0], solution.angle_deg]
+            elif current is not None:
+                ranges.append(current)
+                current = None
+        if current is not None:
+            ranges.append(current)
+        return ranges
+
+
+#: folds are located to this [deg] (the walk halves its step to far below it)
+FOLD_RESOLUTION_DEG = 0.005
+
+
+class _Nodes:
+    """Distinct minima per grid point and the continuation links between them."""
+
+    def __init__(self, size):
+        self.items = [[] for _ in range(size)]
+        self.parent = {}
+
+    def node(self, index, item):
+        for k, other in enumerate(self.items[index]):
+            if np.abs(item[2] - other[2]).max() <= SAME_MINIMUM_TOL:
+                return (index, k)
+        self.items[index].append(item)
+        key = (index, len(self.items[index]) - 1)
+        self.parent[key] = key
+        return key
+
+    def find(self, key):
+        while self.parent[key] != key:
+            self.parent[key] = self.parent[self.parent[key]]
+            key = self.parent[key]
+        return key
+
+    def link(self, a, b):
+        ra, rb = self.find(a), self.find(b)
+        if ra != rb:
+            self.parent[max(ra, rb)] = min(ra, rb)
+
+    def branch_ids(self):
+        """Branch id per node: components ordered by first grid index, then energy."""
+        roots = {}
+        for key in sorted(self.parent):
+            root = self.find(key)
+            if root not in roots:
+                roots[root] = (key[0], self.items[key[0]][key[1]][0])
+        order = sorted(roots, key=lambda r: roots[r])
+        number = {root: i for i, root in enumerate(order)}
+        return {key: number[self.find(key)] for key in self.parent}
+
+
+def solve_guide(problem: GuideProblem, angles_deg, **options) -> list[GuideSolution]:
+    """Lowest certified minimum of a guide at each angle (see :func:`solve_branches`).
+
+    Returns
+    -------
+    list of GuideSolution, one per entry of ``angles_deg``, in order.
+    """
+    return solve_branches(problem, angles_deg, folds=False, **options).solutions
+
+
+def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
+                   anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
+                   n_jobs: int = 1, progress=None, folds: bool = True) -> GuideBranches:
+    """Every minimum a guide has at each angle, its branches and folds, and the lowest.
 
     Parameters
     ----------
@@ -264,10 +392,13 @@ def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
         Threads; the result does not depend on it.
     progress : callable(stage, items) or None
         Called after each stage ('multi-start' or 'continuation') with its item count.
+    folds : bool
+        Locate folds and the minimum the guide lands on past each (costs one descent
+        per fold).
 
     Returns
     -------
-    list of GuideSolution, one per entry of ``angles_deg``, in order.
+    GuideBranches
     """
     requested = np.round(np.asarray(angles_deg, dtype=float).ravel(), 10)
     anchors = anchor_angles(requested, anchor_spacing_deg)
@@ -275,84 +406,192 @@ def solve_guide(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     grid = np.radians(grid_deg)
     anchor_index = np.searchsorted(grid_deg, anchors)
     start_wrenches = wrench_seeds(problem, seeds)
-    per_point = [[] for _ in grid_deg]
+    nodes = _Nodes(grid_deg.size)
 
     anchor_minima = _run([(lambda a=a: _anchor_search(problem, grid[a], start_wrenches, 40))
                           for a in anchor_index], n_jobs)
     if progress is not None:
         progress("multi-start", len(anchor_index))
-    # walks: (from grid index, lam, q, direction); each anchor's minima go both ways
+    # walks: (from grid index, to grid index, start item); anchor minima go both ways
     pending = []
     for position, (a, minima) in enumerate(zip(anchor_index, anchor_minima)):
-        per_point[a].extend(minima)
         for item in minima:
+            nodes.node(a, item)
             if position > 0:
                 pending.append((a, anchor_index[position - 1], item))
             if position < len(anchor_index) - 1:
                 pending.append((a, anchor_index[position + 1], item))
     step = np.radians(max_joint_step_deg)
-    while pending:
-        results = _run([(lambda w=w: _walk(problem, grid, w[0], w[1], w[2][1], w[2][2], step))
-                        for w in pending], n_jobs)
-        if progress is not None:
-            progress("continuation", len(pending))
-        arrivals = []
-        for (begin, stop, _), (last, found) in zip(pending, results):
-            for i, item in found:
-                per_point[i].append(item)
-            if last == stop and found:
-                arrivals.append((stop, 1 if stop > begin else -1, found[-1][1]))
-        pending = []
-        for stop, direction, item in arrivals:
-            own = anchor_minima[int(np.searchsorted(anchor_index, stop))]
-            if any(np.abs(item[2] - other[2]).max() <= SAME_MINIMUM_TOL for other in own):
-                continue  # the anchor's own search has this branch and walks it on
-            position = int(np.searchsorted(anchor_index, stop)) + direction
-            if 0 <= position < len(anchor_index):
-                pending.append((stop, anchor_index[position], item))
-    solutions = []
+    ends = []   # (grid index of the last point, direction, end angle, reason, lam, q, node)
+
+    def run_walks(pending, continue_at_anchors):
+        while pending:
+            results = _run([(lambda w=w: _walk(problem, grid, w[0], w[1], w[2][1], w[2][2],
+                                               step)) for w in pending], n_jobs)
+            if progress is not None:
+                progress("continuation", len(pending))
+            arrivals = []
+            for (begin, stop, start_item), (last, found, end_angle, reason, end_lam,
+                                            end_q) in zip(pending, results):
+                previous = nodes.node(begin, start_item)
+                for i, item in found:
+                    key = nodes.node(i, item)
+                    nodes.link(previous, key)
+                    previous = key
+                direction = 1 if stop > begin else -1
+                if reason != shooting.WALK_DONE:
+                    ends.append((last, direction, end_angle, reason, end_lam, end_q, previous))
+                if continue_at_anchors and last == stop and found:
+                    arrivals.append((stop, direction, found[-1][1]))
+            pending = []
+            for stop, direction, item in arrivals:
+                own = anchor_minima[int(np.searchsorted(anchor_index, stop))]
+                if any(np.abs(item[2] - other[2]).max() <= SAME_MINIMUM_TOL for other in own):
+                    continue  # the anchor's own search has this branch and walks it on
+                position = int(np.searchsorted(anchor_index, stop)) + direction
+                if 0 <= position < len(anchor_index):
+                    pending.append((stop, anchor_index[position], item))
+
+    run_walks(pending, True)
+    landings = {}   # fold key -> (Fold fields, item at the grid point past the fold)
+    for _ in range(4 if folds else 0):
+        branch_of = nodes.branch_ids()
+        new_walks = []
+        fold_ends = _fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
+        keys = [(fold[1], fold[2], round(fold[0], 6)) for fold in fold_ends]
+        missing = [(key, fold) for key, fold in zip(keys, fold_ends) if key not in landings]
+        for (key, _), result in zip(missing, _run(
+                [(lambda f=fold: _landing(problem, grid, f, step)) for _, fold in missing],
+                n_jobs)):
+            landings[key] = result
+        for key, fold in zip(keys, fold_ends):
+            landing, item = landings[key]
+            beyond = fold[5]
+            if item is not None and not any(np.abs(item[2] - other[2]).max() <= 1e-5
+                                            for other in nodes.items[beyond]):
+                # a minimum no branch holds: follow it across the whole grid
+                new_walks += [(beyond, 0, item), (beyond, grid.size - 1, item)]
+        if not new_walks:
+            break
+        run_walks(new_walks, False)
+
+    branch_of = nodes.branch_ids()
     lookup = {value: i for i, value in enumerate(grid_deg)}
+    solutions, all_minima = [], []
     for angle in requested:
-        solutions.append(_solution(problem, float(angle), _distinct(per_point[lookup[angle]]),
-                                   seeds))
-    return solutions
+        index = lookup[angle]
+        keys = sorted(((index, k) for k in range(len(nodes.items[index]))),
+                      key=lambda key: nodes.items[key[0]][key[1]][0])
+        minima = [_full_solution(problem, float(angle), nodes.items[i][k], branch_of[(i, k)])
+                  for i, k in keys]
+        minima = [m for m in minima if m.success]
+        _summarise_minima(minima)
+        all_minima.append(minima)
+        solutions.append(minima[0] if minima else GuideSolution(
+            angle_deg=float(angle), success=False,
+            message=f"no stable minimum found ({seeds} starts per anchor and continuation)"))
+    fold_list = []
+    for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
+                 if folds else []):
+        key = (fold[1], fold[2], round(fold[0], 6))
+        landing, item = landings[key] if key in landings else _landing(problem, grid, fold, step)
+        angle_deg, _, direction, _, q, beyond, _ = fold
+        landed = None
+        if item is not None:
+            for kk, other in enumerate(nodes.items[beyond]):
+                if np.abs(item[2] - other[2]).max() <= 1e-5:
+                    landed = branch_of[(beyond, kk)]
+        message = landing.message
+        if landing.success and landed is None:
+            message = "landed on a minimum that no branch of this run holds"
+        fold_list.append(Fold(angle_deg, direction, branch_of[fold[6]], landed,
+                              0.5 * float(np.sum(problem.stiffness * q**2)), landing.energy_J,
+                              q, landing.joints if landing.success else None, message))
+    fold_list.sort(key=lambda f: (f.branch_id, f.angle_deg))
+    return GuideBranches(solutions=solutions, minima=all_minima, folds=fold_list)
 
 
-def _certified_lowest(problem, angle_deg, minima):
-    """Full certificate of the lowest minimum; continuation points carry only part of one."""
+def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:
+    """A minimum with its full certificate recomputed (continuation points carry part)."""
+    energy, lam, q, _, iterations = item
     target_R, target_r = problem.targets([np.radians(angle_deg)])
-    while minima:
-        energy, lam, q, _, iterations = minima[0]
-        cert = np.empty(8)
-        shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
-                             problem.stiffness, problem.lower, problem.upper,
-                             problem.piece_length, cert)
-        if cert[4] > 0.5 and cert[6] > 0.5:
-            return [(energy, lam, q, cert, iterations)] + minima[1:]
-        minima = minima[1:]
-    return minima
-
-
-def _solution(problem, angle_deg, minima, seeds) -> GuideSolution:
-    minima = _certified_lowest(problem, angle_deg, minima)
-    if not minima:
-        return GuideSolution(
-            angle_deg=angle_deg, success=False,
-            message=f"no stable minimum found ({seeds} starts per anchor and continuation)")
-    energy, lam, q, cert, iterations = minima[0]
+    cert = np.empty(8)
+    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
+                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
+                         cert)
     pos_err, rot_err = float(cert[1]), float(cert[2])
+    stable = bool(cert[4] > 0.5 and cert[6] > 0.5)
     holds = pos_err <= 1e-9 and rot_err <= 1e-9
-    active = []
-    if cert[5] > 0:
-        active = active_limits(problem, q, lam)
+    message = ""
+    if not holds:
+        message = f"end pose misses by {pos_err:.3g} m, {rot_err:.3g} rad"
+    elif not stable:
+        message = "not a minimum (reduced Hessian not positive definite)"
     return GuideSolution(
-        angle_deg=angle_deg, success=holds,
-        message="" if holds else f"end pose misses by {pos_err:.3g} m, {rot_err:.3g} rad",
-        energy_J=float(energy), joints=q, wrench=lam, position_error_m=pos_err,
-        rotation_error_rad=rot_err, stationarity_residual=float(cert[3]), stable=True,
-        converged=True, iterations=iterations, n_minima=len(minima),
-        energy_gap_J=float(minima[1][0] - energy) if len(minima) > 1 else None,
-        minima_J=[float(m[0]) for m in minima], active_limits=active)
+        angle_deg=angle_deg, success=holds and stable, message=message,
+        energy_J=float(cert[0]), joints=q, wrench=lam, position_error_m=pos_err,
+        rotation_error_rad=rot_err, stationarity_residual=float(cert[3]), stable=stable,
+        converged=True, iterations=iterations, branch_id=branch_id,
+        active_limits=active_limits(problem, q, lam) if cert[5] > 0 else [])
+
+
+def _summarise_minima(minima):
+    """Give every minimum at one angle the count, the energies and the gap to the next."""
+    energies = [m.energy_J for m in minima]
+    for i, m in enumerate(minima):
+        m.n_minima = len(minima)
+        m.minima_J = list(energies)
+        m.energy_gap_J = energies[i + 1] - energies[i] if i + 1 < len(energies) else None
+
+
+def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step):
+    """Walk ends that are folds inside the requested range.
+
+    Returns (angle [deg], branch, direction, lam, q, grid index past the fold, node) per fold.
+    """
+    lo, hi = float(requested.min()), float(requested.max())
+    found = []
+    for last, direction, end_angle, reason, end_lam, end_q, node in ends:
+        branch = branch_of[node]
+        beyond = last + direction
+        if not 0 <= beyond < grid.size or not lo <= np.degrees(grid[beyond]) <= hi:
+            continue
+        # a branch that goes on past this point (reached from the other side) has no fold
+        if any(branch_of[(beyond, k)] == branch for k in range(len(nodes.items[beyond]))):
+            continue
+        if reason == shooting.WALK_UNSTABLE:
+            end_angle, end_lam, end_q = _refine_stability_loss(
+                problem, grid[last], grid[beyond], end_lam, end_q, step)
+        angle_deg = float(np.degrees(end_angle))
+        if any(f[1] == branch and f[2] == direction and abs(f[0] - angle_deg) < 1e-3
+               for f in found):
+            continue
+        found.append((angle_deg, branch, direction, end_lam, end_q, beyond, node))
+    return found
+
+
+def _refine_stability_loss(problem, start, stop, lam, q, step):
+    """Last stable state between two grid angles [rad], on a FOLD_RESOLUTION_DEG sub-grid."""
+    count = int(np.ceil(abs(np.degrees(stop - start)) / FOLD_RESOLUTION_DEG)) + 1
+    fine = np.linspace(start, stop, count)
+    _, _, end_angle, _, end_lam, end_q = _walk(problem, fine, 0, count - 1, lam, q, step)
+    return end_angle, end_lam, end_q
+
+
+def _landing(problem, grid, fold, step):
+    """Descend from the fold shape just past the fold and follow the minimum reached to the
+    next grid angle: (DescentResult, item there or None)."""
+    from .descent import descend
+
+    angle_deg, _, direction, _, q, beyond, _ = fold
+    past = np.radians(angle_deg + direction * FOLD_RESOLUTION_DEG)
+    landing = descend(problem, past, q)
+    if not landing.success:
+        landing.message = f"descent from the fold failed: {landing.message}"
+        return landing, None
+    path = np.array([past, grid[beyond]])
+    last, found, _, _, _, _ = _walk(problem, path, 0, 1, landing.wrench, landing.joints, step)
+    return landing, (found[-1][1] if last == 1 else None)
 
 
 def active_limits(problem: GuideProblem, joints, wrench):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kinematics, loads
-from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
+from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_branches, solve_guide
 
 GUIDES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")
@@ -84,6 +84,7 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
         "max_joint_deg": None,
         "active_limits": [
             {"joint": j, "coordinate": c, "reaction": r} for j, c, r in solution.active_limits],
+        "branch_id": solution.branch_id,
     }
     if not solution.success:
         return record
@@ -133,11 +134,19 @@ def capstan_tensions(config, lower_centres, upper_centres, train_deg):
 
 
 def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
-    """Both guides' lowest minima at one firing direction: name -> (problem, solution)."""
+    """Both guides' lowest minima at one firing direction: name -> (problem, solution).
+
+    Every minimum found is in ``solution.all_minima`` (lowest first).
+    """
     probs = problems(config)
-    return {name: (probs[name], solve_guide(
-        probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
-        seeds=POINT_SEEDS, n_jobs=n_jobs)[0]) for name in GUIDES}
+    out = {}
+    for name in GUIDES:
+        found = solve_branches(probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
+                               seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False)
+        solution = found.solutions[0]
+        solution.all_minima = found.minima[0]
+        out[name] = (probs[name], solution)
+    return out
 
 
 def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
@@ -164,6 +173,15 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
     probs = {name: solved[name][0] for name in GUIDES}
     solutions = {name: solved[name][1] for name in GUIDES}
     records = {name: guide_record(config, probs[name], solutions[name]) for name in GUIDES}
+    for name in GUIDES:
+        # every branch found at this direction, lowest first
+        records[name]["branches"] = []
+        for minimum in solutions[name].all_minima or [solutions[name]]:
+            if minimum.success:
+                record = guide_record(config, probs[name], minimum)
+                records[name]["branches"].append({
+                    key: record[key] for key in ("branch_id", "energy_J", "friction_N",
+                                                 "load_N", "max_joint_deg")})
     ok = all(records[name]["ok"] for name in GUIDES)
     result = {
         "model": "both" if len(models) > 1 else models[0],

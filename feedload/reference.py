@@ -2,15 +2,22 @@
 
 It shares only the plain numpy kinematics (:mod:`feedload.kinematics`) with the rest of
 the package, not the compiled solver (:mod:`feedload.shooting`), so that the two can check
-each other. It is slow (a fraction of a second per start) and meant for tests and
-benchmarks, not for sweeps.
+each other. It is slow (about a second per start) and meant for tests and benchmarks.
 
-The six equality constraints are the end position error [m] and
-``c = vee(0.5 (A - A^T))`` with ``A = R_target^T R_end`` [-] (the sine of the rotation
-error times its axis). With the world angular velocity ``w`` of the end piece,
-``dA = [u]x A`` where ``u = R_target^T w``, and then ``dc = 0.5 (tr(A) I - A) u``.
-``c`` also vanishes at a 180-degree error, so every result is checked with
-:func:`feedload.kinematics.rotation_vector` afterwards.
+Six equality constraints hold the end pose: the end position error [m] and three
+orientation equations [-] in terms of ``A = R_target^T R_end``. With the world angular
+velocity ``w`` of the end piece, ``dA = [u]x A`` where ``u = R_target^T w``. Two forms:
+
+- ``'quaternion'`` (default): the vector part ``v`` of the error quaternion
+  ``(s, v) = conj(q_target) q_end``, with ``q_end`` the product of the joints' own
+  quaternions (continuous in the joints). ``v = 0`` means ``A = I`` exactly, since
+  ``q = -1`` is the identity too; ``dv = 0.5 (s I - [v]x) u``.
+- ``'skew'``: ``c = vee(0.5 (A - A^T))``, ``dc = 0.5 (tr(A) I - A) u``. ``c`` also
+  vanishes at a 180-degree error, where its Jacobian is singular; from starts more than
+  90 degrees from the target (the straight guide at train -120 deg, say) most SLSQP runs
+  end there and are rejected.
+
+Every result is checked with :func:`feedload.kinematics.rotation_vector` afterwards.
 """
 
 from __future__ import annotations
@@ -18,7 +25,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from joblib import Parallel, delayed
 from scipy.optimize import minimize
+from scipy.spatial.transform import Rotation
 
 from .kinematics import energy, forward_kinematics, pose_jacobian, rotation_vector, target_pose
 
@@ -26,6 +35,7 @@ POSE_TOL = 1e-9  # end pose tolerance, MODEL.md section 4 [m] and [rad]
 SAME_ENERGY_RTOL = 1e-9  # two results are one minimum when energies agree to this [-] ...
 SAME_JOINTS_TOL = 1e-6  # ... and no joint coordinate differs by more than this [rad] or [m]
 START_SPREAD_RAD = 0.1  # standard deviation of random start joint rotations [rad]
+ORIENTATIONS = ("quaternion", "skew")
 
 
 @dataclass
@@ -52,37 +62,64 @@ class ReferenceResult:
     message: str
 
 
-def _vee_skew(A):
-    """vee(0.5 (A - A^T)) (3,) of a 3x3 matrix."""
-    return 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
+def _qmul(a, b):
+    """Hamilton product of quaternions (w, x, y, z)."""
+    return np.array([a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+                     a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+                     a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+                     a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]])
 
 
-def pose_constraint(problem, x, target):
-    """End-pose equality constraints (6,): position error [m], then vee(skew(A)) [-].
+def _error_quaternion(problem, joints, target_R):
+    """conj(q_target) q_start prod_j qy(theta_j) qx(psi_j) qz(phi_j), (w, x, y, z)."""
+    x, y, z, w = Rotation.from_matrix(target_R.T @ problem.start_R).as_quat()
+    q = np.array([w, x, y, z])
+    for theta, psi, phi, _dz in joints:
+        q = _qmul(q, [np.cos(0.5 * theta), 0.0, np.sin(0.5 * theta), 0.0])
+        q = _qmul(q, [np.cos(0.5 * psi), np.sin(0.5 * psi), 0.0, 0.0])
+        q = _qmul(q, [np.cos(0.5 * phi), 0.0, 0.0, np.sin(0.5 * phi)])
+    return q
+
+
+def pose_constraint(problem, x, angle_rad, orientation="quaternion"):
+    """End-pose equality constraints (6,): position error [m], then orientation [-].
 
     Parameters
     ----------
     problem : feedload.equilibrium.GuideProblem
     x : array_like (4(n-1),)  Joints, raveled in (theta, psi, phi, dz) order [rad], [m]
-    target : (R_target (3, 3), r_target (3,) [m])  From :func:`kinematics.target_pose`
+    angle_rad : float  Guide angle [rad]
+    orientation : {'quaternion', 'skew'}  Orientation equations (module docstring)
     """
-    target_R, target_r = target
-    frames, centres = forward_kinematics(problem, np.reshape(x, (-1, 4)))
-    return np.concatenate([centres[-1] - target_r, _vee_skew(target_R.T @ frames[-1])])
-
-
-def pose_constraint_jacobian(problem, x, target):
-    """Exact Jacobian (6, 4(n-1)) of :func:`pose_constraint` over ``x``."""
-    target_R, _ = target
     joints = np.reshape(x, (-1, 4))
+    target_R, target_r = target_pose(problem, angle_rad)
+    frames, centres = forward_kinematics(problem, joints)
+    if orientation == "quaternion":
+        rotation = _error_quaternion(problem, joints, target_R)[1:]
+    else:
+        A = target_R.T @ frames[-1]
+        rotation = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
+    return np.concatenate([centres[-1] - target_r, rotation])
+
+
+def pose_constraint_jacobian(problem, x, angle_rad, orientation="quaternion"):
+    """Exact Jacobian (6, 4(n-1)) of :func:`pose_constraint` over ``x``."""
+    joints = np.reshape(x, (-1, 4))
+    target_R, _ = target_pose(problem, angle_rad)
     jac = pose_jacobian(problem, joints)
-    A = target_R.T @ forward_kinematics(problem, joints)[0][-1]
-    jac[3:] = 0.5 * (np.trace(A) * np.eye(3) - A) @ target_R.T @ jac[3:]
+    if orientation == "quaternion":
+        s, v = np.split(_error_quaternion(problem, joints, target_R), [1])
+        d = s[0] * np.eye(3) - np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]],
+                                         [-v[1], v[0], 0.0]])
+    else:
+        A = target_R.T @ forward_kinematics(problem, joints)[0][-1]
+        d = np.trace(A) * np.eye(3) - A
+    jac[3:] = 0.5 * d @ target_R.T @ jac[3:]
     return jac
 
 
 def slsqp_minimum(problem, angle_rad, x0=None, *, derivatives="analytic", maxiter=500,
-                  ftol=1e-14) -> ReferenceResult:
+                  ftol=1e-14, orientation="quaternion") -> ReferenceResult:
     """Minimise the elastic energy subject to the end pose with scipy SLSQP, from one start.
 
     Parameters
@@ -90,61 +127,69 @@ def slsqp_minimum(problem, angle_rad, x0=None, *, derivatives="analytic", maxite
     problem : feedload.equilibrium.GuideProblem
     angle_rad : float  Guide angle (train or elevation) [rad]
     x0 : array_like (n-1, 4) or (4(n-1),), optional  Start joints [rad], [m]; zero if None.
-        Clipped into the joint limits.
+        Clipped into the joint limits (``problem.lower``, ``problem.upper``).
     derivatives : {'analytic', 'finite-difference'}
-        'analytic' passes exact gradients of the energy and the constraints; 'finite-difference'
-        passes none, so scipy differentiates both by 2-point differences (a baseline).
+        'analytic' passes exact gradients of the energy and the constraints;
+        'finite-difference' passes none, so scipy differentiates both by 2-point
+        differences (a baseline).
     maxiter : int  SLSQP iteration limit
     ftol : float  SLSQP's precision goal on the energy [J]
+    orientation : {'quaternion', 'skew'}  Orientation equations (module docstring)
 
     Returns
     -------
     ReferenceResult
     """
     if derivatives not in ("analytic", "finite-difference"):
-        raise ValueError(f"derivatives must be 'analytic' or 'finite-difference', got {derivatives!r}")
+        raise ValueError(f"derivatives must be 'analytic' or 'finite-difference', "
+                         f"got {derivatives!r}")
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     analytic = derivatives == "analytic"
-    size = 4 * problem.n_joints
     k = np.tile(problem.stiffness, problem.n_joints)
-    lower, upper = np.tile(problem.lower, problem.n_joints), np.tile(problem.upper, problem.n_joints)
-    x0 = np.zeros(size) if x0 is None else np.clip(np.ravel(x0).astype(float), lower, upper)
-    target = target_pose(problem, angle_rad)
-    constraint = {"type": "eq", "fun": lambda x: pose_constraint(problem, x, target)}
+    lower = np.tile(problem.lower, problem.n_joints)
+    upper = np.tile(problem.upper, problem.n_joints)
+    x0 = np.zeros(k.size) if x0 is None else np.clip(np.ravel(x0).astype(float), lower, upper)
+    constraint = {"type": "eq", "fun": lambda x: pose_constraint(problem, x, angle_rad,
+                                                                 orientation)}
     if analytic:
-        constraint["jac"] = lambda x: pose_constraint_jacobian(problem, x, target)
-    finite = np.isfinite(lower) | np.isfinite(upper)
-    bounds = (list(zip(np.where(np.isfinite(lower), lower, None), np.where(np.isfinite(upper), upper, None)))
-              if finite.any() else None)
+        constraint["jac"] = lambda x: pose_constraint_jacobian(problem, x, angle_rad,
+                                                               orientation)
+    bounds = None
+    if np.isfinite(lower).any() or np.isfinite(upper).any():
+        bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+                  for lo, hi in zip(lower, upper)]
     res = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), x0,
                    jac=(lambda x: k * x) if analytic else None, method="SLSQP",
                    bounds=bounds, constraints=[constraint],
                    options={"maxiter": maxiter, "ftol": ftol})
     joints = res.x.reshape(-1, 4)
     frames, centres = forward_kinematics(problem, joints)
-    target_R, target_r = target
+    target_R, target_r = target_pose(problem, angle_rad)
     position_error = float(np.linalg.norm(centres[-1] - target_r))
     rotation_error = float(np.linalg.norm(rotation_vector(frames[-1] @ target_R.T)))
-    message = str(res.message)
-    flipped = np.trace(target_R.T @ frames[-1]) <= 1.0  # more than 90 deg off: the pi branch
+    # rotation_vector cannot tell 0 from 180 deg when the skew part is exactly 0
+    flipped = np.trace(target_R.T @ frames[-1]) <= 1.0
     holds = position_error <= POSE_TOL and rotation_error <= POSE_TOL and not flipped
+    message = str(res.message)
     if res.success and not holds:
         message = (f"end pose misses by {position_error:.3g} m, {rotation_error:.3g} rad"
-                   + (" (rotation error near 180 deg)" if flipped else ""))
+                   + (" (rotation error above 90 deg)" if flipped else ""))
     return ReferenceResult(success=bool(res.success and holds), energy_J=energy(problem, joints),
                            joints=joints, position_error_m=position_error,
                            rotation_error_rad=rotation_error, iterations=int(res.nit),
                            message=message)
 
 
-def multistart_minima(problem, angle_rad, starts=17, seed=0,
-                      derivatives="analytic") -> list[ReferenceResult]:
+def multistart_minima(problem, angle_rad, starts=17, seed=0, derivatives="analytic",
+                      orientation="quaternion", n_jobs=1) -> list[ReferenceResult]:
     """Distinct successful SLSQP results from ``starts`` starts, lowest energy first.
 
     The first start is the straight guide (all joints zero); the others draw joint rotations
     from Normal(0, 0.1 rad) with ``numpy.random.default_rng(seed)`` and start every dz at 0.
     Two results are the same minimum unless their energies differ by more than 1e-9
-    relative or a joint coordinate by more than 1e-6. The results are KKT points of the
-    energy problem; no second-order check is made.
+    relative or a joint coordinate by more than 1e-6. The results are the KKT points SLSQP
+    converged to; no second-order check is made.
 
     Parameters
     ----------
@@ -152,20 +197,23 @@ def multistart_minima(problem, angle_rad, starts=17, seed=0,
     angle_rad : float  Guide angle [rad]
     starts : int  Number of starts, the zero start included
     seed : int  Seed of the random starts
-    derivatives : {'analytic', 'finite-difference'}  As in :func:`slsqp_minimum`
+    derivatives, orientation : str  As in :func:`slsqp_minimum`
+    n_jobs : int  Worker processes (joblib); the result does not depend on it. Workers
+        run single-threaded BLAS, which SLSQP's small dense algebra is faster with.
 
     Returns
     -------
     list of ReferenceResult
     """
     rng = np.random.default_rng(seed)
-    x0 = np.zeros((starts, problem.n_joints, 4))
-    x0[1:, :, :3] = rng.normal(0.0, START_SPREAD_RAD, (max(starts - 1, 0), problem.n_joints, 3))
-    found = [r for r in (slsqp_minimum(problem, angle_rad, x, derivatives=derivatives) for x in x0)
-             if r.success]
+    x0 = np.zeros((max(starts, 1), problem.n_joints, 4))
+    x0[1:, :, :3] = rng.normal(0.0, START_SPREAD_RAD, (x0.shape[0] - 1, problem.n_joints, 3))
+    runs = Parallel(n_jobs=n_jobs)(
+        delayed(slsqp_minimum)(problem, angle_rad, x, derivatives=derivatives,
+                               orientation=orientation) for x in x0)
     kept = []
-    for result in sorted(found, key=lambda r: r.energy_J):
-        if not any(abs(result.energy_J - other.energy_J) <= SAME_ENERGY_RTOL * abs(other.energy_J)
+    for result in sorted((r for r in runs if r.success), key=lambda r: r.energy_J):
+        if not any(abs(result.energy_J - other.energy_J) <= SAME_ENERGY_RTOL * other.energy_J
                    and np.abs(result.joints - other.joints).max() <= SAME_JOINTS_TOL
                    for other in kept):
             kept.append(result)

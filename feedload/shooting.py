@@ -38,6 +38,11 @@ STALLED = 3
 
 # end pose tolerance targeted by Newton [m] and [rad]; MODEL.md requires 1e-9
 POSE_TOL = 1e-12
+# how a continuation walk ended
+WALK_DONE = 0
+WALK_FOLD = 1
+WALK_UNSTABLE = 2
+
 # step halvings in one Newton line search before the start is given up as stalled
 MAX_BACKTRACKS = 10
 
@@ -715,7 +720,8 @@ def target_pose(angle, axis_point, axis_direction, end_R, end_r, target_R, targe
 @njit(cache=True, nogil=True)
 def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, end_R, end_r,
          start_R, start_r, stiffness, lower, upper, piece_length, length_scale,
-         max_joint_step, max_halvings, out_lam, out_q, out_cert, out_iterations, out_valid):
+         max_joint_step, max_halvings, out_lam, out_q, out_cert, out_iterations, out_valid,
+         out_end, end_lam, end_q):
     """Follow one equilibrium branch by continuation from ``angles[begin]`` to ``angles[stop]``.
 
     Each grid step is tried whole, with a secant predictor, and halved when Newton fails
@@ -738,6 +744,10 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
     target_R = np.empty((3, 3))
     target_r = np.empty(3)
     last = begin
+    out_end[0] = cur_angle
+    out_end[1] = WALK_DONE
+    end_lam[:] = lam
+    end_q[:, :] = q
     if begin == stop:
         return last
     residual = np.empty(6)
@@ -786,6 +796,10 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
                 sub *= 0.5
                 halvings += 1
                 if halvings > max_halvings:
+                    out_end[0] = cur_angle
+                    out_end[1] = WALK_FOLD
+                    end_lam[:] = lam
+                    end_q[:, :] = q
                     return last
         march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper, piece_length,
               trial_q, residual, jacobian, True)
@@ -794,6 +808,7 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
             certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
                         piece_length, full)
             if full[4] < 0.5 or full[6] < 0.5:
+                out_end[1] = WALK_UNSTABLE
                 return last
             sign = new_sign
         energy = 0.0
@@ -808,6 +823,9 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
         out_iterations[i] = iterations
         out_valid[i] = True
         last = i
+        out_end[0] = cur_angle
+        end_lam[:] = lam
+        end_q[:, :] = q
     return last
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import kinematics, loads
-from .equilibrium import COORDINATES, solve_guide
+from .equilibrium import COORDINATES, solve_branches
 from .mount import GUIDES, capstan_tensions, guide_record, models_for, problems
 
 #: unit of every column that the sweep writes
@@ -44,6 +44,7 @@ class SweepResult:
     guides: dict            # name -> per-angle DataFrame
     attitudes: pd.DataFrame
     summary: dict
+    branches: pd.DataFrame = None   # every minimum at every angle, with its branch id
 
 
 def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
@@ -101,7 +102,7 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
 
 
 def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progress=None,
-              with_attitudes=True) -> SweepResult:
+              with_attitudes=True, with_folds=True) -> SweepResult:
     """Solve a mount over its train x elevation grid.
 
     Parameters
@@ -113,6 +114,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     n_jobs : int  Threads (-1: every core); results do not depend on it
     progress : callable(guide, stage, items) or None
     with_attitudes : bool  Build the per-piece attitude table
+    with_folds : bool  Locate the folds of every branch and where the guide lands
 
     Returns
     -------
@@ -123,11 +125,13 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     axes = {"train": (train or config.grid.train).values(),
             "elevation": (elevation or config.grid.elevation).values()}
     probs = problems(config)
-    frames, centres, solutions = {}, {}, {}
+    frames, centres, solutions, branches = {}, {}, {}, {}
     for name in GUIDES:
         angles = axes[config.guides[name].moves_with]
         report = None if progress is None else (lambda stage, items, n=name: progress(n, stage, items))
-        solutions[name] = solve_guide(probs[name], angles, n_jobs=n_jobs, progress=report)
+        branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs, progress=report,
+                                        folds=with_folds)
+        solutions[name] = branches[name].solutions
         frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
 
     train_deg, elevation_deg = axes["train"], axes["elevation"]
@@ -160,9 +164,66 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         loadmap["message"] = loadmap["message"].astype("category")
     attitudes = (pd.concat([attitude_frame(probs[name], solutions[name]) for name in GUIDES],
                            ignore_index=True) if with_attitudes else pd.DataFrame())
+    branch_table = pd.concat([branch_frame(config, probs[name], branches[name])
+                              for name in GUIDES], ignore_index=True)
     summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
+    summary["folds"] = [fold_record(config, probs[name], fold)
+                        for name in GUIDES for fold in branches[name].folds]
+    summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
-                       summary=summary)
+                       summary=summary, branches=branch_table)
+
+
+def guide_load(config, problem, joints):
+    """Paper-model load of one guide shape [N]: F1 + F2 for the lower guide, F2 upper."""
+    chain = config.chain
+    _, centres = kinematics.forward_kinematics(problem, joints)
+    friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
+                                          chain.friction, problem.piece_length))
+    if problem.name == "lower":
+        friction += float(loads.entry_force(chain.linear_density, chain.speed,
+                                            chain.fixed_guide_force))
+    return friction
+
+
+def branch_frame(config, problem, branches) -> pd.DataFrame:
+    """Every minimum at every angle: guide, branch id, energy, friction, load, certificate."""
+    rows = []
+    entry = 0.0
+    if problem.name == "lower":
+        chain = config.chain
+        entry = float(loads.entry_force(chain.linear_density, chain.speed,
+                                        chain.fixed_guide_force))
+    for minima in branches.minima:
+        for rank, m in enumerate(minima):
+            load = guide_load(config, problem, m.joints)
+            rows.append({
+                "guide": problem.name, "branch_id": int(m.branch_id), "angle_deg": m.angle_deg,
+                "energy_J": m.energy_J, "friction_N": load - entry, "load_N": load,
+                "lowest": rank == 0, "stable": bool(m.stable), "converged": bool(m.converged),
+                "iterations": int(m.iterations), "constraint_residual": m.constraint_residual,
+                "position_error_m": m.position_error_m,
+                "rotation_error_rad": m.rotation_error_rad,
+                "stationarity_residual": m.stationarity_residual,
+                "max_joint_deg": m.max_joint_deg,
+            })
+    return pd.DataFrame(rows)
+
+
+def fold_record(config, problem, fold) -> dict:
+    """A fold as the summary lists it: where, which branch ends, where it lands, the jump."""
+    before = guide_load(config, problem, fold.joints_before)
+    after = guide_load(config, problem, fold.joints_after) if fold.joints_after is not None \
+        else None
+    return {
+        "guide": problem.name, "angle_deg": round(fold.angle_deg, 4),
+        "moving": "up" if fold.direction > 0 else "down",
+        "branch_id": fold.branch_id, "lands_on_branch_id": fold.lands_on_branch_id,
+        "energy_released_J": None if after is None else fold.energy_released_J,
+        "load_before_N": before, "load_after_N": after,
+        "load_jump_N": None if after is None else after - before,
+        "message": fold.message,
+    }
 
 
 def _capstan_cells(config, frames, centres, pick, train_deg, shape):

@@ -1,0 +1,158 @@
+"""Energy descent on the constraint manifold: where a guide goes when its branch ends.
+
+Past a fold the guide's shape is no longer an equilibrium; it snaps, moving downhill in
+energy while its end fitting holds it, until it comes to rest in another minimum. This
+module follows that descent with a line-search SQP method whose Hessian is shifted to be
+positive definite on the constraints' tangent space (so every step goes downhill) and
+which steps along directions of negative curvature when it meets them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import shooting
+
+
+@dataclass
+class DescentResult:
+    """A minimum reached by descent.
+
+    Attributes
+    ----------
+    success : bool  Converged to a certified minimum
+    joints : ndarray (n-1, 4)  theta, psi, phi [rad], dz [m]
+    wrench : ndarray (6,)  End wrench on the guide, force [N] then moment [N m]
+    energy_J : float  Elastic energy [J]
+    iterations : int
+    message : str
+    """
+
+    success: bool
+    joints: np.ndarray
+    wrench: np.ndarray
+    energy_J: float
+    iterations: int
+    message: str
+
+
+def _state(problem, q, target_R, target_r):
+    """Constraint residual (6,), Jacobian (6, N) and the screws of the chain at ``q``."""
+    n = problem.n_pieces
+    N = 4 * problem.n_joints
+    frames = np.empty((n, 3, 3))
+    centres = np.empty((n, 3))
+    shooting.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
+                                frames, centres)
+    axes = np.empty((N, 3))
+    pivots = np.empty((N, 3))
+    is_rotation = np.empty(N, dtype=np.bool_)
+    shooting.joint_screws(q, frames, centres, axes, pivots, is_rotation)
+    jac = np.empty((6, N))
+    shooting.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
+    residual = np.concatenate([centres[-1] - target_r,
+                               shooting.rotation_vector(frames[-1] @ target_R.T)])
+    return residual, jac, (axes, pivots, is_rotation, centres[-1].copy())
+
+
+def _project(problem, q, target_R, target_r, iterations=20):
+    """Nearest shape (Gauss-Newton, minimum-norm steps) that holds the end pose, or None."""
+    for _ in range(iterations):
+        residual, jac, _ = _state(problem, q, target_R, target_r)
+        if np.abs(residual).max() <= 1e-13:
+            return q
+        q = q - np.linalg.lstsq(jac, residual, rcond=None)[0].reshape(q.shape)
+    residual, _, _ = _state(problem, q, target_R, target_r)
+    return q if np.abs(residual).max() <= 1e-11 else None
+
+
+def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
+    """Follow the energy downhill from ``joints`` with the end held at ``angle_rad``.
+
+    Each iteration takes a Newton step on the energy within the constraint manifold (the
+    reduced Hessian shifted to be positive definite, plus a step along negative curvature
+    where there is some), projects back onto the manifold and accepts only a decrease.
+
+    Parameters
+    ----------
+    problem : feedload.equilibrium.GuideProblem  (joint limits are not applied here)
+    angle_rad : float  Guide angle [rad]
+    joints : array_like (n-1, 4)  Starting shape, need not satisfy the end pose
+    """
+    target_R, target_r = problem.targets([angle_rad])
+    target_R, target_r = target_R[0], target_r[0]
+    k = np.tile(problem.stiffness, problem.n_joints).reshape(-1, 4)
+    N = k.size
+    q = _project(problem, np.array(joints, dtype=float).reshape(-1, 4), target_R, target_r)
+    if q is None:
+        return DescentResult(False, np.asarray(joints), np.zeros(6), float("nan"), 0,
+                             "the start shape cannot be brought onto the end pose")
+    energy = 0.5 * float(np.sum(k * q**2))
+    lam = np.zeros(6)
+    for iteration in range(max_iterations):
+        residual, jac, screws = _state(problem, q, target_R, target_r)
+        grad = (k * q).ravel()
+        lam = np.linalg.lstsq(jac.T, grad, rcond=None)[0]
+        hess = np.empty((N, N))
+        shooting.lagrangian_hessian(*screws, lam, k.ravel(), hess)
+        hess = 0.5 * (hess + hess.T)
+        Z = shooting.null_space_basis(jac)
+        reduced = Z.T @ hess @ Z
+        reduced = 0.5 * (reduced + reduced.T)
+        reduced_grad = Z.T @ grad
+        scale = max(np.abs(reduced).sum(axis=1).max(), 1e-12)  # Gershgorin bound
+        if shooting._cholesky_is_pd(reduced):
+            # in a convex basin: Newton on the end wrench finishes it quadratically
+            finished = _finish(problem, angle_rad, q, lam, iteration)
+            if finished.success:
+                return finished
+            tangent = -np.linalg.solve(reduced + 1e-8 * scale * np.eye(len(reduced)),
+                                       reduced_grad)
+        else:
+            eigenvalues, vectors = np.linalg.eigh(reduced)
+            lowest, along = eigenvalues[0], vectors[:, 0]
+            shift = 1e-4 * scale - lowest
+            tangent = -np.linalg.solve(reduced + shift * np.eye(len(reduced)), reduced_grad)
+            if lowest < 0:
+                # negative curvature: move along it too, downhill
+                if along @ reduced_grad > 0:
+                    along = -along
+                tangent = tangent + 0.1 * along / max(np.abs(Z @ along).max(), 1e-300)
+        step = (Z @ tangent).reshape(q.shape)
+        alpha = 1.0
+        accepted = False
+        for _ in range(40):
+            trial = _project(problem, q + alpha * step, target_R, target_r)
+            if trial is not None:
+                trial_energy = 0.5 * float(np.sum(k * trial**2))
+                if trial_energy < energy:
+                    accepted = True
+                    break
+            alpha *= 0.5
+        if not accepted:
+            return _finish(problem, angle_rad, q, lam, iteration)
+        q, energy = trial, trial_energy
+    return DescentResult(False, q, lam, energy, max_iterations, "descent did not converge")
+
+
+def _finish(problem, angle_rad, q, lam, iterations) -> DescentResult:
+    """Polish into an exact equilibrium with Newton on the wrench, then certify."""
+    target_R, target_r = problem.targets([angle_rad])
+    wrench = np.empty(6)
+    joints = np.empty_like(q)
+    status, _ = shooting.newton_one(lam, problem.start_R, problem.start_r, target_R[0],
+                                    target_r[0], problem.stiffness, problem.lower, problem.upper,
+                                    problem.piece_length, problem.length, 30, wrench, joints)
+    if status != shooting.CONVERGED or np.abs(joints - q).max() > 1e-2:
+        return DescentResult(False, q, lam, float("nan"), iterations,
+                             "descent ended but Newton could not polish it")
+    cert = np.empty(8)
+    shooting.certify_one(joints, wrench, problem.start_R, problem.start_r, target_R[0],
+                         target_r[0], problem.stiffness, problem.lower, problem.upper,
+                         problem.piece_length, cert)
+    if cert[4] < 0.5:
+        return DescentResult(False, joints, wrench, float(cert[0]), iterations,
+                             "descent ended on a point that is not a minimum")
+    return DescentResult(True, joints, wrench, float(cert[0]), iterations, "")

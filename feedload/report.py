@@ -1,0 +1,341 @@
+"""``report.html``: one self-contained file for a design review of a sweep.
+
+It holds the config, the summary (load extremes and where they occur, failed points,
+bistable ranges, folds), every picture of ``DIR/plots/`` embedded as base64 PNG, and tables
+of the per-guide results. It uses no network, no script and no external file: any browser
+opens it from disk.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime
+import html
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .plots import GUIDES, attitude_name, guide_plot_name, make_plots, max_direction, read_sweep
+
+#: most rows of a per-guide table shown in full; longer tables show every k-th row plus
+#: every failed angle and the extremes (the Parquet files hold them all)
+TABLE_ROWS = 400
+
+TABLE_COLUMNS = [
+    ("angle_deg", "angle [deg]", "{:g}"), ("ok", "ok", None),
+    ("load_N", "load [N]", "{:.4f}"), ("friction_N", "friction F2 [N]", "{:.4f}"),
+    ("energy_J", "energy [J]", "{:.5g}"), ("n_minima", "minima", "{:d}"),
+    ("energy_gap_J", "gap to next [J]", "{:.4g}"), ("max_joint_deg", "max joint [deg]", "{:.3g}"),
+    ("reaction_force_x_N", "F<sub>x</sub> [N]", "{:.2f}"),
+    ("reaction_force_y_N", "F<sub>y</sub> [N]", "{:.2f}"),
+    ("reaction_force_z_N", "F<sub>z</sub> [N]", "{:.2f}"),
+    ("reaction_moment_x_Nm", "M<sub>x</sub> [N m]", "{:.2f}"),
+    ("reaction_moment_y_Nm", "M<sub>y</sub> [N m]", "{:.2f}"),
+    ("reaction_moment_z_Nm", "M<sub>z</sub> [N m]", "{:.2f}"),
+    ("iterations", "Newton it.", "{:d}"), ("message", "message", None),
+]
+
+CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Helvetica, Arial, sans-serif;
+       margin: 0 auto; max-width: 1180px; padding: 1.2em 2em 3em; color: #1d1d1f; }
+h1 { font-size: 1.7em; margin-bottom: 0.2em; }
+h2 { border-bottom: 2px solid #21918c; padding-bottom: 0.15em; margin-top: 1.8em; }
+h3 { margin-top: 1.3em; }
+.meta { color: #555; margin-top: 0; }
+table { border-collapse: collapse; margin: 0.6em 0 1em; font-size: 0.88em; }
+th, td { border: 1px solid #d0d0d0; padding: 0.22em 0.55em; text-align: right; }
+th { background: #eef5f4; position: sticky; top: 0; }
+td.text, th.text { text-align: left; }
+tr.failed td { background: #fde0dc; }
+tr.extreme td { background: #fff4cc; }
+table.summary th { text-align: left; background: #f5f5f5; position: static; }
+table.summary td { text-align: left; }
+.scroll { max-height: 34em; overflow: auto; border: 1px solid #d0d0d0; display: inline-block; }
+.scroll table { margin: 0; }
+figure { margin: 1em 0 2em; }
+figure img { max-width: 100%; height: auto; border: 1px solid #e3e3e3; }
+figcaption { color: #444; font-size: 0.92em; margin-top: 0.3em; }
+pre { background: #f6f8fa; border: 1px solid #ddd; padding: 0.8em; overflow: auto;
+      font-size: 0.85em; }
+.bad { color: #b2182b; font-weight: bold; }
+.good { color: #1a7f37; font-weight: bold; }
+.note { color: #555; font-size: 0.9em; }
+"""
+
+
+def _e(value) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _png_data_uri(path) -> str:
+    return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
+
+
+def _cell(value, spec) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "<span class='bad'>no</span>"
+    if spec is None:
+        return _e(value)
+    try:
+        if spec == "{:d}":
+            return spec.format(int(value))
+        return spec.format(float(value))
+    except (TypeError, ValueError):
+        return _e(value)
+
+
+def _fresh_plots(directory, data) -> bool:
+    """True when the standard pictures exist and are not older than the sweep's files."""
+    plots = Path(directory) / "plots"
+    names = ["loadmap.png"] + [guide_plot_name(data, name) for name in GUIDES]
+    extreme = max_direction(data)
+    if extreme is not None and data.config is not None:
+        names.append(attitude_name(extreme[0], extreme[1]))
+    stamp = (Path(directory) / "loadmap.parquet").stat().st_mtime
+    return all((plots / n).is_file() and (plots / n).stat().st_mtime >= stamp for n in names)
+
+
+def _summary_rows(data) -> list[tuple[str, str]]:
+    summary, loadmap = data.summary, data.loadmap
+    train = np.unique(loadmap["train_deg"].to_numpy(dtype=float))
+    elevation = np.unique(loadmap["elevation_deg"].to_numpy(dtype=float))
+
+    def axis_text(values):
+        if values.size == 1:
+            return f"{values[0]:g} deg (single angle)"
+        return (f"{values[0]:g} .. {values[-1]:g} deg, step {np.min(np.diff(values)):g} deg "
+                f"({values.size} angles)")
+
+    rows = [("load model", _e(data.model or "?")),
+            ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),
+            ("train", axis_text(train)), ("elevation", axis_text(elevation))]
+    solves = summary.get("attitude_solves")
+    if solves:
+        rows.append(("attitude solves",
+                     f"{solves.get('lower')} lower + {solves.get('upper')} upper"))
+    if "wall_time_s" in summary:
+        rows.append(("wall time", f"{summary['wall_time_s']:.2f} s (solve and combine)"))
+    for key, word in (("max", "largest"), ("min", "smallest")):
+        extreme = summary.get(f"{key}_total_load")
+        if extreme:
+            where = (f"at train {extreme['train_deg']:g} deg, "
+                     f"elevation {extreme['elevation_deg']:g} deg")
+            rows.append((f"{word} total load", f"<b>{extreme['load_N']:.4f} N</b> {where}"))
+    for name in GUIDES:
+        frame = data.guides[name]
+        good = frame[frame["ok"].astype(bool)]
+        if len(good):
+            hi = good.loc[good["load_N"].idxmax()]
+            lo = good.loc[good["load_N"].idxmin()]
+            axis = data.moves_with(name)
+            span = (f"{lo['load_N']:.4f} N ({axis} {lo['angle_deg']:g} deg) .. "
+                    f"{hi['load_N']:.4f} N ({axis} {hi['angle_deg']:g} deg)")
+            rows.append((f"{name} guide load", span))
+        for column, label, unit in (("reaction_force", "end-fitting force", "N"),
+                                    ("reaction_moment", "end-fitting moment", "N m")):
+            suffix = "_Nm" if column == "reaction_moment" else "_N"
+            columns = [f"{column}_{a}{suffix}" for a in "xyz"]
+            if len(good) and all(c in good for c in columns):
+                size = np.linalg.norm(good[columns].to_numpy(dtype=float), axis=1)
+                at = good["angle_deg"].to_numpy(dtype=float)[int(np.argmax(size))]
+                rows.append((f"{name} guide largest {label}",
+                             f"{size.max():.2f} {unit} at {data.moves_with(name)} {at:g} deg"))
+    failed = int(summary.get("failed_cells", int((~loadmap["ok"].astype(bool)).sum())))
+    rows.append(("failed cells", f"<span class='{'bad' if failed else 'good'}'>{failed}</span>"))
+    bistable = summary.get("bistable_angles")
+    if bistable:
+        rows.append(("angles with more than one minimum",
+                     ", ".join(f"{name} {bistable.get(name, 0)} of "
+                               f"{len(data.guides[name])}" for name in GUIDES)))
+    ranges = summary.get("bistable_ranges")
+    if ranges is not None:
+        for name in GUIDES:
+            spans = ranges.get(name) or []
+            text = ", ".join(f"{a:g} .. {b:g}" for a, b in spans) or "none"
+            rows.append((f"{name} guide bistable ranges [deg]", _e(text)))
+    folds = summary.get("folds")
+    if folds is not None:
+        rows.append(("folds", f"{len(folds)} (table below)" if folds else "none"))
+    return rows
+
+
+def _folds_table(folds) -> str:
+    if not folds:
+        return ""
+    head = ("<tr><th class='text'>guide</th><th>angle [deg]</th><th>branch</th>"
+            "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th></tr>")
+    body = []
+    for fold in folds:
+        body.append("<tr>" + "".join([
+            f"<td class='text'>{_e(fold.get('guide', ''))}</td>",
+            f"<td>{_cell(fold.get('angle_deg'), '{:.3f}')}</td>",
+            f"<td>{_cell(fold.get('branch_id'), '{:d}')}</td>",
+            f"<td>{_cell(fold.get('lands_on_branch_id'), '{:d}')}</td>",
+            f"<td>{_cell(fold.get('energy_released_J'), '{:.4g}')}</td>",
+            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>"]) + "</tr>")
+    return ("<h3>Folds</h3><p class='note'>Where a branch of minima ends as the angle moves on "
+            "and the guide jumps to another branch.</p>"
+            f"<div class='scroll'><table>{head}{''.join(body)}</table></div>")
+
+
+def _failed_list(summary) -> str:
+    points = summary.get("failed_points") or []
+    if not points:
+        return ""
+    items = "".join(f"<li>{_e(p.get('guide'))} guide at {p.get('angle_deg'):g} deg: "
+                    f"{_e(p.get('message'))}</li>" for p in points[:200])
+    more = (f"<li>... {len(points) - 200} more in summary.json</li>"
+            if len(points) > 200 else "")
+    return f"<h3>Failed points</h3><ul>{items}{more}</ul>"
+
+
+def _guide_table(data, name) -> str:
+    frame = data.guides[name].sort_values("angle_deg").reset_index(drop=True)
+    ok = frame["ok"].astype(bool).to_numpy()
+    extremes = set()
+    if ok.any():
+        loads = pd.to_numeric(frame["load_N"], errors="coerce")
+        extremes = {int(loads.idxmax()), int(loads.idxmin())}
+    shown = np.arange(len(frame))
+    note = f"all {len(frame)} angles"
+    if len(frame) > TABLE_ROWS:
+        stride = math.ceil(len(frame) / TABLE_ROWS)
+        keep = np.zeros(len(frame), dtype=bool)
+        keep[::stride] = True
+        keep[-1] = True
+        keep[~ok] = True
+        keep[list(extremes)] = True
+        shown = np.flatnonzero(keep)
+        note = (f"{shown.size} of {len(frame)} angles: every {stride}th, every failed angle "
+                f"and the extremes; {name}.parquet holds them all")
+    columns = [(c, label, spec) for c, label, spec in TABLE_COLUMNS if c in frame]
+    head = "".join(f"<th class='{'text' if c == 'message' else ''}'>{label}</th>"
+                   for c, label, _ in columns)
+    records = frame.to_dict("records")
+    body = []
+    for i in shown:
+        record = records[i]
+        css = "failed" if not ok[i] else ("extreme" if i in extremes else "")
+        cells = "".join(
+            f"<td class='{'text' if c == 'message' else ''}'>{_cell(record.get(c), spec)}</td>"
+            for c, _, spec in columns)
+        body.append(f"<tr class='{css}'>{cells}</tr>")
+    axis = data.moves_with(name)
+    return (f"<h3>{name.capitalize()} guide, against {axis}</h3>"
+            f"<p class='note'>{_e(note)}. Reaction: force and moment (about the end piece's "
+            "centre) that the guide puts on its end fitting, "
+            f"{'ship' if name == 'lower' else 'turret'} frame. Highlighted: largest and "
+            "smallest load; red: failed.</p>"
+            f"<div class='scroll'><table><tr>{head}</tr>{''.join(body)}</table></div>")
+
+
+def _figures(data, directory) -> str:
+    plots = Path(directory) / "plots"
+    stamp = (Path(directory) / "loadmap.parquet").stat().st_mtime
+    captions = {
+        "loadmap.png": "Total load over the train x elevation grid: colour and labelled "
+                       "contour lines in N, the largest load starred, failed cells hatched.",
+    }
+    for name in GUIDES:
+        captions[guide_plot_name(data, name)] = (
+            f"{name.capitalize()} guide: load and elastic energy of the reported (lowest) "
+            f"minimum against {data.moves_with(name)}, with every other minimum or branch the "
+            "sweep found, bistable ranges and folds where known.")
+    order = list(captions)
+    attitudes = sorted(p.name for p in plots.glob("attitude_T*_E*.png")
+                       if p.stat().st_mtime >= stamp)
+    extreme = max_direction(data)
+    first = attitude_name(extreme[0], extreme[1]) if extreme else None
+    if first in attitudes:
+        attitudes.remove(first)
+        attitudes.insert(0, first)
+    parts = []
+    for file_name in order + attitudes:
+        path = plots / file_name
+        if not path.is_file():
+            continue
+        caption = captions.get(file_name)
+        if caption is None:
+            label = file_name[len("attitude_"):-len(".png")].replace("T", "train ", 1) \
+                .replace("_E", " deg, elevation ", 1) + " deg"
+            caption = (f"Attitude of both guides at {label} (ship frame, equal axis scales)"
+                       + (": the direction of the largest total load." if file_name == first
+                          else "."))
+        parts.append(f"<figure><img alt='{_e(file_name)}' src='{_png_data_uri(path)}'>"
+                     f"<figcaption>{_e(caption)}</figcaption></figure>")
+    return "".join(parts) or "<p>No pictures.</p>"
+
+
+def render_report(directory, data=None) -> str:
+    """The report of the sweep in ``directory`` as HTML text (pictures must exist)."""
+    data = data or read_sweep(directory)
+    directory = Path(directory)
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    version = data.metadata.get("feedload_version", "?")
+    summary_rows = "".join(f"<tr><th>{_e(k)}</th><td>{v}</td></tr>"
+                           for k, v in _summary_rows(data))
+    config_text = data.metadata.get("config") or "(not recorded)"
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>feedload report: {_e(directory.resolve().name)}</title>
+<style>{CSS}</style>
+</head>
+<body>
+<h1>Feed load design review</h1>
+<p class="meta">Sweep in <code>{_e(directory.resolve())}</code>; results by feedload
+{_e(version)}, load model <b>{_e(data.model or '?')}</b>; report written {_e(now)} by feedload
+{_e(__version__)}.</p>
+<h2>Summary</h2>
+<table class="summary">{summary_rows}</table>
+{_failed_list(data.summary)}
+{_folds_table(data.summary.get("folds"))}
+<h2>Pictures</h2>
+{_figures(data, directory)}
+<h2>Per-guide results</h2>
+{''.join(_guide_table(data, name) for name in GUIDES)}
+<h2>Config</h2>
+<p class="note">The mount config the sweep ran with, as recorded in its Parquet metadata.</p>
+<pre>{_e(config_text)}</pre>
+</body>
+</html>
+"""
+
+
+def write_report(directory, at=(), n_jobs=1) -> Path:
+    """Write ``directory/report.html``, drawing the pictures first when missing or stale.
+
+    Parameters
+    ----------
+    directory : path  Written by ``feedload sweep``
+    at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
+    n_jobs : int  Threads for a direction that must be solved afresh
+    """
+    directory = Path(directory)
+    data = read_sweep(directory)
+    at = list(at)
+    if at or not _fresh_plots(directory, data):
+        make_plots(directory, at=at, n_jobs=n_jobs, data=data)
+    text = render_report(directory, data=data)
+    path = directory / "report.html"
+    handle, name = tempfile.mkstemp(prefix=".report.html.", suffix=".part", dir=directory)
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(name, 0o666 & ~umask)
+        os.replace(name, path)
+    finally:
+        if os.path.exists(name):
+            os.unlink(name)
+    return path
