@@ -44,6 +44,7 @@ class BaselineResult:
     seconds: float
     message: str = ""
     function_evaluations: int = 0
+    cpu: float = float("nan")  # CPU time of this process [s], filled in by bench.py
 
     @property
     def residual(self) -> float:

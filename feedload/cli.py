@@ -310,7 +310,16 @@ at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
 @at_option
 @jobs_option
 def plot(directory, at, jobs):
-    """Draw the pictures of a sweep into DIR/plots/ (no re-solve)."""
+    """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
+    study.parquet): DIR/study-max_total_load_N.png."""
+    if (Path(directory) / "study.parquet").exists() and not at:
+        from .study import StudyError, plot_study
+        try:
+            written = plot_study(directory)
+        except StudyError as err:
+            raise click.UsageError(str(err)) from None
+        click.echo("wrote " + " ".join(str(p) for p in written))
+        return
     _draw(Path(directory), at, _jobs(jobs), report=False)
 
 
@@ -321,6 +330,88 @@ def plot(directory, at, jobs):
 def report(directory, at, jobs):
     """Write DIR/report.html: one self-contained file for a design review."""
     _draw(Path(directory), at, _jobs(jobs), report=True)
+
+
+def _waypoints(value, option):
+    if value is None:
+        return None
+    try:
+        points = [float(part) for part in value.split(":")]
+    except ValueError:
+        raise click.BadParameter(f"expected waypoints A:B[:C...] in degrees, got {value!r}",
+                                 param_hint=option) from None
+    if not all(np.isfinite(points)):
+        raise click.BadParameter("waypoints must be finite", param_hint=option)
+    return points
+
+
+@main.command()
+@config_option
+@click.option("--train", "train_points", default=None, metavar="A:B[:C...]",
+              help="Train waypoints [deg] of a straight slew (A alone: held).")
+@click.option("--elev", "elev_points", default=None, metavar="C:D[:E...]",
+              help="Elevation waypoints [deg] of a straight slew (C alone: held).")
+@click.option("--steps", type=int, default=181, show_default=True,
+              help="Points per slew leg, both ends included.")
+@click.option("--trajectory", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="CSV with columns time_s, train_deg, elevation_deg instead of a slew.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="path.parquet",
+              show_default=True, help="Output table (.parquet or .csv).")
+@model_option
+@jobs_option
+def path(config_path, train_points, elev_points, steps, trajectory, output, model, jobs):
+    """Loads along a slew, each guide following its branch and snapping at folds."""
+    import pandas as pd
+
+    from .io import file_metadata, write_table
+    from .path import run_path, slew
+    from .sweep import UNITS
+    if Path(output).suffix.lower() not in (".parquet", ".csv"):
+        raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
+    if trajectory is not None:
+        if train_points is not None or elev_points is not None:
+            raise click.UsageError("give either --trajectory or --train/--elev, not both")
+        try:
+            points = pd.read_csv(trajectory)
+        except Exception as err:  # pandas raises many kinds for a bad CSV
+            raise click.BadParameter(f"cannot read CSV: {err}", param_hint="--trajectory") \
+                from None
+        missing = {"time_s", "train_deg", "elevation_deg"} - set(points.columns)
+        if missing:
+            raise click.BadParameter(f"missing columns: {', '.join(sorted(missing))}",
+                                     param_hint="--trajectory")
+        try:
+            points = points[["time_s", "train_deg", "elevation_deg"]].astype(float)
+        except ValueError:
+            raise click.BadParameter("time_s, train_deg, elevation_deg must be numbers",
+                                     param_hint="--trajectory") from None
+        if len(points) < 1 or not np.isfinite(points.to_numpy()).all():
+            raise click.BadParameter("needs at least one row of finite numbers",
+                                     param_hint="--trajectory")
+    else:
+        if train_points is None or elev_points is None:
+            raise click.UsageError("give --train and --elev waypoints, or --trajectory")
+        if steps < 2:
+            raise click.BadParameter(f"must be >= 2, got {steps}", param_hint="--steps")
+        legs_train = _waypoints(train_points, "--train")
+        legs_elev = _waypoints(elev_points, "--elev")
+        if len(legs_train) > 1 and len(legs_elev) > 1 and len(legs_train) != len(legs_elev):
+            raise click.BadParameter("needs as many waypoints as --train (or just one)",
+                                     param_hint="--elev")
+        points = slew(legs_train, legs_elev, steps)
+    config = _load(config_path)
+    table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
+    model_name = "both" if model == "both" else (model or config.load_model)
+    write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
+    snaps = table[table["snap"]]
+    click.echo(f"{len(table)} points; snaps at {len(snaps)}; wrote {output}")
+    for row in snaps.itertuples():
+        which = [g for g in ("lower", "upper") if getattr(row, f"{g}_snap")]
+        click.echo(f"  snap ({', '.join(which)} guide) reaching train {row.train_deg:g} deg, "
+                   f"elevation {row.elevation_deg:g} deg: total load {row.total_load_N:.3f} N")
+    if not table["ok"].all():
+        click.echo(f"failed points: {(~table['ok']).sum()}", err=True)
+        sys.exit(1)
 
 
 @main.command()

@@ -165,15 +165,18 @@ class GuideSolution:
 def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     """Deterministic start wrenches (count, 6), force [N] then moment [N m].
 
-    The scale is what bends every joint by about 0.1 rad, spread over a factor of 3
-    each way; the first start is the zero wrench.
+    Scales from the guide's bending rigidity EI = k l and length L, so that they stay
+    the same as the pieces are refined: moments ~ 4 EI / L (a bend of a few radians over
+    the guide), forces ~ 20 EI / L^2 (the order of the clamped buckling load 4 pi^2 EI / L^2),
+    each spread over a factor of 3 either way. The first start is the zero wrench.
     """
     rng = np.random.default_rng(SEED)
-    moment_scale = 0.1 * float(np.mean(problem.stiffness[:3]))
-    force_scale = moment_scale / (0.5 * problem.length)
+    rigidity = float(np.mean(problem.stiffness[:3])) * problem.piece_length
+    moment_scale = 4.0 * rigidity / problem.length
+    force_scale = 20.0 * rigidity / problem.length**2
     spread = np.array([1.0, 3.0, 1.0 / 3.0])[np.arange(count) % 3][:, None]
-    seeds = np.hstack([rng.normal(0.0, force_scale, (count, 3)),
-                       rng.normal(0.0, moment_scale, (count, 3))]) * spread
+    draws = rng.normal(0.0, 1.0, (count, 6))  # row i is the same for any count
+    seeds = draws * np.array([force_scale] * 3 + [moment_scale] * 3) * spread
     seeds[0] = 0.0
     return seeds
 
@@ -252,7 +255,8 @@ def anchor_angles(angles_deg, spacing_deg):
     approached by continuation from both sides.
     """
     lo, hi = float(np.min(angles_deg)), float(np.max(angles_deg))
-    lattice = spacing_deg * np.arange(np.floor(lo / spacing_deg), np.ceil(hi / spacing_deg) + 1)
+    first = np.floor(lo / spacing_deg - 1e-9)   # strictly below lo, even when lo is on it
+    lattice = spacing_deg * np.arange(first, np.ceil(hi / spacing_deg + 1e-9) + 1)
     return np.unique(np.round(np.concatenate([[lo, hi], lattice]), 10))
 
 
@@ -374,7 +378,8 @@ def solve_guide(problem: GuideProblem, angles_deg, **options) -> list[GuideSolut
 
 def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
                    anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
-                   n_jobs: int = 1, progress=None, folds: bool = True) -> GuideBranches:
+                   n_jobs: int = 1, progress=None, folds: bool = True,
+                   search_range_deg=None) -> GuideBranches:
     """Every minimum a guide has at each angle, its branches and folds, and the lowest.
 
     Parameters
@@ -395,13 +400,19 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     folds : bool
         Locate folds and the minimum the guide lands on past each (costs one descent
         per fold).
+    search_range_deg : (float, float) or None
+        Range [deg] over which to search and continue minima even where no answer is
+        requested: a single angle is then solved as robustly as within a sweep of that
+        range (minima found anywhere in it are followed to the angle).
 
     Returns
     -------
     GuideBranches
     """
     requested = np.round(np.asarray(angles_deg, dtype=float).ravel(), 10)
-    anchors = anchor_angles(requested, anchor_spacing_deg)
+    span = requested if search_range_deg is None else np.concatenate(
+        [requested, np.asarray(search_range_deg, dtype=float)])
+    anchors = anchor_angles(span, anchor_spacing_deg)
     grid_deg = np.unique(np.concatenate([requested, anchors]))
     grid = np.radians(grid_deg)
     anchor_index = np.searchsorted(grid_deg, anchors)

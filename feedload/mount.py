@@ -35,14 +35,22 @@ def guide_angle(config, name, train_deg, elevation_deg):
     return train_deg if config.guides[name].moves_with == "train" else elevation_deg
 
 
-#: Newton starts per anchor when one direction is solved (a sweep uses the solver's default
-#: and leans on continuation between angles instead)
-POINT_SEEDS = 192
+#: Newton starts per anchor when one direction is solved
+POINT_SEEDS = 96
+
+
+def search_range(config, name):
+    """Angle range [deg] over which minima are searched for one direction of a guide:
+    the config's grid for the guide's axis, so that a point finds what a sweep finds."""
+    axis = config.grid.train if config.guides[name].moves_with == "train" \
+        else config.grid.elevation
+    return (axis.start, axis.stop)
 
 
 def solve_guide_at(config, name, angle_deg, n_jobs=1) -> GuideSolution:
     """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg]."""
-    return solve_guide(problems(config)[name], [angle_deg], seeds=POINT_SEEDS, n_jobs=n_jobs)[0]
+    return solve_guide(problems(config)[name], [angle_deg], seeds=POINT_SEEDS, n_jobs=n_jobs,
+                       search_range_deg=search_range(config, name))[0]
 
 
 def models_for(config, model=None):
@@ -142,7 +150,8 @@ def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
     out = {}
     for name in GUIDES:
         found = solve_branches(probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
-                               seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False)
+                               seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False,
+                               search_range_deg=search_range(config, name))
         solution = found.solutions[0]
         solution.all_minima = found.minima[0]
         out[name] = (probs[name], solution)

@@ -464,7 +464,9 @@ def plot_guide(data: SweepData, name, path) -> Path:
     if data.branches is not None and len(data.branches) and "guide" in data.branches:
         branches = data.branches[data.branches["guide"] == name]
         branches = branches if len(branches) else None
-    folds = [f for f in data.summary.get("folds", []) or [] if f.get("guide") == name]
+    # folds keep their number in summary.json's list (the report's fold table uses it too)
+    folds = [(number, f) for number, f in enumerate(data.summary.get("folds") or [], start=1)
+             if f.get("guide") == name]
     ranges = (data.summary.get("bistable_ranges") or {}).get(name) or []
 
     for ax in (ax_load, ax_energy):
@@ -472,7 +474,7 @@ def plot_guide(data: SweepData, name, path) -> Path:
             half = 0.5 * (np.min(np.diff(angle)) if angle.size > 1 else 1.0)
             ax.axvspan(a - half, b + half, color="#fdd49e", alpha=0.35, lw=0, zorder=0)
     if branches is not None:
-        _draw_branches(ax_load, ax_energy, branches)
+        _draw_branches(ax_load, ax_energy, branches, with_markers=marker is not None)
     elif "minima_J" in frame:
         # the other minima the sweep found (energies only: their loads are not stored)
         xs, ys = [], []
@@ -527,7 +529,7 @@ def plot_guide(data: SweepData, name, path) -> Path:
     return _save(fig, path)
 
 
-def _draw_branches(ax_load, ax_energy, branches):
+def _draw_branches(ax_load, ax_energy, branches, with_markers=False):
     """Every branch of minima: stable parts solid, unstable parts dashed."""
     colours = plt.get_cmap("tab10")
     ids = sorted(branches["branch_id"].dropna().unique())
@@ -544,7 +546,7 @@ def _draw_branches(ax_load, ax_energy, branches):
             values = pd.to_numeric(rows[column], errors="coerce").to_numpy(dtype=float)
             solid = np.where(stable, values, np.nan)
             dashed = np.where(~stable, values, np.nan)
-            marker = "." if a.size <= MARKER_LIMIT else None
+            marker = "." if with_markers else None
             ax.plot(a, solid, color=colour, lw=1.3, marker=marker, zorder=3, label=label)
             if (~stable).any():
                 ax.plot(a, dashed, color=colour, lw=1.1, ls="--", zorder=3)
@@ -565,29 +567,34 @@ def _draw_folds(ax_load, ax_energy, folds, branches, angle, load, energy):
             return float(np.interp(at, angle[finite], fallback[finite]))
         return np.nan
 
-    for k, fold in enumerate(folds):
+    for k, (number, fold) in enumerate(folds):
         at = float(fold["angle_deg"])
         branch_id = fold.get("branch_id")
         for ax, column, fallback in ((ax_load, "load_N", load),
                                      (ax_energy, "energy_J", energy)):
-            ax.axvline(at, color="#7b3294", lw=0.8, ls=":", zorder=2)
+            ax.axvline(at, color="#7b3294", lw=0.7, ls=":", alpha=0.7, zorder=2)
             y = on_branch(branch_id, column, at, fallback)
             ax.plot([at], [y], marker="X", ms=9, mfc="#7b3294", mec="white", ls="none",
-                    zorder=6, label="fold" if k == 0 else None)
-        if k < 6:
-            released = fold.get("energy_released_J")
-            jump = fold.get("load_jump_N")
-            text = f"fold {at:g}°"
+                    zorder=6, label="fold (numbered as in report.html)" if k == 0 else None)
+        # the fold's number beside its marker; the jump in words when there are only a few
+        text = f"{number}"
+        if len(folds) <= 3:
+            released, jump = fold.get("energy_released_J"), fold.get("load_jump_N")
+            text = f"fold {number}: {at:g}°"
             if released is not None:
                 text += f"\nΔE {released:.3g} J"
             if jump is not None:
                 text += f", ΔF {jump:+.3g} N"
-            y = on_branch(branch_id, "energy_J", at, energy)
-            ax_energy.annotate(text, xy=(at, y), xytext=(6, 8 + 24 * (k % 3)),
-                               textcoords="offset points", fontsize=8, color="#7b3294",
-                               va="bottom", zorder=7,
-                               bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none",
-                                     "alpha": 0.8})
+        y = on_branch(branch_id, "energy_J", at, energy)
+        finite = angle[np.isfinite(angle)]
+        right = finite.size > 1 and at > finite.max() - 0.25 * np.ptp(finite)
+        note = ax_energy.annotate(text, xy=(at, y), xytext=(-5 if right else 5, 7 + 11 * (k % 2)),
+                                  textcoords="offset points", fontsize=8.5, color="#7b3294",
+                                  fontweight="bold", va="bottom", zorder=7,
+                                  ha="right" if right else "left",
+                                  bbox={"boxstyle": "round,pad=0.15", "fc": "white",
+                                        "ec": "none", "alpha": 0.75})
+        note.set_in_layout(False)
 
 
 # ----------------------------------------------------------------------------- attitude

@@ -13,9 +13,9 @@ velocity ``w`` of the end piece, ``dA = [u]x A`` where ``u = R_target^T w``. Two
   quaternions (continuous in the joints). ``v = 0`` means ``A = I`` exactly, since
   ``q = -1`` is the identity too; ``dv = 0.5 (s I - [v]x) u``.
 - ``'skew'``: ``c = vee(0.5 (A - A^T))``, ``dc = 0.5 (tr(A) I - A) u``. ``c`` also
-  vanishes at a 180-degree error, where its Jacobian is singular; from starts more than
-  90 degrees from the target (the straight guide at train -120 deg, say) most SLSQP runs
-  end there and are rejected.
+  vanishes at a 180-degree error, where its Jacobian is singular. Starts more than 90 deg
+  off the target are drawn there: for the example's lower guide at train -120 deg, 11 of
+  12 starts ended at a half-turn error and were rejected. Kept for comparison.
 
 Every result is checked with :func:`feedload.kinematics.rotation_vector` afterwards.
 """

@@ -169,19 +169,20 @@ def _summary_rows(data) -> list[tuple[str, str]]:
 def _folds_table(folds) -> str:
     if not folds:
         return ""
-    head = ("<tr><th class='text'>guide</th><th>angle [deg]</th><th>branch</th>"
+    head = ("<tr><th>#</th><th class='text'>guide</th><th>angle [deg]</th><th>branch</th>"
             "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th></tr>")
     body = []
-    for fold in folds:
+    for number, fold in enumerate(folds, start=1):
         body.append("<tr>" + "".join([
-            f"<td class='text'>{_e(fold.get('guide', ''))}</td>",
+            f"<td>{number}</td>", f"<td class='text'>{_e(fold.get('guide', ''))}</td>",
             f"<td>{_cell(fold.get('angle_deg'), '{:.3f}')}</td>",
             f"<td>{_cell(fold.get('branch_id'), '{:d}')}</td>",
             f"<td>{_cell(fold.get('lands_on_branch_id'), '{:d}')}</td>",
             f"<td>{_cell(fold.get('energy_released_J'), '{:.4g}')}</td>",
             f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>"]) + "</tr>")
     return ("<h3>Folds</h3><p class='note'>Where a branch of minima ends as the angle moves on "
-            "and the guide jumps to another branch.</p>"
+            "and the guide jumps to another branch; the numbers mark them in the guide "
+            "pictures.</p>"
             f"<div class='scroll'><table>{head}{''.join(body)}</table></div>")
 
 

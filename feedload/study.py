@@ -39,7 +39,8 @@ Files under the output directory ``DIR`` (all written atomically):
 - ``study.json``: the plan (base config, varied fields, grid, model, every variant with
   its values, the invalid ones with their reasons);
 - ``variants/<id>/``: ``config.yaml`` (the variant's config), the sweep's files
-  ``loadmap.parquet lower.parquet upper.parquet attitudes.parquet summary.json`` (not with
+  ``loadmap.parquet lower.parquet upper.parquet attitudes.parquet branches.parquet
+  summary.json`` (not with
   ``summary_only``), and ``row.json``, the variant's study row, written last: a variant is
   finished when its ``row.json`` exists, and a resumed study runs only the others;
 - ``study.parquet``: one row per valid variant, sorted by ``index`` (see
@@ -74,7 +75,6 @@ OPTION = "--vary"
 MAX_VALUES = 10_000      # values one --vary may give
 MAX_VARIANTS = 100_000   # variants one study may have
 SAMPLE_DIGITS = 6        # significant digits of a Latin hypercube draw
-SWEEP_FILES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet")
 
 #: the study.parquet columns after ``variant_id``, ``index`` and the varied fields
 METRIC_DOC = {
@@ -569,6 +569,8 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
     if keep_maps:
         out["tables"] = {"loadmap": result.loadmap, **result.guides,
                          "attitudes": result.attitudes}
+        if getattr(result, "branches", None) is not None:
+            out["tables"]["branches"] = result.branches
     return out
 
 
@@ -633,9 +635,9 @@ def finished_rows(out: Path, plan: Plan) -> dict:
     return rows
 
 
-def prepare_output(out, plan: Plan, *, resume=False, overwrite=False,
-                   summary_only=False) -> dict:
-    """Check (and with ``overwrite`` clear) the output directory; the finished rows.
+def check_output(out, plan: Plan, *, resume=False, overwrite=False,
+                 summary_only=False) -> dict:
+    """Check the output directory (reading only); the finished rows to keep.
 
     Raises :class:`StudyError` when ``out`` holds another study and neither flag is given,
     or when ``resume`` meets a study with a different plan.
@@ -645,35 +647,42 @@ def prepare_output(out, plan: Plan, *, resume=False, overwrite=False,
         raise StudyError(f"{out} exists and is not a directory")
     plan_file = out / "study.json"
     present = [n for n in ("study.json", "study.parquet", "variants") if (out / n).exists()]
-    if present and overwrite:
-        for name in present:
-            target = out / name
-            shutil.rmtree(target) if target.is_dir() else target.unlink()
-        present = []
-    if present and not resume:
+    if present and not (resume or overwrite):
         raise StudyError(f"{out} already holds a study ({', '.join(present)}); pass --resume "
                          "to finish it or --overwrite to start again")
-    done = {}
-    if resume and plan_file.exists():
-        try:
-            earlier = json.loads(plan_file.read_text())
-        except ValueError:
-            raise StudyError(f"{plan_file} is not readable JSON; pass --overwrite to start "
-                             "again") from None
-        now = json.loads(json.dumps(plan.describe(summary_only)))
-        differ = [key for key in now if key not in ("config_path", "vary")
-                  and earlier.get(key) != now[key]]
-        if differ:
-            raise StudyError(f"--resume: {out} holds a different study (it differs in "
-                             f"{', '.join(differ)}); use another -o or --overwrite")
-        done = finished_rows(out, plan)
+    if not (resume and plan_file.exists()) or overwrite:
+        return {}
+    try:
+        earlier = json.loads(plan_file.read_text())
+    except ValueError:
+        raise StudyError(f"{plan_file} is not readable JSON; pass --overwrite to start "
+                         "again") from None
+    now = json.loads(json.dumps(plan.describe(summary_only)))
+    differ = [key for key in now if key not in ("config_path", "vary")
+              and earlier.get(key) != now[key]]
+    if differ:
+        raise StudyError(f"--resume: {out} holds a different study (it differs in "
+                         f"{', '.join(differ)}); use another -o or --overwrite")
+    return finished_rows(out, plan)
+
+
+def start_output(out, plan: Plan, *, overwrite=False, summary_only=False) -> None:
+    """Create the output directory (with ``overwrite``, delete an earlier study's
+    ``study.json``, ``study.parquet`` and ``variants/`` first) and write ``study.json``."""
+    from .io import write_json
+    out = Path(out)
+    if overwrite:
+        for name in ("study.json", "study.parquet", "variants"):
+            target = out / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise StudyError(f"cannot create {out}: {err.strerror}") from None
-    from .io import write_json
-    write_json(plan.describe(summary_only), plan_file)
-    return done
+    write_json(plan.describe(summary_only), out / "study.json")
 
 
 def _units(columns) -> dict:
@@ -846,8 +855,8 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
         raise StudyError("no valid variant to run")
     out = Path(out)
     workers = Workers(backend, scheduler, n_jobs)   # checks options before touching files
-    done = prepare_output(out, plan, resume=resume, overwrite=overwrite,
-                          summary_only=summary_only)
+    done = check_output(out, plan, resume=resume, overwrite=overwrite,
+                        summary_only=summary_only)
     pending = [v for v in plan.valid if v.id not in done]
     outcome = StudyOutcome(table=pd.DataFrame(), reused=[v.id for v in plan.valid
                                                          if v.id in done])
@@ -871,8 +880,11 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
              f"{_num(row.get('max_total_load_N'), '.2f')} N  failed cells "
              f"{row['failed_cells']}  ({row['wall_time_s']:.1f} s)")
 
-    if pending:
-        with workers:
+    if not pending:
+        start_output(out, plan, overwrite=overwrite, summary_only=summary_only)
+    else:
+        with workers:  # connect first: a cluster that is not there leaves no files
+            start_output(out, plan, overwrite=overwrite, summary_only=summary_only)
             outcome.workers = workers.describe()
             chosen = unit if unit != "auto" else (
                 "variant" if len(pending) >= workers.n_jobs else "sweep")

@@ -1,0 +1,101 @@
+"""Study throughput: full sweeps per minute of ``feedload study`` on each backend.
+
+Run from the repository root: ``python bench/study_bench.py [--variants N] [--coarse]``.
+Prints one table on stdout (progress on stderr). :func:`study_throughput` returns the rows
+for ``bench/bench.py``.
+
+What is measured
+----------------
+- The example mount (configs/naval30.yaml) on its own 1 deg grid (361 x 96 cells; with
+  ``--coarse`` a 2 deg grid), ``--vary chain.speed`` over ``variants`` values, paper model,
+  ``--summary-only``, one variant per work unit.
+- Wall time of :func:`feedload.study.run_study` from the call to study.parquet, so it
+  includes starting the workers: the loky process pool (1 worker runs in-process), or the
+  dask ``LocalCluster`` of 2 single-threaded worker processes and its client. Each worker
+  loads the numba kernels from the on-disk cache on its first variant.
+- Throughput = variants / wall time x 60 (sweeps per minute); speed-up against 1 worker.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+CONFIG = ROOT / "configs" / "naval30.yaml"
+
+
+def log(message):
+    print(f"[study bench {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+def _study_wall(backend, n_jobs, variants, coarse) -> float:
+    from feedload import study
+    from feedload.config import load_config, parse_range
+    config = load_config(CONFIG)
+    grid = {}
+    if coarse:
+        grid = {"train": parse_range("-180:180:2", "--train"),
+                "elevation": parse_range("-10:85:2", "--elev")}
+    stop = 3.0 + 0.1 * (variants - 1)
+    plan = study.plan_study(config, [f"chain.speed=3:{stop:.10g}:0.1"], **grid)
+    assert len(plan.valid) == variants, len(plan.valid)
+    with tempfile.TemporaryDirectory() as directory:
+        start = time.perf_counter()
+        study.run_study(plan, Path(directory) / "study", backend=backend, n_jobs=n_jobs,
+                        unit="variant", summary_only=True)
+        return time.perf_counter() - start
+
+
+def study_throughput(variants: int = 6, coarse: bool = False) -> list[dict]:
+    """Sweeps per minute for 1 and 2 local (loky) workers and a 2-worker LocalCluster.
+
+    Returns one dict per setup: ``setup``, ``workers``, ``variants``, ``wall_s``,
+    ``sweeps_per_min``, ``speedup`` (against 1 worker); the LocalCluster row is missing
+    when dask.distributed is not installed.
+    """
+    setups = [("loky, 1 worker", "loky", 1), ("loky, 2 workers", "loky", 2)]
+    if importlib.util.find_spec("distributed") is not None:
+        setups.append(("dask LocalCluster, 2 workers", "dask", 2))
+    else:
+        log("dask.distributed not installed: no LocalCluster row (pip install 'feedload[dask]')")
+    rows = []
+    for label, backend, n_jobs in setups:
+        log(f"{label}: {variants} sweeps ...")
+        wall = _study_wall(backend, n_jobs, variants, coarse)
+        rows.append({"setup": label, "workers": n_jobs, "variants": variants,
+                     "wall_s": wall, "sweeps_per_min": variants / wall * 60.0})
+    for row in rows:
+        row["speedup"] = row["sweeps_per_min"] / rows[0]["sweeps_per_min"]
+    return rows
+
+
+def render(rows, grid) -> str:
+    title = (f"study throughput, example mount, {grid} grid, paper model, --summary-only "
+             f"({os.cpu_count()} cores)")
+    lines = [title,
+             "| setup | variants | wall [s] | sweeps/min | speed-up |",
+             "| --- | --- | --- | --- | --- |"]
+    for row in rows:
+        lines.append(f"| {row['setup']} | {row['variants']} | {row['wall_s']:.1f} | "
+                     f"{row['sweeps_per_min']:.1f} | {row['speedup']:.2f} |")
+    return "\n".join(lines)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", type=int, default=6, help="sweeps per setup")
+    parser.add_argument("--coarse", action="store_true", help="2 deg grid instead of 1 deg")
+    args = parser.parse_args()
+    rows = study_throughput(args.variants, args.coarse)
+    print(render(rows, "2 deg (181 x 48)" if args.coarse else "1 deg (361 x 96)"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,209 @@
+"""Loads along a slew, history included: each guide stays on its branch until it folds.
+
+A guide with several stable shapes follows the one it is on as the mount moves. Where
+that branch ends (a fold) the guide snaps: it descends in energy to another minimum
+(:func:`feedload.descent.descend`) and carries on from there. So the load at a direction
+depends on the way the mount came to it: out and back over a bistable range differ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .descent import descend
+from .kinematics import forward_kinematics, pose_jacobian
+from .equilibrium import FOLD_RESOLUTION_DEG, SAME_MINIMUM_TOL, _walk, solve_branches
+from .mount import (GUIDES, POINT_SEEDS, capstan_tensions, guide_angle, models_for, problems,
+                    search_range)
+from .sweep import guide_load
+
+#: snaps allowed between two consecutive path points before the point is given up
+MAX_SNAPS_PER_STEP = 8
+
+
+@dataclass
+class GuideTrack:
+    """One guide along a path: per point its shape, branch and whether it snapped."""
+
+    joints: list
+    energy_J: np.ndarray
+    branch_id: list
+    snap: np.ndarray
+    ok: np.ndarray
+    message: list
+
+
+def slew(waypoints_train, waypoints_elevation, steps):
+    """Angles [deg] of a straight slew through waypoints, ``steps`` points per leg.
+
+    Parameters
+    ----------
+    waypoints_train, waypoints_elevation : sequence of float  Waypoints [deg]; a single
+        value holds that axis still. With several legs both need the same count (or one).
+    steps : int  Points per leg, both ends included (>= 2)
+    """
+    train = np.atleast_1d(np.asarray(waypoints_train, dtype=float))
+    elevation = np.atleast_1d(np.asarray(waypoints_elevation, dtype=float))
+    legs = max(train.size, elevation.size) - 1
+    if legs == 0:
+        return pd.DataFrame({"train_deg": train, "elevation_deg": elevation})
+    if train.size == 1:
+        train = np.repeat(train, legs + 1)
+    if elevation.size == 1:
+        elevation = np.repeat(elevation, legs + 1)
+    if train.size != elevation.size:
+        raise ValueError("train and elevation need the same number of waypoints (or one)")
+    fraction = np.linspace(0.0, 1.0, steps)
+    parts = []
+    for leg in range(legs):
+        part = np.column_stack([train[leg] + fraction * (train[leg + 1] - train[leg]),
+                                elevation[leg] + fraction * (elevation[leg + 1] - elevation[leg])])
+        parts.append(part if leg == 0 else part[1:])
+    points = np.vstack(parts)
+    return pd.DataFrame({"train_deg": points[:, 0], "elevation_deg": points[:, 1]})
+
+
+def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
+    """Follow one guide along ``angles_deg`` [deg], starting on the lowest minimum.
+
+    Between consecutive points the current shape is continued; where its branch ends the
+    guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
+    """
+    angles = np.asarray(angles_deg, dtype=float)
+    first = solve_branches(problem, [angles[0]], seeds=POINT_SEEDS, n_jobs=n_jobs,
+                           folds=False, search_range_deg=search_range_deg).solutions[0]
+    count = angles.size
+    track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
+                       branch_id=[None] * count, snap=np.zeros(count, bool),
+                       ok=np.zeros(count, bool), message=[""] * count)
+    if not first.success:
+        track.message = [first.message] * count
+        return track
+    lam, q = first.wrench.copy(), first.joints.copy()
+    track.joints[0], track.energy_J[0], track.ok[0] = q, first.energy_J, True
+    step = np.radians(3.0)
+    for i in range(1, count):
+        current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
+        for _ in range(MAX_SNAPS_PER_STEP + 1):
+            last, found, end_angle, reason, end_lam, end_q = _walk(
+                problem, np.array([current, goal]), 0, 1, lam, q, step)
+            if last == 1:
+                lam, q = found[-1][1][1], found[-1][1][2]
+                break
+            # the branch ends at end_angle: snap to where descent leads
+            direction = 1.0 if goal > current else -1.0
+            past = end_angle + direction * np.radians(FOLD_RESOLUTION_DEG)
+            landing = descend(problem, past, end_q)
+            track.snap[i] = True
+            if not landing.success:
+                track.message[i] = f"snap at {np.degrees(end_angle):.3f} deg: {landing.message}"
+                break
+            current, lam, q = past, landing.wrench, landing.joints
+        else:
+            track.message[i] = "too many snaps between two path points"
+        if track.message[i]:
+            return _fail_rest(track, i)
+        track.joints[i], track.ok[i] = q, True
+        track.energy_J[i] = 0.5 * float(np.sum(problem.stiffness * q**2))
+    return track
+
+
+def _fail_rest(track, index):
+    for j in range(index, len(track.ok)):
+        track.ok[j] = False
+        track.message[j] = track.message[index]
+    return track
+
+
+def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
+    """Give each tracked shape the branch id of the sweep over the path's angle range.
+
+    The branches are those of :func:`feedload.equilibrium.solve_branches` on a 1 deg grid
+    covering the path (searched over ``search_range_deg`` too); a shape is continued to
+    the nearest grid angle and matched there.
+    """
+    angles = np.asarray(angles_deg, dtype=float)
+    lo, hi = np.floor(angles.min()), np.ceil(angles.max())
+    grid = np.arange(lo, hi + 0.5, 1.0)
+    branches = solve_branches(problem, grid, n_jobs=n_jobs, folds=False,
+                              search_range_deg=search_range_deg)
+    for i, (angle, joints) in enumerate(zip(angles, track.joints)):
+        if joints is None:
+            continue
+        nearest = int(np.argmin(np.abs(grid - angle)))
+        minima = branches.minima[nearest]
+        # continue the shape to the grid angle, then compare joint by joint
+        target = np.radians([angle, grid[nearest]])
+        k = np.tile(problem.stiffness, problem.n_joints)
+        wrench = np.linalg.lstsq(pose_jacobian(problem, joints).T, k * joints.ravel(),
+                                 rcond=None)[0]
+        last, found, *_ = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
+        shape = found[-1][1][2] if last == 1 else joints
+        for m in minima:
+            if np.abs(m.joints - shape).max() <= max(1e-5, 100 * SAME_MINIMUM_TOL):
+                track.branch_id[i] = m.branch_id
+                break
+    return track
+
+
+def run_path(config, points: pd.DataFrame, model=None, n_jobs=1) -> pd.DataFrame:
+    """Loads along a path of (train_deg, elevation_deg) points, with history.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    points : DataFrame with ``train_deg``, ``elevation_deg`` and optionally ``time_s``
+    model : {'paper', 'capstan', 'both'} or None
+
+    Returns
+    -------
+    DataFrame: ``time_s`` (when given), both angles, per guide ``branch`` id, ``energy_J``,
+    ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
+    ``message``; with the capstan model also ``tension_N``.
+    """
+    models = models_for(config, model)
+    probs = problems(config)
+    out = pd.DataFrame()
+    if "time_s" in points:
+        out["time_s"] = points["time_s"].to_numpy(dtype=float)
+    out["train_deg"] = points["train_deg"].to_numpy(dtype=float)
+    out["elevation_deg"] = points["elevation_deg"].to_numpy(dtype=float)
+    tracks = {}
+    for name in GUIDES:
+        angles = guide_angle(config, name, out["train_deg"].to_numpy(),
+                             out["elevation_deg"].to_numpy())
+        track = follow(probs[name], angles, n_jobs=n_jobs,
+                       search_range_deg=search_range(config, name))
+        tracks[name] = label_branches(probs[name], angles, track, n_jobs=n_jobs,
+                                      search_range_deg=search_range(config, name))
+        out[f"{name}_branch"] = pd.array(track.branch_id, dtype="Int64")
+        out[f"{name}_energy_J"] = np.where(track.ok, track.energy_J, np.nan)
+        out[f"{name}_load_N"] = [guide_load(config, probs[name], j) if ok else np.nan
+                                 for j, ok in zip(track.joints, track.ok)]
+        out[f"{name}_snap"] = track.snap
+    ok = tracks["lower"].ok & tracks["upper"].ok
+    out["snap"] = out["lower_snap"] | out["upper_snap"]
+    if "paper" in models:
+        out["paper_total_load_N"] = np.where(ok, out["lower_load_N"] + out["upper_load_N"],
+                                             np.nan)
+    if "capstan" in models:
+        tension = np.full(len(out), np.nan)
+        for i in np.flatnonzero(ok):
+            centres = {name: _centres(probs[name], tracks[name].joints[i]) for name in GUIDES}
+            _, upper = capstan_tensions(config, centres["lower"][None], centres["upper"][None],
+                                        [out["train_deg"].iloc[i]])
+            tension[i] = float(np.ravel(upper.exit_tension)[0])
+        out["tension_N"] = tension
+    out["total_load_N"] = out["paper_total_load_N"] if models[0] == "paper" else out["tension_N"]
+    out["ok"] = ok
+    out["message"] = ["; ".join(f"{name}: {tracks[name].message[i]}" for name in GUIDES
+                                if tracks[name].message[i]) for i in range(len(out))]
+    return out
+
+
+def _centres(problem, joints):
+    return forward_kinematics(problem, joints)[1]
+

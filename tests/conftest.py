@@ -1,0 +1,91 @@
+"""Shared fixtures for the physics and CLI tests: configs built as YAML text from the example.
+
+Every test config starts from the packaged example (``naval30.yaml``, read with
+``yaml.safe_load``), changes a few fields and goes back through :func:`parse_config`, so that
+the tests exercise the same validation and frame construction as a user's file.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from feedload.config import example_config_path, parse_config
+
+EXAMPLE_TEXT = example_config_path().read_text(encoding="utf-8")
+_EXAMPLE = yaml.safe_load(EXAMPLE_TEXT)
+
+
+def _plain(value):
+    """numpy scalars and arrays as plain Python floats and lists (yaml.safe_dump needs them)."""
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def example_data() -> dict:
+    """A fresh deep copy of the example configuration as a plain dict."""
+    return copy.deepcopy(_EXAMPLE)
+
+
+def config_text(changes: dict | None = None) -> str:
+    """YAML text of the example with ``changes`` = {dotted path: value} applied.
+
+    ``{"guides.lower.pieces": 12}`` sets one field; a dict value replaces the whole node
+    (e.g. a pose). Floats are written with ``repr`` precision, so they read back exactly.
+    """
+    data = example_data()
+    for dotted, value in (changes or {}).items():
+        *parents, last = dotted.split(".")
+        node = data
+        for key in parents:
+            node = node[key]
+        node[last] = _plain(value)
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def make_config(changes: dict | None = None):
+    """Parsed and validated :class:`feedload.config.Config` of :func:`config_text`."""
+    return parse_config(config_text(changes))
+
+
+def pose(position, direction, normal) -> dict:
+    """A config pose node."""
+    return {"position": _plain(np.asarray(position, dtype=float)),
+            "direction": _plain(np.asarray(direction, dtype=float)),
+            "normal": _plain(np.asarray(normal, dtype=float))}
+
+
+@pytest.fixture(scope="session")
+def example_text() -> str:
+    """The example config's text, as the CLI reads it."""
+    return EXAMPLE_TEXT
+
+
+@pytest.fixture(scope="session")
+def build_config():
+    """``build_config(changes)`` -> Config (see :func:`config_text`)."""
+    return make_config
+
+
+@pytest.fixture(scope="session")
+def build_config_text():
+    """``build_config_text(changes)`` -> YAML text (see :func:`config_text`)."""
+    return config_text
+
+
+@pytest.fixture(scope="session")
+def make_pose():
+    """``make_pose(position, direction, normal)`` -> a config pose node."""
+    return pose
