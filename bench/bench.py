@@ -119,8 +119,11 @@ def machine_info():
     except OSError:
         pass
     try:
-        nproc = subprocess.run(["nproc"], check=False, capture_output=True,
-                               text=True).stdout.strip()
+        # nproc honours OMP_NUM_THREADS, which importing feedload sets to 1
+        env = {k: v for k, v in os.environ.items()
+               if k not in ("OMP_NUM_THREADS", "OMP_THREAD_LIMIT")}
+        nproc = subprocess.run(["nproc"], check=False, capture_output=True, text=True,
+                               env=env).stdout.strip()
     except OSError:
         nproc = str(len(os.sched_getaffinity(0)))
     versions = {}

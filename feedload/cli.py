@@ -176,13 +176,15 @@ def _point_report(config, result) -> str:
               help="Elevation grid override [deg], inclusive.")
 @model_option
 @click.option("--overwrite", is_flag=True, help="Replace the files of an earlier sweep in DIR.")
+@click.option("--resume", is_flag=True,
+              help="Continue a killed sweep in DIR, reusing the guides it had finished.")
 @click.option("--plots", "with_plots", is_flag=True,
               help="Also draw DIR/plots/*.png and write DIR/report.html.")
 @quiet_option
-def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, quiet,
+def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, resume, quiet,
           with_plots):
     """Solve the whole train x elevation grid and write Parquet load maps."""
-    from .io import file_metadata, write_json, write_table
+    from .io import Checkpoint, file_metadata, write_json, write_table
     from .sweep import UNITS, run_sweep
     train = _range(train_range, "--train")
     elevation = _range(elev_range, "--elev")
@@ -194,7 +196,11 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     if out.exists() and not out.is_dir():
         raise click.BadParameter(f"{out} exists and is not a directory", param_hint="--output")
     existing = [n for n in names if (out / n).exists()]
-    if existing and not overwrite:
+    checkpoint = Checkpoint(out)
+    if resume and not checkpoint.exists() and existing:
+        raise click.UsageError(f"{out} holds a finished sweep and nothing to resume; "
+                               "pass --overwrite to run it again")
+    if existing and not (overwrite or resume):
         raise click.UsageError(f"{out} already holds {', '.join(existing)}; "
                                "pass --overwrite to replace them")
     try:
@@ -209,8 +215,10 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
             click.echo(f"\r{guide} guide: {stage} ({items} work items) ...".ljust(60), err=True,
                        nl=False)
 
+    if not resume:
+        checkpoint.clear()
     result = run_sweep(config, train=train, elevation=elevation, model=model, n_jobs=n_jobs,
-                       progress=progress)
+                       progress=progress, checkpoint=checkpoint)
     if show:
         click.echo("\r".ljust(61) + "\r", err=True, nl=False)
     model_name = "both" if len(result.models) > 1 else result.models[0]
@@ -221,6 +229,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     write_table(result.attitudes, out / "attitudes.parquet", meta)
     write_table(result.branches, out / "branches.parquet", meta)
     write_json(result.summary, out / "summary.json")
+    checkpoint.clear()
     click.echo(_sweep_summary(result.summary, out))
     if with_plots:
         _draw(out, (), n_jobs, report=True)

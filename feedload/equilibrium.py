@@ -410,6 +410,11 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     GuideBranches
     """
     requested = np.round(np.asarray(angles_deg, dtype=float).ravel(), 10)
+    refused = reach_refusals(problem, requested)
+    if refused and len(refused) == requested.size:
+        return GuideBranches(
+            solutions=[GuideSolution(angle_deg=float(a), success=False, message=refused[a])
+                       for a in requested], minima=[[] for _ in requested], folds=[])
     span = requested if search_range_deg is None else np.concatenate(
         [requested, np.asarray(search_range_deg, dtype=float)])
     anchors = anchor_angles(span, anchor_spacing_deg)
@@ -498,9 +503,12 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
         minima = [m for m in minima if m.success]
         _summarise_minima(minima)
         all_minima.append(minima)
+        if angle in refused:
+            minima = []
+            all_minima[-1] = minima
         solutions.append(minima[0] if minima else GuideSolution(
             angle_deg=float(angle), success=False,
-            message=f"no stable minimum found ({seeds} starts per anchor and continuation)"))
+            message=refused.get(angle) or _no_minimum_message(problem, seeds)))
     fold_list = []
     for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
                  if folds else []):
@@ -520,6 +528,38 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
                               q, landing.joints if landing.success else None, message))
     fold_list.sort(key=lambda f: (f.branch_id, f.angle_deg))
     return GuideBranches(solutions=solutions, minima=all_minima, folds=fold_list)
+
+
+#: with an unlimited axial slide, a stretch beyond this fraction of the guide's length is
+#: taken as unphysical (guide pieces do not stretch 5 %)
+UNLIMITED_SLIDE_FRACTION = 0.05
+
+
+def available_length(problem: GuideProblem) -> tuple[float, str]:
+    """Longest centre-to-centre reach of a guide [m] and what sets it."""
+    slide = problem.upper[3]
+    if np.isfinite(slide):
+        return problem.length + problem.n_joints * slide, "straight length plus axial limit"
+    return (problem.length * (1.0 + UNLIMITED_SLIDE_FRACTION),
+            f"straight length plus {UNLIMITED_SLIDE_FRACTION:.0%} (unlimited slide)")
+
+
+def reach_refusals(problem: GuideProblem, angles_deg) -> dict:
+    """Angles [deg] whose target is farther than the guide can stretch: angle -> message."""
+    angles = np.asarray(angles_deg, dtype=float)
+    _, target_r = problem.targets(np.radians(angles))
+    distance = np.linalg.norm(target_r - problem.start_r, axis=1)
+    available, how = available_length(problem)
+    return {float(a): (f"unreachable: the end is {d:.4f} m from the start, the guide reaches "
+                       f"{available:.4f} m ({how})")
+            for a, d in zip(angles, distance) if d > available}
+
+
+def _no_minimum_message(problem, seeds):
+    if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
+        return ("unreachable within joint limits: no configuration inside the limits holds "
+                f"the end pose ({seeds} starts per anchor and continuation)")
+    return f"no stable minimum found ({seeds} starts per anchor and continuation)"
 
 
 def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:

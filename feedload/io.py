@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import pickle
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -78,3 +81,50 @@ def read_metadata(path) -> dict:
     """The feedload metadata of a Parquet file written by :func:`write_table`."""
     schema = pq.read_schema(path)
     return json.loads((schema.metadata or {})[METADATA_KEY])
+
+
+class Checkpoint:
+    """Finished pieces of a long run, kept in ``DIR/.feedload-checkpoint/`` until it ends.
+
+    Each piece (one guide's whole solve in a sweep) is pickled atomically together with
+    the key that made it (config text, angles, options); :meth:`load` returns it only when
+    the key matches, so a resumed run reuses exactly what an uninterrupted run computes.
+    """
+
+    def __init__(self, directory):
+        self.directory = Path(directory) / ".feedload-checkpoint"
+
+    def _path(self, name):
+        return self.directory / f"{name}.pkl"
+
+    @staticmethod
+    def _digest(key):
+        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+    def save(self, name, key, value):
+        path = self._path(name)
+        temporary = _atomic_target(path)
+        try:
+            with open(temporary, "wb") as handle:
+                pickle.dump({"key": self._digest(key), "value": value}, handle)
+            os.replace(temporary, path)
+        finally:
+            if temporary.exists():
+                temporary.unlink()
+
+    def load(self, name, key):
+        path = self._path(name)
+        if not path.exists():
+            return None
+        try:
+            with open(path, "rb") as handle:
+                stored = pickle.load(handle)
+        except (OSError, pickle.UnpicklingError, EOFError):
+            return None
+        return stored["value"] if stored.get("key") == self._digest(key) else None
+
+    def exists(self):
+        return self.directory.is_dir() and any(self.directory.glob("*.pkl"))
+
+    def clear(self):
+        shutil.rmtree(self.directory, ignore_errors=True)

@@ -70,7 +70,8 @@ def turret_gravity(config, train_deg):
     return out
 
 
-def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres=None) -> dict:
+def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres=None,
+                 friction=None) -> dict:
     """Per-guide result fields (the keys of ``point --json``), paper friction included.
 
     Failed solutions get ``ok = False``, their message, and None for every number.
@@ -96,10 +97,11 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
     }
     if not solution.success:
         return record
-    if centres is None:
-        _, centres = kinematics.forward_kinematics(problem, solution.joints)
-    friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
-                                          chain.friction, problem.piece_length))
+    if friction is None:
+        if centres is None:
+            _, centres = kinematics.forward_kinematics(problem, solution.joints)
+        friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
+                                              chain.friction, problem.piece_length))
     entry = float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force))
     record.update({
         "energy_J": solution.energy_J,

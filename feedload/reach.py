@@ -4,21 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .equilibrium import available_length
 from .mount import problems
-
-#: with an unlimited axial slide, a stretch beyond this fraction of the piece length is
-#: unphysical (a guide piece does not stretch 5 %)
-UNLIMITED_SLIDE_FRACTION = 0.05
-
-
-def available_length(problem) -> tuple[float, str]:
-    """Longest centre-to-centre reach of a guide [m] and how it was set."""
-    slide = problem.upper[3]
-    if np.isfinite(slide):
-        return problem.length + problem.n_joints * slide, "axial limit"
-    return (problem.length * (1.0 + UNLIMITED_SLIDE_FRACTION),
-            f"unlimited slide, {UNLIMITED_SLIDE_FRACTION:.0%} of piece length taken as the "
-            "physical limit")
 
 
 def reach_report(config, angles=None) -> list[dict]:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import kinematics, loads
+from . import kinematics, loads, shooting
 from .equilibrium import COORDINATES, solve_branches
 from .mount import GUIDES, capstan_tensions, guide_record, models_for, problems
 
@@ -47,13 +47,34 @@ class SweepResult:
     branches: pd.DataFrame = None   # every minimum at every angle, with its branch id
 
 
+def shapes(problem, joints):
+    """Frames (A, n, 3, 3) and centres (A, n, 3) [m] of shapes (A, n-1, 4), compiled FK."""
+    joints = np.asarray(joints, dtype=float).reshape(-1, problem.n_joints, 4)
+    frames = np.empty((joints.shape[0], problem.n_pieces, 3, 3))
+    centres = np.empty((joints.shape[0], problem.n_pieces, 3))
+    for i, q in enumerate(joints):
+        shooting.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
+                                    frames[i], centres[i])
+    return frames, centres
+
+
 def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
     """Per-angle table of one guide (flattened ``point --json`` fields) and its centres."""
-    rows, centres = [], []
-    for solution in solutions:
-        shape = (kinematics.forward_kinematics(problem, solution.joints)[1]
-                 if solution.success else None)
-        record = guide_record(config, problem, solution, centres=shape)
+    chain = config.chain
+    solved = [i for i, s in enumerate(solutions) if s.success]
+    centres = [None] * len(solutions)
+    friction = {}
+    if solved:
+        _, stacked = shapes(problem, [solutions[i].joints for i in solved])
+        values = loads.paper_friction(stacked, chain.linear_density, chain.speed,
+                                      chain.friction, problem.piece_length)
+        for k, i in enumerate(solved):
+            centres[i] = stacked[k]
+            friction[i] = float(values[k])
+    rows = []
+    for i, solution in enumerate(solutions):
+        record = guide_record(config, problem, solution, centres=centres[i],
+                              friction=friction.get(i))
         for key, unit_key in (("reaction_force_N", "reaction_force_{}_N"),
                               ("reaction_moment_Nm", "reaction_moment_{}_Nm")):
             vector = record.pop(key) or [None, None, None]
@@ -61,12 +82,13 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
                 record[unit_key.format(axis)] = value
         record["active_limits"] = json.dumps(record["active_limits"])
         rows.append(record)
-        centres.append(shape)
     frame = pd.DataFrame(rows)
     for column in frame.columns:
         if column.endswith(("_J", "_N", "_Nm", "_deg", "_m", "_rad", "residual")) \
                 and column != "minima_J":
             frame[column] = frame[column].astype(float)
+    if "branch_id" in frame:
+        frame["branch_id"] = frame["branch_id"].astype("Int64")
     return frame, centres
 
 
@@ -80,9 +102,9 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
     n = problem.n_pieces
     if not solved:
         return pd.DataFrame()
-    shapes = [kinematics.forward_kinematics(problem, s.joints) for s in solved]
-    frames = np.concatenate([f for f, _ in shapes])            # (A n, 3, 3)
-    centres = np.concatenate([c for _, c in shapes])           # (A n, 3)
+    frames, centres = shapes(problem, [s.joints for s in solved])
+    frames = frames.reshape(-1, 3, 3)
+    centres = centres.reshape(-1, 3)
     no_joint = np.full((1, 4), np.nan)
     joints = np.concatenate([np.vstack([no_joint, s.joints]) for s in solved])
     columns = {
@@ -102,7 +124,7 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
 
 
 def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progress=None,
-              with_attitudes=True, with_folds=True) -> SweepResult:
+              with_attitudes=True, with_folds=True, checkpoint=None) -> SweepResult:
     """Solve a mount over its train x elevation grid.
 
     Parameters
@@ -115,6 +137,8 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     progress : callable(guide, stage, items) or None
     with_attitudes : bool  Build the per-piece attitude table
     with_folds : bool  Locate the folds of every branch and where the guide lands
+    checkpoint : feedload.io.Checkpoint or None  Where each guide's finished solve is kept
+        (and taken from, when a killed run left it)
 
     Returns
     -------
@@ -129,8 +153,14 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     for name in GUIDES:
         angles = axes[config.guides[name].moves_with]
         report = None if progress is None else (lambda stage, items, n=name: progress(n, stage, items))
-        branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs, progress=report,
-                                        folds=with_folds)
+        key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
+               "config": config.source_text}
+        branches[name] = checkpoint.load(name, key) if checkpoint is not None else None
+        if branches[name] is None:
+            branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs,
+                                            progress=report, folds=with_folds)
+            if checkpoint is not None:
+                checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
         frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
 
@@ -174,40 +204,52 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
                        summary=summary, branches=branch_table)
 
 
-def guide_load(config, problem, joints):
-    """Paper-model load of one guide shape [N]: F1 + F2 for the lower guide, F2 upper."""
+def guide_loads(config, problem, joints):
+    """Paper-model load [N] of guide shapes (..., n-1, 4): F1 + F2 for the lower guide,
+    F2 for the upper (MODEL.md section 5)."""
     chain = config.chain
-    _, centres = kinematics.forward_kinematics(problem, joints)
-    friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
-                                          chain.friction, problem.piece_length))
+    joints = np.asarray(joints, dtype=float)
+    _, centres = shapes(problem, joints)
+    load = loads.paper_friction(centres, chain.linear_density, chain.speed, chain.friction,
+                                problem.piece_length)
     if problem.name == "lower":
-        friction += float(loads.entry_force(chain.linear_density, chain.speed,
-                                            chain.fixed_guide_force))
-    return friction
+        load = load + loads.entry_force(chain.linear_density, chain.speed,
+                                        chain.fixed_guide_force)
+    return np.asarray(load).reshape(joints.shape[:-2])
+
+
+def guide_load(config, problem, joints) -> float:
+    """Paper-model load of one guide shape [N] (see :func:`guide_loads`)."""
+    return float(guide_loads(config, problem, joints))
 
 
 def branch_frame(config, problem, branches) -> pd.DataFrame:
     """Every minimum at every angle: guide, branch id, energy, friction, load, certificate."""
-    rows = []
+    everything = [(rank, m) for minima in branches.minima for rank, m in enumerate(minima)]
+    if not everything:
+        return pd.DataFrame()
+    load = guide_loads(config, problem, np.stack([m.joints for _, m in everything]))
     entry = 0.0
     if problem.name == "lower":
         chain = config.chain
         entry = float(loads.entry_force(chain.linear_density, chain.speed,
                                         chain.fixed_guide_force))
-    for minima in branches.minima:
-        for rank, m in enumerate(minima):
-            load = guide_load(config, problem, m.joints)
-            rows.append({
-                "guide": problem.name, "branch_id": int(m.branch_id), "angle_deg": m.angle_deg,
-                "energy_J": m.energy_J, "friction_N": load - entry, "load_N": load,
-                "lowest": rank == 0, "stable": bool(m.stable), "converged": bool(m.converged),
-                "iterations": int(m.iterations), "constraint_residual": m.constraint_residual,
-                "position_error_m": m.position_error_m,
-                "rotation_error_rad": m.rotation_error_rad,
-                "stationarity_residual": m.stationarity_residual,
-                "max_joint_deg": m.max_joint_deg,
-            })
-    return pd.DataFrame(rows)
+    return pd.DataFrame({
+        "guide": problem.name,
+        "branch_id": [int(m.branch_id) for _, m in everything],
+        "angle_deg": [m.angle_deg for _, m in everything],
+        "energy_J": [m.energy_J for _, m in everything],
+        "friction_N": load - entry, "load_N": load,
+        "lowest": [rank == 0 for rank, _ in everything],
+        "stable": [bool(m.stable) for _, m in everything],
+        "converged": [bool(m.converged) for _, m in everything],
+        "iterations": [int(m.iterations) for _, m in everything],
+        "constraint_residual": [m.constraint_residual for _, m in everything],
+        "position_error_m": [m.position_error_m for _, m in everything],
+        "rotation_error_rad": [m.rotation_error_rad for _, m in everything],
+        "stationarity_residual": [m.stationarity_residual for _, m in everything],
+        "max_joint_deg": [m.max_joint_deg for _, m in everything],
+    })
 
 
 def fold_record(config, problem, fold) -> dict:
