@@ -473,7 +473,7 @@ def validate(config_path):
 @click.option("--summary-only", is_flag=True, help="Keep only study.parquet, not the maps.")
 @click.option("--resume", is_flag=True, help="Keep finished variants, run the others.")
 @click.option("--overwrite", is_flag=True, help="Delete an earlier study in DIR first.")
-@quiet_option
+@click.option("--quiet", "-q", is_flag=True, help="No line per finished variant.")
 def study(config_path, varies, sample, seed, output_dir, backend, scheduler, jobs, unit,
           train_range, elev_range, model, summary_only, resume, overwrite, quiet):
     """Run a sweep per variant of CONFIG and tabulate the envelope (DIR/study.parquet)."""

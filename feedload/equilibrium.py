@@ -165,18 +165,25 @@ class GuideSolution:
 def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     """Deterministic start wrenches (count, 6), force [N] then moment [N m].
 
-    Scales from the guide's bending rigidity EI = k l and length L, so that they stay
-    the same as the pieces are refined: moments ~ 4 EI / L (a bend of a few radians over
-    the guide), forces ~ 20 EI / L^2 (the order of the clamped buckling load 4 pi^2 EI / L^2),
-    each spread over a factor of 3 either way. The first start is the zero wrench.
+    Two families of scales, alternating, each spread over a factor of 3 either way:
+    from the guide's bending rigidity EI = k l and length L (moments ~ 4 EI / L, forces ~
+    20 EI / L^2, the order of the clamped buckling load; these stay put as the pieces are
+    refined), and from the joints (moments that bend each joint by 0.1 rad, forces that
+    give that moment over half the length). The first start is the zero wrench; row i is
+    the same for any ``count``.
     """
     rng = np.random.default_rng(SEED)
-    rigidity = float(np.mean(problem.stiffness[:3])) * problem.piece_length
-    moment_scale = 4.0 * rigidity / problem.length
-    force_scale = 20.0 * rigidity / problem.length**2
-    spread = np.array([1.0, 3.0, 1.0 / 3.0])[np.arange(count) % 3][:, None]
-    draws = rng.normal(0.0, 1.0, (count, 6))  # row i is the same for any count
-    seeds = draws * np.array([force_scale] * 3 + [moment_scale] * 3) * spread
+    k_mean = float(np.mean(problem.stiffness[:3]))
+    rigidity = k_mean * problem.piece_length
+    scales = np.array([
+        [20.0 * rigidity / problem.length**2, 4.0 * rigidity / problem.length],
+        [0.2 * k_mean / problem.length, 0.1 * k_mean],
+    ])
+    rows = np.arange(count)
+    family = scales[rows % 2]                                     # (count, 2)
+    spread = np.array([1.0, 3.0, 1.0 / 3.0])[(rows // 2) % 3][:, None]
+    draws = rng.normal(0.0, 1.0, (count, 6))
+    seeds = draws * np.repeat(family, 3, axis=1) * spread
     seeds[0] = 0.0
     return seeds
 

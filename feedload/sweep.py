@@ -16,7 +16,8 @@ import pandas as pd
 
 from . import kinematics, loads, shooting
 from .equilibrium import COORDINATES, solve_branches
-from .mount import GUIDES, capstan_tensions, guide_record, models_for, problems
+from .mount import (GUIDES, capstan_tensions, guide_record, models_for, problems,
+                    search_range)
 
 #: unit of every column that the sweep writes
 UNITS = {
@@ -158,7 +159,8 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         branches[name] = checkpoint.load(name, key) if checkpoint is not None else None
         if branches[name] is None:
             branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs,
-                                            progress=report, folds=with_folds)
+                                            progress=report, folds=with_folds,
+                                            search_range_deg=search_range(config, name))
             if checkpoint is not None:
                 checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
