@@ -18,7 +18,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 sweep: $(STAMP)
-	$(BIN)/feedload sweep configs/naval30.yaml -o feedload-out --overwrite
+	$(BIN)/feedload sweep configs/naval30.yaml -o feedload-out --overwrite --plots
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench.py

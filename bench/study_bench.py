@@ -9,11 +9,14 @@ What is measured
 - The example mount (configs/naval30.yaml) on its own 1 deg grid (361 x 96 cells; with
   ``--coarse`` a 2 deg grid), ``--vary chain.speed`` over ``variants`` values, paper model,
   ``--summary-only``, one variant per work unit.
-- Wall time of :func:`feedload.study.run_study` from the call to study.parquet, so it
-  includes starting the workers: the loky process pool (1 worker runs in-process), or the
-  dask ``LocalCluster`` of 2 single-threaded worker processes and its client. Each worker
-  loads the numba kernels from the on-disk cache on its first variant.
-- Throughput = variants / wall time x 60 (sweeps per minute); speed-up against 1 worker.
+- Wall time of :func:`feedload.study.run_study` from the call to study.parquet. *Cold*: a
+  first study, which starts its workers (the loky process pool, 1 worker runs in-process;
+  or a ``LocalCluster`` of single-threaded worker processes and its client), and every
+  worker loads the numba kernels from the on-disk cache on its first variant. *Warm*: the
+  same study again on workers that have run a variant (loky reuses its pool; for dask the
+  bench starts one ``LocalCluster`` and passes its address, as ``--scheduler`` would).
+- Throughput = variants / wall time x 60 (sweeps per minute); speed-up (warm) against 1
+  worker.
 """
 
 from __future__ import annotations
@@ -35,30 +38,55 @@ def log(message):
     print(f"[study bench {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
 
 
-def _study_wall(backend, n_jobs, variants, coarse) -> float:
+def _plan(variants, coarse, first=3.0):
     from feedload import study
     from feedload.config import load_config, parse_range
-    config = load_config(CONFIG)
     grid = {}
     if coarse:
         grid = {"train": parse_range("-180:180:2", "--train"),
                 "elevation": parse_range("-10:85:2", "--elev")}
-    stop = 3.0 + 0.1 * (variants - 1)
-    plan = study.plan_study(config, [f"chain.speed=3:{stop:.10g}:0.1"], **grid)
+    stop = first + 0.1 * (variants - 1)
+    plan = study.plan_study(load_config(CONFIG), [f"chain.speed={first}:{stop:.10g}:0.1"],
+                            **grid)
     assert len(plan.valid) == variants, len(plan.valid)
+    return plan
+
+
+def _study_wall(plan, backend, n_jobs, scheduler=None) -> float:
+    from feedload import study
     with tempfile.TemporaryDirectory() as directory:
         start = time.perf_counter()
         study.run_study(plan, Path(directory) / "study", backend=backend, n_jobs=n_jobs,
-                        unit="variant", summary_only=True)
+                        scheduler=scheduler, unit="variant", summary_only=True)
         return time.perf_counter() - start
+
+
+def _cold_and_warm(backend, n_jobs, variants, coarse) -> tuple[float, float]:
+    """Wall time of a first study (workers started by it) and of a second one on the same,
+    already started workers (loky reuses its process pool; dask a LocalCluster kept for both)."""
+    plan, warm_up = _plan(variants, coarse), _plan(n_jobs, coarse, first=2.0)
+    if backend == "loky":
+        cold = _study_wall(plan, backend, n_jobs)
+        _study_wall(warm_up, backend, n_jobs)
+        return cold, _study_wall(plan, backend, n_jobs)
+    cold = _study_wall(plan, backend, n_jobs)  # run_study starts and stops a LocalCluster
+    import logging
+
+    from dask.distributed import LocalCluster
+    with LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+        _study_wall(warm_up, backend, n_jobs, cluster.scheduler_address)
+        warm = _study_wall(plan, backend, n_jobs, cluster.scheduler_address)
+    return cold, warm
 
 
 def study_throughput(variants: int = 6, coarse: bool = False) -> list[dict]:
     """Sweeps per minute for 1 and 2 local (loky) workers and a 2-worker LocalCluster.
 
-    Returns one dict per setup: ``setup``, ``workers``, ``variants``, ``wall_s``,
-    ``sweeps_per_min``, ``speedup`` (against 1 worker); the LocalCluster row is missing
-    when dask.distributed is not installed.
+    Returns one dict per setup: ``setup``, ``workers``, ``variants``, ``cold_s`` (a first
+    study, worker start-up included), ``warm_s`` (the same study again on started
+    workers), ``sweeps_per_min`` and ``sweeps_per_min_cold``, and ``speedup`` (warm, against
+    1 worker); the LocalCluster row is missing when dask.distributed is not installed.
     """
     setups = [("loky, 1 worker", "loky", 1), ("loky, 2 workers", "loky", 2)]
     if importlib.util.find_spec("distributed") is not None:
@@ -67,10 +95,12 @@ def study_throughput(variants: int = 6, coarse: bool = False) -> list[dict]:
         log("dask.distributed not installed: no LocalCluster row (pip install 'feedload[dask]')")
     rows = []
     for label, backend, n_jobs in setups:
-        log(f"{label}: {variants} sweeps ...")
-        wall = _study_wall(backend, n_jobs, variants, coarse)
+        log(f"{label}: {variants} sweeps, cold then warm ...")
+        cold, warm = _cold_and_warm(backend, n_jobs, variants, coarse)
         rows.append({"setup": label, "workers": n_jobs, "variants": variants,
-                     "wall_s": wall, "sweeps_per_min": variants / wall * 60.0})
+                     "cold_s": cold, "warm_s": warm,
+                     "sweeps_per_min": variants / warm * 60.0,
+                     "sweeps_per_min_cold": variants / cold * 60.0})
     for row in rows:
         row["speedup"] = row["sweeps_per_min"] / rows[0]["sweeps_per_min"]
     return rows
@@ -80,10 +110,12 @@ def render(rows, grid) -> str:
     title = (f"study throughput, example mount, {grid} grid, paper model, --summary-only "
              f"({os.cpu_count()} cores)")
     lines = [title,
-             "| setup | variants | wall [s] | sweeps/min | speed-up |",
-             "| --- | --- | --- | --- | --- |"]
+             ("| setup | variants | cold [s] | warm [s] | sweeps/min cold | sweeps/min warm "
+              "| speed-up (warm) |"),
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for row in rows:
-        lines.append(f"| {row['setup']} | {row['variants']} | {row['wall_s']:.1f} | "
+        lines.append(f"| {row['setup']} | {row['variants']} | {row['cold_s']:.1f} | "
+                     f"{row['warm_s']:.1f} | {row['sweeps_per_min_cold']:.1f} | "
                      f"{row['sweeps_per_min']:.1f} | {row['speedup']:.2f} |")
     return "\n".join(lines)
 

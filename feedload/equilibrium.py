@@ -507,7 +507,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
                       key=lambda key: nodes.items[key[0]][key[1]][0])
         minima = [_full_solution(problem, float(angle), nodes.items[i][k], branch_of[(i, k)])
                   for i, k in keys]
-        minima = [m for m in minima if m.success]
+        minima = _tie_break(problem, [m for m in minima if m.success])
         _summarise_minima(minima)
         all_minima.append(minima)
         if angle in refused:
@@ -591,6 +591,30 @@ def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:
         rotation_error_rad=rot_err, stationarity_residual=float(cert[3]), stable=stable,
         converged=True, iterations=iterations, branch_id=branch_id,
         active_limits=active_limits(problem, q, lam) if cert[5] > 0 else [])
+
+
+#: minima whose energies agree to this (relative) are equally low: a mirror-image pair
+TIE_RTOL = 1e-9
+
+
+def _tie_break(problem, minima):
+    """Among equally low minima put first the most curved one (sum of centre-circle
+    curvatures, which the paper model's friction is proportional to): of shapes a guide is
+    equally likely to take, report the one that loads the mechanism most."""
+    if len(minima) < 2 or minima[1].energy_J > minima[0].energy_J * (1 + TIE_RTOL) + 1e-300:
+        return minima
+    from .loads import circle_curvature
+    tied = [m for m in minima if m.energy_J <= minima[0].energy_J * (1 + TIE_RTOL) + 1e-300]
+    frames = np.empty((problem.n_pieces, 3, 3))
+    centres = np.empty((problem.n_pieces, 3))
+
+    def curvature(m):
+        shooting.forward_kinematics(m.joints, problem.start_R, problem.start_r,
+                                    problem.piece_length, frames, centres)
+        return float(np.sum(circle_curvature(centres)))
+
+    tied.sort(key=curvature, reverse=True)
+    return tied + minima[len(tied):]
 
 
 def _summarise_minima(minima):

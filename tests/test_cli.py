@@ -265,7 +265,7 @@ def test_sweep_values_agree_with_the_library(sweep_dir):
 
 
 def test_sweep_cells_agree_with_evaluate_direction_off_the_lattice(sweep_dir):
-    # cells whose train angle is not an anchor-lattice multiple (0 is: see the xfail below)
+    # cells on and off the anchor lattice
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet").set_index(
         ["train_deg", "elevation_deg"])
     for train, elev in ((-10.0, 0.0), (-5.0, 10.0), (5.0, 20.0), (10.0, 10.0)):
@@ -276,11 +276,6 @@ def test_sweep_cells_agree_with_evaluate_direction_off_the_lattice(sweep_dir):
         assert cell.upper_load_N == pytest.approx(library["upper"]["load_N"], rel=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "mount.evaluate_direction / feedload point at train 0 (a multiple of the 30 deg anchor "
-    "spacing, so solve_guide gets the single anchor [0] and no continuation) reports the "
-    "lower guide's 23.5 J minimum (lower load 299.18 N) although the 3.03 J minimum "
-    "(lower load 293.45 N) exists; the sweep finds it by continuation"))
 def test_sweep_cell_at_train_zero_agrees_with_evaluate_direction(sweep_dir):
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet").set_index(
         ["train_deg", "elevation_deg"])

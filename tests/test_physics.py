@@ -537,10 +537,6 @@ def test_results_do_not_depend_on_n_jobs():
 # ----------------------------------------------------------------------------- library bugs
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "equilibrium.anchor_angles: the lattice does not reach one multiple beyond an end "
-    "that is itself a multiple (anchor_angles([0], 30) == [0]), contrary to its "
-    "docstring, so a single angle on the lattice gets no continuation"))
 def test_anchor_lattice_reaches_beyond_both_ends():
     # the docstring's promise: "The lattice reaches one multiple beyond each end"
     for angle in (0.0, 30.0, -60.0, 45.0):
@@ -548,10 +544,6 @@ def test_anchor_lattice_reaches_beyond_both_ends():
         assert anchors.min() < angle < anchors.max(), (angle, anchors)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "solve_guide at a single lattice angle (train 0 of the example lower guide, seeds=192 "
-    "as in mount.POINT_SEEDS) returns a 23.5 J minimum although a 3.03 J certified minimum "
-    "exists there (found with seeds=48, or by continuation from +-5 deg)"))
 def test_single_angle_solve_finds_the_lowest_minimum_at_train_zero():
     problem = EXAMPLE_PROBLEMS["lower"]
     # the low branch, by continuation through a neighbourhood of 0
@@ -561,11 +553,6 @@ def test_single_angle_solve_finds_the_lowest_minimum_at_train_zero():
         single.energy_J, by_continuation.energy_J)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "equilibrium.wrench_seeds scales the start moments to bend every joint by ~0.1 rad, "
-    "so for a long chain (n = 49, k = EI/l) the total start bend is ~5 rad; with the "
-    "default 48 seeds solve_guide reports a 46.5 J minimum although a 3.67 J one exists "
-    "(found with 192 seeds, or with the seeds scaled by 0.1)"))
 def test_default_seeds_find_the_lowest_minimum_of_a_finely_divided_guide():
     problem = rod_problem(49, ROD_END_POSITION)
     many = solve_one(problem, 0.0, seeds=192)
