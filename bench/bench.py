@@ -61,7 +61,7 @@ SCALING_ANGLES = np.linspace(-20.0, 20.0, 12)
 POSE_TOL = 1e-9          # MODEL.md section 4 [m], [rad]
 SAME_JOINTS = 1e-5       # same minimum: no joint coordinate differs by more [rad] or [m]
 SAME_BASIN = 1e-2        # penalty result near a minimum (it misses the end pose) [rad]
-BUDGET_FOR_192_S = 420.0  # run the optional 192-start scaling only when started before this [s]
+BUDGET_FOR_MORE_STARTS_S = 480.0  # the POINT_SEEDS scaling run only starts before this [s]
 TARGETS = {"sweep1_s": 3.0, "sweep01_s": 20.0, "sweep01_GiB": 2.0, "ratio_1000": 1000.0,
            "scaling": 30.0}
 
@@ -235,10 +235,22 @@ def single_per_att(single, points, seeds="48", key="seconds"):
     return float(np.mean([single[p][seeds][key] for p in points]))
 
 
-def lowest_matches(solution, reference):
-    """Single-point solution found the same (lowest) minimum as the batch call."""
-    return (solution.success and reference.success
-            and abs(solution.energy_J - reference.energy_J) <= 1e-9 * abs(reference.energy_J))
+def single_vs_batch(single, feed, seeds):
+    """How the single-point solves compare with the batch: text 'same a, lower b, ...'."""
+    counts = {"same": 0, "lower": 0, "higher": 0, "failed": 0}
+    for p in POINTS_ALL:
+        solution, reference = single[p][seeds]["solution"], feed[p]
+        if not solution.success:
+            counts["failed"] += 1
+        elif abs(solution.energy_J - reference.energy_J) <= 1e-9 * abs(reference.energy_J):
+            counts["same"] += 1
+        elif solution.energy_J < reference.energy_J:
+            counts["lower"] += 1
+        else:
+            counts["higher"] += 1
+    return (f"vs the batch's lowest minimum: same at {counts['same']}/{len(POINTS_ALL)}, "
+            f"lower (batch missed it) at {counts['lower']}, higher at {counts['higher']}, "
+            f"failed at {counts['failed']}")
 
 
 # ------------------------------------------------------------------------------ scaling
@@ -275,9 +287,9 @@ def helical_guide(n, length=2.0, radius=0.4, turn_deg=90.0, slack=0.95,
                         axis_point=np.zeros(3), axis_direction=np.array([0.0, 0.0, 1.0]))
 
 
-def time_scaling(seeds):
+def time_scaling(seeds, sizes=SCALING_N):
     out = {}
-    for n in SCALING_N:
+    for n in sizes:
         problem = helical_guide(n)
         seconds, cpu, sols = median_time(
             lambda p=problem: solve_guide(p, SCALING_ANGLES, seeds=seeds), 1)
@@ -352,8 +364,8 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
     fb_all = feedload_per_att(batch, POINTS_ALL)
     fs_all = single_per_att(single, POINTS_ALL)
     fs192_all = single_per_att(single, POINTS_ALL, "192")
-    agree48 = sum(lowest_matches(single[p]["48"]["solution"], feed[p]) for p in POINTS_ALL)
-    agree192 = sum(lowest_matches(single[p]["192"]["solution"], feed[p]) for p in POINTS_ALL)
+    agree48 = single_vs_batch(single, feed, "48")
+    agree192 = single_vs_batch(single, feed, "192")
     lower_att = fmt_time(batch["lower"]["per_att"])
     upper_att = fmt_time(batch["upper"]["per_att"])
     fb_cpu = feedload_per_att(batch, POINTS_ALL, "cpu_per_att")
@@ -363,11 +375,10 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
                  + f"{len(ANGLES['upper'])} upper angles), n_jobs=1, median of {repeats}; "
                  + f"lower {lower_att}/att, upper {upper_att}/att; CPU {fmt_time(fb_cpu)}/att"))
     rows.append(("feedload single point (48 starts): att/s", fmt_rate(fs_all), "", "",
-                 "solve_guide(problem, [angle]) per angle; same lowest minimum as the batch "
-                 + f"at {agree48}/{n_all} points; CPU {fmt_time(fs_cpu)}/att"))
+                 f"solve_guide(problem, [angle]) per angle; {agree48}; "
+                 + f"CPU {fmt_time(fs_cpu)}/att"))
     rows.append((f"feedload single point ({POINT_SEEDS} starts): att/s", fmt_rate(fs192_all),
-                 "", "", f"seeds={POINT_SEEDS} as `feedload point`; same lowest minimum as "
-                 + f"the batch at {agree192}/{n_all} points"))
+                 "", "", f"seeds={POINT_SEEDS} as mount.POINT_SEEDS; {agree192}"))
     for label, results, points in (("SLSQP analytic", an, POINTS_ALL),
                                    ("SLSQP finite-diff", fd, POINTS_FD),
                                    ("penalty + BFGS (numerical grad)", pen, POINTS_PENALTY)):
@@ -419,7 +430,7 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
                             for g, a in higher)
     rows.append(("max |E_SLSQP - E_feedload| / E, same minimum", f"{worst_rel:.2g}", "", "",
                  f"SLSQP analytic on feedload's minimum at {len(matched)}/{n_all} points; "
-                 + f"on a higher minimum at {len(higher)} ({higher_text or '-'}); "
+                 + f"on another minimum at {len(higher)} ({higher_text or '-'}); "
                  + f"failed at {failed}"))
     feed_higher = [p for p in an if cmp_an[p]["feed_higher"]]
     feed_higher += [p for p in fd if cmp_fd[p]["feed_higher"]]
@@ -466,16 +477,23 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
                  "fresh interpreter importing feedload.cli/sweep/io/shooting, median of 3; "
                  + "part of every sweep's wall time"))
 
-    # scaling
+    # scaling; the energy converges with n (discretisations differ by < 3%), so an energy
+    # far above the lowest at any n means the search missed the lowest minimum
+    energies = [s["energy"] for s in (*scaling.values(), *scaling_192.values())
+                if np.isfinite(s["energy"])]
+    best = min(energies, default=float("nan"))
     for n in SCALING_N:
-        s, s192 = scaling[n], scaling_192[n]
-        wrong = s["energy"] > (1.0 + 1e-6) * s192["energy"]
+        s = scaling[n]
+        note = f"48 starts: ok {s['ok']}/12, E(-20)={s['energy']:.4g} J"
+        if s["energy"] > 1.05 * best:
+            note += f" (missed the lowest minimum: ~{best:.4g} J)"
+        note += f", CPU {fmt_time(s['cpu_per_att'])}/att"
+        if n in scaling_192:
+            s192 = scaling_192[n]
+            note += (f"; {POINT_SEEDS} starts: {fmt_time(s192['per_att'])}/att, "
+                     + f"ok {s192['ok']}/12, E(-20)={s192['energy']:.4g} J")
         rows.append((f"scaling helix n={n}: time/attitude", fmt_time(s["per_att"]), "", "",
-                     f"48 starts: ok {s['ok']}/12, E(-20)={s['energy']:.4g} J"
-                     + (" (not the lowest)" if wrong else "") + ", "
-                     + f"CPU {fmt_time(s['cpu_per_att'])}/att; "
-                     + f"{POINT_SEEDS} starts: {fmt_time(s192['per_att'])}/att, "
-                     + f"ok {s192['ok']}/12, E(-20)={s192['energy']:.4g} J"))
+                     note))
     ratio = scaling[200]["per_att"] / scaling[10]["per_att"]
     ratio192 = scaling_192[200]["per_att"] / scaling_192[10]["per_att"]
     ratio_cpu = scaling[200]["cpu_per_att"] / scaling[10]["cpu_per_att"]
@@ -491,7 +509,7 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
 
 def main():
     quick = "--quick" in sys.argv
-    repeats = 1 if quick else 5
+    repeats = 1 if quick else 3
     bench_start = time.perf_counter()
     info = machine_info()
     load_before = os.getloadavg()
@@ -531,13 +549,13 @@ def main():
 
     log("scaling, helical guide")
     scaling = time_scaling(48)
-    if time.perf_counter() - bench_start < BUDGET_FOR_192_S:
-        scaling_192 = time_scaling(POINT_SEEDS)
+    if time.perf_counter() - bench_start < BUDGET_FOR_MORE_STARTS_S:
+        scaling_192 = time_scaling(POINT_SEEDS, (SCALING_N[0], SCALING_N[-1]))
     else:  # keep the whole run under 10 minutes
         log("  skipping the 192-start scaling run (time budget)")
         nan = {"per_att": float("nan"), "cpu_per_att": float("nan"), "ok": 0,
                "energy": float("nan"), "minima": 0}
-        scaling_192 = {n: nan for n in SCALING_N}
+        scaling_192 = {n: nan for n in (SCALING_N[0], SCALING_N[-1])}
 
     # ----------------------------------------------------------------------- the table
     rows = build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scaling_192)

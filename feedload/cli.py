@@ -134,9 +134,9 @@ def _point_report(config, result) -> str:
                  ("largest normal force [N]", "max_normal_force_N", ".4g"),
                  ("slack belt", "slack", "")]
     source = config.source_path or "packaged example"
-    lines = [f"feedload {__version__}: train {result['train_deg']:g} deg, elevation "
-             f"{result['elevation_deg']:g} deg; model {result['model']}; config {source}",
-             "", f"{'':28s}{'lower guide':>30s}{'upper guide':>30s}"]
+    heading = (f"feedload {__version__}: train {result['train_deg']:g} deg, elevation "
+               f"{result['elevation_deg']:g} deg; model {result['model']}; config {source}")
+    lines = [heading, "", f"{'':28s}{'lower guide':>30s}{'upper guide':>30s}"]
     for label, key, spec in rows:
         lines.append(f"{label:28s}{_fmt(lower.get(key), spec):>30s}{_fmt(upper.get(key), spec):>30s}")
     for name, record in (("lower", lower), ("upper", upper)):
@@ -150,8 +150,9 @@ def _point_report(config, result) -> str:
             lines.append(f"{name} guide active limits: {limits}")
         if not record["ok"]:
             lines.append(f"{name} guide FAILED: {record['message']}")
-    lines += ["", "reaction: force and moment (about the end piece's centre) that the guide puts "
-              "on its end fitting;", "  lower guide in the ship frame, upper in the turret frame.",
+    lines += ["", ("reaction: force and moment (about the end piece's centre) that the guide "
+                   "puts on its end fitting;"),
+              "  lower guide in the ship frame, upper in the turret frame.",
               "", f"F0 = rho v^2        {result['F0_N']:12.4f} N",
               f"F1 = F0 + F_f       {result['F1_N']:12.4f} N"]
     if "paper_total_load_N" in result:
@@ -240,9 +241,10 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
 def _sweep_summary(summary, out) -> str:
     grid = summary["grid"]
     solves = summary["attitude_solves"]
-    lines = [f"grid: {grid['train']} train x {grid['elevation']} elevation = {grid['cells']} cells "
-             f"({solves['lower']} + {solves['upper']} attitude solves); "
-             f"model {', '.join(summary['models'])}",
+    heading = (f"grid: {grid['train']} train x {grid['elevation']} elevation = "
+               f"{grid['cells']} cells ({solves['lower']} + {solves['upper']} attitude solves); "
+               f"model {', '.join(summary['models'])}")
+    lines = [heading,
              f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
     for key in ("max", "min"):
         extreme = summary.get(f"{key}_total_load")
@@ -382,7 +384,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
             raise click.UsageError("give either --trajectory or --train/--elev, not both")
         try:
             points = pd.read_csv(trajectory)
-        except Exception as err:  # pandas raises many kinds for a bad CSV
+        except (OSError, ValueError, pd.errors.ParserError) as err:
             raise click.BadParameter(f"cannot read CSV: {err}", param_hint="--trajectory") \
                 from None
         missing = {"time_s", "train_deg", "elevation_deg"} - set(points.columns)

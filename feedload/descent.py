@@ -92,7 +92,7 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
     energy = 0.5 * float(np.sum(k * q**2))
     lam = np.zeros(6)
     for iteration in range(max_iterations):
-        residual, jac, screws = _state(problem, q, target_R, target_r)
+        _, jac, screws = _state(problem, q, target_R, target_r)
         grad = (k * q).ravel()
         lam = np.linalg.lstsq(jac.T, grad, rcond=None)[0]
         hess = np.empty((N, N))

@@ -571,7 +571,7 @@ def _no_minimum_message(problem, seeds):
 
 def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:
     """A minimum with its full certificate recomputed (continuation points carry part)."""
-    energy, lam, q, _, iterations = item
+    _, lam, q, _, iterations = item
     target_R, target_r = problem.targets([np.radians(angle_deg)])
     cert = np.empty(8)
     shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],

@@ -14,10 +14,17 @@ import numpy as np
 import pandas as pd
 
 from .descent import descend
-from .kinematics import forward_kinematics, pose_jacobian
 from .equilibrium import FOLD_RESOLUTION_DEG, SAME_MINIMUM_TOL, _walk, solve_branches
-from .mount import (GUIDES, POINT_SEEDS, capstan_tensions, guide_angle, models_for, problems,
-                    search_range)
+from .kinematics import forward_kinematics, pose_jacobian
+from .mount import (
+    GUIDES,
+    POINT_SEEDS,
+    capstan_tensions,
+    guide_angle,
+    models_for,
+    problems,
+    search_range,
+)
 from .sweep import guide_load
 
 #: snaps allowed between two consecutive path points before the point is given up
@@ -88,7 +95,7 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
     for i in range(1, count):
         current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
         for _ in range(MAX_SNAPS_PER_STEP + 1):
-            last, found, end_angle, reason, end_lam, end_q = _walk(
+            last, found, end_angle, _, _, end_q = _walk(
                 problem, np.array([current, goal]), 0, 1, lam, q, step)
             if last == 1:
                 lam, q = found[-1][1][1], found[-1][1][2]

@@ -435,10 +435,6 @@ def joint_screws(q, frames, centres, axes, pivots, is_rotation):
     Rotation coordinates turn everything after them about ``axes`` through ``pivots``;
     an axial slide translates everything after it along ``axes``.
     """
-    Q = np.empty((3, 3))
-    Qt = np.empty((3, 3))
-    Qp = np.empty((3, 3))
-    Qf = np.empty((3, 3))
     for j in range(q.shape[0]):
         Rprev = frames[j]
         c, s = np.cos(q[j, 0]), np.sin(q[j, 0])

@@ -14,10 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import kinematics, loads, shooting
+from . import loads, shooting
 from .equilibrium import COORDINATES, solve_branches
-from .mount import (GUIDES, capstan_tensions, guide_record, models_for, problems,
-                    search_range)
+from .mount import GUIDES, capstan_tensions, guide_record, models_for, problems, search_range
 
 #: unit of every column that the sweep writes
 UNITS = {
@@ -323,8 +322,8 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
         "models": list(models),
         "grid": {"train": int(loadmap["train_deg"].nunique()),
                  "elevation": int(loadmap["elevation_deg"].nunique()),
-                 "cells": int(len(loadmap))},
-        "attitude_solves": {name: int(len(frames[name])) for name in GUIDES},
+                 "cells": len(loadmap)},
+        "attitude_solves": {name: len(frames[name]) for name in GUIDES},
         "wall_time_s": round(float(wall_time_s), 3),
         "failed_cells": int((~loadmap["ok"]).sum()),
         "failed_points": [
