@@ -501,13 +501,21 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     branch_of = nodes.branch_ids()
     lookup = {value: i for i, value in enumerate(grid_deg)}
     solutions, all_minima = [], []
+    # every minimum at every requested angle gets its full certificate, in parallel chunks
+    keyed = []
     for angle in requested:
         index = lookup[angle]
-        keys = sorted(((index, k) for k in range(len(nodes.items[index]))),
-                      key=lambda key: nodes.items[key[0]][key[1]][0])
-        minima = [_full_solution(problem, float(angle), nodes.items[i][k], branch_of[(i, k)])
-                  for i, k in keys]
-        minima = _tie_break(problem, [m for m in minima if m.success])
+        keyed.append(sorted(((index, k) for k in range(len(nodes.items[index]))),
+                            key=lambda key: nodes.items[key[0]][key[1]][0]))
+    chunks = np.array_split(np.arange(len(requested)), max(1, min(len(requested), 16)))
+    certified = {}
+    for chunk, result in zip(chunks, _run([
+            (lambda c=c: [[_full_solution(problem, float(requested[a]), nodes.items[i][k],
+                                          branch_of[(i, k)]) for i, k in keyed[a]] for a in c])
+            for c in chunks], n_jobs)):
+        certified.update(zip(chunk, result))
+    for position, angle in enumerate(requested):
+        minima = _tie_break(problem, [m for m in certified[position] if m.success])
         _summarise_minima(minima)
         all_minima.append(minima)
         if angle in refused:
