@@ -330,6 +330,9 @@ class GuideBranches:
         return ranges
 
 
+#: half-width [deg] of the range searched around a narrow request (see solve_branches)
+DEFAULT_SEARCH_HALF_WIDTH_DEG = 180.0
+
 #: folds are located to this [deg] (the walk halves its step to far below it)
 FOLD_RESOLUTION_DEG = 0.005
 
@@ -410,7 +413,9 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
     search_range_deg : (float, float) or None
         Range [deg] over which to search and continue minima even where no answer is
         requested: a single angle is then solved as robustly as within a sweep of that
-        range (minima found anywhere in it are followed to the angle).
+        range (minima found anywhere in it are followed to the angle). None: the requested
+        range, widened to DEFAULT_SEARCH_HALF_WIDTH_DEG either side of its centre when it is
+        narrower than that.
 
     Returns
     -------
@@ -422,6 +427,10 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
         return GuideBranches(
             solutions=[GuideSolution(angle_deg=float(a), success=False, message=refused[a])
                        for a in requested], minima=[[] for _ in requested], folds=[])
+    if search_range_deg is None and np.ptp(requested) < 2 * DEFAULT_SEARCH_HALF_WIDTH_DEG:
+        centre = 0.5 * (requested.min() + requested.max())
+        search_range_deg = (centre - DEFAULT_SEARCH_HALF_WIDTH_DEG,
+                            centre + DEFAULT_SEARCH_HALF_WIDTH_DEG)
     span = requested if search_range_deg is None else np.concatenate(
         [requested, np.asarray(search_range_deg, dtype=float)])
     anchors = anchor_angles(span, anchor_spacing_deg)

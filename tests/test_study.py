@@ -2,8 +2,8 @@
 
 The reference for every study row is a separate ``feedload sweep`` of the same variant,
 written as its own config file (conftest's ``config_text``) and run through the CLI with the
-same grid. The grid is small (3 train x 3 elevation angles) to keep the suite fast; a study
-run is then dominated by the solver's multi-starts at the anchor angles.
+same grid. The base is the example mount with its grid narrowed to 3 train x 3 elevation
+angles (``SMALL_GRID``, also passed as ``--train``/``--elev``) to keep the suite fast.
 """
 
 from __future__ import annotations
@@ -33,6 +33,10 @@ SPEEDS = [3.0, 3.5]
 FRICTIONS = [0.1, 0.18, 0.25]
 VARY = ["--vary", "chain.speed=3,3.5", "--vary", "chain.friction=0.1,0.18,0.25"]
 MAP_FILES = ("loadmap", "lower", "upper", "attitudes")
+# the example mount with its grid narrowed to the test grid: a sweep searches for minima over
+# the config's whole grid range, so this keeps every sweep small
+SMALL_GRID = {"grid.train": {"start": -30, "stop": 30, "step": 30},
+              "grid.elevation": {"start": 0, "stop": 60, "step": 30}}
 
 
 def invoke(*args):
@@ -58,10 +62,18 @@ def ran_ids(output):
 
 
 @pytest.fixture(scope="module")
-def study_2x3(tmp_path_factory):
+def base(tmp_path_factory):
+    """Path of the example mount's config with the small grid (the study's base)."""
+    path = tmp_path_factory.mktemp("base") / "naval30-small.yaml"
+    path.write_text(config_text(SMALL_GRID))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def study_2x3(tmp_path_factory, base):
     """The 2 x 3 study of the example mount on two loky workers: (directory, output)."""
     out = tmp_path_factory.mktemp("study") / "loky"
-    result = ok(invoke("study", EXAMPLE_PATH, *VARY, *GRID, "--jobs", 2, "-o", out))
+    result = ok(invoke("study", base, *VARY, *GRID, "--jobs", 2, "-o", out))
     return out, result.output
 
 
@@ -73,7 +85,8 @@ def sweeps_2x3(tmp_path_factory):
     for speed in SPEEDS:
         for friction in FRICTIONS:
             config = base / f"v{speed}-{friction}.yaml"
-            config.write_text(config_text({"chain.speed": speed, "chain.friction": friction}))
+            config.write_text(config_text({**SMALL_GRID, "chain.speed": speed,
+                                           "chain.friction": friction}))
             target = base / f"out-{speed}-{friction}"
             ok(invoke("sweep", config, *GRID, "--jobs", 1, "-o", target))
             out[(speed, friction)] = target
@@ -129,45 +142,45 @@ def test_study_agrees_variant_by_variant_with_separate_sweeps(study_2x3, sweeps_
             > table.loc[slow, "min_total_load_N"].to_numpy() + 18.0 * (3.5**2 - 3**2) - 1e-9).all()
 
 
-def test_study_parquet_metadata_names_the_plan(study_2x3):
+def test_study_parquet_metadata_names_the_plan(study_2x3, base):
     from feedload.io import read_metadata
     out, _ = study_2x3
     meta = read_metadata(out / "study.parquet")
     assert meta["study"]["fields"] == ["chain.speed", "chain.friction"]
     assert meta["study"]["design"] == "2 x 3"
-    assert meta["config"] == Path(EXAMPLE_PATH).read_text()
+    assert meta["config"] == Path(base).read_text()
     assert meta["units"]["max_total_load_N"] == "N"
     plan = json.loads((out / "study.json").read_text())
     assert [v["id"] for v in plan["variants"]] == sorted(
         p.name for p in variant_dirs(out))
 
 
-def test_unit_sweep_and_job_count_give_identical_rows(study_2x3, tmp_path):
+def test_unit_sweep_and_job_count_give_identical_rows(base, study_2x3, tmp_path):
     """One sweep at a time with its solver work on 2 threads, and one job: same values."""
     out, _ = study_2x3
     reference = without_wall_time(out / "study.parquet")
     for extra in (["--unit", "sweep", "--jobs", 2], ["--jobs", 1]):
         target = tmp_path / "-".join(map(str, extra))
-        ok(invoke("study", EXAMPLE_PATH, *VARY, *GRID, *extra, "--summary-only", "-o", target))
+        ok(invoke("study", base, *VARY, *GRID, *extra, "--summary-only", "-o", target))
         pd.testing.assert_frame_equal(without_wall_time(target / "study.parquet"), reference)
         assert not list((target / "variants" / reference["variant_id"][0]).glob("*.parquet"))
 
 
-def test_dask_local_cluster_gives_identical_study(study_2x3, tmp_path):
+def test_dask_local_cluster_gives_identical_study(base, study_2x3, tmp_path):
     distributed = pytest.importorskip("distributed")
     out, _ = study_2x3
     reference = without_wall_time(out / "study.parquet")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         address = cluster.scheduler_address
-        result = ok(invoke("study", EXAMPLE_PATH, *VARY, *GRID, "--scheduler", address,
+        result = ok(invoke("study", base, *VARY, *GRID, "--scheduler", address,
                            "-o", tmp_path / "dask"))
         assert "dask on tcp://" in result.output and "one variant per work unit" in result.output
         pd.testing.assert_frame_equal(without_wall_time(tmp_path / "dask" / "study.parquet"),
                                       reference)
         # one variant, fewer than the workers: its sweep's solver work spreads over the
         # cluster (the 'sweep' work unit); the same maps as the variant run whole
-        result = ok(invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=3.5", "--vary",
+        result = ok(invoke("study", base, "--vary", "chain.speed=3.5", "--vary",
                            "chain.friction=0.18", *GRID, "--backend", "dask", "--scheduler",
                            address, "-o", tmp_path / "one"))
         assert "one sweep per work unit" in result.output
@@ -181,10 +194,10 @@ def test_dask_local_cluster_gives_identical_study(study_2x3, tmp_path):
 # ----------------------------------------------------------------------------- resume
 
 
-def test_resume_after_kill_runs_only_unfinished_variants(study_2x3, tmp_path):
+def test_resume_after_kill_runs_only_unfinished_variants(base, study_2x3, tmp_path):
     out, _ = study_2x3
     target = tmp_path / "killed"
-    command = [sys.executable, "-m", "feedload.cli", "study", EXAMPLE_PATH, *VARY, *GRID,
+    command = [sys.executable, "-m", "feedload.cli", "study", base, *VARY, *GRID,
                "--jobs", "1", "-o", str(target)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
@@ -203,10 +216,10 @@ def test_resume_after_kill_runs_only_unfinished_variants(study_2x3, tmp_path):
     assert not (target / "study.parquet").exists()
 
     # without --resume the directory is refused
-    refused = invoke("study", EXAMPLE_PATH, *VARY, *GRID, "-o", target)
+    refused = invoke("study", base, *VARY, *GRID, "-o", target)
     assert refused.exit_code == 2 and "--resume" in refused.output
 
-    result = ok(invoke("study", EXAMPLE_PATH, *VARY, *GRID, "--jobs", 1, "--resume",
+    result = ok(invoke("study", base, *VARY, *GRID, "--jobs", 1, "--resume",
                        "-o", target))
     everything = sorted(p.name for p in variant_dirs(out))
     missing = [name for name in everything if name not in finished]
@@ -218,9 +231,9 @@ def test_resume_after_kill_runs_only_unfinished_variants(study_2x3, tmp_path):
                                   without_wall_time(out / "study.parquet"))
 
     # a finished study resumes to nothing; a different plan is refused
-    again = ok(invoke("study", EXAMPLE_PATH, *VARY, *GRID, "--resume", "-o", target))
+    again = ok(invoke("study", base, *VARY, *GRID, "--resume", "-o", target))
     assert ran_ids(again.output) == [] and "running 0" in again.output
-    other = invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=3,4", *GRID, "--resume",
+    other = invoke("study", base, "--vary", "chain.speed=3,4", *GRID, "--resume",
                    "-o", target)
     assert other.exit_code == 2 and "different study" in other.output
 
@@ -274,9 +287,9 @@ def test_repeated_field_and_option_errors(tmp_path):
     assert jobs.exit_code == 2 and "--jobs" in jobs.output
 
 
-def test_invalid_variants_are_listed_with_their_reason_and_skipped(tmp_path):
+def test_invalid_variants_are_listed_with_their_reason_and_skipped(base, tmp_path):
     # speed -1 fails the schema, 5 lower pieces (0.32 m) cannot reach the 1.80 m end
-    result = ok(invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=-1,3.5", "--vary",
+    result = ok(invoke("study", base, "--vary", "chain.speed=-1,3.5", "--vary",
                        "guides.lower.pieces=5,25", *GRID, "--summary-only",
                        "-o", tmp_path / "out"))
     lines = result.output.splitlines()
@@ -350,14 +363,15 @@ def test_latin_hypercube_fills_each_stratum_once():
         studies.plan_study(base, fields, sample=0)
 
 
-def test_capstan_study_reports_both_models(tmp_path):
+def test_capstan_study_reports_both_models(base, tmp_path):
     from feedload.config import parse_range
     from feedload.sweep import run_sweep
-    result = ok(invoke("study", EXAMPLE_PATH, "--vary", "chain.friction=0.18", *GRID,
+    result = ok(invoke("study", base, "--vary", "chain.friction=0.18", *GRID,
                        "--model", "both", "--summary-only", "-o", tmp_path / "out"))
     assert "capstan max [N]" in result.output
     row = pd.read_parquet(tmp_path / "out" / "study.parquet").iloc[0]
-    reference = run_sweep(parse_config(config_text()), train=parse_range("-30:30:30", "t"),
+    reference = run_sweep(parse_config(config_text(SMALL_GRID)),
+                          train=parse_range("-30:30:30", "t"),
                           elevation=parse_range("0:60:30", "e"), model="both", n_jobs=1)
     loadmap = reference.loadmap
     assert row["paper_max_total_load_N"] == row["max_total_load_N"] == loadmap[
@@ -382,31 +396,46 @@ def test_plot_study_draws_each_field_and_the_2d_map(study_2x3, tmp_path):
     assert (out / "study-max_total_load_N.png").stat().st_size > 10_000
 
 
-def test_a_variant_that_raises_is_reported_and_left_for_resume(tmp_path):
-    """The capstan model refuses a lower guide that moves with elevation (run_sweep raises):
-    that variant is reported, the other is written, and the exit code is 1."""
-    result = invoke("study", EXAMPLE_PATH, "--vary", "guides.lower.moves_with=train,elevation",
-                    "--train", "-10:10:10", "--elev", "0:10:10", "--model", "capstan",
-                    "--summary-only", "--jobs", 1, "-o", tmp_path / "out")
+def test_a_variant_that_raises_is_reported_and_left_for_resume(base, tmp_path, monkeypatch):
+    """A sweep that raises (here made to for speed 4 m/s; --jobs 1 runs in this process):
+    that variant is reported and has no row.json, the other is written, exit code 1; a
+    --resume retries only it."""
+    import feedload.sweep
+    real = feedload.sweep.run_sweep
+
+    def failing(config, **kwargs):
+        if config.chain.speed == 4.0:
+            raise RuntimeError("solver exploded")
+        return real(config, **kwargs)
+
+    monkeypatch.setattr(feedload.sweep, "run_sweep", failing)
+    args = ["study", base, "--vary", "chain.speed=3.5,4", "--train", "0:0:1", "--elev",
+            "0:0:1", "--summary-only", "--jobs", 1, "-o", tmp_path / "out"]
+    result = invoke(*args)
     assert result.exit_code == 1, result.output
     assert "Traceback" not in result.output
-    assert "ERROR ValueError: the capstan model needs the lower guide on train" in result.output
+    assert "ERROR RuntimeError: solver exploded" in result.output
     table = pd.read_parquet(tmp_path / "out" / "study.parquet")
-    assert table["guides.lower.moves_with"].tolist() == ["train"]
+    assert table["chain.speed"].tolist() == [3.5]
     finished = sorted(p.parent.name for p in (tmp_path / "out").glob("variants/*/row.json"))
     assert finished == table["variant_id"].tolist()
     assert "raised an error and are not in study.parquet" in result.output
+    monkeypatch.setattr(feedload.sweep, "run_sweep", real)
+    again = ok(invoke(*args, "--resume"))
+    assert len(ran_ids(again.output)) == 1 and "v0001-" in ran_ids(again.output)[0]
+    assert pd.read_parquet(tmp_path / "out" / "study.parquet")["chain.speed"].tolist() == [
+        3.5, 4.0]
 
 
-def test_overwrite_replaces_an_earlier_study(tmp_path):
+def test_overwrite_replaces_an_earlier_study(base, tmp_path):
     target = tmp_path / "out"
     tiny = ["--train", "0:0:1", "--elev", "0:0:1", "--summary-only", "--jobs", 1, "-o", target]
-    first = ok(invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=3", *tiny))
-    second = ok(invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=3.5", "--overwrite", *tiny))
+    first = ok(invoke("study", base, "--vary", "chain.speed=3", *tiny))
+    second = ok(invoke("study", base, "--vary", "chain.speed=3.5", "--overwrite", *tiny))
     (old,), (new,) = ran_ids(first.output), ran_ids(second.output)
     assert [p.name for p in variant_dirs(target)] == [new] != [old]
     table = pd.read_parquet(target / "study.parquet")
     assert table["chain.speed"].tolist() == [3.5]
-    both = invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=3", "--overwrite", "--resume",
+    both = invoke("study", base, "--vary", "chain.speed=3", "--overwrite", "--resume",
                   *tiny)
     assert both.exit_code == 2 and "exclude each other" in both.output
