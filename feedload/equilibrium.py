@@ -200,15 +200,18 @@ def _anchor_search(problem, angle, seeds, max_iterations):
     shooting.newton_batch(seeds, index, problem.start_R, problem.start_r, target_R, target_r,
                           problem.stiffness, problem.lower, problem.upper, problem.piece_length,
                           problem.length, max_iterations, lam, q, status, iterations)
-    ok = status == shooting.CONVERGED
-    cert = np.empty((count, 8))
-    shooting.certify_batch(q[ok], lam[ok], index[ok], problem.start_R, problem.start_r,
-                           target_R, target_r, problem.stiffness, problem.lower, problem.upper,
-                           problem.piece_length, cert[: ok.sum()])
-    found = []
-    for k, b in enumerate(np.flatnonzero(ok)):
-        if cert[k, 4] > 0.5 and cert[k, 6] > 0.5:
-            found.append((cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b])))
+    # certify each distinct equilibrium once: many starts reach the same one
+    unique = []
+    for b in np.flatnonzero(status == shooting.CONVERGED):
+        if not any(np.abs(q[b] - q[u]).max() <= SAME_MINIMUM_TOL for u in unique):
+            unique.append(b)
+    unique = np.array(unique, dtype=np.int64)
+    cert = np.empty((unique.size, 8))
+    shooting.certify_batch(q[unique], lam[unique], index[unique], problem.start_R,
+                           problem.start_r, target_R, target_r, problem.stiffness,
+                           problem.lower, problem.upper, problem.piece_length, cert)
+    found = [(cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b]))
+             for k, b in enumerate(unique) if cert[k, 4] > 0.5 and cert[k, 6] > 0.5]
     return _distinct(found)
 
 

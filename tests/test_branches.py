@@ -176,16 +176,17 @@ def test_strip_fold_agrees_with_slsqp_continuation(strip_problem, strip_sweep, s
     # nearest a_c - 1 deg, each step warm-started from the previous SLSQP solution. The
     # first angle where the solution leaves the branch (largest joint change > 0.05 rad
     # from one step to the next, or the energy drops > 3 %) is SLSQP's fold. On the branch
-    # a 0.01-deg step changes joints by < 0.01 rad even 0.01 deg before the fold, and the
-    # jump to the other bow changes them by ~0.6 rad and drops the energy from 13.4 to 5.5 J,
-    # so the thresholds are far from both.
+    # a 0.01-deg step changes joints by < 0.01 rad up to 0.001 deg before the fold; the step
+    # just past it, where SLSQP creeps (iteration limit), by ~0.04 rad; the jump to the other
+    # bow by ~0.6 rad, with the energy dropping from 13.4 to 5.5 J.
     # Steps: SLSQP from a warm start is not fast here (~60 iterations, ~0.2 s, per step;
     # 500 iterations near the fold), so the steps are 0.1 deg up to a_c - 0.15 deg and
     # 0.01 deg from there (about 20 calls). A fold earlier than that would show as a jump in
     # the coarse part and fail the comparison, so the check does not depend on a_c being
     # right. Tolerance 0.05 deg (the requirement): past the fold the energy landscape is
-    # nearly flat, SLSQP creeps for a step or two before it falls off (observed: on the
-    # branch, converged, at a_c - 0.001; off at a_c + 0.019), plus the 0.01-deg step.
+    # nearly flat, SLSQP creeps for a step or two before it falls off (observed, feedload
+    # a_c = 29.6411: SLSQP converged on the branch at 29.64, creeping at 29.65, off at
+    # 29.66), plus the 0.01-deg step.
     up, _ = strip_folds
     start = float(np.round(up.angle_deg - 1.0))
     index = int(np.flatnonzero(SWEEP_DEG == start)[0])
@@ -235,7 +236,7 @@ def test_strip_path_hysteresis(strip_path, strip_folds):
     assert len(inside) > 100
     for angle in inside:
         # different bows between the folds: they load the mechanism differently (the
-        # difference is ~1 N to ~40 N here; 1e-6 N is round-off far below it) ...
+        # difference is 0.8 N at +-0.5 deg to 41 N near the folds; 1e-6 N is round-off) ...
         assert abs(out[angle] - back[angle]) > 1e-6, angle
         # ... and by the mirror symmetry, the way back at -a is the way out at +a
         assert back[-angle] == pytest.approx(out[angle], rel=1e-9), angle
