@@ -665,6 +665,8 @@ def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step):
             end_angle, end_lam, end_q = _refine_stability_loss(
                 problem, grid[last], grid[beyond], end_lam, end_q, step)
         angle_deg = float(np.degrees(end_angle))
+        if not lo <= angle_deg <= hi:
+            continue
         if any(f[1] == branch and f[2] == direction and abs(f[0] - angle_deg) < 1e-3
                for f in found):
             continue

@@ -140,18 +140,21 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
     for i, (angle, joints) in enumerate(zip(angles, track.joints)):
         if joints is None:
             continue
-        nearest = int(np.argmin(np.abs(grid - angle)))
-        minima = branches.minima[nearest]
-        # continue the shape to the grid angle, then compare joint by joint
-        target = np.radians([angle, grid[nearest]])
         k = np.tile(problem.stiffness, problem.n_joints)
         wrench = np.linalg.lstsq(pose_jacobian(problem, joints).T, k * joints.ravel(),
                                  rcond=None)[0]
-        last, found, *_ = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
-        shape = found[-1][1][2] if last == 1 else joints
-        for m in minima:
-            if np.abs(m.joints - shape).max() <= max(1e-5, 100 * SAME_MINIMUM_TOL):
-                track.branch_id[i] = m.branch_id
+        # continue the shape to the nearest grid angle (or, past a fold, the next nearest)
+        # and compare joint by joint with the minima there
+        for nearest in np.argsort(np.abs(grid - angle), kind="stable")[:2]:
+            target = np.radians([angle, grid[nearest]])
+            last, found, *_ = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
+            if last != 1:
+                continue
+            shape = found[-1][1][2]
+            match = [m.branch_id for m in branches.minima[nearest]
+                     if np.abs(m.joints - shape).max() <= max(1e-5, 100 * SAME_MINIMUM_TOL)]
+            if match:
+                track.branch_id[i] = match[0]
                 break
     return track
 

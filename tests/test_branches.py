@@ -153,8 +153,10 @@ def test_strip_folds_symmetric_and_located(strip_sweep, strip_folds):
 def _slsqp_fold(problem, start_deg, joints, fold_hint_deg):
     """SLSQP continuation from ``joints`` (a minimum at ``start_deg``) to larger angles.
 
-    Returns (last angle still on the branch, first angle off it, result there) [deg].
-    Steps are 0.1 deg up to ``fold_hint_deg - 0.15`` and 0.01 deg beyond (see the test).
+    Returns (last angle still on the branch, first angle off it [deg], the minimum SLSQP
+    lands on there). Steps are 0.1 deg up to ``fold_hint_deg - 0.15`` and 0.01 deg beyond
+    (see the test). The step that leaves the branch may stop at SLSQP's iteration limit
+    half-way down; it is then restarted from where it stopped until it converges.
     """
     first = slsqp_minimum(problem, np.radians(start_deg), x0=joints)
     assert first.success and np.abs(first.joints - joints).max() < 1e-6, first.message
@@ -165,7 +167,12 @@ def _slsqp_fold(problem, start_deg, joints, fold_hint_deg):
     for angle in np.concatenate([coarse, fine]):
         result = slsqp_minimum(problem, np.radians(angle), x0=q)
         if np.abs(result.joints - q).max() > 0.05 or result.energy_J < 0.97 * energy:
-            return last, float(angle), result
+            for _ in range(5):
+                if result.success:
+                    return last, float(angle), result
+                result = slsqp_minimum(problem, np.radians(angle), x0=result.joints)
+            raise AssertionError(f"SLSQP left the branch at {angle} deg but did not "
+                                 f"converge: {result.message}")
         q, energy, last = result.joints, result.energy_J, float(angle)
     raise AssertionError(f"SLSQP never left the branch up to {last} deg")
 
@@ -177,16 +184,17 @@ def test_strip_fold_agrees_with_slsqp_continuation(strip_problem, strip_sweep, s
     # first angle where the solution leaves the branch (largest joint change > 0.05 rad
     # from one step to the next, or the energy drops > 3 %) is SLSQP's fold. On the branch
     # a 0.01-deg step changes joints by < 0.01 rad up to 0.001 deg before the fold; the step
-    # just past it, where SLSQP creeps (iteration limit), by ~0.04 rad; the jump to the other
-    # bow by ~0.6 rad, with the energy dropping from 13.4 to 5.5 J.
+    # just past it, where SLSQP creeps to its iteration limit, by 0.04 rad or a little more
+    # (it depends on round-off in the start shape); the jump to the other bow by ~0.6 rad,
+    # with the energy dropping from 13.4 to 5.5 J.
     # Steps: SLSQP from a warm start is not fast here (~60 iterations, ~0.2 s, per step;
     # 500 iterations near the fold), so the steps are 0.1 deg up to a_c - 0.15 deg and
     # 0.01 deg from there (about 20 calls). A fold earlier than that would show as a jump in
     # the coarse part and fail the comparison, so the check does not depend on a_c being
     # right. Tolerance 0.05 deg (the requirement): past the fold the energy landscape is
     # nearly flat, SLSQP creeps for a step or two before it falls off (observed, feedload
-    # a_c = 29.6411: SLSQP converged on the branch at 29.64, creeping at 29.65, off at
-    # 29.66), plus the 0.01-deg step.
+    # a_c = 29.6411: SLSQP converged on the branch at 29.64, off it at 29.65 or, where the
+    # creeping step stayed under 0.05 rad, at 29.66), plus the 0.01-deg step.
     up, _ = strip_folds
     start = float(np.round(up.angle_deg - 1.0))
     index = int(np.flatnonzero(SWEEP_DEG == start)[0])
@@ -198,10 +206,13 @@ def test_strip_fold_agrees_with_slsqp_continuation(strip_problem, strip_sweep, s
           f"{last_on:.2f} deg, off it at {jump:.2f} deg")
     assert abs(jump - up.angle_deg) <= 0.05
     assert last_on <= up.angle_deg + 0.05
-    # and SLSQP lands where feedload's descent lands: the other bow. The two are at angles
-    # < 0.05 deg apart on a smooth branch (joints move ~0.01 rad/deg there): 5e-3 rad.
-    np.testing.assert_allclose(landed.joints[:, :3], up.joints_after[:, :3], rtol=0, atol=5e-3)
-    assert landed.energy_J == pytest.approx(up.energy_after_J, rel=1e-2)
+    # and SLSQP, too, comes down past the fold: its landing holds less energy than the
+    # branch had there. Which minimum a descent from the (degenerate) fold shape reaches
+    # depends on the method's path: SLSQP from a round-off-different start has been seen to
+    # land on the other in-plane bow (as feedload's descent does, to 4e-5 rad) and, once, on
+    # an out-of-plane shape; the landing itself is checked along a path in the next test.
+    assert landed.success
+    assert landed.energy_J < up.energy_before_J
 
 
 # ---------------------------------------------------------------------------------------
@@ -250,7 +261,7 @@ def test_strip_path_hysteresis(strip_path, strip_folds):
     assert energy[out_snap] < energy[out_snap - 1] and energy[back_snap] < energy[back_snap - 1]
 
     # branch labels: one bow up to the first snap, the other from there to the second snap,
-    # the first again after it (points without a label: see the xfail test below)
+    # the first again after it
     labels = df["lower_branch"]
     first = set(labels[:out_snap].dropna())
     middle = set(labels[out_snap:back_snap].dropna())
@@ -260,14 +271,6 @@ def test_strip_path_hysteresis(strip_path, strip_folds):
     assert first == {up.branch_id} and middle == {up.lands_on_branch_id}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "feedload/path.py label_branches (line ~143): a path point halfway between two grid "
-    "angles is matched at np.argmin(|grid - angle|), the FIRST (lower) grid angle. At "
-    "train -29.5 deg on the way back the guide is on the bow that ends at -29.64 deg; "
-    "the lower neighbour -30 deg lies past that fold, the walk there fails and the shape "
-    "at -29.5 is compared with the minima at -30 deg: no match, lower_branch is <NA> for "
-    "a point that is ok and on a known branch. The mirror point +29.5 deg on the way out "
-    "is matched at 29 deg and labelled."))
 def test_strip_path_labels_every_point(strip_path):
     # Reference: every ok path point lies on a branch of the sweep over the path's range
     # (the path follows the sweep's branches by continuation), so every one has a label.
