@@ -857,9 +857,9 @@ def test_a_write_that_dies_midway_leaves_no_file_under_the_final_name(tmp_path, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["earlier.parquet"]  # no temp left
 
 
-# upper guide on a 0.025 deg grid (3801 angles): several seconds of solving after the
+# upper guide on a 0.02 deg grid (4751 angles): several seconds of solving after the
 # lower guide's checkpoint appears, so that the kill lands inside the upper solve
-KILL_GRID = ("--train", "-20:20:1", "--elev", "-10:85:0.025")
+KILL_GRID = ("--train", "-20:20:1", "--elev", "-10:85:0.02")
 PART = re.compile(r"^\.(loadmap|lower|upper|attitudes|branches)\.parquet\..+\.part$"
                   r"|^\.summary\.json\..+\.part$")
 
