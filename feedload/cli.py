@@ -206,8 +206,12 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
                                "pass --overwrite to replace them")
     try:
         out.mkdir(parents=True, exist_ok=True)
+        # a write into DIR now, not after the solve
+        import tempfile
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".feedload-write-test-"):
+            pass
     except OSError as err:
-        raise click.BadParameter(f"cannot create {out}: {err.strerror}",
+        raise click.BadParameter(f"cannot write into {out}: {err.strerror or err}",
                                  param_hint="--output") from None
     show = not quiet and sys.stderr.isatty()
 

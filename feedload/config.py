@@ -23,6 +23,7 @@ import yaml
 MAX_GRID_VALUES = 100_000  # largest number of values on one grid axis
 
 _TINY = 1e-12  # norm below which a direction vector counts as zero
+MAX_PIECES = 10_000  # far past any guide; keeps a typo from asking for 1e9-piece arrays
 _PARALLEL = 1e-6  # |sin(angle)| below which normal and direction count as parallel
 
 
@@ -50,10 +51,11 @@ class ConfigError(ValueError):
 
 def _unit(v, what: str) -> np.ndarray:
     v = np.asarray(v, dtype=float).reshape(3)
-    norm = float(np.linalg.norm(v))
-    if not norm >= _TINY:
+    largest = float(np.max(np.abs(v)))
+    if not (np.isfinite(largest) and largest >= _TINY):
         raise ValueError(f"{what} must be a non-zero finite vector, got {v.tolist()}")
-    return v / norm
+    v = v / largest  # scale first: the norm of components ~1e200 would overflow
+    return v / float(np.linalg.norm(v))
 
 
 def _frozen_array(v) -> np.ndarray:
@@ -82,9 +84,9 @@ class Pose:
 
     def __post_init__(self):
         z = _unit(self.direction, "direction")
-        x = np.asarray(self.normal, dtype=float).reshape(3)
+        x = _unit(self.normal, "normal")
         x = x - np.dot(x, z) * z
-        if np.linalg.norm(x) < _PARALLEL * max(float(np.linalg.norm(self.normal)), _TINY):
+        if np.linalg.norm(x) < _PARALLEL:
             raise ValueError("normal must not be parallel to direction")
         object.__setattr__(self, "position", _frozen_array(self.position))
         object.__setattr__(self, "direction", _frozen_array(z))
@@ -187,6 +189,8 @@ def _axis_problem(start: float, stop: float, step: float) -> tuple[str, str] | N
     if not step > 0:
         return "step", f"must be > 0, got {_fmt(step)}"
     span = stop - start
+    if not math.isfinite(span / step):
+        return "step", f"gives more than the maximum {MAX_GRID_VALUES} values"
     if span > 0 and span / step < 1 - 1e-9:
         return "step", f"larger than the range stop-start ({_fmt(span)}), got {_fmt(step)}"
     count = _step_count(start, stop, step)
@@ -380,6 +384,9 @@ def _pieces(value, path):
     if not isinstance(value, int) or isinstance(value, bool) or value < 3:
         shown = repr(value) if isinstance(value, float) else _fmt(value)  # 25.0, not 25
         raise ConfigError(path, f"must be an integer >= 3, got {shown}")
+    if value > MAX_PIECES:
+        shown = str(value) if value < 10**15 else f"an integer of {len(str(value))} digits"
+        raise ConfigError(path, f"must be <= {MAX_PIECES}, got {shown}")
     return value
 
 
@@ -404,7 +411,7 @@ def _numbers(count: int, what: str, value, path) -> list[float]:
 def _vector(nonzero: bool):
     def parse(value, path):
         v = np.array(_numbers(3, "3 numbers", value, path))
-        if nonzero and np.linalg.norm(v) < _TINY:
+        if nonzero and np.max(np.abs(v)) < _TINY:
             raise ConfigError(path, f"must be a non-zero vector, got {_fmt(value)}")
         return v
 

@@ -535,7 +535,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
             all_minima[-1] = minima
         solutions.append(minima[0] if minima else GuideSolution(
             angle_deg=float(angle), success=False,
-            message=refused.get(angle) or _no_minimum_message(problem, seeds)))
+            message=refused.get(angle) or _no_minimum_message(problem, seeds, angle)))
     fold_list = []
     for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
                  if folds else []):
@@ -582,10 +582,27 @@ def reach_refusals(problem: GuideProblem, angles_deg) -> dict:
             for a, d in zip(angles, distance) if d > available}
 
 
-def _no_minimum_message(problem, seeds):
+def _no_minimum_message(problem, seeds, angle_deg):
     if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
-        return ("unreachable within joint limits: no configuration inside the limits holds "
-                f"the end pose ({seeds} starts per anchor and continuation)")
+        reason = ("no configuration inside the limits holds the end pose "
+                  f"({seeds} starts per anchor and continuation)")
+        # a joint turns by at most the sum of its three rotation limits
+        per_joint = np.minimum(problem.upper[:3], -problem.lower[:3]).sum()
+        target_R, _ = problem.targets([np.radians(angle_deg)])
+        needed = float(np.linalg.norm(shooting.rotation_vector(
+            np.ascontiguousarray(problem.start_R.T @ target_R[0]))))
+        # the piece axis tilts by at most bend_x + bend_y per joint (twist does not tilt it)
+        bend = np.minimum(problem.upper[:2], -problem.lower[:2]).sum()
+        tilt = float(np.arccos(np.clip(problem.start_R[:, 2] @ target_R[0][:, 2], -1.0, 1.0)))
+        if np.isfinite(bend) and problem.n_joints * bend < tilt:
+            reason = (f"the bend limits (bend_x, bend_y) tilt the guide's axis by at most "
+                      f"{np.degrees(problem.n_joints * bend):.3g} deg, the end needs "
+                      f"{np.degrees(tilt):.3g} deg")
+        elif np.isfinite(per_joint) and problem.n_joints * per_joint < needed:
+            reason = (f"the rotation limits (bend_x, bend_y, twist) turn the guide by at most "
+                      f"{np.degrees(problem.n_joints * per_joint):.3g} deg, the end needs "
+                      f"{np.degrees(needed):.3g} deg")
+        return f"unreachable within joint limits: {reason}"
     return f"no stable minimum found ({seeds} starts per anchor and continuation)"
 
 
@@ -601,12 +618,20 @@ def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:
     stable = bool(cert[4] > 0.5 and cert[6] > 0.5)
     holds = pos_err <= 1e-9 and rot_err <= 1e-9
     message = ""
+    physical = True
+    if not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3]):
+        # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
+        worst = int(np.argmax(np.abs(q[:, 3])))
+        if abs(q[worst, 3]) > UNLIMITED_SLIDE_FRACTION * problem.piece_length:
+            physical = False
+            message = (f"unphysical: joint {worst + 1} slides {q[worst, 3]:.4g} m, more than "
+                       f"{UNLIMITED_SLIDE_FRACTION:.0%} of the piece length (no axial limit)")
     if not holds:
         message = f"end pose misses by {pos_err:.3g} m, {rot_err:.3g} rad"
     elif not stable:
         message = "not a minimum (reduced Hessian not positive definite)"
     return GuideSolution(
-        angle_deg=angle_deg, success=holds and stable, message=message,
+        angle_deg=angle_deg, success=holds and stable and physical, message=message,
         energy_J=float(cert[0]), joints=q, wrench=lam, position_error_m=pos_err,
         rotation_error_rad=rot_err, stationarity_residual=float(cert[3]), stable=stable,
         converged=True, iterations=iterations, branch_id=branch_id,

@@ -15,8 +15,8 @@ The four parts of the reliability issue, in order:
 4. *Interrupted and repeated runs*: atomic writes, a sweep killed with SIGKILL and
    resumed, and ``--jobs 1`` against ``--jobs 2``.
 
-Library bugs found while writing these tests are pinned by ``xfail(strict=True)`` tests
-whose reason says what is wrong; they are not fixed here.
+Library bugs found while writing these tests were fixed; the tests that found them stay as
+regression tests.
 """
 
 from __future__ import annotations
@@ -401,12 +401,6 @@ def test_limits_that_nothing_can_reach_within_fail_per_point(tmp_path):
     assert all("upper: unreachable within joint limits" in m for m in loadmap["message"])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "equilibrium._no_minimum_message never says which limit binds: with only bend limits "
-    "given (bend_x = bend_y = 0.5 deg, 11 joints: at most ~7.8 deg of bend against the "
-    "36.9 deg the upper guide's end needs) it can be told, but the message is the generic "
-    "'unreachable within joint limits: no configuration inside the limits holds the end "
-    "pose (48 starts per anchor and continuation)'"))
 def test_unreachable_within_limits_says_which_limit_binds():
     problem = mount.problems(make_config(
         {"guides.upper.limits": {"bend_x": 0.5, "bend_y": 0.5}}))["upper"]
@@ -524,14 +518,6 @@ def test_the_fold_of_a_closed_three_piece_guide_is_a_certified_minimum():
     assert cert[1] <= 1e-12 and cert[2] <= 1e-12 and cert[4] == 1.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "identical start and end poses, lower guide of 3 pieces, train 0: solve_guide reports "
-    "as the lowest (and only) minimum the guide crushed to zero length (dz_1 = dz_2 = -l, "
-    "E = 2 x 1/2 x 5e5 x 0.08^2 = 3200 J, n_minima 1) although the 180 deg fold "
-    "(theta = 180, -180 deg; 296.09 J) is a certified stable minimum of the same pose "
-    "(see the test above); at train 10 it reports 4596 J with dz = -0.121 m, a piece of "
-    "negative length l + dz; nothing flags a compression to zero or negative piece "
-    "length as unphysical (only a stretch over 5 % is)"))
 def test_closed_three_piece_guide_is_not_reported_crushed():
     problem, bound = closed_energy_bound(3, FOLD)
     (solution,) = equilibrium.solve_guide(problem, [0.0])
@@ -738,10 +724,6 @@ def test_bad_fields_name_the_field(tmp_path, changes, field):
     one_line_error(invoke("validate", path), f"{field}: ")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "config.py _step_count: round(n) with n = (stop - start) / step = inf raises "
-    "OverflowError out of parse_config when stop - start overflows (start -1e308, "
-    "stop 1e308, both finite): a traceback instead of a ConfigError naming grid.train"))
 def test_grid_whose_span_overflows_is_a_config_error():
     text = config_text({"grid.train": {"start": -1e308, "stop": 1e308, "step": 1.0}})
     with pytest.raises(ConfigError) as caught:
@@ -749,22 +731,12 @@ def test_grid_whose_span_overflows_is_a_config_error():
     assert caught.value.field.startswith("grid.train")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "guides.*.pieces has no upper bound: 10**400 parses, then `feedload validate` dies "
-    "with OverflowError ('int too large to convert to float') in GuideProblem.length / "
-    "available_length (equilibrium.py); 10**9 pieces parse and validate, and a sweep "
-    "would then try to allocate (48, 10**9, 4) arrays"))
 def test_absurd_piece_count_is_a_config_error(tmp_path):
     path = tmp_path / "pieces.yaml"
     path.write_text(config_text({"guides.upper.pieces": 10**400}))
     one_line_error(invoke("validate", path), "guides.upper.pieces")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "config.py _unit / Pose.__post_init__: a direction or normal whose squared norm "
-    "overflows (components ~1e200, finite) passes the non-zero and parallel checks "
-    "(np.linalg.norm and np.cross give inf) and is normalised to the zero vector "
-    "(v / inf): the axis or piece frame silently becomes degenerate"))
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @pytest.mark.parametrize("field", ["mount.train_axis.direction",
                                    "guides.upper.start.direction",
@@ -822,12 +794,6 @@ def _unwritable_directory(tmp_path):
     pytest.skip("running as root without /proc: no directory is unwritable")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "cli.sweep checks only that -o is not a file and can be created: an existing "
-    "directory that cannot be written to (e.g. `mkdir ro && chmod 555 ro` as a normal "
-    "user) passes, the whole solve runs, and the first write (io.Checkpoint.save -> "
-    "io._atomic_target, after the lower guide) raises PermissionError / "
-    "FileNotFoundError: a traceback instead of a click error naming --output"))
 def test_unwritable_output_directory_is_a_click_error(tmp_path):
     out = _unwritable_directory(tmp_path)
     one_line_error(invoke("sweep", EXAMPLE_PATH, "-o", out, "--train", "0:0:1",
