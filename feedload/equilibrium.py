@@ -389,7 +389,7 @@ def solve_guide(problem: GuideProblem, angles_deg, **options) -> list[GuideSolut
     return solve_branches(problem, angles_deg, folds=False, **options).solutions
 
 
-def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 48,
+def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                    anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
                    n_jobs: int = 1, progress=None, folds: bool = True,
                    search_range_deg=None) -> GuideBranches:

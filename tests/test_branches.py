@@ -326,15 +326,6 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
             assert cert[0] == pytest.approx(m.energy_J, rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "search miss in feedload/equilibrium.py solve_branches (default seeds=48): on the "
-    "example's lower guide over train -180..180 step 5, the fold of branch 6 at +60.012 "
-    "deg moving down has no mirror fold at -60.012 deg moving up. The mirror image of "
-    "branch 6 (E = 68.81 J at train 65 deg; its mirror certifies as a minimum at -65 deg, "
-    "see test_example_mirror_of_each_minimum_is_a_minimum) is never found, nor is the "
-    "mirror of branch 2, so the minima counts at +a and -a differ over 65..180 deg (even "
-    "at +180 and -180, the same pose). With seeds=96 the folds pair (and +-77.683 deg "
-    "folds appear)."))
 def test_example_folds_mirror_paired(example_sweep):
     # Reference: the y = 0 mirror symmetry (previous test): a fold at +a moving up is the
     # mirror of a fold at -a moving down. Tolerance 0.01 deg: two folds each located to
