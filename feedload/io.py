@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -39,6 +40,20 @@ def _atomic_target(path: Path):
     return Path(name)
 
 
+@contextlib.contextmanager
+def atomic_path(path):
+    """Write to the yielded temporary path; it replaces ``path`` only if the block ends
+    normally, and is removed in any case. A killed writer leaves no file under ``path``."""
+    path = Path(path)
+    temporary = _atomic_target(path)
+    try:
+        yield temporary
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+
+
 def write_table(frame: pd.DataFrame, path, metadata: dict) -> Path:
     """Write ``frame`` to ``path`` (.parquet or .csv) atomically: temp file, then rename.
 
@@ -46,8 +61,7 @@ def write_table(frame: pd.DataFrame, path, metadata: dict) -> Path:
     ``feedload``; units per column are in ``metadata['units']``. A CSV gets no metadata.
     """
     path = Path(path)
-    temporary = _atomic_target(path)
-    try:
+    with atomic_path(path) as temporary:
         if path.suffix.lower() == ".csv":
             frame.to_csv(temporary, index=False)
         else:
@@ -57,24 +71,19 @@ def write_table(frame: pd.DataFrame, path, metadata: dict) -> Path:
             schema_meta = dict(table.schema.metadata or {})
             schema_meta[METADATA_KEY] = json.dumps(meta).encode()
             pq.write_table(table.replace_schema_metadata(schema_meta), temporary)
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
     return path
+
+
+def write_text(text: str, path) -> Path:
+    """Write text (UTF-8) atomically."""
+    with atomic_path(path) as temporary:
+        temporary.write_text(text, encoding="utf-8")
+    return Path(path)
 
 
 def write_json(data, path) -> Path:
     """Write JSON atomically."""
-    path = Path(path)
-    temporary = _atomic_target(path)
-    try:
-        temporary.write_text(json.dumps(data, indent=2) + "\n")
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
-    return path
+    return write_text(json.dumps(data, indent=2) + "\n", path)
 
 
 def read_metadata(path) -> dict:
@@ -102,15 +111,8 @@ class Checkpoint:
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
     def save(self, name, key, value):
-        path = self._path(name)
-        temporary = _atomic_target(path)
-        try:
-            with open(temporary, "wb") as handle:
-                pickle.dump({"key": self._digest(key), "value": value}, handle)
-            os.replace(temporary, path)
-        finally:
-            if temporary.exists():
-                temporary.unlink()
+        with atomic_path(self._path(name)) as temporary, open(temporary, "wb") as handle:
+            pickle.dump({"key": self._digest(key), "value": value}, handle)
 
     def load(self, name, key):
         path = self._path(name)

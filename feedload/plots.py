@@ -21,8 +21,6 @@ Pictures (PNG, fixed pixel sizes, see ``SIZES``):
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,6 +36,8 @@ from matplotlib.collections import PatchCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
+
+from .io import atomic_path
 
 GUIDES = ("lower", "upper")
 DPI = 100
@@ -168,19 +168,11 @@ def max_direction(data: SweepData):
 def _save(fig, path) -> Path:
     """Save ``fig`` as PNG to ``path`` atomically (temporary file, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(handle)
     try:
-        fig.savefig(name, format="png", dpi=DPI, metadata={"Software": "feedload"})
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(name, 0o666 & ~umask)
-        os.replace(name, path)
+        with atomic_path(path) as temporary:
+            fig.savefig(temporary, format="png", dpi=DPI, metadata={"Software": "feedload"})
     finally:
         plt.close(fig)
-        if os.path.exists(name):
-            os.unlink(name)
     return path
 
 

@@ -12,14 +12,13 @@ import base64
 import datetime
 import html
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import __version__
+from .io import write_text
 from .plots import GUIDES, attitude_name, guide_plot_name, make_plots, max_direction, read_sweep
 
 #: most rows of a per-guide table shown in full; longer tables show every k-th row plus
@@ -327,16 +326,4 @@ def write_report(directory, at=(), n_jobs=1) -> Path:
     if at or not _fresh_plots(directory, data):
         make_plots(directory, at=at, n_jobs=n_jobs, data=data)
     text = render_report(directory, data=data)
-    path = directory / "report.html"
-    handle, name = tempfile.mkstemp(prefix=".report.html.", suffix=".part", dir=directory)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(name, 0o666 & ~umask)
-        os.replace(name, path)
-    finally:
-        if os.path.exists(name):
-            os.unlink(name)
-    return path
+    return write_text(text, directory / "report.html")

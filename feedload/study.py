@@ -58,7 +58,6 @@ import logging
 import math
 import os
 import shutil
-import tempfile
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -69,6 +68,7 @@ import pandas as pd
 import yaml
 
 from .config import ConfigError, _load_yaml, _step_count, parse_config
+from .io import write_text
 from .mount import GUIDES
 
 OPTION = "--vary"
@@ -578,19 +578,8 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
 
 
 def _write_text(path: Path, text: str) -> None:
-    """Atomic text write: temporary file beside ``path``, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(name, 0o666 & ~umask)
-        os.replace(name, path)
-    finally:
-        if os.path.exists(name):
-            os.unlink(name)
+    """Atomic text write (:func:`feedload.io.write_text`)."""
+    write_text(text, path)
 
 
 def _row(variant: Variant, outcome: dict) -> dict:
