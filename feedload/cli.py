@@ -215,17 +215,20 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
                                  param_hint="--output") from None
     show = not quiet and sys.stderr.isatty()
 
-    def progress(guide, stage, items):
+    def progress(guide, stage, done, total):
         if show:
-            click.echo(f"\r{guide} guide: {stage} ({items} work items) ...".ljust(60), err=True,
-                       nl=False)
+            width = 30
+            filled = int(width * done / max(total, 1))
+            bar = "#" * filled + "-" * (width - filled)
+            click.echo(f"\r{guide} guide {stage:>12s} [{bar}] {done}/{total}".ljust(72),
+                       err=True, nl=False)
 
     if not resume:
         checkpoint.clear()
     result = run_sweep(config, train=train, elevation=elevation, model=model, n_jobs=n_jobs,
                        progress=progress, checkpoint=checkpoint)
     if show:
-        click.echo("\r".ljust(61) + "\r", err=True, nl=False)
+        click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
     model_name = "both" if len(result.models) > 1 else result.models[0]
     meta = file_metadata(model_name, config.source_text, UNITS)
     write_table(result.loadmap, out / "loadmap.parquet", meta)

@@ -17,6 +17,7 @@ shared out, so the result does not depend on ``n_jobs``.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -251,8 +252,25 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad):
     return last, found, float(out_end[0]), int(out_end[1]), end_lam, end_q
 
 
-def _run(tasks, n_jobs):
-    """Run independent tasks in joblib threads (the kernels release the GIL), in order."""
+def _run(tasks, n_jobs, report=None):
+    """Run independent tasks in joblib threads (the kernels release the GIL), in order.
+
+    ``report(done, total)`` is called as each task finishes (for a progress bar).
+    """
+    if report is not None:
+        lock = threading.Lock()
+        done = [0]
+
+        def counted(task):
+            def run():
+                result = task()
+                with lock:
+                    done[0] += 1
+                    report(done[0], len(tasks))
+                return result
+            return run
+
+        tasks = [counted(task) for task in tasks]
     if n_jobs == 1 or len(tasks) <= 1:
         return [task() for task in tasks]
     return Parallel(n_jobs=n_jobs, prefer="threads")(delayed(task)() for task in tasks)
@@ -408,8 +426,9 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         Largest change of any joint rotation accepted in one continuation step [deg].
     n_jobs : int
         Threads; the result does not depend on it.
-    progress : callable(stage, items) or None
-        Called after each stage ('multi-start' or 'continuation') with its item count.
+    progress : callable(stage, done, total) or None
+        Called as each work item of a stage ('multi-start', 'continuation', 'folds')
+        finishes.
     folds : bool
         Locate folds and the minimum the guide lands on past each (costs one descent
         per fold).
@@ -443,10 +462,11 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     start_wrenches = wrench_seeds(problem, seeds)
     nodes = _Nodes(grid_deg.size)
 
+    def reporter(stage):
+        return None if progress is None else (lambda done, total: progress(stage, done, total))
+
     anchor_minima = _run([(lambda a=a: _anchor_search(problem, grid[a], start_wrenches, 40))
-                          for a in anchor_index], n_jobs)
-    if progress is not None:
-        progress("multi-start", len(anchor_index))
+                          for a in anchor_index], n_jobs, reporter("multi-start"))
     # walks: (from grid index, to grid index, start item); anchor minima go both ways
     pending = []
     for position, (a, minima) in enumerate(zip(anchor_index, anchor_minima)):
@@ -462,9 +482,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     def run_walks(pending, continue_at_anchors):
         while pending:
             results = _run([(lambda w=w: _walk(problem, grid, w[0], w[1], w[2][1], w[2][2],
-                                               step)) for w in pending], n_jobs)
-            if progress is not None:
-                progress("continuation", len(pending))
+                                               step)) for w in pending], n_jobs,
+                           reporter("continuation"))
             arrivals = []
             for (begin, stop, start_item), (last, found, end_angle, reason, end_lam,
                                             end_q) in zip(pending, results):
@@ -497,7 +516,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         missing = [(key, fold) for key, fold in zip(keys, fold_ends) if key not in landings]
         for (key, _), result in zip(missing, _run(
                 [(lambda f=fold: _landing(problem, grid, f, step)) for _, fold in missing],
-                n_jobs)):
+                n_jobs, reporter("folds"))):
             landings[key] = result
         for key, fold in zip(keys, fold_ends):
             landing, item = landings[key]
@@ -524,7 +543,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     for chunk, result in zip(chunks, _run([
             (lambda c=c: [[_full_solution(problem, float(requested[a]), nodes.items[i][k],
                                           branch_of[(i, k)]) for i, k in keyed[a]] for a in c])
-            for c in chunks], n_jobs)):
+            for c in chunks], n_jobs, reporter("certificates"))):
         certified.update(zip(chunk, result))
     for position, angle in enumerate(requested):
         minima = _tie_break(problem, [m for m in certified[position] if m.success])

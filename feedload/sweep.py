@@ -134,7 +134,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         Grid overrides [deg]; None takes the config's ``grid``.
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
     n_jobs : int  Threads (-1: every core); results do not depend on it
-    progress : callable(guide, stage, items) or None
+    progress : callable(guide, stage, done, total) or None  Called as solver work finishes
     with_attitudes : bool  Build the per-piece attitude table
     with_folds : bool  Locate the folds of every branch and where the guide lands
     checkpoint : feedload.io.Checkpoint or None  Where each guide's finished solve is kept
@@ -152,7 +152,8 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     frames, centres, solutions, branches = {}, {}, {}, {}
     for name in GUIDES:
         angles = axes[config.guides[name].moves_with]
-        report = None if progress is None else (lambda stage, items, n=name: progress(n, stage, items))
+        report = None if progress is None else (
+            lambda stage, done, total, n=name: progress(n, stage, done, total))
         key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
                "config": config.source_text}
         branches[name] = checkpoint.load(name, key) if checkpoint is not None else None
