@@ -48,6 +48,11 @@ jobs_option = click.option("--jobs", "-j", type=int, default=None, help=JOBS_HEL
 model_option = click.option("--model", type=click.Choice(["paper", "capstan", "both"]),
                             default=None, help="Load model (default: the config's load_model).")
 quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+train_range_option = click.option("--train", "train_range", default=None,
+                                  metavar="START:STOP:STEP",
+                                  help="Train grid override [deg], inclusive.")
+elev_range_option = click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
+                                 help="Elevation grid override [deg], inclusive.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -171,10 +176,8 @@ def _point_report(config, result) -> str:
 @click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
               default="feedload-out", show_default=True, help="Output directory.")
 @jobs_option
-@click.option("--train", "train_range", default=None, metavar="START:STOP:STEP",
-              help="Train grid override [deg], inclusive.")
-@click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
-              help="Elevation grid override [deg], inclusive.")
+@train_range_option
+@elev_range_option
 @model_option
 @click.option("--overwrite", is_flag=True, help="Replace the files of an earlier sweep in DIR.")
 @click.option("--resume", is_flag=True,
@@ -474,10 +477,8 @@ def validate(config_path):
 @click.option("--unit", type=click.Choice(["auto", "variant", "sweep"]), default="auto",
               show_default=True, help="Work unit: a variant, or one sweep's solver work "
               "spread over the workers; auto: variant when enough are pending.")
-@click.option("--train", "train_range", default=None, metavar="START:STOP:STEP",
-              help="Train grid override [deg] for every variant.")
-@click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
-              help="Elevation grid override [deg] for every variant.")
+@train_range_option
+@elev_range_option
 @model_option
 @click.option("--summary-only", is_flag=True, help="Keep only study.parquet, not the maps.")
 @click.option("--resume", is_flag=True, help="Keep finished variants, run the others.")

@@ -70,6 +70,15 @@ def turret_gravity(config, train_deg):
     return out
 
 
+def guide_entry_load(config, name) -> float:
+    """What a guide's load adds to its friction F2 [N] (MODEL.md section 5): F1 = F0 + F_f
+    for the lower guide (lower load = F1 + F2), nothing for the upper (upper load = F2)."""
+    if name != "lower":
+        return 0.0
+    chain = config.chain
+    return float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force))
+
+
 def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres=None,
                  friction=None) -> dict:
     """Per-guide result fields (the keys of ``point --json``), paper friction included.
@@ -102,12 +111,10 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
             _, centres = kinematics.forward_kinematics(problem, solution.joints)
         friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
                                               chain.friction, problem.piece_length))
-    entry = float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force))
     record.update({
         "energy_J": solution.energy_J,
         "friction_N": friction,
-        # MODEL 5: lower load = F1 + F2(lower); upper load = F2(upper)
-        "load_N": friction + (entry if problem.name == "lower" else 0.0),
+        "load_N": friction + guide_entry_load(config, problem.name),
         "constraint_residual": solution.constraint_residual,
         "position_error_m": solution.position_error_m,
         "rotation_error_rad": solution.rotation_error_rad,

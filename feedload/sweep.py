@@ -16,7 +16,15 @@ import pandas as pd
 
 from . import loads, shooting
 from .equilibrium import COORDINATES, solve_branches
-from .mount import GUIDES, capstan_tensions, guide_record, models_for, problems, search_range
+from .mount import (
+    GUIDES,
+    capstan_tensions,
+    guide_entry_load,
+    guide_record,
+    models_for,
+    problems,
+    search_range,
+)
 
 #: unit of every column that the sweep writes
 UNITS = {
@@ -214,10 +222,7 @@ def guide_loads(config, problem, joints):
     _, centres = shapes(problem, joints)
     load = loads.paper_friction(centres, chain.linear_density, chain.speed, chain.friction,
                                 problem.piece_length)
-    if problem.name == "lower":
-        load = load + loads.entry_force(chain.linear_density, chain.speed,
-                                        chain.fixed_guide_force)
-    return np.asarray(load).reshape(joints.shape[:-2])
+    return np.asarray(load + guide_entry_load(config, problem.name)).reshape(joints.shape[:-2])
 
 
 def guide_load(config, problem, joints) -> float:
@@ -231,11 +236,7 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
     if not everything:
         return pd.DataFrame()
     load = guide_loads(config, problem, np.stack([m.joints for _, m in everything]))
-    entry = 0.0
-    if problem.name == "lower":
-        chain = config.chain
-        entry = float(loads.entry_force(chain.linear_density, chain.speed,
-                                        chain.fixed_guide_force))
+    entry = guide_entry_load(config, problem.name)
     return pd.DataFrame({
         "guide": problem.name,
         "branch_id": [int(m.branch_id) for _, m in everything],
@@ -343,10 +344,3 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
     return summary
-
-
-def entry_loads(config):
-    """F0 and F1 [N] of the config's chain (MODEL.md section 5)."""
-    chain = config.chain
-    return (float(loads.momentum_flux(chain.linear_density, chain.speed)),
-            float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force)))

@@ -89,3 +89,15 @@ def build_config_text():
 def make_pose():
     """``make_pose(position, direction, normal)`` -> a config pose node."""
     return pose
+
+
+def no_traceback(result):
+    """A CliRunner result that ended without an exception other than the exit."""
+    assert "Traceback" not in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), (
+        repr(result.exception))
+
+
+def error_lines(result):
+    """The click error lines of a CliRunner result."""
+    return [line for line in result.output.splitlines() if line.startswith("Error:")]

@@ -17,7 +17,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from conftest import EXAMPLE_TEXT, config_text, make_config, pose
+from conftest import EXAMPLE_TEXT, config_text, error_lines, make_config, no_traceback, pose
 
 import feedload
 from feedload import equilibrium, kinematics, loads, mount
@@ -66,16 +66,6 @@ def lower_target(train_deg):
 
 def upper_target(elev_deg):
     return turn([-0.15, 0.25, 2.45], np.array([0.0, 0.0, 2.6]), [0, -1, 0], elev_deg)
-
-
-def no_traceback(result):
-    assert "Traceback" not in result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), (
-        repr(result.exception))
-
-
-def error_lines(result):
-    return [line for line in result.output.splitlines() if line.startswith("Error:")]
 
 
 # ----------------------------------------------------------------------------- point

@@ -38,7 +38,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import config_text, example_data, make_config, pose
+from conftest import config_text, error_lines, example_data, make_config, no_traceback, pose
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -61,16 +61,6 @@ SWEEP_NAMES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.p
 
 def invoke(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def no_traceback(result):
-    assert "Traceback" not in result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), (
-        repr(result.exception))
-
-
-def error_lines(result):
-    return [line for line in result.output.splitlines() if line.startswith("Error:")]
 
 
 def one_line_error(result, *fragments):
