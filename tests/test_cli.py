@@ -1,7 +1,7 @@
 """The ``feedload`` command line: point, sweep, validate and its handling of bad input.
 
 Commands run in-process through click's CliRunner (fast: the numba kernels stay loaded),
-plus one real subprocess of the installed ``feedload`` console script. Reference values
+plus one real subprocess, ``python -m feedload``, as a user's shell would run it. Reference values
 say where they come from; "the library" means the package's Python API called directly.
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -74,9 +74,8 @@ def upper_target(elev_deg):
 @pytest.fixture(scope="module")
 def point_45_30():
     """``feedload point --train 45 --elev 30 --json`` run as a real subprocess."""
-    exe = shutil.which("feedload")
-    assert exe is not None, "the feedload console script is not installed"
-    done = subprocess.run([exe, "point", "--train", "45", "--elev", "30", "--json"],
+    done = subprocess.run([sys.executable, "-m", "feedload", "point", "--train", "45",
+                           "--elev", "30", "--json"],
                           check=False, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)

@@ -835,7 +835,7 @@ def _same_outputs(a, b):
 def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypatch):
     killed = tmp_path / "killed"
     process = subprocess.Popen(
-        [sys.executable, "-m", "feedload.cli", "sweep", EXAMPLE_PATH, "-o", str(killed),
+        [sys.executable, "-m", "feedload", "sweep", EXAMPLE_PATH, "-o", str(killed),
          *KILL_GRID, "--jobs", "2", "--quiet"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     chunk = killed / ".feedload-checkpoint" / "lower.pkl"

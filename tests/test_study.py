@@ -197,7 +197,7 @@ def test_dask_local_cluster_gives_identical_study(base, study_2x3, tmp_path):
 def test_resume_after_kill_runs_only_unfinished_variants(base, study_2x3, tmp_path):
     out, _ = study_2x3
     target = tmp_path / "killed"
-    command = [sys.executable, "-m", "feedload.cli", "study", base, *VARY, *GRID,
+    command = [sys.executable, "-m", "feedload", "study", base, *VARY, *GRID,
                "--jobs", "1", "-o", str(target)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
