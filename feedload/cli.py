@@ -55,7 +55,33 @@ elev_range_option = click.option("--elev", "elev_range", default=None, metavar="
                                  help="Elevation grid override [deg], inclusive.")
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The command group; a :class:`~feedload.errors.FeedloadError` or an ``OSError``
+    anywhere below becomes one ``Error:`` line and its exit code, not a traceback."""
+
+    def invoke(self, ctx):
+        from .errors import FeedloadError, os_reason
+        try:
+            return super().invoke(ctx)
+        except FeedloadError as err:
+            if err.exit_code == 2:
+                raise click.UsageError(str(err), ctx=click.get_current_context(silent=True)) \
+                    from None
+            raise _Failure(str(err), err.exit_code) from None
+        except OSError as err:
+            where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+            raise _Failure(f"{where}{os_reason(err)}", 1) from None
+
+
+class _Failure(click.ClickException):
+    """One ``Error:`` line and an exit code other than click's usage code 2."""
+
+    def __init__(self, message, exit_code=1):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="feedload")
 def main():
     """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
@@ -82,17 +108,21 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
         raise click.BadParameter("must end in .png", param_hint="--plot")
     config = _load(config_path)
+    from .io import check_writable
+    for target, option in ((attitude, "--attitude"), (plot_path, "--plot")):
+        if target is not None:
+            check_writable(target, option)  # now, not after the solve
     solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
     result = evaluate_direction(config, train, elev, model=model, solved=solved)
+    if as_json:  # the answer first: a file that then fails to write does not lose it
+        click.echo(json.dumps(result, indent=2))
+    else:
+        click.echo(_point_report(config, result))
     if attitude is not None:
         _write_point_attitude(config, solved, result, attitude)
     if plot_path is not None:
         from .plots import plot_point
         plot_point(config, train, elev, solved, result, plot_path)
-    if as_json:
-        click.echo(json.dumps(result, indent=2))
-    else:
-        click.echo(_point_report(config, result))
     if not result["ok"]:
         sys.exit(1)
 
@@ -188,34 +218,32 @@ def _point_report(config, result) -> str:
 def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, resume, quiet,
           with_plots):
     """Solve the whole train x elevation grid and write Parquet load maps."""
-    from .io import Checkpoint, file_metadata, write_json, write_table
-    from .sweep import UNITS, run_sweep
+    from . import outdir
+    from .io import Checkpoint
+    from .sweep import run_sweep
+    from .sweepdir import SWEEP_FILES, write_sweep
     train = _range(train_range, "--train")
     elevation = _range(elev_range, "--elev")
     n_jobs = _jobs(jobs)
     config = _load(config_path)
-    out = Path(output_dir)
-    names = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
-             "branches.parquet", "summary.json")
-    if out.exists() and not out.is_dir():
-        raise click.BadParameter(f"{out} exists and is not a directory", param_hint="--output")
-    existing = [n for n in names if (out / n).exists()]
-    checkpoint = Checkpoint(out)
-    if resume and not checkpoint.exists() and existing:
-        raise click.UsageError(f"{out} holds a finished sweep and nothing to resume; "
-                               "pass --overwrite to run it again")
-    if existing and not (overwrite or resume):
-        raise click.UsageError(f"{out} already holds {', '.join(existing)}; "
-                               "pass --overwrite to replace them")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        # a write into DIR now, not after the solve
-        import tempfile
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".feedload-write-test-"):
-            pass
-    except OSError as err:
-        raise click.BadParameter(f"cannot write into {out}: {err.strerror or err}",
-                                 param_hint="--output") from None
+    out = outdir.check_not_a_file(output_dir)
+    with outdir.claim(out, notify=lambda line: click.echo(line, err=True)):
+        checkpoint = Checkpoint(out)
+        outdir.check_existing(out, [n for n in SWEEP_FILES if (out / n).exists()],
+                              resume=resume, overwrite=overwrite,
+                              resumable=checkpoint.exists())
+        result = _sweep_into(out, checkpoint, config, quiet, resume, run_sweep, write_sweep,
+                             train=train, elevation=elevation, model=model, n_jobs=n_jobs)
+    click.echo(_sweep_summary(result.summary, out))
+    if with_plots:
+        _draw(out, (), n_jobs, report=True)
+    if result.summary["failed_cells"]:
+        sys.exit(1)
+
+
+def _sweep_into(out, checkpoint, config, quiet, resume, run_sweep, write_sweep, **options):
+    """Solve (keeping each guide's solve in the checkpoint) and write the set; on a
+    failed write the checkpoint stays for ``--resume``."""
     show = not quiet and sys.stderr.isatty()
 
     def progress(guide, stage, done, total):
@@ -226,26 +254,22 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
             click.echo(f"\r{guide} guide {stage:>12s} [{bar}] {done}/{total}".ljust(72),
                        err=True, nl=False)
 
+    from .errors import OutputError
     if not resume:
         checkpoint.clear()
-    result = run_sweep(config, train=train, elevation=elevation, model=model, n_jobs=n_jobs,
-                       progress=progress, checkpoint=checkpoint)
-    if show:
-        click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
-    model_name = "both" if len(result.models) > 1 else result.models[0]
-    meta = file_metadata(model_name, config.source_text, UNITS)
-    write_table(result.loadmap, out / "loadmap.parquet", meta)
-    for name, frame in result.guides.items():
-        write_table(frame, out / f"{name}.parquet", meta)
-    write_table(result.attitudes, out / "attitudes.parquet", meta)
-    write_table(result.branches, out / "branches.parquet", meta)
-    write_json(result.summary, out / "summary.json")
+    try:
+        checkpoint.start({"config": config.source_text})
+        result = run_sweep(config, progress=progress, checkpoint=checkpoint, **options)
+        if show:
+            click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
+        write_sweep(out, result, config.source_text)
+    except OutputError as err:
+        if show:
+            click.echo("", err=True)
+        raise OutputError(f"{err}; once it can be written, the same command with --resume "
+                          "reuses the finished solves") from None
     checkpoint.clear()
-    click.echo(_sweep_summary(result.summary, out))
-    if with_plots:
-        _draw(out, (), n_jobs, report=True)
-    if result.summary["failed_cells"]:
-        sys.exit(1)
+    return result
 
 
 def _sweep_summary(summary, out) -> str:
@@ -421,6 +445,8 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
                                      param_hint="--elev")
         points = slew(legs_train, legs_elev, steps)
     config = _load(config_path)
+    from .io import check_writable
+    check_writable(output, "--output")  # now, not after the solve
     table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))

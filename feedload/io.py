@@ -3,19 +3,21 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import os
-import pickle
 import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
+from .errors import OutputError, os_reason
 
 METADATA_KEY = b"feedload"
 
@@ -43,14 +45,22 @@ def _atomic_target(path: Path):
 @contextlib.contextmanager
 def atomic_path(path):
     """Write to the yielded temporary path; it replaces ``path`` only if the block ends
-    normally, and is removed in any case. A killed writer leaves no file under ``path``."""
+    normally, and is removed in any case. A killed writer leaves no file under ``path``.
+
+    Raises :class:`~feedload.errors.OutputError` (one line naming ``path``) when the
+    write fails."""
     path = Path(path)
-    temporary = _atomic_target(path)
+    temporary = None
     try:
+        temporary = _atomic_target(path)
         yield temporary
         os.replace(temporary, path)
+    except OutputError:
+        raise
+    except OSError as err:  # disk full, read-only, permissions: one line naming the file
+        raise OutputError(f"cannot write {path}: {os_reason(err)}") from None
     finally:
-        if temporary.exists():
+        if temporary is not None and temporary.exists():
             temporary.unlink()
 
 
@@ -92,41 +102,323 @@ def read_metadata(path) -> dict:
     return json.loads((schema.metadata or {})[METADATA_KEY])
 
 
+
+def digest(data) -> str:
+    """SHA-256 (hex) of ``data`` as canonical JSON: the identity of a run's inputs."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def check_writable(path, option=None) -> Path:
+    """Prove, before a long solve, that a file can be created beside ``path``.
+
+    Raises :class:`~feedload.errors.OutputError` naming ``path`` (and ``option``).
+    """
+    path = Path(path)
+    try:
+        _atomic_target(path).unlink()
+    except OSError as err:
+        where = f"{option}: " if option else ""
+        raise OutputError(f"{where}cannot write {path}: {os_reason(err)}") from None
+    return path
+
+
+# ----------------------------------------------------------------------------- sets of files
+
+STAGING_PREFIX = ".feedload-staging-"
+COMMITTED = ".feedload-commit"
+MANIFEST = ".feedload-manifest.json"
+
+
+class StagedSet:
+    """Files being written as one set (see :func:`atomic_set`)."""
+
+    def __init__(self, staging: Path):
+        self.staging = staging
+        self.names: list[str] = []
+
+    def path(self, name) -> Path:
+        """Where to write the set's member ``name`` (a path relative to the directory)."""
+        name = str(name)
+        if name not in self.names:
+            self.names.append(name)
+        target = self.staging / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return target
+
+
+@contextlib.contextmanager
+def atomic_set(directory, replaces=()):
+    """Write a set of files into ``directory`` that replaces the earlier set as a whole.
+
+    Yields a :class:`StagedSet`; write each member to ``staged.path(name)``. Everything
+    is staged in a hidden directory inside ``directory`` (same file system) while the
+    earlier files stay untouched. When the block ends normally the staging directory is
+    renamed to ``.feedload-commit`` (the commit point), then each member is renamed over its
+    final name, in the order first asked for, and the names of ``replaces`` that the new
+    set lacks are deleted. A failure before the commit (disk full, read-only) removes the
+    staging and leaves the earlier set complete; a kill after it is finished by
+    :func:`finish_set` at the next write or read. Only one writer per directory (the
+    caller holds its lock, :mod:`feedload.outdir`).
+
+    Raises :class:`~feedload.errors.OutputError` for a write that fails.
+    """
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        finish_set(directory, stale_staging=True)
+        staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=directory))
+    except OSError as err:
+        raise OutputError(f"cannot write into {directory}: {os_reason(err)}") from None
+    staged = StagedSet(staging)
+    try:
+        yield staged
+        manifest = {"names": staged.names,
+                    "remove": [str(n) for n in replaces if str(n) not in staged.names]}
+        (staging / MANIFEST).write_text(json.dumps(manifest), encoding="utf-8")
+        os.rename(staging, directory / COMMITTED)
+    except OSError as err:
+        shutil.rmtree(staging, ignore_errors=True)
+        where = getattr(err, "filename", None)
+        name = _final_name(directory, staging, where)
+        raise OutputError(f"cannot write {name}: {os_reason(err)}; "
+                          f"{directory} keeps its earlier files") from None
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    try:
+        _roll_forward(directory)
+    except OSError as err:
+        raise OutputError(f"cannot finish writing {directory}: {os_reason(err)}; the new "
+                          f"files wait in {directory / COMMITTED} and the next run or read "
+                          "of the directory puts them in place") from None
+
+
+def _final_name(directory, staging, where):
+    """The final name of the staged file an error names (not its temporary name)."""
+    if not where:
+        return str(directory)
+    where = Path(str(where))
+    try:
+        relative = where.relative_to(staging)
+    except ValueError:
+        return str(where)
+    name = relative.name
+    if name.startswith(".") and name.endswith(".part"):  # atomic_path's temporary
+        name = name[1:].rsplit(".", 2)[0]
+    return str(directory / relative.parent / name)
+
+
+def _roll_forward(directory: Path) -> None:
+    committed = directory / COMMITTED
+    try:
+        manifest = json.loads((committed / MANIFEST).read_text(encoding="utf-8"))
+        names, remove = list(manifest["names"]), list(manifest["remove"])
+    except (OSError, ValueError, KeyError, TypeError):
+        shutil.rmtree(committed, ignore_errors=True)  # never complete: nothing to put in place
+        return
+    for name in names:
+        source = committed / name
+        if source.exists():  # a concurrent finisher may have moved it already
+            (directory / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(source, directory / name)
+    for name in remove:
+        target = directory / name
+        if target.is_dir():
+            shutil.rmtree(target, ignore_errors=True)
+        elif target.exists():
+            target.unlink()
+    shutil.rmtree(committed, ignore_errors=True)
+
+
+def finish_set(directory, stale_staging=False) -> None:
+    """Put in place a set whose commit a kill cut short; with ``stale_staging`` (only the
+    directory's lock holder) also delete staging left by a killed writer."""
+    directory = Path(directory)
+    if (directory / COMMITTED).is_dir():
+        _roll_forward(directory)
+    if stale_staging:
+        for stale in directory.glob(STAGING_PREFIX + "*"):
+            shutil.rmtree(stale, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------- data only
+
+#: the tag of a stored data document (a checkpoint piece)
+DATA_FORMAT = "feedload-data-1"
+
+
+class DataError(ValueError):
+    """A stored data document that does not parse or holds a type it may not."""
+
+
+def _encode(value, buffers, objects):
+    """``value`` as JSON-ready nodes; arrays go to ``buffers`` {dtype: list of arrays}."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, (int, float)):
+        return value
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "biuf":
+            raise DataError(f"cannot store an array of dtype {value.dtype}")
+        kind = value.dtype.str
+        chunks = buffers.setdefault(kind, [])
+        offset = sum(c.size for c in chunks)
+        chunks.append(np.ascontiguousarray(value).ravel())
+        return {"array": [kind, offset, list(value.shape)]}
+    if isinstance(value, (list, tuple)):
+        items = [_encode(v, buffers, objects) for v in value]
+        return items if isinstance(value, list) else {"tuple": items}
+    if isinstance(value, dict):
+        if not all(isinstance(k, str) for k in value):
+            raise DataError("cannot store a dict with keys that are not text")
+        return {"map": {k: _encode(v, buffers, objects) for k, v in value.items()}}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        if id(value) in objects:
+            return {"ref": objects[id(value)]}
+        objects[id(value)] = len(objects)
+        fields = {f.name: _encode(getattr(value, f.name), buffers, objects)
+                  for f in dataclasses.fields(value) if f.init}
+        return {"object": [type(value).__name__, fields]}
+    raise DataError(f"cannot store a {type(value).__name__}")
+
+
+def _decode(node, arrays, types, objects):
+    if node is None or isinstance(node, (bool, int, float, str)):
+        return node
+    if isinstance(node, list):
+        return [_decode(v, arrays, types, objects) for v in node]
+    if not (isinstance(node, dict) and len(node) == 1):
+        raise DataError("malformed node")
+    (tag, body), = node.items()
+    if tag == "tuple":
+        return tuple(_decode(v, arrays, types, objects) for v in body)
+    if tag == "map":
+        return {str(k): _decode(v, arrays, types, objects) for k, v in body.items()}
+    if tag == "array":
+        kind, offset, shape = body
+        flat = arrays[str(kind)]
+        size = int(np.prod(shape, dtype=np.int64))
+        if not (0 <= int(offset) and int(offset) + size <= flat.size):
+            raise DataError("array out of its buffer")
+        return flat[int(offset):int(offset) + size].reshape([int(s) for s in shape]).copy()
+    if tag == "ref":
+        if not (isinstance(body, int) and 0 <= body < len(objects)) or objects[body] is None:
+            raise DataError("reference to an unknown object")
+        return objects[body]
+    if tag == "object":
+        name, fields = body
+        cls = types.get(name)
+        if cls is None:
+            raise DataError(f"type {name!r} is not allowed here")
+        expected = {f.name for f in dataclasses.fields(cls) if f.init}
+        if not isinstance(fields, dict) or set(fields) != expected:
+            raise DataError(f"{name} fields differ")
+        number = len(objects)
+        objects.append(None)  # a reference to an object not yet built is refused
+        objects[number] = cls(**{k: _decode(v, arrays, types, objects)
+                                 for k, v in fields.items()})
+        return objects[number]
+    raise DataError(f"unknown tag {tag!r}")
+
+
+def write_data(value, path, header=None) -> Path:
+    """Store ``value`` (numbers, text, lists, tuples, dicts, numeric arrays and dataclasses
+    of them) at ``path`` as data only, atomically: an ``.npz`` holding one JSON document
+    and one flat buffer per array dtype. No pickle; :func:`read_data` builds only the
+    dataclass types it is given."""
+    buffers = {}
+    document = {"format": DATA_FORMAT, "header": header,
+                "value": _encode(value, buffers, {})}
+    text = json.dumps(document, allow_nan=True, separators=(",", ":"))
+    arrays = {f"buffer{k}": np.concatenate(chunks) if chunks else np.empty(0, kind)
+              for k, (kind, chunks) in enumerate(buffers.items())}
+    kinds = np.frombuffer(json.dumps({f"buffer{k}": kind for k, kind in
+                                      enumerate(buffers)}).encode(), dtype=np.uint8)
+    with atomic_path(path) as temporary, open(temporary, "wb") as handle:
+        np.savez(handle, document=np.frombuffer(text.encode(), dtype=np.uint8), kinds=kinds,
+                 **arrays)
+    return Path(path)
+
+
+def read_data(path, types=()):
+    """``(header, value)`` of a file written by :func:`write_data`, building only the
+    dataclasses in ``types``. Raises :class:`DataError` for anything that does not parse
+    (``OSError`` when it cannot be read)."""
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            document = json.loads(bytes(stored["document"]).decode("utf-8"))
+            kinds = json.loads(bytes(stored["kinds"]).decode("utf-8"))
+            arrays = {}
+            for member, kind in kinds.items():
+                flat = stored[member]
+                if flat.dtype.str != kind or flat.ndim != 1:
+                    raise DataError(f"{member} is not a flat {kind} array")
+                arrays[kind] = flat
+    except OSError:
+        raise
+    except DataError:
+        raise
+    except Exception as err:  # noqa: BLE001 - a bad zip, member, dtype or JSON: not ours
+        raise DataError(f"{path}: {type(err).__name__}: {err}") from None
+    if not isinstance(document, dict) or document.get("format") != DATA_FORMAT:
+        raise DataError(f"{path}: not a {DATA_FORMAT} document")
+    try:
+        value = _decode(document.get("value"), arrays,
+                        {cls.__name__: cls for cls in types}, [])
+    except DataError:
+        raise
+    except (KeyError, TypeError, ValueError) as err:
+        raise DataError(f"{path}: {type(err).__name__}: {err}") from None
+    return document.get("header"), value
+
+
 class Checkpoint:
     """Finished pieces of a long run, kept in ``DIR/.feedload-checkpoint/`` until it ends.
 
-    Each piece (one guide's whole solve in a sweep) is pickled atomically together with
-    the key that made it (config text, angles, options); :meth:`load` returns it only when
-    the key matches, so a resumed run reuses exactly what an uninterrupted run computes.
+    Each piece (one guide's whole solve in a sweep) is stored as data only
+    (:func:`write_data`, no pickle) with the key that made it (config text, angles,
+    options, feedload version). :meth:`load` returns it only when the stored key equals
+    the run's and the file parses into the allowed types; anything else (another run's
+    piece, a damaged or crafted file, the pickles of feedload before 0.2) is ignored, and
+    the caller recomputes it. ``run.json`` marks a run that started here and has not
+    finished.
     """
+
+    SUFFIX = ".npz"
+    RUN = "run.json"
 
     def __init__(self, directory):
         self.directory = Path(directory) / ".feedload-checkpoint"
 
     def _path(self, name):
-        return self.directory / f"{name}.pkl"
+        return self.directory / f"{name}{self.SUFFIX}"
 
-    @staticmethod
-    def _digest(key):
-        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+    def start(self, key) -> None:
+        """Mark a run as started with ``key`` (so that ``--resume`` is possible)."""
+        write_json({"key": key, "digest": digest(key)}, self.directory / self.RUN)
 
-    def save(self, name, key, value):
-        with atomic_path(self._path(name)) as temporary, open(temporary, "wb") as handle:
-            pickle.dump({"key": self._digest(key), "value": value}, handle)
+    def save(self, name, key, value) -> None:
+        write_data(value, self._path(name), header={"key": key, "digest": digest(key)})
 
-    def load(self, name, key):
+    def load(self, name, key, types=()):
+        """The stored piece ``name`` if it was made with ``key``, else None."""
         path = self._path(name)
-        if not path.exists():
+        if not path.is_file():
             return None
         try:
-            with open(path, "rb") as handle:
-                stored = pickle.load(handle)
-        except (OSError, pickle.UnpicklingError, EOFError):
+            header, value = read_data(path, types)
+        except (OSError, DataError):
             return None
-        return stored["value"] if stored.get("key") == self._digest(key) else None
+        if not isinstance(header, dict) or header.get("key") != json.loads(json.dumps(key)) \
+                or header.get("digest") != digest(key):
+            return None
+        return value
 
     def exists(self):
-        return self.directory.is_dir() and any(self.directory.glob("*.pkl"))
+        return self.directory.is_dir() and (
+            (self.directory / self.RUN).is_file() or any(self.directory.glob(f"*{self.SUFFIX}")))
 
     def clear(self):
         shutil.rmtree(self.directory, ignore_errors=True)

@@ -20,8 +20,6 @@ Pictures (PNG, fixed pixel sizes, see ``SIZES``):
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -38,6 +36,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from .io import atomic_path
+from .sweepdir import SweepData, read_sweep
 
 GUIDES = ("lower", "upper")
 DPI = 100
@@ -64,73 +63,6 @@ def pixel_size(kind) -> tuple[int, int]:
 
 
 # ----------------------------------------------------------------------------- reading
-
-
-@dataclass
-class SweepData:
-    """The files of one sweep directory, read once."""
-
-    directory: Path
-    loadmap: pd.DataFrame
-    guides: dict
-    summary: dict
-    metadata: dict
-    attitudes: pd.DataFrame | None = None
-    branches: pd.DataFrame | None = None
-    _config: object = field(default=None, repr=False)
-
-    @property
-    def model(self) -> str:
-        return self.metadata.get("load_model") or ",".join(self.summary.get("models", []))
-
-    @property
-    def config(self):
-        """The sweep's config, re-parsed from the Parquet metadata (None if unavailable)."""
-        if self._config is None and self.metadata.get("config"):
-            from .config import ConfigError, parse_config
-            try:
-                self._config = parse_config(self.metadata["config"])
-            except ConfigError:
-                self._config = None
-        return self._config
-
-    def moves_with(self, name) -> str:
-        """'train' or 'elevation': the angle guide ``name`` follows."""
-        config = self.config
-        if config is not None:
-            return config.guides[name].moves_with
-        return "train" if name == "lower" else "elevation"
-
-
-def read_sweep(directory) -> SweepData:
-    """Read the output of ``feedload sweep`` in ``directory``.
-
-    Raises
-    ------
-    FileNotFoundError
-        When ``loadmap.parquet`` or a guide table is missing.
-    """
-    from .io import read_metadata
-    directory = Path(directory)
-    loadmap_path = directory / "loadmap.parquet"
-    for name in ("loadmap",) + GUIDES:
-        if not (directory / f"{name}.parquet").is_file():
-            raise FileNotFoundError(f"{directory / (name + '.parquet')} not found: "
-                                    "is this a directory written by `feedload sweep`?")
-    try:
-        metadata = read_metadata(loadmap_path)
-    except (KeyError, ValueError):
-        metadata = {}
-    summary_path = directory / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    optional = {}
-    for name in ("attitudes", "branches"):
-        path = directory / f"{name}.parquet"
-        optional[name] = pd.read_parquet(path) if path.is_file() else None
-    return SweepData(directory=directory, loadmap=pd.read_parquet(loadmap_path),
-                     guides={name: pd.read_parquet(directory / f"{name}.parquet")
-                             for name in GUIDES},
-                     summary=summary, metadata=metadata, **optional)
 
 
 def load_grid(loadmap: pd.DataFrame, column="total_load_N"):
@@ -165,12 +97,30 @@ def max_direction(data: SweepData):
 # ----------------------------------------------------------------------------- helpers
 
 
-def _save(fig, path) -> Path:
-    """Save ``fig`` as PNG to ``path`` atomically (temporary file, then rename)."""
+#: the PNG text chunk that holds the run id of the sweep a picture was drawn from
+RUN_ID_KEY = "feedload run id"
+
+
+def png_run_id(path) -> str | None:
+    """The run id a feedload PNG was drawn from (None: unknown, or not readable)."""
+    from PIL import Image
+    try:
+        with Image.open(path) as image:
+            return image.text.get(RUN_ID_KEY)
+    except (OSError, ValueError, SyntaxError):
+        return None
+
+
+def _save(fig, path, run_id=None) -> Path:
+    """Save ``fig`` as PNG to ``path`` atomically (temporary file, then rename), tagged
+    with the ``run_id`` of the sweep it shows."""
     path = Path(path)
+    metadata = {"Software": "feedload"}
+    if run_id:
+        metadata[RUN_ID_KEY] = run_id
     try:
         with atomic_path(path) as temporary:
-            fig.savefig(temporary, format="png", dpi=DPI, metadata={"Software": "feedload"})
+            fig.savefig(temporary, format="png", dpi=DPI, metadata=metadata)
     finally:
         plt.close(fig)
     return path
@@ -241,7 +191,7 @@ def plot_loadmap(data: SweepData, path) -> Path:
     title = (f"Feed load map: {train.size} train x {elevation.size} elevation angles"
              + (f", {failed} failed cells" if failed else ""))
     ax.set_title(title, fontsize=13)
-    return _save(fig, path)
+    return _save(fig, path, run_id=data.run_id)
 
 
 def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
@@ -518,7 +468,7 @@ def plot_guide(data: SweepData, name, path) -> Path:
     fig.suptitle(f"{name.capitalize()} guide against {axis_name} "
                  f"({angle.size} angles, {int((frame['n_minima'] > 1).sum()) if 'n_minima' in frame else 0} "
                  "with more than one minimum)", fontsize=13)
-    return _save(fig, path)
+    return _save(fig, path, run_id=data.run_id)
 
 
 def _draw_branches(ax_load, ax_energy, branches, with_markers=False):
@@ -652,7 +602,8 @@ def piece_curvature(centres) -> np.ndarray:
     return np.concatenate([[0.0], inner, [0.0]])[: len(centres)]
 
 
-def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) -> Path:
+def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
+                  run_id=None) -> Path:
     """3D picture of both guides at one firing direction, in the ship frame.
 
     Parameters
@@ -662,6 +613,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) ->
     shapes : dict  guide name -> per-piece table (columns of ``attitudes.parquet``) or None
     path : output PNG
     loads : dict or None  guide name -> load [N] (and 'total'), shown in the title
+    run_id : str or None  Run id of the sweep drawn from (kept in the PNG)
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     fig = plt.figure(figsize=SIZES["attitude"], layout="constrained")
@@ -777,7 +729,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) ->
     if missing:
         title += f"\n{' and '.join(missing)} guide failed: not drawn"
     fig.suptitle(title, fontsize=12)
-    return _save(fig, path)
+    return _save(fig, path, run_id=run_id)
 
 
 def _screen_labels(ax, labels, train_axis):
@@ -864,7 +816,8 @@ def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jo
             loads = {name: result[name]["load_N"] for name in GUIDES}
             loads["total"] = result["total_load_N"]
             loads["model"] = "capstan" if result["model"] == "capstan" else "paper"
-    return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads)
+    return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads,
+                         run_id=data.run_id)
 
 
 # ----------------------------------------------------------------------------- all

@@ -19,7 +19,15 @@ import pandas as pd
 
 from . import __version__
 from .io import write_text
-from .plots import GUIDES, attitude_name, guide_plot_name, make_plots, max_direction, read_sweep
+from .plots import (
+    GUIDES,
+    attitude_name,
+    guide_plot_name,
+    make_plots,
+    max_direction,
+    png_run_id,
+    read_sweep,
+)
 
 #: most rows of a per-guide table shown in full; longer tables show every k-th row plus
 #: every failed angle and the extremes (the Parquet files hold them all)
@@ -90,15 +98,25 @@ def _cell(value, spec) -> str:
         return _e(value)
 
 
+def _drawn_from(path, data) -> bool:
+    """True when the picture ``path`` exists and shows this sweep: it carries the sweep's
+    run id (files of a feedload without run ids: it is not older than the map)."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    if data.run_id is not None:
+        return png_run_id(path) == data.run_id
+    return path.stat().st_mtime >= (Path(data.directory) / "loadmap.parquet").stat().st_mtime
+
+
 def _fresh_plots(directory, data) -> bool:
-    """True when the standard pictures exist and are not older than the sweep's files."""
+    """True when the standard pictures exist and were drawn from this sweep."""
     plots = Path(directory) / "plots"
     names = ["loadmap.png"] + [guide_plot_name(data, name) for name in GUIDES]
     extreme = max_direction(data)
     if extreme is not None and data.config is not None:
         names.append(attitude_name(extreme[0], extreme[1]))
-    stamp = (Path(directory) / "loadmap.parquet").stat().st_mtime
-    return all((plots / n).is_file() and (plots / n).stat().st_mtime >= stamp for n in names)
+    return all(_drawn_from(plots / n, data) for n in names)
 
 
 def _summary_rows(data) -> list[tuple[str, str]]:
@@ -238,7 +256,6 @@ def _guide_table(data, name) -> str:
 
 def _figures(data, directory) -> str:
     plots = Path(directory) / "plots"
-    stamp = (Path(directory) / "loadmap.parquet").stat().st_mtime
     captions = {
         "loadmap.png": "Total load over the train x elevation grid: colour and labelled "
                        "contour lines in N, the largest load starred, failed cells hatched.",
@@ -250,7 +267,7 @@ def _figures(data, directory) -> str:
             "sweep found, bistable ranges and folds where known.")
     order = list(captions)
     attitudes = sorted(p.name for p in plots.glob("attitude_T*_E*.png")
-                       if p.stat().st_mtime >= stamp)
+                       if _drawn_from(p, data))
     extreme = max_direction(data)
     first = attitude_name(extreme[0], extreme[1]) if extreme else None
     if first in attitudes:
@@ -259,7 +276,7 @@ def _figures(data, directory) -> str:
     parts = []
     for file_name in order + attitudes:
         path = plots / file_name
-        if not path.is_file():
+        if not _drawn_from(path, data):
             continue
         caption = captions.get(file_name)
         if caption is None:
@@ -287,6 +304,7 @@ def render_report(directory, data=None) -> str:
 <head>
 <meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="feedload-run-id" content="{_e(data.run_id or '')}">
 <title>feedload report: {_e(directory.resolve().name)}</title>
 <style>{CSS}</style>
 </head>

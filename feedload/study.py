@@ -565,12 +565,11 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
                 "traceback": traceback.format_exc()}
     out = {"variant_id": variant_id, "error": None, "metrics": metrics,
            "wall_time_s": round(time.perf_counter() - start, 3),
-           "models": list(result.models), "summary": result.summary}
+           "models": list(result.models), "summary": result.summary,
+           "run_id": result.run_id}
     if keep_maps:
-        out["tables"] = {"loadmap": result.loadmap, **result.guides,
-                         "attitudes": result.attitudes}
-        if getattr(result, "branches", None) is not None:
-            out["tables"]["branches"] = result.branches
+        from .sweepdir import sweep_tables
+        out["tables"] = sweep_tables(result)
     return out
 
 
@@ -590,36 +589,51 @@ def _row(variant: Variant, outcome: dict) -> dict:
     return row
 
 
+#: a variant directory's own members besides a sweep's (``row.json`` last: it marks the
+#: variant finished)
+VARIANT_FILES = ("config.yaml", "row.json")
+
+
 def write_variant(out: Path, variant: Variant, outcome: dict) -> dict:
-    """Write a finished variant's files under ``out/variants/<id>/``; ``row.json`` last."""
-    from .io import file_metadata, write_json, write_table
-    from .sweep import UNITS
+    """Write a finished variant's files under ``out/variants/<id>/`` as one set
+    (:func:`feedload.io.atomic_set`), ``row.json`` last, each with the run id."""
+    from .io import atomic_set, write_json
+    from .sweepdir import DERIVED, SWEEP_FILES, stage_sweep
     directory = out / "variants" / variant.id
-    directory.mkdir(parents=True, exist_ok=True)
-    _write_text(directory / "config.yaml", variant.text)
-    tables = outcome.get("tables")
-    if tables is not None:
-        models = outcome["models"]
-        meta = file_metadata("both" if len(models) > 1 else models[0], variant.text, UNITS)
-        for name, frame in tables.items():
-            write_table(frame, directory / f"{name}.parquet", meta)
-        write_json(outcome["summary"], directory / "summary.json")
     row = _row(variant, outcome)
-    write_json({"variant_id": variant.id, "index": variant.index, "values": variant.values,
-                "row": row}, directory / "row.json")
+    with atomic_set(directory, replaces=SWEEP_FILES + DERIVED + VARIANT_FILES) as staged:
+        _write_text(staged.path("config.yaml"), variant.text)
+        tables = outcome.get("tables")
+        if tables is not None:
+            models = outcome["models"]
+            stage_sweep(staged, tables, outcome["summary"],
+                        "both" if len(models) > 1 else models[0], variant.text,
+                        outcome["run_id"])
+        write_json({"variant_id": variant.id, "index": variant.index,
+                    "values": variant.values, "run_id": outcome["run_id"], "row": row},
+                   staged.path("row.json"))
     return row
 
 
 def finished_rows(out: Path, plan: Plan) -> dict:
     """{variant id: study row} of the plan's variants whose ``row.json`` exists and matches."""
+    from .sweepdir import SweepDirError, check_run_ids, member_run_ids
     rows = {}
     for variant in plan.valid:
-        path = out / "variants" / variant.id / "row.json"
+        directory = out / "variants" / variant.id
+        path = directory / "row.json"
         try:
             stored = json.loads(path.read_text())
         except (OSError, ValueError):
             continue
+        if not (isinstance(stored, dict) and isinstance(stored.get("row"), dict)):
+            continue
         if stored.get("values") == variant.values and stored.get("index") == variant.index:
+            try:  # the variant's files must be of the run its row describes
+                check_run_ids(directory, {**member_run_ids(directory),
+                                          "row.json": stored.get("run_id")})
+            except SweepDirError as err:
+                raise StudyError(f"--resume: {err}") from None
             rows[variant.id] = stored["row"]
     return rows
 
@@ -631,14 +645,13 @@ def check_output(out, plan: Plan, *, resume=False, overwrite=False,
     Raises :class:`StudyError` when ``out`` holds another study and neither flag is given,
     or when ``resume`` meets a study with a different plan.
     """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise StudyError(f"{out} exists and is not a directory")
+    from .outdir import check_existing, check_not_a_file
+    out = check_not_a_file(out)
     plan_file = out / "study.json"
     present = [n for n in ("study.json", "study.parquet", "variants") if (out / n).exists()]
-    if present and not (resume or overwrite):
-        raise StudyError(f"{out} already holds a study ({', '.join(present)}); pass --resume "
-                         "to finish it or --overwrite to start again")
+    check_existing(out, present, resume=resume, overwrite=overwrite, resumable=True,
+                   what="study", replace_hint="pass --resume to finish it or --overwrite to "
+                   "start again")
     if not (resume and plan_file.exists()) or overwrite:
         return {}
     try:
@@ -842,8 +855,16 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
         raise StudyError(f"--unit: must be auto, variant or sweep, got {unit!r}")
     if not plan.valid:
         raise StudyError("no valid variant to run")
-    out = Path(out)
+    from .outdir import check_not_a_file, claim
+    out = check_not_a_file(out)
     workers = Workers(backend, scheduler, n_jobs)   # checks options before touching files
+    check_output(out, plan, resume=resume, overwrite=overwrite, summary_only=summary_only)
+    with claim(out, notify=echo):  # one study at a time in ``out``
+        return _run_study(plan, out, workers, unit=unit, summary_only=summary_only,
+                          resume=resume, overwrite=overwrite, echo=echo)
+
+
+def _run_study(plan, out, workers, *, unit, summary_only, resume, overwrite, echo):
     done = check_output(out, plan, resume=resume, overwrite=overwrite,
                         summary_only=summary_only)
     pending = [v for v in plan.valid if v.id not in done]
@@ -954,11 +975,14 @@ def plot_study(directory, metric="max_total_load_N", output=None) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io import read_metadata
+    from .sweepdir import read_table, table_metadata
     directory = Path(directory)
     path = directory / "study.parquet"
-    table = pd.read_parquet(path)
-    fields = read_metadata(path)["study"]["fields"]
+    table = read_table(path)
+    fields = (table_metadata(path).get("study") or {}).get("fields")
+    if not isinstance(fields, list) or not all(f in table for f in fields):
+        raise StudyError(f"{path} does not name its varied fields in its metadata; run the "
+                         "study again to write it")
     if metric not in table:
         raise StudyError(f"{path} has no column {metric!r}")
     numeric = [f for f in fields if pd.api.types.is_numeric_dtype(table[f])]

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import loads, shooting
-from .equilibrium import COORDINATES, solve_branches
+from . import __version__, loads, shooting
+from .equilibrium import COORDINATES, Fold, GuideBranches, GuideSolution, solve_branches
 from .mount import (
     GUIDES,
     capstan_tensions,
@@ -53,6 +53,43 @@ class SweepResult:
     attitudes: pd.DataFrame
     summary: dict
     branches: pd.DataFrame = None   # every minimum at every angle, with its branch id
+    run_id: str = ""                # digest of the inputs (feedload.sweepdir.run_id)
+
+
+#: the types a checkpointed guide solve is made of (feedload.io.read_data builds no other)
+CHECKPOINT_TYPES = (GuideBranches, GuideSolution, Fold)
+
+
+def run_key(config, axes, models, with_folds, with_attitudes) -> dict:
+    """What a sweep's results depend on: its run id is the digest of this."""
+    return {"feedload_version": __version__, "config": config.source_text,
+            "train": [float(a) for a in axes["train"]],
+            "elevation": [float(a) for a in axes["elevation"]],
+            "models": list(models), "folds": bool(with_folds),
+            "attitudes": bool(with_attitudes)}
+
+
+def _fits(branches, problem, angles) -> bool:
+    """A checkpointed solve has one solution per requested angle, shapes of this guide."""
+    try:
+        if not (len(branches.solutions) == len(branches.minima) == len(angles)):
+            return False
+        shape = (problem.n_joints, 4)
+        for solution, angle in zip(branches.solutions, angles):
+            if round(float(solution.angle_deg), 10) != round(float(angle), 10):
+                return False
+        everything = list(branches.solutions) + [m for ms in branches.minima for m in ms]
+        for item in everything:
+            if item.joints is not None and np.shape(item.joints) != shape:
+                return False
+            if item.wrench is not None and np.shape(item.wrench) != (6,):
+                return False
+        for fold in branches.folds:
+            if np.shape(fold.joints_before) != shape:
+                return False
+    except (AttributeError, TypeError, ValueError):
+        return False
+    return True
 
 
 def shapes(problem, joints):
@@ -162,13 +199,18 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         angles = axes[config.guides[name].moves_with]
         report = None if progress is None else (
             lambda stage, done, total, n=name: progress(n, stage, done, total))
+        searched = search_range(config, name)
         key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
-               "config": config.source_text}
-        branches[name] = checkpoint.load(name, key) if checkpoint is not None else None
+               "config": config.source_text, "feedload_version": __version__,
+               "search_range_deg": None if searched is None else [float(a) for a in searched]}
+        branches[name] = None if checkpoint is None else checkpoint.load(
+            name, key, types=CHECKPOINT_TYPES)
+        if branches[name] is not None and not _fits(branches[name], probs[name], angles):
+            branches[name] = None  # parses, but is not this guide's solve: recompute
         if branches[name] is None:
             branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs,
                                             progress=report, folds=with_folds,
-                                            search_range_deg=search_range(config, name))
+                                            search_range_deg=searched)
             if checkpoint is not None:
                 checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
@@ -210,8 +252,10 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     summary["folds"] = [fold_record(config, probs[name], fold)
                         for name in GUIDES for fold in branches[name].folds]
     summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
+    from .sweepdir import run_id
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
-                       summary=summary, branches=branch_table)
+                       summary=summary, branches=branch_table,
+                       run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes)))
 
 
 def guide_loads(config, problem, joints):

@@ -838,7 +838,7 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
         [sys.executable, "-m", "feedload", "sweep", EXAMPLE_PATH, "-o", str(killed),
          *KILL_GRID, "--jobs", "2", "--quiet"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    chunk = killed / ".feedload-checkpoint" / "lower.pkl"
+    chunk = killed / ".feedload-checkpoint" / "lower.npz"
     try:
         deadline = time.monotonic() + 240
         while not chunk.exists() and process.poll() is None and time.monotonic() < deadline:
@@ -853,10 +853,12 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
             process.wait()
         process.stderr.close()
     # nothing half-written under a final name: the killed run was still solving, so
-    # there is no output at all yet, only the checkpoint (and perhaps temporary files)
+    # there is no output at all yet, only the checkpoint, the dead run's lock (and perhaps
+    # temporary files)
     for entry in killed.iterdir():
-        assert entry.name == ".feedload-checkpoint" or PART.match(entry.name), entry.name
-    finished = {p.stem for p in (killed / ".feedload-checkpoint").glob("*.pkl")}
+        assert entry.name in (".feedload-checkpoint", ".feedload-lock") \
+            or PART.match(entry.name), entry.name
+    finished = {p.stem for p in (killed / ".feedload-checkpoint").glob("*.npz")}
     assert "lower" in finished
 
     # resume in this process, counting which guides are solved again
@@ -871,6 +873,7 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
     result = invoke("sweep", EXAMPLE_PATH, "-o", killed, *KILL_GRID, "--jobs", 2, "--quiet",
                     "--resume")
     assert result.exit_code == 0, result.output
+    assert "taking over the lock of a run that is gone" in result.output
     assert solved == [g for g in ("lower", "upper") if g not in finished]  # only the chunk
     assert not (killed / ".feedload-checkpoint").exists()  # cleared when done
     assert not [p for p in killed.iterdir() if p.name.endswith(".part")]

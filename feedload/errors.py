@@ -1,0 +1,31 @@
+"""The errors that the user can act on: each is told in one line and ends the command.
+
+The CLI entry point maps every :class:`FeedloadError` to ``Error: <message>`` and its
+``exit_code``, and every other ``OSError`` to one line naming its file, exit 1.
+"""
+
+from __future__ import annotations
+
+
+class FeedloadError(Exception):
+    """A problem told in one line; the command exits with ``exit_code``."""
+
+    exit_code = 1
+
+
+class OutputError(FeedloadError):
+    """A file or directory could not be written (disk full, read-only, permissions)."""
+
+    exit_code = 1
+
+
+class UsageProblem(FeedloadError):
+    """The command cannot run as given (an output directory in the way, a locked one, a
+    directory that holds no readable sweep); exit 2, like a bad option."""
+
+    exit_code = 2
+
+
+def os_reason(err: OSError) -> str:
+    """``No space left on device`` rather than ``[Errno 28] No space left on device: '...'``."""
+    return err.strerror or str(err) or type(err).__name__
