@@ -236,7 +236,9 @@ def test_branches_and_folds(tiny, tmp_path):
                 "friction_N": frame["friction_N"].to_numpy()[keep] + shift,
                 "load_N": frame["load_N"].to_numpy()[keep] + shift,
                 "stable": ~(branch & (angle[keep] == np.median(angle)))}))
-    pd.concat(rows, ignore_index=True).to_parquet(directory / "branches.parquet")
+    # with the sweep's metadata (its run id): a table of another run is refused
+    write_table(pd.concat(rows, ignore_index=True), directory / "branches.parquet",
+                read_metadata(directory / "loadmap.parquet"))
     summary = json.loads((directory / "summary.json").read_text())
     summary["folds"] = [{"guide": "lower", "angle_deg": 1.5, "branch_id": 1,
                          "lands_on_branch_id": 0, "energy_released_J": 0.71,
