@@ -55,9 +55,9 @@ elev_range_option = click.option("--elev", "elev_range", default=None, metavar="
                                  help="Elevation grid override [deg], inclusive.")
 
 
-class _Commands(click.Group):
-    """The command group; a :class:`~feedload.errors.FeedloadError` or an ``OSError``
-    anywhere below becomes one ``Error:`` line and its exit code, not a traceback."""
+class _Command(click.Command):
+    """A command whose :class:`~feedload.errors.FeedloadError` or ``OSError`` becomes one
+    ``Error:`` line and its exit code (2: with the command's usage), not a traceback."""
 
     def invoke(self, ctx):
         from .errors import FeedloadError, os_reason
@@ -65,12 +65,17 @@ class _Commands(click.Group):
             return super().invoke(ctx)
         except FeedloadError as err:
             if err.exit_code == 2:
-                raise click.UsageError(str(err), ctx=click.get_current_context(silent=True)) \
-                    from None
+                raise click.UsageError(str(err), ctx=ctx) from None
             raise _Failure(str(err), err.exit_code) from None
         except OSError as err:
             where = f"{err.filename}: " if getattr(err, "filename", None) else ""
             raise _Failure(f"{where}{os_reason(err)}", 1) from None
+
+
+class _Commands(click.Group):
+    """The command group: every command is a :class:`_Command`."""
+
+    command_class = _Command
 
 
 class _Failure(click.ClickException):
@@ -220,8 +225,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     """Solve the whole train x elevation grid and write Parquet load maps."""
     from . import outdir
     from .io import Checkpoint
-    from .sweep import run_sweep
-    from .sweepdir import SWEEP_FILES, write_sweep
+    from .sweepdir import SWEEP_FILES
     train = _range(train_range, "--train")
     elevation = _range(elev_range, "--elev")
     n_jobs = _jobs(jobs)
@@ -232,8 +236,8 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
         outdir.check_existing(out, [n for n in SWEEP_FILES if (out / n).exists()],
                               resume=resume, overwrite=overwrite,
                               resumable=checkpoint.exists())
-        result = _sweep_into(out, checkpoint, config, quiet, resume, run_sweep, write_sweep,
-                             train=train, elevation=elevation, model=model, n_jobs=n_jobs)
+        result = _sweep_into(out, checkpoint, config, quiet, resume, train=train,
+                             elevation=elevation, model=model, n_jobs=n_jobs)
     click.echo(_sweep_summary(result.summary, out))
     if with_plots:
         _draw(out, (), n_jobs, report=True)
@@ -241,9 +245,12 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
         sys.exit(1)
 
 
-def _sweep_into(out, checkpoint, config, quiet, resume, run_sweep, write_sweep, **options):
+def _sweep_into(out, checkpoint, config, quiet, resume, **options):
     """Solve (keeping each guide's solve in the checkpoint) and write the set; on a
     failed write the checkpoint stays for ``--resume``."""
+    from .errors import OutputError
+    from .sweep import run_sweep
+    from .sweepdir import write_sweep
     show = not quiet and sys.stderr.isatty()
 
     def progress(guide, stage, done, total):
@@ -254,7 +261,6 @@ def _sweep_into(out, checkpoint, config, quiet, resume, run_sweep, write_sweep, 
             click.echo(f"\r{guide} guide {stage:>12s} [{bar}] {done}/{total}".ljust(72),
                        err=True, nl=False)
 
-    from .errors import OutputError
     if not resume:
         checkpoint.clear()
     try:

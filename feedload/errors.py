@@ -6,6 +6,9 @@ The CLI entry point maps every :class:`FeedloadError` to ``Error: <message>`` an
 
 from __future__ import annotations
 
+import os
+import re
+
 
 class FeedloadError(Exception):
     """A problem told in one line; the command exits with ``exit_code``."""
@@ -27,5 +30,9 @@ class UsageProblem(FeedloadError):
 
 
 def os_reason(err: OSError) -> str:
-    """``No space left on device`` rather than ``[Errno 28] No space left on device: '...'``."""
+    """``No space left on device`` rather than ``[Errno 28] No space left on device: '...'``
+    (or pyarrow's ``Error writing bytes to file. Detail: [errno 28] ...``)."""
+    found = re.search(r"\[errno (\d+)\]", str(err.strerror or err), flags=re.IGNORECASE)
+    if found:
+        return os.strerror(int(found.group(1)))
     return err.strerror or str(err) or type(err).__name__

@@ -182,6 +182,10 @@ def atomic_set(directory, replaces=()):
         name = _final_name(directory, staging, where)
         raise OutputError(f"cannot write {name}: {os_reason(err)}; "
                           f"{directory} keeps its earlier files") from None
+    except OutputError as err:  # a member's atomic write: name its final path
+        shutil.rmtree(staging, ignore_errors=True)
+        text = str(err).replace(f"{staging}{os.sep}", f"{directory}{os.sep}")
+        raise OutputError(f"{text}; {directory} keeps its earlier files") from None
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

@@ -42,9 +42,13 @@ Files under the output directory ``DIR`` (all written atomically):
   ``loadmap.parquet lower.parquet upper.parquet attitudes.parquet branches.parquet
   summary.json`` (not with
   ``summary_only``), and ``row.json``, the variant's study row, written last: a variant is
-  finished when its ``row.json`` exists, and a resumed study runs only the others;
+  finished when its ``row.json`` exists, and a resumed study runs only the others. A
+  variant's files are written as one set (:func:`feedload.io.atomic_set`) and carry one
+  run id; a resume refuses a variant whose files disagree;
 - ``study.parquet``: one row per valid variant, sorted by ``index`` (see
-  :data:`METRIC_DOC` for the columns), written when every variant has finished.
+  :data:`METRIC_DOC` for the columns), written when every variant has finished;
+- ``.feedload-lock`` while the study runs (:mod:`feedload.outdir`): a second study into
+  ``DIR`` is refused.
 """
 
 from __future__ import annotations
