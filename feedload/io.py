@@ -255,8 +255,23 @@ class DataError(ValueError):
     """A stored data document that does not parse or holds a type it may not."""
 
 
+class _Buffers:
+    """The arrays of a data document: one flat buffer per dtype."""
+
+    def __init__(self):
+        self.chunks, self.sizes = {}, {}
+
+    def add(self, array) -> list:
+        """Append ``array``; its node ``[dtype, offset, shape]``."""
+        kind = array.dtype.str
+        offset = self.sizes.get(kind, 0)
+        self.chunks.setdefault(kind, []).append(np.ascontiguousarray(array).ravel())
+        self.sizes[kind] = offset + array.size
+        return [kind, offset, list(array.shape)]
+
+
 def _encode(value, buffers, objects):
-    """``value`` as JSON-ready nodes; arrays go to ``buffers`` {dtype: list of arrays}."""
+    """``value`` as JSON-ready nodes; arrays go to ``buffers`` (a :class:`_Buffers`)."""
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, np.generic):
@@ -266,11 +281,7 @@ def _encode(value, buffers, objects):
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in "biuf":
             raise DataError(f"cannot store an array of dtype {value.dtype}")
-        kind = value.dtype.str
-        chunks = buffers.setdefault(kind, [])
-        offset = sum(c.size for c in chunks)
-        chunks.append(np.ascontiguousarray(value).ravel())
-        return {"array": [kind, offset, list(value.shape)]}
+        return {"array": buffers.add(value)}
     if isinstance(value, (list, tuple)):
         items = [_encode(v, buffers, objects) for v in value]
         return items if isinstance(value, list) else {"tuple": items}
@@ -332,14 +343,14 @@ def write_data(value, path, header=None) -> Path:
     of them) at ``path`` as data only, atomically: an ``.npz`` holding one JSON document
     and one flat buffer per array dtype. No pickle; :func:`read_data` builds only the
     dataclass types it is given."""
-    buffers = {}
+    buffers = _Buffers()
     document = {"format": DATA_FORMAT, "header": header,
                 "value": _encode(value, buffers, {})}
     text = json.dumps(document, allow_nan=True, separators=(",", ":"))
-    arrays = {f"buffer{k}": np.concatenate(chunks) if chunks else np.empty(0, kind)
-              for k, (kind, chunks) in enumerate(buffers.items())}
+    arrays = {f"buffer{k}": np.concatenate(chunks)
+              for k, chunks in enumerate(buffers.chunks.values())}
     kinds = np.frombuffer(json.dumps({f"buffer{k}": kind for k, kind in
-                                      enumerate(buffers)}).encode(), dtype=np.uint8)
+                                      enumerate(buffers.chunks)}).encode(), dtype=np.uint8)
     with atomic_path(path) as temporary, open(temporary, "wb") as handle:
         np.savez(handle, document=np.frombuffer(text.encode(), dtype=np.uint8), kinds=kinds,
                  **arrays)
@@ -373,7 +384,7 @@ def read_data(path, types=()):
                         {cls.__name__: cls for cls in types}, [])
     except DataError:
         raise
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, RecursionError) as err:
         raise DataError(f"{path}: {type(err).__name__}: {err}") from None
     return document.get("header"), value
 

@@ -19,12 +19,15 @@ import json
 import os
 import socket
 import sys
+import time
 import uuid
 from pathlib import Path
 
 from .errors import OutputError, UsageProblem, os_reason
 
 LOCK_NAME = ".feedload-lock"
+#: an empty lock younger than this [s] is being written by its owner, not stale
+EMPTY_LOCK_GRACE_S = 2.0
 
 
 def _process_start(pid) -> str | None:
@@ -78,13 +81,16 @@ class Lock:
                 .strftime("%Y-%m-%d %H:%M:%S UTC"),
                 "command": command or " ".join(["feedload"] + sys.argv[1:]),
                 "token": uuid.uuid4().hex}
-        for _ in range(5):
+        for _ in range(50):
             try:
                 handle = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
                 holder = self._read()
                 if holder is None:
                     continue  # released meanwhile: try again
+                if not holder and self._young():
+                    time.sleep(0.05)  # created an instant ago, its owner is writing it
+                    continue
                 if not self._stale(holder):
                     raise UsageProblem(
                         f"{self.directory} is in use by another feedload run: "
@@ -109,6 +115,12 @@ class Lock:
             return self
         raise UsageProblem(f"{self.directory}: cannot take the lock {self.path} "
                            "(other runs keep taking it)")
+
+    def _young(self) -> bool:
+        try:
+            return time.time() - self.path.stat().st_mtime < EMPTY_LOCK_GRACE_S
+        except OSError:
+            return False
 
     @staticmethod
     def _stale(holder) -> bool:

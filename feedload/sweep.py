@@ -80,16 +80,33 @@ def _fits(branches, problem, angles) -> bool:
                 return False
         everything = list(branches.solutions) + [m for ms in branches.minima for m in ms]
         for item in everything:
-            if item.joints is not None and np.shape(item.joints) != shape:
-                return False
-            if item.wrench is not None and np.shape(item.wrench) != (6,):
+            if not (isinstance(item, GuideSolution) and _arrays_fit(item.joints, shape)
+                    and _arrays_fit(item.wrench, (6,)) and isinstance(item.success, bool)
+                    and isinstance(item.message, str) and isinstance(item.minima_J, list)
+                    and isinstance(item.active_limits, list) and _numbers(
+                        item.angle_deg, item.energy_J, item.position_error_m,
+                        item.rotation_error_rad, item.stationarity_residual,
+                        item.iterations, item.n_minima, *item.minima_J)):
                 return False
         for fold in branches.folds:
-            if np.shape(fold.joints_before) != shape:
+            if not (isinstance(fold, Fold) and _arrays_fit(fold.joints_before, shape, False)
+                    and _arrays_fit(fold.joints_after, shape) and _numbers(
+                        fold.angle_deg, fold.direction, fold.energy_before_J,
+                        fold.energy_after_J)):
                 return False
     except (AttributeError, TypeError, ValueError):
         return False
     return True
+
+
+def _arrays_fit(value, shape, may_be_none=True) -> bool:
+    if value is None:
+        return may_be_none
+    return isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.shape == shape
+
+
+def _numbers(*values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
 def shapes(problem, joints):
