@@ -10,7 +10,13 @@ import click
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, example_config_path, load_config, parse_range
+from .config import (
+    ConfigError,
+    check_load_model,
+    example_config_path,
+    load_config,
+    parse_range,
+)
 
 JOBS_HELP = "Worker threads (default: every core). Results do not depend on it."
 
@@ -20,6 +26,15 @@ def _load(path) -> object:
         return load_config(path if path is not None else example_config_path())
     except ConfigError as err:
         raise click.UsageError(f"config {path or 'example'}: {err}") from None
+
+
+def _check_model(config, model, path):
+    """The load model fits the config (capstan: lower guide on train, upper on elevation)."""
+    try:
+        check_load_model(config, model)
+    except ConfigError as err:
+        raise click.UsageError(f"config {path or 'example'}: {err}"
+                               + (f" (--model {model})" if model else "")) from None
 
 
 def _range(value, option):
@@ -82,6 +97,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
         raise click.BadParameter("must end in .png", param_hint="--plot")
     config = _load(config_path)
+    _check_model(config, model, config_path)
     solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
     result = evaluate_direction(config, train, elev, model=model, solved=solved)
     if attitude is not None:
@@ -194,6 +210,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     elevation = _range(elev_range, "--elev")
     n_jobs = _jobs(jobs)
     config = _load(config_path)
+    _check_model(config, model, config_path)
     out = Path(output_dir)
     names = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
              "branches.parquet", "summary.json")
@@ -270,6 +287,10 @@ def _sweep_summary(summary, out) -> str:
     folds = summary.get("folds", [])
     lines.append(f"folds (a branch ends, the guide snaps): {len(folds)}")
     for fold in folds:
+        if fold.get("stalled"):
+            lines.append(f"  {fold['guide']} guide at {fold['angle_deg']:.3f} deg moving "
+                         f"{fold['moving']}: branch {fold['branch_id']}: {fold['message']}")
+            continue
         lands = fold["lands_on_branch_id"]
         jump = ("" if fold["load_jump_N"] is None else
                 f", releases {fold['energy_released_J']:.4g} J, load jumps "
@@ -421,6 +442,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
                                      param_hint="--elev")
         points = slew(legs_train, legs_elev, steps)
     config = _load(config_path)
+    _check_model(config, model, config_path)
     table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
@@ -443,6 +465,10 @@ def validate(config_path):
     config = _load(config_path)
     report = reach_report(config)
     click.echo(f"config {config_path}: valid")
+    try:
+        check_load_model(config, "capstan")
+    except ConfigError as err:
+        click.echo(f"capstan load model (--model capstan/both): not available: {err}")
     for row in report:
         click.echo(
             f"{row['guide']} guide: {row['pieces']} pieces x {row['piece_length_m']:g} m, "
@@ -495,6 +521,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     if resume and overwrite:
         raise click.UsageError("--resume and --overwrite exclude each other")
     config = _load(config_path)
+    _check_model(config, model, config_path)
     try:
         plan = studies.plan_study(config, list(varies), sample=sample, seed=seed, train=train,
                                   elevation=elevation, model=model)

@@ -502,6 +502,30 @@ _TOP = {
 _TOP_OPTIONAL = ("load_model", "gravity")
 
 
+#: the axis each guide must move with for the capstan model: the belt runs from the ship
+#: (lower guide, turning with train) into the turret (upper guide, turning with elevation)
+CAPSTAN_MOVES_WITH = {"lower": "train", "upper": "elevation"}
+
+
+def check_load_model(config, model=None) -> None:
+    """Check that ``model`` ('paper', 'capstan', 'both'; None: the config's) fits ``config``.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``guides.<name>.moves_with`` when the capstan model is asked for and a guide
+        does not move with the axis it needs.
+    """
+    if (model or config.load_model) not in ("capstan", "both"):
+        return
+    for name, axis in CAPSTAN_MOVES_WITH.items():
+        got = config.guides[name].moves_with
+        if got != axis:
+            raise ConfigError(f"guides.{name}.moves_with",
+                              f"must be {axis} for the capstan load model (the belt runs from "
+                              f"the lower guide on train into the upper on elevation), got {got}")
+
+
 # ----------------------------------------------------------------------------- public API
 
 
@@ -530,7 +554,9 @@ def parse_config(text: str, source_path: str | None = None) -> Config:
             f"grid, got {type(data).__name__} {_fmt(data)}",
         )
     fields = _fields(data, "", _TOP, _TOP_OPTIONAL)
-    return Config(**fields, source_text=text, source_path=source_path)
+    config = Config(**fields, source_text=text, source_path=source_path)
+    check_load_model(config)
+    return config
 
 
 def load_config(path) -> Config:

@@ -28,6 +28,8 @@ class DescentResult:
     energy_J : float  Elastic energy [J]
     iterations : int
     message : str
+    start_energy_J : float  Energy of the start shape brought onto the end pose [J]: the
+        energy the guide has at this angle before it descends (never below ``energy_J``)
     """
 
     success: bool
@@ -36,6 +38,7 @@ class DescentResult:
     energy_J: float
     iterations: int
     message: str
+    start_energy_J: float = float("nan")
 
 
 def _state(problem, q, target_R, target_r):
@@ -81,6 +84,17 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
     angle_rad : float  Guide angle [rad]
     joints : array_like (n-1, 4)  Starting shape, need not satisfy the end pose
     """
+    result = _descend(problem, angle_rad, joints, max_iterations)
+    if result.success and result.energy_J > result.start_energy_J + 1e-12 * max(
+            1.0, abs(result.start_energy_J)):
+        # the polish is Newton on the wrench: it must not climb to another equilibrium
+        result.success = False
+        result.message = (f"descent ended {result.energy_J - result.start_energy_J:.3g} J "
+                          "above its start (Newton's polish left the basin)")
+    return result
+
+
+def _descend(problem, angle_rad, joints, max_iterations):
     target_R, target_r = problem.targets([angle_rad])
     target_R, target_r = target_R[0], target_r[0]
     k = np.tile(problem.stiffness, problem.n_joints).reshape(-1, 4)
@@ -89,7 +103,7 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
     if q is None:
         return DescentResult(False, np.asarray(joints), np.zeros(6), float("nan"), 0,
                              "the start shape cannot be brought onto the end pose")
-    energy = 0.5 * float(np.sum(k * q**2))
+    energy = start_energy = 0.5 * float(np.sum(k * q**2))
     lam = np.zeros(6)
     for iteration in range(max_iterations):
         _, jac, screws = _state(problem, q, target_R, target_r)
@@ -107,6 +121,7 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
             # in a convex basin: Newton on the end wrench finishes it quadratically
             finished = _finish(problem, angle_rad, q, lam, iteration)
             if finished.success:
+                finished.start_energy_J = start_energy
                 return finished
             tangent = -np.linalg.solve(reduced + 1e-8 * scale * np.eye(len(reduced)),
                                        reduced_grad)
@@ -132,9 +147,12 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
                     break
             alpha *= 0.5
         if not accepted:
-            return _finish(problem, angle_rad, q, lam, iteration)
+            finished = _finish(problem, angle_rad, q, lam, iteration)
+            finished.start_energy_J = start_energy
+            return finished
         q, energy = trial, trial_energy
-    return DescentResult(False, q, lam, energy, max_iterations, "descent did not converge")
+    return DescentResult(False, q, lam, energy, max_iterations, "descent did not converge",
+                         start_energy)
 
 
 def _finish(problem, angle_rad, q, lam, iterations) -> DescentResult:

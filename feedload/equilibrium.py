@@ -299,10 +299,13 @@ class Fold:
     branch_id : int  The branch that ends
     lands_on_branch_id : int or None  Branch reached by descent from the fold (None: a
         minimum that no branch of the sweep holds, or the descent failed)
-    energy_before_J, energy_after_J : float  Energy at the fold on the ending branch, and
-        of the minimum landed on, at the same angle [J]
+    energy_before_J, energy_after_J : float  Energy of the fold shape carried onto the end
+        pose FOLD_RESOLUTION_DEG past the fold (where the guide starts to snap), and of the
+        minimum landed on, at that same angle [J]
     joints_before, joints_after : ndarray (n-1, 4)  The two shapes
     message : str  Notes on the landing
+    stalled : bool  No fold seen: the continuation stalls here (Newton on the end wrench
+        fails) without a snap or a loss of stability; the branch is not followed further
     """
 
     angle_deg: float
@@ -314,6 +317,7 @@ class Fold:
     joints_before: np.ndarray
     joints_after: np.ndarray | None
     message: str = ""
+    stalled: bool = False
 
     @property
     def energy_released_J(self) -> float:
@@ -510,8 +514,13 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     landings = {}   # fold key -> (Fold fields, item at the grid point past the fold)
     for _ in range(4 if folds else 0):
         branch_of = nodes.branch_ids()
-        new_walks = []
-        fold_ends = _fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
+        new_walks, continued = [], []
+        fold_ends = _fold_ends(problem, grid, requested, nodes, branch_of, ends, step,
+                               continued)
+        for node, beyond, direction, item in continued:
+            # a stalled walk, not a fold: join the branch past it and walk it on
+            nodes.link(node, nodes.node(beyond, item))
+            new_walks.append((beyond, grid.size - 1 if direction > 0 else 0, item))
         keys = [(fold[1], fold[2], round(fold[0], 6)) for fold in fold_ends]
         missing = [(key, fold) for key, fold in zip(keys, fold_ends) if key not in landings]
         for (key, _), result in zip(missing, _run(
@@ -560,7 +569,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                  if folds else []):
         key = (fold[1], fold[2], round(fold[0], 6))
         landing, item = landings[key] if key in landings else _landing(problem, grid, fold, step)
-        angle_deg, _, direction, _, q, beyond, _ = fold
+        angle_deg, _, direction, _, q, beyond, _, _ = fold
         landed = None
         if item is not None:
             for kk, other in enumerate(nodes.items[beyond]):
@@ -569,9 +578,12 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         message = landing.message
         if landing.success and landed is None:
             message = "landed on a minimum that no branch of this run holds"
+        before = landing.start_energy_J if np.isfinite(landing.start_energy_J) else \
+            0.5 * float(np.sum(problem.stiffness * q**2))
         fold_list.append(Fold(angle_deg, direction, branch_of[fold[6]], landed,
-                              0.5 * float(np.sum(problem.stiffness * q**2)), landing.energy_J,
-                              q, landing.joints if landing.success else None, message))
+                              before, landing.energy_J,
+                              q, landing.joints if landing.success else None, message,
+                              fold[7]))
     fold_list.sort(key=lambda f: (f.branch_id, f.angle_deg))
     return GuideBranches(solutions=solutions, minima=all_minima, folds=fold_list)
 
@@ -690,10 +702,17 @@ def _summarise_minima(minima):
         m.energy_gap_J = energies[i + 1] - energies[i] if i + 1 < len(energies) else None
 
 
-def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step):
+def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step, continued=None):
     """Walk ends that are folds inside the requested range.
 
-    Returns (angle [deg], branch, direction, lam, q, grid index past the fold, node) per fold.
+    Every end is walked again on a FOLD_RESOLUTION_DEG sub-grid to the next grid angle: a
+    walk can stall where Newton's basin is small although the branch goes on. Such an end is
+    no fold; when ``continued`` is a list it receives (node, grid index past the end,
+    direction, item there) to link.
+
+    Returns (angle [deg], branch, direction, lam, q, grid index past the fold, node,
+    stalled) per fold; ``stalled``: the walk could not be carried on, but no snap was seen
+    either (the branch may go on; it is not followed further).
     """
     lo, hi = float(requested.min()), float(requested.max())
     found = []
@@ -705,41 +724,92 @@ def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step):
         # a branch that goes on past this point (reached from the other side) has no fold
         if any(branch_of[(beyond, k)] == branch for k in range(len(nodes.items[beyond]))):
             continue
-        if reason == shooting.WALK_UNSTABLE:
-            end_angle, end_lam, end_q = _refine_stability_loss(
-                problem, grid[last], grid[beyond], end_lam, end_q, step)
+        start = grid[last] if reason == shooting.WALK_UNSTABLE else end_angle
+        end_angle, end_lam, end_q, item, stalled = _refine_walk_end(
+            problem, start, grid[beyond], end_lam, end_q, step)
+        if item is not None:
+            if continued is not None:
+                continued.append((node, beyond, direction, item))
+            continue
         angle_deg = float(np.degrees(end_angle))
         if not lo <= angle_deg <= hi:
             continue
         if any(f[1] == branch and f[2] == direction and abs(f[0] - angle_deg) < 1e-3
                for f in found):
             continue
-        found.append((angle_deg, branch, direction, end_lam, end_q, beyond, node))
+        found.append((angle_deg, branch, direction, end_lam, end_q, beyond, node, stalled))
     return found
 
 
-def _refine_stability_loss(problem, start, stop, lam, q, step):
-    """Last stable state between two grid angles [rad], on a FOLD_RESOLUTION_DEG sub-grid."""
+def _fine_grid(start, stop):
+    """Angles [rad] from ``start`` to ``stop``, both included, FOLD_RESOLUTION_DEG apart."""
     count = int(np.ceil(abs(np.degrees(stop - start)) / FOLD_RESOLUTION_DEG)) + 1
-    fine = np.linspace(start, stop, count)
-    _, _, end_angle, _, end_lam, end_q = _walk(problem, fine, 0, count - 1, lam, q, step)
-    return end_angle, end_lam, end_q
+    return np.linspace(start, stop, max(count, 2))
+
+
+#: most stalls one refinement steps over (see _refine_walk_end)
+MAX_STALLS = 200
+
+
+def _refine_walk_end(problem, start, stop, lam, q, step):
+    """Walk on from a walk's end at ``start`` to ``stop`` [rad] on the fine sub-grid.
+
+    Newton's basin on the wrench can be so small that a walk stalls on a branch that goes
+    on. Where the fine walk stalls, a descent FOLD_RESOLUTION_DEG further decides: a minimum
+    within the walk's joint step of the stalled shape is the branch itself (the walk's own
+    criterion), and the walk goes on from it; anything else is a fold.
+
+    Returns (end angle [rad], lam, q, item at ``stop`` or None, stalled): an item means
+    that the branch reaches ``stop``, and the end was no fold; ``stalled`` that the walk
+    ended without a snap or a loss of stability (the descent past it failed, or
+    MAX_STALLS were stepped over).
+    """
+    from .descent import descend
+
+    direction = 1.0 if stop > start else -1.0
+    for _ in range(MAX_STALLS):
+        fine = _fine_grid(start, stop)
+        last, found, end_angle, reason, end_lam, end_q = _walk(
+            problem, fine, 0, fine.size - 1, lam, q, step)
+        if last == fine.size - 1 and reason == shooting.WALK_DONE and found:
+            return end_angle, end_lam, end_q, found[-1][1], False
+        past = end_angle + direction * np.radians(FOLD_RESOLUTION_DEG)
+        if reason != shooting.WALK_FOLD or (past - stop) * direction >= 0:
+            return end_angle, end_lam, end_q, None, False
+        onward = descend(problem, past, end_q)
+        if not onward.success:
+            return end_angle, end_lam, end_q, None, True
+        if np.abs(onward.joints - end_q).max() > step:
+            return end_angle, end_lam, end_q, None, False   # a snap: a fold
+        start, lam, q = past, onward.wrench, onward.joints
+    return end_angle, end_lam, end_q, None, True
 
 
 def _landing(problem, grid, fold, step):
     """Descend from the fold shape just past the fold and follow the minimum reached to the
-    next grid angle: (DescentResult, item there or None)."""
+    next grid angle: (DescentResult, item there or None).
+
+    The descent starts from the fold shape carried onto the end pose at the landing angle,
+    so that ``start_energy_J`` and ``energy_J`` are energies at one angle.
+    """
     from .descent import descend
 
-    angle_deg, _, direction, _, q, beyond, _ = fold
+    angle_deg, _, direction, _, q, beyond, _, stalled = fold
     past = np.radians(angle_deg + direction * FOLD_RESOLUTION_DEG)
     landing = descend(problem, past, q)
+    if stalled:
+        landing.success = False
+        landing.message = (f"not a fold: the continuation stalls at {angle_deg:.3f} deg "
+                           "(Newton on the end wrench fails there; no snap seen), the branch "
+                           "is not followed further")
+        return landing, None
     if not landing.success:
         landing.message = f"descent from the fold failed: {landing.message}"
         return landing, None
-    path = np.array([past, grid[beyond]])
-    last, found, _, _, _, _ = _walk(problem, path, 0, 1, landing.wrench, landing.joints, step)
-    return landing, (found[-1][1] if last == 1 else None)
+    path = _fine_grid(past, grid[beyond])
+    last, found, _, _, _, _ = _walk(problem, path, 0, path.size - 1, landing.wrench,
+                                    landing.joints, step)
+    return landing, (found[-1][1] if last == path.size - 1 and found else None)
 
 
 def active_limits(problem: GuideProblem, joints, wrench):

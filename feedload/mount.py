@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kinematics, loads
+from .config import check_load_model
 from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_branches, solve_guide
 
 GUIDES = ("lower", "upper")
@@ -56,6 +57,7 @@ def solve_guide_at(config, name, angle_deg, n_jobs=1) -> GuideSolution:
 def models_for(config, model=None):
     """Load models to report: ``model`` of 'paper' | 'capstan' | 'both', or the config's."""
     model = model or config.load_model
+    check_load_model(config, model)
     return LOAD_MODELS if model == "both" else (model,)
 
 

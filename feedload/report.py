@@ -169,7 +169,8 @@ def _folds_table(folds) -> str:
     if not folds:
         return ""
     head = ("<tr><th>#</th><th class='text'>guide</th><th>angle [deg]</th><th>branch</th>"
-            "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th></tr>")
+            "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th>"
+            "<th class='text'>note</th></tr>")
     body = []
     for number, fold in enumerate(folds, start=1):
         body.append("<tr>" + "".join([
@@ -178,7 +179,8 @@ def _folds_table(folds) -> str:
             f"<td>{_cell(fold.get('branch_id'), '{:d}')}</td>",
             f"<td>{_cell(fold.get('lands_on_branch_id'), '{:d}')}</td>",
             f"<td>{_cell(fold.get('energy_released_J'), '{:.4g}')}</td>",
-            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>"]) + "</tr>")
+            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>",
+            f"<td class='text'>{_e(fold.get('message') or '')}</td>"]) + "</tr>")
     return ("<h3>Folds</h3><p class='note'>Where a branch of minima ends as the angle moves on "
             "and the guide jumps to another branch; the numbers mark them in the guide "
             "pictures.</p>"

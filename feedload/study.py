@@ -67,7 +67,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from .config import ConfigError, _load_yaml, _step_count, parse_config
+from .config import ConfigError, _load_yaml, _step_count, check_load_model, parse_config
 from .io import write_text
 from .mount import GUIDES
 
@@ -458,6 +458,7 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         reason = None
         try:
             variant_config = parse_config(text, config.source_path)
+            check_load_model(variant_config, model)
         except ConfigError as err:
             reason = str(err)
         else:

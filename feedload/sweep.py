@@ -267,7 +267,7 @@ def fold_record(config, problem, fold) -> dict:
         "energy_released_J": None if after is None else fold.energy_released_J,
         "load_before_N": before, "load_after_N": after,
         "load_jump_N": None if after is None else after - before,
-        "message": fold.message,
+        "message": fold.message, "stalled": bool(getattr(fold, "stalled", False)),
     }
 
 
