@@ -273,11 +273,14 @@ def _sweep_summary(summary, out) -> str:
                f"model {', '.join(summary['models'])}")
     lines = [heading,
              f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
-    for key in ("max", "min"):
-        extreme = summary.get(f"{key}_total_load")
-        if extreme:
-            lines.append(f"{key} total load: {extreme['load_N']:.4f} N at train "
-                         f"{extreme['train_deg']:g} deg, elevation {extreme['elevation_deg']:g} deg")
+    extremes = summary.get("load_extremes") or {}
+    for model in summary["models"]:
+        for key in ("max", "min"):
+            extreme = extremes.get(model, {}).get(key)
+            if extreme:
+                lines.append(f"{key} total load ({model}): {extreme['load_N']:.4f} N at train "
+                             f"{extreme['train_deg']:g} deg, elevation "
+                             f"{extreme['elevation_deg']:g} deg")
     bistable = summary["bistable_angles"]
     lines.append(f"angles with more than one minimum: lower {bistable['lower']}, "
                  f"upper {bistable['upper']}")

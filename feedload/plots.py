@@ -38,6 +38,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from .io import atomic_path
+from .loadmap import load_extremes, model_load_column
 
 GUIDES = ("lower", "upper")
 DPI = 100
@@ -82,6 +83,14 @@ class SweepData:
     @property
     def model(self) -> str:
         return self.metadata.get("load_model") or ",".join(self.summary.get("models", []))
+
+    @property
+    def models(self) -> tuple:
+        """The load models the sweep ran: ('paper',), ('capstan',) or ('paper', 'capstan')."""
+        if self.summary.get("models"):
+            return tuple(self.summary["models"])
+        model = self.metadata.get("load_model") or "paper"
+        return ("paper", "capstan") if model == "both" else (model,)
 
     @property
     def config(self):
@@ -150,6 +159,17 @@ def load_grid(loadmap: pd.DataFrame, column="total_load_N"):
     return train, elevation, values, ok
 
 
+def model_extremes(data: SweepData, model) -> dict:
+    """{'max': ..., 'min': ...} of a model's total load (see feedload.loadmap.load_extremes)."""
+    stored = (data.summary.get("load_extremes") or {}).get(model)
+    if stored:
+        return stored
+    if model == data.models[0] and data.summary.get("max_total_load"):
+        return {key: data.summary[f"{key}_total_load"] for key in ("max", "min")
+                if data.summary.get(f"{key}_total_load")}
+    return load_extremes(data.loadmap, model)
+
+
 def max_direction(data: SweepData):
     """(train, elevation, load) [deg, deg, N] of the largest total load, or None."""
     extreme = data.summary.get("max_total_load")
@@ -179,8 +199,6 @@ def _save(fig, path) -> Path:
 def _model_label(model) -> str:
     if model == "capstan":
         return "total load (capstan model: belt tension at the automat) [N]"
-    if model == "both":
-        return "total load (paper model) [N]"
     return f"total load ({model or 'paper'} model) [N]"
 
 
@@ -230,21 +248,34 @@ def _annotate_point(ax, x, y, text, xlim, ylim, colour="black"):
 
 
 def plot_loadmap(data: SweepData, path) -> Path:
-    """``loadmap.png``: total load over train (x) and elevation (y)."""
-    train, elevation, values, ok = load_grid(data.loadmap)
-    fig, ax = plt.subplots(figsize=SIZES["loadmap"], layout="constrained")
-    if train.size > 1 and elevation.size > 1:
-        _loadmap_2d(fig, ax, train, elevation, values, ok, data)
-    else:
-        _loadmap_1d(ax, train, elevation, values, ok, data)
-    failed = int((~ok).sum())
-    title = (f"Feed load map: {train.size} train x {elevation.size} elevation angles"
-             + (f", {failed} failed cells" if failed else ""))
-    ax.set_title(title, fontsize=13)
+    """``loadmap.png``: total load over train (x) and elevation (y), a panel per model."""
+    models = [m for m in data.models if model_load_column(m) in data.loadmap] or ["paper"]
+    width, height = SIZES["loadmap"]
+    fig, axes = plt.subplots(len(models), 1, figsize=(width, height * len(models)),
+                             layout="constrained", squeeze=False)
+    for ax, model in zip(axes[:, 0], models):
+        train, elevation, values, ok = load_grid(data.loadmap, model_load_column(model))
+        extremes = model_extremes(data, model)
+        if train.size > 1 and elevation.size > 1:
+            _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes)
+        else:
+            _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes)
+        failed = int((~ok).sum())
+        title = (f"Feed load map ({model} model): {train.size} train x {elevation.size} "
+                 "elevation angles" + (f", {failed} failed cells" if failed else ""))
+        ax.set_title(title, fontsize=13)
     return _save(fig, path)
 
 
-def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
+def _extreme_point(extremes, key):
+    """(train, elevation, load) [deg, deg, N] of an extreme, or None."""
+    extreme = extremes.get(key)
+    if not extreme:
+        return None
+    return extreme["train_deg"], extreme["elevation_deg"], extreme["load_N"]
+
+
+def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes):
     below_t, above_t = _half_steps(train)
     below_e, above_e = _half_steps(elevation)
     x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
@@ -275,7 +306,7 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
         image = ax.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(values.T), cmap=cmap,
                               norm=norm, rasterized=True)
     colorbar = fig.colorbar(image, ax=ax, pad=0.01, fraction=0.05)
-    colorbar.set_label(_model_label(data.model), fontsize=11)
+    colorbar.set_label(_model_label(model), fontsize=11)
 
     if values.size <= CELL_LABELS:
         # few cells: each one's value, in a colour readable on its fill
@@ -310,7 +341,7 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
                              label=f"failed cell ({int(failed.sum())})"))
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
-    extreme = max_direction(data)
+    extreme = _extreme_point(extremes, "max")
     if extreme is not None:
         t, e, load = extreme
         ax.plot([t], [e], marker="*", ms=17, mfc="#ff3b3b", mec="white", mew=1.2, ls="none",
@@ -319,14 +350,17 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
                         ax.get_xlim(), ax.get_ylim())
         handles.append(Line2D([], [], marker="*", ms=13, mfc="#ff3b3b", mec="white", ls="none",
                               label=f"maximum {load:.1f} N"))
-    low = data.summary.get("min_total_load")
+    low = extremes.get("min")
     if low:
         ax.plot([low["train_deg"]], [low["elevation_deg"]], marker="v", ms=9, mfc="white",
                 mec="black", ls="none", zorder=7)
         handles.append(Line2D([], [], marker="v", ms=8, mfc="white", mec="black", ls="none",
                               label=f"minimum {low['load_N']:.1f} N at train "
                                     f"{low['train_deg']:g}°, elev. {low['elevation_deg']:g}°"))
-    if handles:
+    if handles and len(data.models) > 1:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1),
+                  ncol=len(handles), fontsize=9, frameon=False)
+    elif handles:
         fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9,
                    frameon=False)
     ax.set_xlabel("train [deg]", fontsize=11)
@@ -401,7 +435,7 @@ def _block_any(flags, kt, ke):
     return _blocks(flags, kt, ke, False).any(axis=(1, 3))
 
 
-def _loadmap_1d(ax, train, elevation, values, ok, data):
+def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
     """A map with one angle on an axis: the total (and guide) load along the other axis."""
     along_train = train.size > 1 or elevation.size == 1
     x = train if along_train else elevation
@@ -421,7 +455,7 @@ def _loadmap_1d(ax, train, elevation, values, ok, data):
                        edgecolor=FAILED_COLOUR, hatch="///", lw=0)
     if x.size == 1:
         ax.set_xlim(x[0] - 1, x[0] + 1)
-    extreme = max_direction(data)
+    extreme = _extreme_point(extremes, "max")
     if extreme is not None:
         t, e, load = extreme
         at = t if along_train else e
@@ -431,7 +465,7 @@ def _loadmap_1d(ax, train, elevation, values, ok, data):
         _annotate_point(ax, at, load, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°",
                         ax.get_xlim(), ax.get_ylim())
     ax.set_xlabel(f"{'train' if along_train else 'elevation'} [deg]", fontsize=11)
-    ax.set_ylabel(_model_label(data.model), fontsize=11)
+    ax.set_ylabel(_model_label(model), fontsize=11)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9, loc="best")
 
@@ -766,16 +800,17 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) ->
     if loads:
         parts = [f"{name} {loads[name]:.1f} N" for name in GUIDES
                  if loads.get(name) is not None]
-        capstan = loads.get("model") == "capstan"
-        if loads.get("total") is not None and not capstan:
-            parts.append(f"total {loads['total']:.1f} N")
+        if loads.get("paper") is not None:
+            parts.append(f"total {loads['paper']:.1f} N")
         if parts:
-            title += ("\npaper-model load: " if capstan else "\nload: ") + ", ".join(parts)
-        if loads.get("total") is not None and capstan:
-            title += f"\ncapstan load (belt tension at the automat): {loads['total']:.1f} N"
-    missing = [name for name in GUIDES if name not in drawn]
-    if missing:
-        title += f"\n{' and '.join(missing)} guide failed: not drawn"
+            title += "\npaper-model load: " + ", ".join(parts)
+        if loads.get("capstan") is not None:
+            title += f"\ncapstan load (belt tension at the automat): {loads['capstan']:.1f} N"
+    reasons = (loads or {}).get("failed") or {}
+    for name in GUIDES:
+        if name not in drawn:
+            title += (f"\n{name} guide failed, not drawn: "
+                      f"{reasons.get(name) or 'no solution at this angle'}")
     fig.suptitle(title, fontsize=12)
     return _save(fig, path)
 
@@ -823,12 +858,26 @@ def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
         rows = frame[np.isclose(frame["angle_deg"].to_numpy(dtype=float), angle, atol=1e-9)]
         out[name] = (float(rows["load_N"].iloc[0])
                      if len(rows) and bool(rows["ok"].iloc[0]) else None)
+        if len(rows) and not bool(rows["ok"].iloc[0]):
+            out.setdefault("failed", {})[name] = str(rows["message"].iloc[0])
     cell = data.loadmap[np.isclose(data.loadmap["train_deg"], train_deg, atol=1e-9)
                         & np.isclose(data.loadmap["elevation_deg"], elevation_deg, atol=1e-9)]
     if len(cell) and bool(cell["ok"].iloc[0]):
-        out["total"] = float(cell["total_load_N"].iloc[0])
-    # the map's total is the first model's: capstan only when the sweep ran capstan alone
-    out["model"] = "capstan" if data.model == "capstan" else "paper"
+        for model in data.models:
+            column = model_load_column(model)
+            if column in cell:
+                out[model] = float(cell[column].iloc[0])
+    return out
+
+
+def result_loads(result) -> dict:
+    """The loads of :func:`feedload.mount.evaluate_direction`'s result for a picture: guide
+    loads and totals of every model it holds, and each failed guide's reason."""
+    out = {name: result[name]["load_N"] for name in GUIDES}
+    out["paper"] = result.get("paper_total_load_N")
+    out["capstan"] = result.get("tension_N")
+    out["failed"] = {name: result[name]["message"] for name in GUIDES
+                     if not result[name]["ok"]}
     return out
 
 
@@ -839,10 +888,8 @@ def plot_point(config, train_deg, elevation_deg, solved, result, path) -> Path:
     :func:`feedload.mount.evaluate_direction`'s.
     """
     shapes = shapes_by_solving(config, train_deg, elevation_deg, solved=solved)
-    loads = {name: result[name]["load_N"] for name in GUIDES}
-    loads["total"] = result["total_load_N"]
-    loads["model"] = "capstan" if result["model"] == "capstan" else "paper"
-    return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads)
+    return plot_attitude(config, train_deg, elevation_deg, shapes, path,
+                         loads=result_loads(result))
 
 
 def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1) -> Path:
@@ -858,12 +905,10 @@ def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jo
         fresh = shapes_by_solving(config, train_deg, elevation_deg, solved=solved)
         shapes = {name: shapes[name] if shapes[name] is not None else fresh[name]
                   for name in GUIDES}
-        if not loads.get("total"):
+        if all(loads.get(model) is None for model in data.models):
             result = evaluate_direction(config, train_deg, elevation_deg,
                                         model=data.metadata.get("load_model"), solved=solved)
-            loads = {name: result[name]["load_N"] for name in GUIDES}
-            loads["total"] = result["total_load_N"]
-            loads["model"] = "capstan" if result["model"] == "capstan" else "paper"
+            loads = result_loads(result)
     return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads)
 
 

@@ -19,7 +19,16 @@ import pandas as pd
 
 from . import __version__
 from .io import write_text
-from .plots import GUIDES, attitude_name, guide_plot_name, make_plots, max_direction, read_sweep
+from .loadmap import MODEL_LABELS
+from .plots import (
+    GUIDES,
+    attitude_name,
+    guide_plot_name,
+    make_plots,
+    max_direction,
+    model_extremes,
+    read_sweep,
+)
 
 #: most rows of a per-guide table shown in full; longer tables show every k-th row plus
 #: every failed angle and the extremes (the Parquet files hold them all)
@@ -121,12 +130,14 @@ def _summary_rows(data) -> list[tuple[str, str]]:
                      f"{solves.get('lower')} lower + {solves.get('upper')} upper"))
     if "wall_time_s" in summary:
         rows.append(("wall time", f"{summary['wall_time_s']:.2f} s (solve and combine)"))
-    for key, word in (("max", "largest"), ("min", "smallest")):
-        extreme = summary.get(f"{key}_total_load")
-        if extreme:
-            where = (f"at train {extreme['train_deg']:g} deg, "
-                     f"elevation {extreme['elevation_deg']:g} deg")
-            rows.append((f"{word} total load", f"<b>{extreme['load_N']:.4f} N</b> {where}"))
+    for model in data.models:
+        for key, word in (("max", "largest"), ("min", "smallest")):
+            extreme = model_extremes(data, model).get(key)
+            if extreme:
+                where = (f"at train {extreme['train_deg']:g} deg, "
+                         f"elevation {extreme['elevation_deg']:g} deg")
+                rows.append((f"{word} total load ({MODEL_LABELS[model]})",
+                             f"<b>{extreme['load_N']:.4f} N</b> {where}"))
     for name in GUIDES:
         frame = data.guides[name]
         good = frame[frame["ok"].astype(bool)]
@@ -243,7 +254,8 @@ def _figures(data, directory) -> str:
     stamp = (Path(directory) / "loadmap.parquet").stat().st_mtime
     captions = {
         "loadmap.png": "Total load over the train x elevation grid: colour and labelled "
-                       "contour lines in N, the largest load starred, failed cells hatched.",
+                       "contour lines in N, the largest load starred, failed cells hatched"
+                       + ("; one panel per load model." if len(data.models) > 1 else "."),
     }
     for name in GUIDES:
         captions[guide_plot_name(data, name)] = (

@@ -866,9 +866,8 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
         rows[variant.id] = write_variant(out, variant, result)
         outcome.ran.append(variant.id)
         row = rows[variant.id]
-        echo(f"  ran {variant.id}  {values_text(variant.values)}  max total load "
-             f"{_num(row.get('max_total_load_N'), '.2f')} N  failed cells "
-             f"{row['failed_cells']}  ({row['wall_time_s']:.1f} s)")
+        echo(f"  ran {variant.id}  {values_text(variant.values)}  {_max_load_text(row, result['models'])}  "
+             f"failed cells {row['failed_cells']}  ({row['wall_time_s']:.1f} s)")
 
     if not pending:
         start_output(out, plan, overwrite=overwrite, summary_only=summary_only)
@@ -905,6 +904,15 @@ def _num(value, spec=".4g") -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
     return format(value, spec)
+
+
+def _max_load_text(row, models) -> str:
+    """'max total load 410.76 N', or with several models each labelled: 'max total load
+    (paper) 410.76 N, (capstan) 1019.90 N'."""
+    if len(models) == 1:
+        return f"max total load ({models[0]}) {_num(row.get('max_total_load_N'), '.2f')} N"
+    return "max total load " + ", ".join(
+        f"({model}) {_num(row.get(f'{model}_max_total_load_N'), '.2f')} N" for model in models)
 
 
 def format_table(plan: Plan, table: pd.DataFrame) -> str:

@@ -16,6 +16,7 @@ import pandas as pd
 
 from . import loads, shooting
 from .equilibrium import COORDINATES, solve_branches
+from .loadmap import load_extremes
 from .mount import (
     GUIDES,
     capstan_tensions,
@@ -333,14 +334,10 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
             for name in GUIDES for row in frames[name][~frames[name]["ok"]].itertuples()],
     }
     if len(good):
-        hi = good["total_load_N"].idxmax()
-        lo = good["total_load_N"].idxmin()
-        for key, index in (("max", hi), ("min", lo)):
-            summary[f"{key}_total_load"] = {
-                "load_N": float(loadmap.at[index, "total_load_N"]),
-                "train_deg": float(loadmap.at[index, "train_deg"]),
-                "elevation_deg": float(loadmap.at[index, "elevation_deg"]),
-            }
+        # the headline is the first model's; every model's extremes are in load_extremes
+        summary["load_extremes"] = {model: load_extremes(loadmap, model) for model in models}
+        for key, value in summary["load_extremes"][models[0]].items():
+            summary[f"{key}_total_load"] = value
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
     return summary
