@@ -28,6 +28,27 @@ def _load(path) -> object:
         raise click.UsageError(f"config {path or 'example'}: {err}") from None
 
 
+def _warn(text):
+    click.echo(f"warning: {text}", err=True)
+
+
+def _warn_outside_grid(config, what, train=(), elevation=()):
+    """One line on stderr per axis whose angles [deg] reach outside the config's grid: the
+    search for minima then spans another range than the config's sweep."""
+    for name, values in (("train", train), ("elevation", elevation)):
+        values = np.asarray(values, dtype=float)
+        if not values.size:
+            continue
+        axis = getattr(config.grid, name)
+        lo, hi = float(values.min()), float(values.max())
+        if lo < axis.start - 1e-9 or hi > axis.stop + 1e-9:
+            shown = f"{lo:g}" if lo == hi else f"{lo:g}..{hi:g}"
+            _warn(f"{what} {name} {shown} deg reaches outside the config's grid.{name} "
+                  f"({axis.start:g}..{axis.stop:g} deg): minima are searched over "
+                  f"{min(lo, axis.start):g}..{max(hi, axis.stop):g} deg instead, so results "
+                  "may differ from the config's sweep")
+
+
 def _check_model(config, model, path):
     """The load model fits the config (capstan: lower guide on train, upper on elevation)."""
     try:
@@ -98,6 +119,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
         raise click.BadParameter("must end in .png", param_hint="--plot")
     config = _load(config_path)
     _check_model(config, model, config_path)
+    _warn_outside_grid(config, "--train/--elev:", [train], [elev])
     solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
     result = evaluate_direction(config, train, elev, model=model, solved=solved)
     if attitude is not None:
@@ -211,6 +233,8 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     n_jobs = _jobs(jobs)
     config = _load(config_path)
     _check_model(config, model, config_path)
+    _warn_outside_grid(config, "grid override:", train.values() if train else (),
+                       elevation.values() if elevation else ())
     out = Path(output_dir)
     names = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
              "branches.parquet", "summary.json")
@@ -329,18 +353,31 @@ def _directions(ctx, param, values):
 
 
 def _draw(directory, at, n_jobs, report):
-    """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands."""
-    from .plots import make_plots
+    """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
+
+    Exits 1 when a guide failed at a direction asked for with ``--at`` (each reason printed).
+    """
+    from .plots import make_plots, read_sweep
     from .report import write_report
+    notes = []
     try:
+        data = read_sweep(directory)
+        if at and data.config is not None:
+            _warn_outside_grid(data.config, "--at:", [a[0] for a in at], [a[1] for a in at])
         if report:
-            path = write_report(directory, at=at, n_jobs=n_jobs)
+            path = write_report(directory, at=at, n_jobs=n_jobs, notes=notes)
             click.echo(f"wrote {directory}/plots/ and {path}")
         else:
-            written = make_plots(directory, at=at, n_jobs=n_jobs)
+            written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, notes=notes)
             click.echo(f"wrote {directory}/plots/: " + " ".join(p.name for p in written))
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
+    for train, elevation, guide, reason in notes:
+        click.echo(f"attitude at train {train:g} deg, elevation {elevation:g} deg: {guide} "
+                   f"guide failed: {reason}")
+    asked = {(float(t), float(e)) for t, e in at}
+    if any((train, elevation) in asked for train, elevation, _, _ in notes):
+        sys.exit(1)
 
 
 dir_argument = click.argument("directory", metavar="DIR",
@@ -446,6 +483,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         points = slew(legs_train, legs_elev, steps)
     config = _load(config_path)
     _check_model(config, model, config_path)
+    _warn_outside_grid(config, "path:", points["train_deg"], points["elevation_deg"])
     table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
@@ -525,6 +563,8 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
         raise click.UsageError("--resume and --overwrite exclude each other")
     config = _load(config_path)
     _check_model(config, model, config_path)
+    _warn_outside_grid(config, "grid override:", train.values() if train else (),
+                       elevation.values() if elevation else ())
     try:
         plan = studies.plan_study(config, list(varies), sample=sample, seed=seed, train=train,
                                   elevation=elevation, model=model)

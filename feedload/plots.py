@@ -21,6 +21,7 @@ Pictures (PNG, fixed pixel sizes, see ``SIZES``):
 from __future__ import annotations
 
 import json
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -809,8 +810,10 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) ->
     reasons = (loads or {}).get("failed") or {}
     for name in GUIDES:
         if name not in drawn:
-            title += (f"\n{name} guide failed, not drawn: "
-                      f"{reasons.get(name) or 'no solution at this angle'}")
+            # the reason can be long: wrapped, so that the title stays inside the picture
+            title += "\n" + textwrap.fill(f"{name} guide failed, not drawn: "
+                                          f"{reasons.get(name) or 'no solution at this angle'}",
+                                          80)
     fig.suptitle(title, fontsize=12)
     return _save(fig, path)
 
@@ -892,8 +895,13 @@ def plot_point(config, train_deg, elevation_deg, solved, result, path) -> Path:
                          loads=result_loads(result))
 
 
-def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1) -> Path:
-    """Attitude picture of one direction of a sweep (solved afresh if not in its tables)."""
+def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1,
+                           notes=None) -> Path:
+    """Attitude picture of one direction of a sweep (solved afresh if not in its tables).
+
+    ``notes``: a list that receives (train, elevation [deg], guide, reason) per guide that
+    failed there.
+    """
     config = data.config
     if config is None:
         raise ValueError(f"{data.directory}: the Parquet metadata holds no readable config")
@@ -909,6 +917,11 @@ def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jo
             result = evaluate_direction(config, train_deg, elevation_deg,
                                         model=data.metadata.get("load_model"), solved=solved)
             loads = result_loads(result)
+    if notes is not None:
+        for name in GUIDES:
+            if shapes.get(name) is None:
+                reason = (loads.get("failed") or {}).get(name) or "no solution at this angle"
+                notes.append((float(train_deg), float(elevation_deg), name, reason))
     return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads)
 
 
@@ -919,7 +932,8 @@ def guide_plot_name(data: SweepData, name) -> str:
     return f"{name}_vs_{data.moves_with(name)}.png"
 
 
-def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> list[Path]:
+def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
+               notes=None) -> list[Path]:
     """Draw every picture of the sweep in ``directory`` into ``directory/plots/``.
 
     Parameters
@@ -927,6 +941,8 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> lis
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures
     n_jobs : int  Threads for a direction that must be solved afresh
+    notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
+        failed in an attitude picture
 
     Returns
     -------
@@ -948,5 +964,5 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> lis
         for train_deg, elevation_deg in directions:
             written.append(plot_attitude_of_sweep(data, train_deg, elevation_deg,
                                                   out / attitude_name(train_deg, elevation_deg),
-                                                  n_jobs=n_jobs))
+                                                  n_jobs=n_jobs, notes=notes))
     return written

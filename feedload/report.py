@@ -325,7 +325,7 @@ def render_report(directory, data=None) -> str:
 """
 
 
-def write_report(directory, at=(), n_jobs=1) -> Path:
+def write_report(directory, at=(), n_jobs=1, notes=None) -> Path:
     """Write ``directory/report.html``, drawing the pictures first when missing or stale.
 
     Parameters
@@ -333,11 +333,13 @@ def write_report(directory, at=(), n_jobs=1) -> Path:
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
     n_jobs : int  Threads for a direction that must be solved afresh
+    notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
+        failed in an attitude picture
     """
     directory = Path(directory)
     data = read_sweep(directory)
     at = list(at)
     if at or not _fresh_plots(directory, data):
-        make_plots(directory, at=at, n_jobs=n_jobs, data=data)
+        make_plots(directory, at=at, n_jobs=n_jobs, data=data, notes=notes)
     text = render_report(directory, data=data)
     return write_text(text, directory / "report.html")
