@@ -18,7 +18,51 @@ from .config import (
     parse_range,
 )
 
-JOBS_HELP = "Worker threads (default: every core). Results do not depend on it."
+JOBS_HELP = ("Worker threads (default, or -1: every core this process may use; more than "
+             "that is capped to it, with a notice). Results do not depend on it.")
+
+#: printed once, on stderr, when numba compiles feedload's kernels (no warm cache)
+COMPILE_NOTICE = "compiling kernels, once (about a minute) ..."
+
+
+def _compile_notice_listener():
+    """A numba event listener that prints COMPILE_NOTICE at the first compile of a feedload
+    kernel: numba fires 'numba:compile' only on a real compile, never on a cache load."""
+    import threading
+
+    from numba.core import event
+
+    class Notice(event.Listener):
+        def __init__(self):
+            self.lock = threading.Lock()
+            self.shown = False
+
+        def on_start(self, ev):
+            dispatcher = (ev.data or {}).get("dispatcher")
+            module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+            if not module.startswith("feedload"):
+                return
+            with self.lock:
+                if not self.shown:
+                    self.shown = True
+                    click.echo(COMPILE_NOTICE, err=True)
+
+        def on_end(self, ev):
+            pass
+
+    return Notice()
+
+
+_NOTICE = None   # the compile-notice listener, registered once per process
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS has one)."""
+    import os
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # no affinity on this OS
+        return os.cpu_count() or 1
 
 
 def _load(path) -> object:
@@ -68,12 +112,17 @@ def _range(value, option):
 
 
 def _jobs(value):
+    """Worker count of ``--jobs``: None or -1 every core, capped at the cores (with a notice)."""
+    cores = available_cores()
     if value is None or value == -1:
-        import os
-        return os.cpu_count() or 1
+        return cores
     if value < 1:
         raise click.BadParameter(f"must be >= 1 (or -1 for every core), got {value}",
                                  param_hint="--jobs")
+    if value > cores:
+        click.echo(f"notice: --jobs {value} is more than the {cores} cores this process may "
+                   f"use; using {cores}", err=True)
+        return cores
     return value
 
 
@@ -95,6 +144,11 @@ elev_range_option = click.option("--elev", "elev_range", default=None, metavar="
 @click.version_option(__version__, prog_name="feedload")
 def main():
     """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
+    global _NOTICE
+    if _NOTICE is None:
+        from numba.core import event
+        _NOTICE = _compile_notice_listener()
+        event.register("numba:compile", _NOTICE)
 
 
 @main.command()
@@ -540,7 +594,8 @@ def validate(config_path):
               help="dask scheduler, e.g. tcp://host:8786 (implies --backend dask); "
               "without it dask starts a LocalCluster of --jobs workers.")
 @click.option("--jobs", "-j", type=int, default=None,
-              help="Workers (default: every core; with --scheduler every worker thread).")
+              help="Workers (default, or -1: every core this process may use, and more is "
+              "capped to it with a notice; with --scheduler every worker thread).")
 @click.option("--unit", type=click.Choice(["auto", "variant", "sweep"]), default="auto",
               show_default=True, help="Work unit: a variant, or one sweep's solver work "
               "spread over the workers; auto: variant when enough are pending.")
@@ -585,7 +640,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     try:
         outcome = studies.run_study(
             plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
-            scheduler=scheduler, n_jobs=jobs, unit=unit, summary_only=summary_only,
+            scheduler=scheduler, n_jobs=jobs if scheduler else _jobs(jobs), unit=unit, summary_only=summary_only,
             resume=resume, overwrite=overwrite, echo=None if quiet else click.echo)
     except studies.StudyError as err:
         raise click.UsageError(str(err)) from None
