@@ -93,6 +93,18 @@ def _warn_outside_grid(config, what, train=(), elevation=()):
                   "may differ from the config's sweep")
 
 
+def _check_grid(config, train, elevation, model):
+    """Refuse, before any solve, a grid whose load map would not fit in memory."""
+    from .mount import models_for
+    from .sweep import grid_problem
+    problem = grid_problem((train or config.grid.train).count,
+                           (elevation or config.grid.elevation).count,
+                           models_for(config, model))
+    if problem:
+        hint = "--train/--elev" if train or elevation else "grid.train/grid.elevation"
+        raise click.BadParameter(problem, param_hint=hint)
+
+
 def _check_model(config, model, path):
     """The load model fits the config (capstan: lower guide on train, upper on elevation)."""
     try:
@@ -287,6 +299,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     n_jobs = _jobs(jobs)
     config = _load(config_path)
     _check_model(config, model, config_path)
+    _check_grid(config, train, elevation, model)
     _warn_outside_grid(config, "grid override:", train.values() if train else (),
                        elevation.values() if elevation else ())
     out = Path(output_dir)
@@ -500,7 +513,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     import pandas as pd
 
     from .io import file_metadata, write_table
-    from .path import run_path, slew
+    from .path import TrajectoryError, check_trajectory, run_path, slew
     from .sweep import UNITS
     if Path(output).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
@@ -512,18 +525,10 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         except (OSError, ValueError, pd.errors.ParserError) as err:
             raise click.BadParameter(f"cannot read CSV: {err}", param_hint="--trajectory") \
                 from None
-        missing = {"time_s", "train_deg", "elevation_deg"} - set(points.columns)
-        if missing:
-            raise click.BadParameter(f"missing columns: {', '.join(sorted(missing))}",
-                                     param_hint="--trajectory")
         try:
-            points = points[["time_s", "train_deg", "elevation_deg"]].astype(float)
-        except ValueError:
-            raise click.BadParameter("time_s, train_deg, elevation_deg must be numbers",
-                                     param_hint="--trajectory") from None
-        if len(points) < 1 or not np.isfinite(points.to_numpy()).all():
-            raise click.BadParameter("needs at least one row of finite numbers",
-                                     param_hint="--trajectory")
+            points = check_trajectory(points)
+        except TrajectoryError as err:
+            raise click.BadParameter(str(err), param_hint="--trajectory") from None
     else:
         if train_points is None or elev_points is None:
             raise click.UsageError("give --train and --elev waypoints, or --trajectory")
@@ -543,12 +548,22 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
     snaps = table[table["snap"]]
     click.echo(f"{len(table)} points; snaps at {len(snaps)}; wrote {output}")
-    for row in snaps.itertuples():
-        which = [g for g in ("lower", "upper") if getattr(row, f"{g}_snap")]
-        click.echo(f"  snap ({', '.join(which)} guide) reaching train {row.train_deg:g} deg, "
-                   f"elevation {row.elevation_deg:g} deg: total load {row.total_load_N:.3f} N")
-    if not table["ok"].all():
-        click.echo(f"failed points: {(~table['ok']).sum()}", err=True)
+    columns = {"paper": "paper_total_load_N", "capstan": "tension_N"}
+    shown = [m for m in ("paper", "capstan") if columns[m] in table]
+    for row in snaps.to_dict("records"):
+        which = [g for g in ("lower", "upper") if row[f"{g}_snap"]]
+        load = (", ".join(f"total load ({m}) {row[columns[m]]:.3f} N" for m in shown)
+                if row["ok"] else f"failed: {row['message']}")
+        click.echo(f"  snap ({', '.join(which)} guide) reaching train {row['train_deg']:g} "
+                   f"deg, elevation {row['elevation_deg']:g} deg: {load}")
+    failed = table[~table["ok"]]
+    if len(failed):
+        click.echo(f"failed points: {len(failed)}")
+        for row in failed.head(20).to_dict("records"):
+            click.echo(f"  train {row['train_deg']:g} deg, elevation {row['elevation_deg']:g} "
+                       f"deg: {row['message']}")
+        if len(failed) > 20:
+            click.echo(f"  ... {len(failed) - 20} more in {output}")
         sys.exit(1)
 
 
@@ -618,6 +633,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
         raise click.UsageError("--resume and --overwrite exclude each other")
     config = _load(config_path)
     _check_model(config, model, config_path)
+    _check_grid(config, train, elevation, model)
     _warn_outside_grid(config, "grid override:", train.values() if train else (),
                        elevation.values() if elevation else ())
     try:

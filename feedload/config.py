@@ -291,15 +291,47 @@ _Loader.add_implicit_resolver(
 )
 
 
+#: deepest nesting of mappings and lists accepted; a config needs 5 (guides.lower.limits...)
+MAX_DEPTH = 32
+
+
+def _depth_problem(data) -> str | None:
+    """Message when ``data`` nests deeper than MAX_DEPTH or holds itself (an alias inside
+    its own anchor); walked without recursion, each shared (aliased) node once."""
+    stack, seen = [(data, ())], set()
+    while stack:
+        node, ancestors = stack.pop()
+        if not isinstance(node, (dict, list)):
+            continue
+        if id(node) in ancestors:
+            return "invalid YAML: a node contains itself (an alias inside its own anchor)"
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if len(ancestors) >= MAX_DEPTH:
+            return f"invalid YAML: nested more than {MAX_DEPTH} levels deep (a config needs 5)"
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((child, ancestors + (id(node),)) for child in children)
+    return None
+
+
 def _load_yaml(text: str):
     try:
-        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass
+        data = yaml.load(text, Loader=_Loader)  # a SafeLoader subclass
+    except RecursionError:
+        # PyYAML composes recursively: far past MAX_DEPTH it runs out of stack
+        raise ConfigError("", f"invalid YAML: nested more than {MAX_DEPTH} levels deep (a "
+                              "config needs 5)") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         raise ConfigError("", f"invalid YAML: {exc.problem or exc.context}{where}") from None
     except yaml.YAMLError as exc:
         raise ConfigError("", f"invalid YAML: {str(exc).splitlines()[0]}") from None
+    problem = _depth_problem(data)
+    if problem:
+        raise ConfigError("", problem)
+    return data
 
 
 # ----------------------------------------------------------------------------- validation

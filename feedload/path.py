@@ -159,6 +159,57 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
     return track
 
 
+#: columns of a trajectory table (``feedload path --trajectory``)
+TRAJECTORY_COLUMNS = ("time_s", "train_deg", "elevation_deg")
+
+
+class TrajectoryError(ValueError):
+    """A one-line problem with a trajectory table, naming the offending row."""
+
+
+def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
+    """The trajectory as floats, checked: every value a finite number, ``time_s`` >= 0 and
+    strictly increasing (no row is taken out of order or twice).
+
+    Rows are counted from 1 after the header, so row ``k`` is line ``k + 1`` of a CSV.
+
+    Raises
+    ------
+    TrajectoryError  naming the first offending row and column
+    """
+    missing = set(TRAJECTORY_COLUMNS) - set(table.columns)
+    if missing:
+        raise TrajectoryError(f"missing columns: {', '.join(sorted(missing))}")
+    if not len(table):
+        raise TrajectoryError("has no rows")
+    out = pd.DataFrame(index=table.index)
+    for column in TRAJECTORY_COLUMNS:
+        raw = table[column]
+        values = pd.to_numeric(raw, errors="coerce").astype(float)
+        bad = ~np.isfinite(values.to_numpy())
+        if bad.any():
+            row = int(np.argmax(bad))
+            shown = raw.iloc[row]
+            shown = "empty" if pd.isna(shown) else repr(shown) if isinstance(shown, str) \
+                else f"{shown}"
+            raise TrajectoryError(f"row {row + 1} (line {row + 2}): {column} is {shown}; "
+                                  "every value must be a finite number")
+        out[column] = values.to_numpy()
+    time = out["time_s"].to_numpy()
+    if (time < 0).any():
+        row = int(np.argmax(time < 0))
+        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} is "
+                              "negative; times must be >= 0")
+    steps = np.diff(time)
+    if (steps <= 0).any():
+        row = int(np.argmax(steps <= 0)) + 1
+        what = "repeats" if steps[row - 1] == 0 else "comes before"
+        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} {what} "
+                              f"the previous row's {time[row - 1]:g}; time_s must increase "
+                              "from row to row")
+    return out.reset_index(drop=True)
+
+
 def run_path(config, points: pd.DataFrame, model=None, n_jobs=1) -> pd.DataFrame:
     """Loads along a path of (train_deg, elevation_deg) points, with history.
 

@@ -44,6 +44,29 @@ for _axis in "xyz":
     UNITS[f"reaction_moment_{_axis}_Nm"] = "N m"
 
 
+#: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
+MAX_MAP_CELLS = 20_000_000
+
+
+def map_bytes(cells, models) -> float:
+    """Estimated peak memory [bytes] of a load map of ``cells`` cells: 8-byte columns (6,
+    and 6 more for the capstan model), each held about three times while the map is built
+    and written (the arrays, the table, the Parquet buffers)."""
+    columns = 6 + (6 if "capstan" in models else 0)
+    return float(cells) * 8 * columns * 3
+
+
+def grid_problem(train_count, elevation_count, models) -> str | None:
+    """Why a train x elevation grid is too big to sweep (cells and memory), or None."""
+    cells = int(train_count) * int(elevation_count)
+    if cells <= MAX_MAP_CELLS:
+        return None
+    return (f"{train_count} x {elevation_count} = {cells:.3g} cells need about "
+            f"{map_bytes(cells, models) / 2**30:.3g} GiB; the limit is {MAX_MAP_CELLS:,} "
+            f"cells (about {map_bytes(MAX_MAP_CELLS, models) / 2**30:.2g} GiB): take a "
+            "coarser step or a smaller range")
+
+
 @dataclass
 class SweepResult:
     """Everything a sweep produces: tables ready to write and a summary."""
