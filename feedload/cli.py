@@ -379,7 +379,9 @@ def _sweep_summary(summary, out) -> str:
         text = ", ".join(f"{a:g}..{b:g}" for a, b in ranges) or "none"
         lines.append(f"{name} guide bistable (more than one minimum) over [deg]: {text}")
     folds = summary.get("folds", [])
-    lines.append(f"folds (a branch ends, the guide snaps): {len(folds)}")
+    stalled = sum(bool(fold.get("stalled")) for fold in folds)
+    lines.append(f"folds (a branch ends, the guide snaps): {len(folds) - stalled}"
+                 + (f"; continuations that stalled (not folds): {stalled}" if stalled else ""))
     for fold in folds:
         if fold.get("stalled"):
             lines.append(f"  {fold['guide']} guide at {fold['angle_deg']:.3f} deg moving "

@@ -492,8 +492,9 @@ def plot_guide(data: SweepData, name, path) -> Path:
         branches = data.branches[data.branches["guide"] == name]
         branches = branches if len(branches) else None
     # folds keep their number in summary.json's list (the report's fold table uses it too)
+    # a stalled continuation is no fold: not drawn as one (the report lists it)
     folds = [(number, f) for number, f in enumerate(data.summary.get("folds") or [], start=1)
-             if f.get("guide") == name]
+             if f.get("guide") == name and not f.get("stalled")]
     ranges = (data.summary.get("bistable_ranges") or {}).get(name) or []
 
     for ax in (ax_load, ax_energy):

@@ -172,7 +172,11 @@ def _summary_rows(data) -> list[tuple[str, str]]:
             rows.append((f"{name} guide bistable ranges [deg]", _e(text)))
     folds = summary.get("folds")
     if folds is not None:
-        rows.append(("folds", f"{len(folds)} (table below)" if folds else "none"))
+        stalled = sum(bool(fold.get("stalled")) for fold in folds)
+        text = f"{len(folds) - stalled} (table below)" if len(folds) > stalled else "none"
+        if stalled:
+            text += f"; {stalled} continuation{'s' * (stalled != 1)} stalled (not folds)"
+        rows.append(("folds", text))
     return rows
 
 
