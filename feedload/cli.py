@@ -523,7 +523,8 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         if train_points is not None or elev_points is not None:
             raise click.UsageError("give either --trajectory or --train/--elev, not both")
         try:
-            points = pd.read_csv(trajectory)
+            # as text: an error can then quote the value as written
+            points = pd.read_csv(trajectory, dtype=str, keep_default_na=False)
         except (OSError, ValueError, pd.errors.ParserError) as err:
             raise click.BadParameter(f"cannot read CSV: {err}", param_hint="--trajectory") \
                 from None

@@ -190,8 +190,10 @@ def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
         if bad.any():
             row = int(np.argmax(bad))
             shown = raw.iloc[row]
-            shown = "empty" if pd.isna(shown) else repr(shown) if isinstance(shown, str) \
-                else f"{shown}"
+            if pd.isna(shown) or (isinstance(shown, str) and not shown.strip()):
+                shown = "empty"
+            elif isinstance(shown, str):
+                shown = repr(shown)
             raise TrajectoryError(f"row {row + 1} (line {row + 2}): {column} is {shown}; "
                                   "every value must be a finite number")
         out[column] = values.to_numpy()
