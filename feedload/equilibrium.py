@@ -512,11 +512,12 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
 
     run_walks(pending, True)
     landings = {}   # fold key -> (Fold fields, item at the grid point past the fold)
+    refined = {}    # walk end -> its refinement (see _fold_ends)
     for _ in range(4 if folds else 0):
         branch_of = nodes.branch_ids()
         new_walks, continued = [], []
         fold_ends = _fold_ends(problem, grid, requested, nodes, branch_of, ends, step,
-                               continued)
+                               continued, refined)
         for node, beyond, direction, item in continued:
             # a stalled walk, not a fold: join the branch past it and walk it on
             nodes.link(node, nodes.node(beyond, item))
@@ -565,8 +566,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
             angle_deg=float(angle), success=False,
             message=refused.get(angle) or _no_minimum_message(problem, seeds, angle)))
     fold_list = []
-    for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
-                 if folds else []):
+    for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step,
+                            refined=refined) if folds else []):
         key = (fold[1], fold[2], round(fold[0], 6))
         landing, item = landings[key] if key in landings else _landing(problem, grid, fold, step)
         angle_deg, _, direction, _, q, beyond, _, _ = fold
@@ -702,13 +703,15 @@ def _summarise_minima(minima):
         m.energy_gap_J = energies[i + 1] - energies[i] if i + 1 < len(energies) else None
 
 
-def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step, continued=None):
+def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step, continued=None,
+               refined=None):
     """Walk ends that are folds inside the requested range.
 
     Every end is walked again on a FOLD_RESOLUTION_DEG sub-grid to the next grid angle: a
     walk can stall where Newton's basin is small although the branch goes on. Such an end is
     no fold; when ``continued`` is a list it receives (node, grid index past the end,
-    direction, item there) to link.
+    direction, item there) to link. ``refined``: a dict that keeps each end's refinement
+    between calls (it costs a fine walk, and a descent per stall).
 
     Returns (angle [deg], branch, direction, lam, q, grid index past the fold, node,
     stalled) per fold; ``stalled``: the walk could not be carried on, but no snap was seen
@@ -725,8 +728,13 @@ def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step, continued
         if any(branch_of[(beyond, k)] == branch for k in range(len(nodes.items[beyond]))):
             continue
         start = grid[last] if reason == shooting.WALK_UNSTABLE else end_angle
-        end_angle, end_lam, end_q, item, stalled = _refine_walk_end(
-            problem, start, grid[beyond], end_lam, end_q, step)
+        key = (last, direction, float(end_angle), node)
+        if refined is None or key not in refined:
+            result = _refine_walk_end(problem, start, grid[beyond], end_lam, end_q, step)
+            if refined is None:
+                refined = {}
+            refined[key] = result
+        end_angle, end_lam, end_q, item, stalled = refined[key]
         if item is not None:
             if continued is not None:
                 continued.append((node, beyond, direction, item))
