@@ -14,7 +14,13 @@ import numpy as np
 import pandas as pd
 
 from .descent import descend
-from .equilibrium import FOLD_RESOLUTION_DEG, SAME_MINIMUM_TOL, _walk, solve_branches
+from .equilibrium import (
+    FOLD_RESOLUTION_DEG,
+    SAME_MINIMUM_TOL,
+    _refine_walk_end,
+    _walk,
+    solve_branches,
+)
 from .kinematics import forward_kinematics, pose_jacobian
 from .mount import (
     GUIDES,
@@ -95,10 +101,20 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
     for i in range(1, count):
         current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
         for _ in range(MAX_SNAPS_PER_STEP + 1):
-            last, found, end_angle, _, _, end_q = _walk(
+            last, found, end_angle, _, end_lam, end_q = _walk(
                 problem, np.array([current, goal]), 0, 1, lam, q, step)
             if last == 1:
                 lam, q = found[-1][1][1], found[-1][1][2]
+                break
+            # finer steps, over stalls of Newton's small basin, as the sweep's folds are found
+            end_angle, end_lam, end_q, item, stalled = _refine_walk_end(
+                problem, end_angle, goal, end_lam, end_q, step)
+            if item is not None:
+                lam, q = item[1], item[2]
+                break
+            if stalled:
+                track.message[i] = (f"the continuation stalls at {np.degrees(end_angle):.3f} "
+                                    "deg (Newton on the end wrench fails there; no snap seen)")
                 break
             # the branch ends at end_angle: snap to where descent leads
             direction = 1.0 if goal > current else -1.0

@@ -218,20 +218,25 @@ def test_no_command_prints_a_nan_load(failing_sweep, tmp_path):
                        "both", "-o", tmp_path / "p.parquet"),
         "plot": invoke("plot", directory, "--at", "0,300"),
         "report": invoke("report", directory),
+        # 300 deg is out of reach, which the study refuses up front: 0 and 150 deg only
         "study": invoke("study", EXAMPLE_PATH, "--vary", "chain.speed=3.5", "--train",
-                        "0:0:1", "--elev", "0:300:150", "--model", "both", "-o",
+                        "0:0:1", "--elev", "0:150:150", "--model", "both", "-o",
                         tmp_path / "s", "--jobs", 1),
     }
     for name, result in runs.items():
         _assert_no_nan_load(result)
-        assert result.exit_code == 1, (name, result.output)    # something failed, and says so
+        # something failed, and the exit code says so; the report itself was written whole
+        assert result.exit_code == (0 if name == "report" else 1), (name, result.output)
     point = no_nan_json(runs["point --json"].stdout)
     assert point["ok"] is False and point["total_load_N"] is None
     assert "unreachable" in point["upper"]["message"]
     assert "upper guide FAILED: unreachable" in runs["point"].stdout
     assert "not available: a guide failed" in runs["point"].stdout
-    assert "failed points: 1" in runs["path"].stdout and "unreachable" in runs["path"].stdout
+    # the path fails from 150 deg on (no minimum is followed there), each row with why
+    assert "failed points: 2" in runs["path"].stdout
+    assert runs["path"].stdout.count("elevation 300 deg: upper: ") == 1
     assert "upper guide failed: unreachable" in runs["plot"].stdout
+    assert "failed cells 1" in runs["study"].stdout
     html = (directory / "report.html").read_text()
     assert not NAN_WORD.search(html)
     assert "unreachable" in html
