@@ -10,9 +10,59 @@ import click
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, example_config_path, load_config, parse_range
+from .config import (
+    ConfigError,
+    check_load_model,
+    example_config_path,
+    load_config,
+    parse_range,
+)
 
-JOBS_HELP = "Worker threads (default: every core). Results do not depend on it."
+JOBS_HELP = ("Worker threads (default, or -1: every core this process may use; more than "
+             "that is capped to it, with a notice). Results do not depend on it.")
+
+#: printed once, on stderr, when numba compiles feedload's kernels (no warm cache)
+COMPILE_NOTICE = "compiling kernels, once (about a minute) ..."
+
+
+def _compile_notice_listener():
+    """A numba event listener that prints COMPILE_NOTICE at the first compile of a feedload
+    kernel: numba fires 'numba:compile' only on a real compile, never on a cache load."""
+    import threading
+
+    from numba.core import event
+
+    class Notice(event.Listener):
+        def __init__(self):
+            self.lock = threading.Lock()
+            self.shown = False
+
+        def on_start(self, ev):
+            dispatcher = (ev.data or {}).get("dispatcher")
+            module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+            if not module.startswith("feedload"):
+                return
+            with self.lock:
+                if not self.shown:
+                    self.shown = True
+                    click.echo(COMPILE_NOTICE, err=True)
+
+        def on_end(self, ev):
+            pass
+
+    return Notice()
+
+
+_NOTICE = None   # the compile-notice listener, registered once per process
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS has one)."""
+    import os
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # no affinity on this OS
+        return os.cpu_count() or 1
 
 
 def _load(path) -> object:
@@ -20,6 +70,48 @@ def _load(path) -> object:
         return load_config(path if path is not None else example_config_path())
     except ConfigError as err:
         raise click.UsageError(f"config {path or 'example'}: {err}") from None
+
+
+def _warn(text):
+    click.echo(f"warning: {text}", err=True)
+
+
+def _warn_outside_grid(config, what, train=(), elevation=()):
+    """One line on stderr per axis whose angles [deg] reach outside the config's grid: the
+    search for minima then spans another range than the config's sweep."""
+    for name, values in (("train", train), ("elevation", elevation)):
+        values = np.asarray(values, dtype=float)
+        if not values.size:
+            continue
+        axis = getattr(config.grid, name)
+        lo, hi = float(values.min()), float(values.max())
+        if lo < axis.start - 1e-9 or hi > axis.stop + 1e-9:
+            shown = f"{lo:g}" if lo == hi else f"{lo:g}..{hi:g}"
+            _warn(f"{what} {name} {shown} deg reaches outside the config's grid.{name} "
+                  f"({axis.start:g}..{axis.stop:g} deg): minima are searched over "
+                  f"{min(lo, axis.start):g}..{max(hi, axis.stop):g} deg instead, so results "
+                  "may differ from the config's sweep")
+
+
+def _check_grid(config, train, elevation, model):
+    """Refuse, before any solve, a grid whose load map would not fit in memory."""
+    from .mount import models_for
+    from .sweep import grid_problem
+    problem = grid_problem((train or config.grid.train).count,
+                           (elevation or config.grid.elevation).count,
+                           models_for(config, model))
+    if problem:
+        hint = "--train/--elev" if train or elevation else "grid.train/grid.elevation"
+        raise click.BadParameter(problem, param_hint=hint)
+
+
+def _check_model(config, model, path):
+    """The load model fits the config (capstan: lower guide on train, upper on elevation)."""
+    try:
+        check_load_model(config, model)
+    except ConfigError as err:
+        raise click.UsageError(f"config {path or 'example'}: {err}"
+                               + (f" (--model {model})" if model else "")) from None
 
 
 def _range(value, option):
@@ -32,12 +124,17 @@ def _range(value, option):
 
 
 def _jobs(value):
+    """Worker count of ``--jobs``: None or -1 every core, capped at the cores (with a notice)."""
+    cores = available_cores()
     if value is None or value == -1:
-        import os
-        return os.cpu_count() or 1
+        return cores
     if value < 1:
         raise click.BadParameter(f"must be >= 1 (or -1 for every core), got {value}",
                                  param_hint="--jobs")
+    if value > cores:
+        click.echo(f"notice: --jobs {value} is more than the {cores} cores this process may "
+                   f"use; using {cores}", err=True)
+        return cores
     return value
 
 
@@ -90,6 +187,11 @@ class _Failure(click.ClickException):
 @click.version_option(__version__, prog_name="feedload")
 def main():
     """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
+    global _NOTICE
+    if _NOTICE is None:
+        from numba.core import event
+        _NOTICE = _compile_notice_listener()
+        event.register("numba:compile", _NOTICE)
 
 
 @main.command()
@@ -113,6 +215,8 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
         raise click.BadParameter("must end in .png", param_hint="--plot")
     config = _load(config_path)
+    _check_model(config, model, config_path)
+    _warn_outside_grid(config, "--train/--elev:", [train], [elev])
     from .io import check_writable
     for target, option in ((attitude, "--attitude"), (plot_path, "--plot")):
         if target is not None:
@@ -230,6 +334,10 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     elevation = _range(elev_range, "--elev")
     n_jobs = _jobs(jobs)
     config = _load(config_path)
+    _check_model(config, model, config_path)
+    _check_grid(config, train, elevation, model)
+    _warn_outside_grid(config, "grid override:", train.values() if train else (),
+                       elevation.values() if elevation else ())
     out = outdir.check_not_a_file(output_dir)
     with outdir.claim(out, notify=lambda line: click.echo(line, err=True)):
         checkpoint = Checkpoint(out)
@@ -286,11 +394,14 @@ def _sweep_summary(summary, out) -> str:
                f"model {', '.join(summary['models'])}")
     lines = [heading,
              f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
-    for key in ("max", "min"):
-        extreme = summary.get(f"{key}_total_load")
-        if extreme:
-            lines.append(f"{key} total load: {extreme['load_N']:.4f} N at train "
-                         f"{extreme['train_deg']:g} deg, elevation {extreme['elevation_deg']:g} deg")
+    extremes = summary.get("load_extremes") or {}
+    for model in summary["models"]:
+        for key in ("max", "min"):
+            extreme = extremes.get(model, {}).get(key)
+            if extreme:
+                lines.append(f"{key} total load ({model}): {extreme['load_N']:.4f} N at train "
+                             f"{extreme['train_deg']:g} deg, elevation "
+                             f"{extreme['elevation_deg']:g} deg")
     bistable = summary["bistable_angles"]
     lines.append(f"angles with more than one minimum: lower {bistable['lower']}, "
                  f"upper {bistable['upper']}")
@@ -298,8 +409,14 @@ def _sweep_summary(summary, out) -> str:
         text = ", ".join(f"{a:g}..{b:g}" for a, b in ranges) or "none"
         lines.append(f"{name} guide bistable (more than one minimum) over [deg]: {text}")
     folds = summary.get("folds", [])
-    lines.append(f"folds (a branch ends, the guide snaps): {len(folds)}")
+    stalled = sum(bool(fold.get("stalled")) for fold in folds)
+    lines.append(f"folds (a branch ends, the guide snaps): {len(folds) - stalled}"
+                 + (f"; continuations that stalled (not folds): {stalled}" if stalled else ""))
     for fold in folds:
+        if fold.get("stalled"):
+            lines.append(f"  {fold['guide']} guide at {fold['angle_deg']:.3f} deg moving "
+                         f"{fold['moving']}: branch {fold['branch_id']}: {fold['message']}")
+            continue
         lands = fold["lands_on_branch_id"]
         jump = ("" if fold["load_jump_N"] is None else
                 f", releases {fold['energy_released_J']:.4g} J, load jumps "
@@ -335,18 +452,31 @@ def _directions(ctx, param, values):
 
 
 def _draw(directory, at, n_jobs, report):
-    """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands."""
-    from .plots import make_plots
+    """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
+
+    Exits 1 when a guide failed at a direction asked for with ``--at`` (each reason printed).
+    """
+    from .plots import make_plots, read_sweep
     from .report import write_report
+    notes = []
     try:
+        data = read_sweep(directory)
+        if at and data.config is not None:
+            _warn_outside_grid(data.config, "--at:", [a[0] for a in at], [a[1] for a in at])
         if report:
-            path = write_report(directory, at=at, n_jobs=n_jobs)
+            path = write_report(directory, at=at, n_jobs=n_jobs, notes=notes)
             click.echo(f"wrote {directory}/plots/ and {path}")
         else:
-            written = make_plots(directory, at=at, n_jobs=n_jobs)
+            written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, notes=notes)
             click.echo(f"wrote {directory}/plots/: " + " ".join(p.name for p in written))
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
+    for train, elevation, guide, reason in notes:
+        click.echo(f"attitude at train {train:g} deg, elevation {elevation:g} deg: {guide} "
+                   f"guide failed: {reason}")
+    asked = {(float(t), float(e)) for t, e in at}
+    if any((train, elevation) in asked for train, elevation, _, _ in notes):
+        sys.exit(1)
 
 
 dir_argument = click.argument("directory", metavar="DIR",
@@ -415,7 +545,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     import pandas as pd
 
     from .io import file_metadata, write_table
-    from .path import run_path, slew
+    from .path import TrajectoryError, check_trajectory, run_path, slew
     from .sweep import UNITS
     if Path(output).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
@@ -423,22 +553,15 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         if train_points is not None or elev_points is not None:
             raise click.UsageError("give either --trajectory or --train/--elev, not both")
         try:
-            points = pd.read_csv(trajectory)
+            # as text: an error can then quote the value as written
+            points = pd.read_csv(trajectory, dtype=str, keep_default_na=False)
         except (OSError, ValueError, pd.errors.ParserError) as err:
             raise click.BadParameter(f"cannot read CSV: {err}", param_hint="--trajectory") \
                 from None
-        missing = {"time_s", "train_deg", "elevation_deg"} - set(points.columns)
-        if missing:
-            raise click.BadParameter(f"missing columns: {', '.join(sorted(missing))}",
-                                     param_hint="--trajectory")
         try:
-            points = points[["time_s", "train_deg", "elevation_deg"]].astype(float)
-        except ValueError:
-            raise click.BadParameter("time_s, train_deg, elevation_deg must be numbers",
-                                     param_hint="--trajectory") from None
-        if len(points) < 1 or not np.isfinite(points.to_numpy()).all():
-            raise click.BadParameter("needs at least one row of finite numbers",
-                                     param_hint="--trajectory")
+            points = check_trajectory(points)
+        except TrajectoryError as err:
+            raise click.BadParameter(str(err), param_hint="--trajectory") from None
     else:
         if train_points is None or elev_points is None:
             raise click.UsageError("give --train and --elev waypoints, or --trajectory")
@@ -451,6 +574,8 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
                                      param_hint="--elev")
         points = slew(legs_train, legs_elev, steps)
     config = _load(config_path)
+    _check_model(config, model, config_path)
+    _warn_outside_grid(config, "path:", points["train_deg"], points["elevation_deg"])
     from .io import check_writable
     check_writable(output, "--output")  # now, not after the solve
     table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
@@ -458,12 +583,22 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
     snaps = table[table["snap"]]
     click.echo(f"{len(table)} points; snaps at {len(snaps)}; wrote {output}")
-    for row in snaps.itertuples():
-        which = [g for g in ("lower", "upper") if getattr(row, f"{g}_snap")]
-        click.echo(f"  snap ({', '.join(which)} guide) reaching train {row.train_deg:g} deg, "
-                   f"elevation {row.elevation_deg:g} deg: total load {row.total_load_N:.3f} N")
-    if not table["ok"].all():
-        click.echo(f"failed points: {(~table['ok']).sum()}", err=True)
+    columns = {"paper": "paper_total_load_N", "capstan": "tension_N"}
+    shown = [m for m in ("paper", "capstan") if columns[m] in table]
+    for row in snaps.to_dict("records"):
+        which = [g for g in ("lower", "upper") if row[f"{g}_snap"]]
+        load = (", ".join(f"total load ({m}) {row[columns[m]]:.3f} N" for m in shown)
+                if row["ok"] else f"failed: {row['message']}")
+        click.echo(f"  snap ({', '.join(which)} guide) reaching train {row['train_deg']:g} "
+                   f"deg, elevation {row['elevation_deg']:g} deg: {load}")
+    failed = table[~table["ok"]]
+    if len(failed):
+        click.echo(f"failed points: {len(failed)}")
+        for row in failed.head(20).to_dict("records"):
+            click.echo(f"  train {row['train_deg']:g} deg, elevation {row['elevation_deg']:g} "
+                       f"deg: {row['message']}")
+        if len(failed) > 20:
+            click.echo(f"  ... {len(failed) - 20} more in {output}")
         sys.exit(1)
 
 
@@ -475,6 +610,10 @@ def validate(config_path):
     config = _load(config_path)
     report = reach_report(config)
     click.echo(f"config {config_path}: valid")
+    try:
+        check_load_model(config, "capstan")
+    except ConfigError as err:
+        click.echo(f"capstan load model (--model capstan/both): not available: {err}")
     for row in report:
         click.echo(
             f"{row['guide']} guide: {row['pieces']} pieces x {row['piece_length_m']:g} m, "
@@ -505,7 +644,8 @@ def validate(config_path):
               help="dask scheduler, e.g. tcp://host:8786 (implies --backend dask); "
               "without it dask starts a LocalCluster of --jobs workers.")
 @click.option("--jobs", "-j", type=int, default=None,
-              help="Workers (default: every core; with --scheduler every worker thread).")
+              help="Workers (default, or -1: every core this process may use, and more is "
+              "capped to it with a notice; with --scheduler every worker thread).")
 @click.option("--unit", type=click.Choice(["auto", "variant", "sweep"]), default="auto",
               show_default=True, help="Work unit: a variant, or one sweep's solver work "
               "spread over the workers; auto: variant when enough are pending.")
@@ -527,6 +667,10 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     if resume and overwrite:
         raise click.UsageError("--resume and --overwrite exclude each other")
     config = _load(config_path)
+    _check_model(config, model, config_path)
+    _check_grid(config, train, elevation, model)
+    _warn_outside_grid(config, "grid override:", train.values() if train else (),
+                       elevation.values() if elevation else ())
     try:
         plan = studies.plan_study(config, list(varies), sample=sample, seed=seed, train=train,
                                   elevation=elevation, model=model)
@@ -547,7 +691,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     try:
         outcome = studies.run_study(
             plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
-            scheduler=scheduler, n_jobs=jobs, unit=unit, summary_only=summary_only,
+            scheduler=scheduler, n_jobs=jobs if scheduler else _jobs(jobs), unit=unit, summary_only=summary_only,
             resume=resume, overwrite=overwrite, echo=None if quiet else click.echo)
     except studies.StudyError as err:
         raise click.UsageError(str(err)) from None

@@ -291,15 +291,47 @@ _Loader.add_implicit_resolver(
 )
 
 
+#: deepest nesting of mappings and lists accepted; a config needs 5 (guides.lower.limits...)
+MAX_DEPTH = 32
+
+
+def _depth_problem(data) -> str | None:
+    """Message when ``data`` nests deeper than MAX_DEPTH or holds itself (an alias inside
+    its own anchor); walked without recursion, each shared (aliased) node once."""
+    stack, seen = [(data, ())], set()
+    while stack:
+        node, ancestors = stack.pop()
+        if not isinstance(node, (dict, list)):
+            continue
+        if id(node) in ancestors:
+            return "invalid YAML: a node contains itself (an alias inside its own anchor)"
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if len(ancestors) >= MAX_DEPTH:
+            return f"invalid YAML: nested more than {MAX_DEPTH} levels deep (a config needs 5)"
+        children = node.values() if isinstance(node, dict) else node
+        stack.extend((child, ancestors + (id(node),)) for child in children)
+    return None
+
+
 def _load_yaml(text: str):
     try:
-        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass
+        data = yaml.load(text, Loader=_Loader)  # a SafeLoader subclass
+    except RecursionError:
+        # PyYAML composes recursively: far past MAX_DEPTH it runs out of stack
+        raise ConfigError("", f"invalid YAML: nested more than {MAX_DEPTH} levels deep (a "
+                              "config needs 5)") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         raise ConfigError("", f"invalid YAML: {exc.problem or exc.context}{where}") from None
     except yaml.YAMLError as exc:
         raise ConfigError("", f"invalid YAML: {str(exc).splitlines()[0]}") from None
+    problem = _depth_problem(data)
+    if problem:
+        raise ConfigError("", problem)
+    return data
 
 
 # ----------------------------------------------------------------------------- validation
@@ -502,6 +534,30 @@ _TOP = {
 _TOP_OPTIONAL = ("load_model", "gravity")
 
 
+#: the axis each guide must move with for the capstan model: the belt runs from the ship
+#: (lower guide, turning with train) into the turret (upper guide, turning with elevation)
+CAPSTAN_MOVES_WITH = {"lower": "train", "upper": "elevation"}
+
+
+def check_load_model(config, model=None) -> None:
+    """Check that ``model`` ('paper', 'capstan', 'both'; None: the config's) fits ``config``.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``guides.<name>.moves_with`` when the capstan model is asked for and a guide
+        does not move with the axis it needs.
+    """
+    if (model or config.load_model) not in ("capstan", "both"):
+        return
+    for name, axis in CAPSTAN_MOVES_WITH.items():
+        got = config.guides[name].moves_with
+        if got != axis:
+            raise ConfigError(f"guides.{name}.moves_with",
+                              f"must be {axis} for the capstan load model (the belt runs from "
+                              f"the lower guide on train into the upper on elevation), got {got}")
+
+
 # ----------------------------------------------------------------------------- public API
 
 
@@ -530,7 +586,9 @@ def parse_config(text: str, source_path: str | None = None) -> Config:
             f"grid, got {type(data).__name__} {_fmt(data)}",
         )
     fields = _fields(data, "", _TOP, _TOP_OPTIONAL)
-    return Config(**fields, source_text=text, source_path=source_path)
+    config = Config(**fields, source_text=text, source_path=source_path)
+    check_load_model(config)
+    return config
 
 
 def load_config(path) -> Config:

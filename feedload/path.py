@@ -14,7 +14,13 @@ import numpy as np
 import pandas as pd
 
 from .descent import descend
-from .equilibrium import FOLD_RESOLUTION_DEG, SAME_MINIMUM_TOL, _walk, solve_branches
+from .equilibrium import (
+    FOLD_RESOLUTION_DEG,
+    SAME_MINIMUM_TOL,
+    _refine_walk_end,
+    _walk,
+    solve_branches,
+)
 from .kinematics import forward_kinematics, pose_jacobian
 from .mount import (
     GUIDES,
@@ -95,10 +101,20 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
     for i in range(1, count):
         current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
         for _ in range(MAX_SNAPS_PER_STEP + 1):
-            last, found, end_angle, _, _, end_q = _walk(
+            last, found, end_angle, _, end_lam, end_q = _walk(
                 problem, np.array([current, goal]), 0, 1, lam, q, step)
             if last == 1:
                 lam, q = found[-1][1][1], found[-1][1][2]
+                break
+            # finer steps, over stalls of Newton's small basin, as the sweep's folds are found
+            end_angle, end_lam, end_q, item, stalled = _refine_walk_end(
+                problem, end_angle, goal, end_lam, end_q, step)
+            if item is not None:
+                lam, q = item[1], item[2]
+                break
+            if stalled:
+                track.message[i] = (f"the continuation stalls at {np.degrees(end_angle):.3f} "
+                                    "deg (Newton on the end wrench fails there; no snap seen)")
                 break
             # the branch ends at end_angle: snap to where descent leads
             direction = 1.0 if goal > current else -1.0
@@ -157,6 +173,59 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
                 track.branch_id[i] = match[0]
                 break
     return track
+
+
+#: columns of a trajectory table (``feedload path --trajectory``)
+TRAJECTORY_COLUMNS = ("time_s", "train_deg", "elevation_deg")
+
+
+class TrajectoryError(ValueError):
+    """A one-line problem with a trajectory table, naming the offending row."""
+
+
+def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
+    """The trajectory as floats, checked: every value a finite number, ``time_s`` >= 0 and
+    strictly increasing (no row is taken out of order or twice).
+
+    Rows are counted from 1 after the header, so row ``k`` is line ``k + 1`` of a CSV.
+
+    Raises
+    ------
+    TrajectoryError  naming the first offending row and column
+    """
+    missing = set(TRAJECTORY_COLUMNS) - set(table.columns)
+    if missing:
+        raise TrajectoryError(f"missing columns: {', '.join(sorted(missing))}")
+    if not len(table):
+        raise TrajectoryError("has no rows")
+    out = pd.DataFrame(index=table.index)
+    for column in TRAJECTORY_COLUMNS:
+        raw = table[column]
+        values = pd.to_numeric(raw, errors="coerce").astype(float)
+        bad = ~np.isfinite(values.to_numpy())
+        if bad.any():
+            row = int(np.argmax(bad))
+            shown = raw.iloc[row]
+            if pd.isna(shown) or (isinstance(shown, str) and not shown.strip()):
+                shown = "empty"
+            elif isinstance(shown, str):
+                shown = repr(shown)
+            raise TrajectoryError(f"row {row + 1} (line {row + 2}): {column} is {shown}; "
+                                  "every value must be a finite number")
+        out[column] = values.to_numpy()
+    time = out["time_s"].to_numpy()
+    if (time < 0).any():
+        row = int(np.argmax(time < 0))
+        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} is "
+                              "negative; times must be >= 0")
+    steps = np.diff(time)
+    if (steps <= 0).any():
+        row = int(np.argmax(steps <= 0)) + 1
+        what = "repeats" if steps[row - 1] == 0 else "comes before"
+        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} {what} "
+                              f"the previous row's {time[row - 1]:g}; time_s must increase "
+                              "from row to row")
+    return out.reset_index(drop=True)
 
 
 def run_path(config, points: pd.DataFrame, model=None, n_jobs=1) -> pd.DataFrame:

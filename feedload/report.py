@@ -19,12 +19,14 @@ import pandas as pd
 
 from . import __version__
 from .io import write_text
+from .loadmap import MODEL_LABELS
 from .plots import (
     GUIDES,
     attitude_name,
     guide_plot_name,
     make_plots,
     max_direction,
+    model_extremes,
     png_run_id,
     read_sweep,
 )
@@ -139,12 +141,14 @@ def _summary_rows(data) -> list[tuple[str, str]]:
                      f"{solves.get('lower')} lower + {solves.get('upper')} upper"))
     if "wall_time_s" in summary:
         rows.append(("wall time", f"{summary['wall_time_s']:.2f} s (solve and combine)"))
-    for key, word in (("max", "largest"), ("min", "smallest")):
-        extreme = summary.get(f"{key}_total_load")
-        if extreme:
-            where = (f"at train {extreme['train_deg']:g} deg, "
-                     f"elevation {extreme['elevation_deg']:g} deg")
-            rows.append((f"{word} total load", f"<b>{extreme['load_N']:.4f} N</b> {where}"))
+    for model in data.models:
+        for key, word in (("max", "largest"), ("min", "smallest")):
+            extreme = model_extremes(data, model).get(key)
+            if extreme:
+                where = (f"at train {extreme['train_deg']:g} deg, "
+                         f"elevation {extreme['elevation_deg']:g} deg")
+                rows.append((f"{word} total load ({MODEL_LABELS[model]})",
+                             f"<b>{extreme['load_N']:.4f} N</b> {where}"))
     for name in GUIDES:
         frame = data.guides[name]
         good = frame[frame["ok"].astype(bool)]
@@ -179,7 +183,11 @@ def _summary_rows(data) -> list[tuple[str, str]]:
             rows.append((f"{name} guide bistable ranges [deg]", _e(text)))
     folds = summary.get("folds")
     if folds is not None:
-        rows.append(("folds", f"{len(folds)} (table below)" if folds else "none"))
+        stalled = sum(bool(fold.get("stalled")) for fold in folds)
+        text = f"{len(folds) - stalled} (table below)" if len(folds) > stalled else "none"
+        if stalled:
+            text += f"; {stalled} continuation{'s' * (stalled != 1)} stalled (not folds)"
+        rows.append(("folds", text))
     return rows
 
 
@@ -187,7 +195,8 @@ def _folds_table(folds) -> str:
     if not folds:
         return ""
     head = ("<tr><th>#</th><th class='text'>guide</th><th>angle [deg]</th><th>branch</th>"
-            "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th></tr>")
+            "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th>"
+            "<th class='text'>note</th></tr>")
     body = []
     for number, fold in enumerate(folds, start=1):
         body.append("<tr>" + "".join([
@@ -196,7 +205,8 @@ def _folds_table(folds) -> str:
             f"<td>{_cell(fold.get('branch_id'), '{:d}')}</td>",
             f"<td>{_cell(fold.get('lands_on_branch_id'), '{:d}')}</td>",
             f"<td>{_cell(fold.get('energy_released_J'), '{:.4g}')}</td>",
-            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>"]) + "</tr>")
+            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>",
+            f"<td class='text'>{_e(fold.get('message') or '')}</td>"]) + "</tr>")
     return ("<h3>Folds</h3><p class='note'>Where a branch of minima ends as the angle moves on "
             "and the guide jumps to another branch; the numbers mark them in the guide "
             "pictures.</p>"
@@ -258,7 +268,8 @@ def _figures(data, directory) -> str:
     plots = Path(directory) / "plots"
     captions = {
         "loadmap.png": "Total load over the train x elevation grid: colour and labelled "
-                       "contour lines in N, the largest load starred, failed cells hatched.",
+                       "contour lines in N, the largest load starred, failed cells hatched"
+                       + ("; one panel per load model." if len(data.models) > 1 else "."),
     }
     for name in GUIDES:
         captions[guide_plot_name(data, name)] = (
@@ -329,7 +340,7 @@ def render_report(directory, data=None) -> str:
 """
 
 
-def write_report(directory, at=(), n_jobs=1) -> Path:
+def write_report(directory, at=(), n_jobs=1, notes=None) -> Path:
     """Write ``directory/report.html``, drawing the pictures first when missing or stale.
 
     Parameters
@@ -337,11 +348,13 @@ def write_report(directory, at=(), n_jobs=1) -> Path:
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
     n_jobs : int  Threads for a direction that must be solved afresh
+    notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
+        failed in an attitude picture
     """
     directory = Path(directory)
     data = read_sweep(directory)
     at = list(at)
     if at or not _fresh_plots(directory, data):
-        make_plots(directory, at=at, n_jobs=n_jobs, data=data)
+        make_plots(directory, at=at, n_jobs=n_jobs, data=data, notes=notes)
     text = render_report(directory, data=data)
     return write_text(text, directory / "report.html")

@@ -16,6 +16,7 @@ import pandas as pd
 
 from . import __version__, loads, shooting
 from .equilibrium import COORDINATES, Fold, GuideBranches, GuideSolution, solve_branches
+from .loadmap import load_extremes
 from .mount import (
     GUIDES,
     capstan_tensions,
@@ -41,6 +42,29 @@ UNITS = {
 for _axis in "xyz":
     UNITS[f"reaction_force_{_axis}_N"] = "N"
     UNITS[f"reaction_moment_{_axis}_Nm"] = "N m"
+
+
+#: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
+MAX_MAP_CELLS = 20_000_000
+
+
+def map_bytes(cells, models) -> float:
+    """Estimated peak memory [bytes] of a load map of ``cells`` cells: 8-byte columns (6,
+    and 6 more for the capstan model), each held about three times while the map is built
+    and written (the arrays, the table, the Parquet buffers)."""
+    columns = 6 + (6 if "capstan" in models else 0)
+    return float(cells) * 8 * columns * 3
+
+
+def grid_problem(train_count, elevation_count, models) -> str | None:
+    """Why a train x elevation grid is too big to sweep (cells and memory), or None."""
+    cells = int(train_count) * int(elevation_count)
+    if cells <= MAX_MAP_CELLS:
+        return None
+    return (f"{train_count} x {elevation_count} = {cells:.3g} cells need about "
+            f"{map_bytes(cells, models) / 2**30:.3g} GiB; the limit is {MAX_MAP_CELLS:,} "
+            f"cells (about {map_bytes(MAX_MAP_CELLS, models) / 2**30:.2g} GiB): take a "
+            "coarser step or a smaller range")
 
 
 @dataclass
@@ -328,7 +352,7 @@ def fold_record(config, problem, fold) -> dict:
         "energy_released_J": None if after is None else fold.energy_released_J,
         "load_before_N": before, "load_after_N": after,
         "load_jump_N": None if after is None else after - before,
-        "message": fold.message,
+        "message": fold.message, "stalled": bool(getattr(fold, "stalled", False)),
     }
 
 
@@ -394,14 +418,10 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
             for name in GUIDES for row in frames[name][~frames[name]["ok"]].itertuples()],
     }
     if len(good):
-        hi = good["total_load_N"].idxmax()
-        lo = good["total_load_N"].idxmin()
-        for key, index in (("max", hi), ("min", lo)):
-            summary[f"{key}_total_load"] = {
-                "load_N": float(loadmap.at[index, "total_load_N"]),
-                "train_deg": float(loadmap.at[index, "train_deg"]),
-                "elevation_deg": float(loadmap.at[index, "elevation_deg"]),
-            }
+        # the headline is the first model's; every model's extremes are in load_extremes
+        summary["load_extremes"] = {model: load_extremes(loadmap, model) for model in models}
+        for key, value in summary["load_extremes"][models[0]].items():
+            summary[f"{key}_total_load"] = value
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
     return summary

@@ -181,6 +181,14 @@ class SweepData:
         return self.metadata.get("load_model") or ",".join(self.summary.get("models", []))
 
     @property
+    def models(self) -> tuple:
+        """The load models the sweep ran: ('paper',), ('capstan',) or ('paper', 'capstan')."""
+        if self.summary.get("models"):
+            return tuple(self.summary["models"])
+        model = self.metadata.get("load_model") or "paper"
+        return ("paper", "capstan") if model == "both" else (model,)
+
+    @property
     def config(self):
         """The sweep's config, re-parsed from the Parquet metadata (None if unavailable)."""
         if self._config is None and self.metadata.get("config"):
