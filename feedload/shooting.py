@@ -30,6 +30,8 @@ Coordinate order inside a joint row: (theta, psi, phi, dz).
 import numpy as np
 from numba import njit
 
+from . import stability
+
 # status codes of newton_one
 CONVERGED = 0
 MAX_ITERATIONS = 1
@@ -597,6 +599,41 @@ def _cholesky_is_pd(A):
 
 
 @njit(cache=True, nogil=True)
+def dense_reduced_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
+    """Reduced Hessian on the null space of the free (not ``held``) columns of J, O(n^3)."""
+    N = axes.shape[0]
+    n_free = 0
+    for c in range(N):
+        if not held[c]:
+            n_free += 1
+    free = np.empty(n_free, dtype=np.int64)
+    idx = 0
+    for c in range(N):
+        if not held[c]:
+            free[idx] = c
+            idx += 1
+    hess = np.empty((N, N))
+    lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, hess)
+    Jf = np.empty((6, n_free))
+    Hf = np.empty((n_free, n_free))
+    for a in range(n_free):
+        for i in range(6):
+            Jf[i, a] = jac[i, free[a]]
+        for b in range(n_free):
+            Hf[a, b] = hess[free[a], free[b]]
+    Z = null_space_basis(Jf)
+    reduced = Z.T @ (Hf @ Z)
+    return 0.5 * (reduced + reduced.T)
+
+
+@njit(cache=True, nogil=True)
+def dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
+    """The dense stability test: Cholesky of :func:`dense_reduced_hessian`."""
+    return _cholesky_is_pd(dense_reduced_hessian(axes, pivots, is_rotation, end_r, lam,
+                                                 k_diag, jac, held))
+
+
+@njit(cache=True, nogil=True)
 def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
                 piece_length, out):
     """Certificate of one solution, recomputed from its joint coordinates.
@@ -660,29 +697,14 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
             stationarity = max(stationarity, abs(kk * qc - gen_force))
     if gen_force_scale > 0.0:
         stationarity /= gen_force_scale
-    # stability: reduced Hessian on the null space of the free columns of J
-    n_free = N - n_active
-    free = np.empty(n_free, dtype=np.int64)
-    idx = 0
-    for c in range(N):
-        if not active[c]:
-            free[idx] = c
-            idx += 1
+    # stability: O(n) inertia of the KKT matrix; the dense test only where that is unsure
     stable = True
-    if n_free > 6:
-        hess = np.empty((N, N))
-        lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, hess)
-        Jf = np.empty((6, n_free))
-        Hf = np.empty((n_free, n_free))
-        for a in range(n_free):
-            for i in range(6):
-                Jf[i, a] = jac[i, free[a]]
-            for b in range(n_free):
-                Hf[a, b] = hess[free[a], free[b]]
-        Z = null_space_basis(Jf)
-        reduced = Z.T @ (Hf @ Z)
-        reduced = 0.5 * (reduced + reduced.T)
-        stable = _cholesky_is_pd(reduced)
+    if N - n_active > 6:
+        negative, zero, unsure = stability.reduced_inertia(jac, lam, k_diag, active)
+        if unsure:
+            stable = dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, active)
+        else:
+            stable = negative == 0 and zero == 0
     out[0] = energy
     out[1] = np.sqrt(pos)
     out[2] = np.sqrt(rv[0] ** 2 + rv[1] ** 2 + rv[2] ** 2)
