@@ -55,6 +55,16 @@ elev_range_option = click.option("--elev", "elev_range", default=None, metavar="
                                  help="Elevation grid override [deg], inclusive.")
 
 
+def _no_cache(ctx, param, value):
+    if value:  # read by feedload.cache (and by study workers, which inherit it)
+        import os
+        os.environ["FEEDLOAD_NO_CACHE"] = "1"
+
+
+cache_option = click.option("--no-cache", is_flag=True, expose_value=False, callback=_no_cache,
+                            help="Solve afresh; neither read nor write the solve cache.")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="feedload")
 def main():
@@ -72,6 +82,7 @@ def main():
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as PNG.")
 @jobs_option
+@cache_option
 def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     """Solve and explain one firing direction."""
     from .mount import evaluate_direction, solve_direction
@@ -176,6 +187,7 @@ def _point_report(config, result) -> str:
 @click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
               default="feedload-out", show_default=True, help="Output directory.")
 @jobs_option
+@cache_option
 @train_range_option
 @elev_range_option
 @model_option
@@ -330,6 +342,7 @@ at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
 @dir_argument
 @at_option
 @jobs_option
+@cache_option
 def plot(directory, at, jobs):
     """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
     study.parquet): DIR/study-max_total_load_N.png."""
@@ -348,6 +361,7 @@ def plot(directory, at, jobs):
 @dir_argument
 @at_option
 @jobs_option
+@cache_option
 def report(directory, at, jobs):
     """Write DIR/report.html: one self-contained file for a design review."""
     _draw(Path(directory), at, _jobs(jobs), report=True)
@@ -380,6 +394,7 @@ def _waypoints(value, option):
               show_default=True, help="Output table (.parquet or .csv).")
 @model_option
 @jobs_option
+@cache_option
 def path(config_path, train_points, elev_points, steps, trajectory, output, model, jobs):
     """Loads along a slew, each guide following its branch and snapping at folds."""
     import pandas as pd
@@ -484,6 +499,7 @@ def validate(config_path):
 @click.option("--resume", is_flag=True, help="Keep finished variants, run the others.")
 @click.option("--overwrite", is_flag=True, help="Delete an earlier study in DIR first.")
 @click.option("--quiet", "-q", is_flag=True, help="No line per finished variant.")
+@cache_option
 def study(config_path, varies, sample, seed, output_dir, backend, scheduler, jobs, unit,
           train_range, elev_range, model, summary_only, resume, overwrite, quiet):
     """Run a sweep per variant of CONFIG and tabulate the envelope (DIR/study.parquet)."""
@@ -535,3 +551,25 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+@main.group()
+def cache():
+    """The solve cache: every guide's branch set, kept so that it is solved once."""
+
+
+@cache.command("info")
+def cache_info():
+    """Where the cache is, and how many entries it holds."""
+    from .cache import BranchCache
+    info = BranchCache().info()
+    click.echo(f"{info['directory']}: {info['entries']} entries, "
+               f"{info['bytes'] / 1e6:.3g} MB")
+
+
+@cache.command("clear")
+def cache_clear():
+    """Remove every cache entry."""
+    from .cache import BranchCache
+    store = BranchCache()
+    click.echo(f"removed {store.clear()} entries from {store.directory}")

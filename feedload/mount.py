@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kinematics, loads
-from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_branches, solve_guide
+from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
 
 GUIDES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")
@@ -155,14 +155,23 @@ def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
 
     Every minimum found is in ``solution.all_minima`` (lowest first).
     """
+    from .cache import cached_branches, lookup
     probs = problems(config)
     out = {}
     for name in GUIDES:
-        found = solve_branches(probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
-                               seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False,
-                               search_range_deg=search_range(config, name))
-        solution = found.solutions[0]
-        solution.all_minima = found.minima[0]
+        angle = guide_angle(config, name, train_deg, elevation_deg)
+        # a sweep of the config's grid solved this guide already: take its answer
+        grid = (config.grid.train if config.guides[name].moves_with == "train"
+                else config.grid.elevation).values()
+        found, index = None, np.flatnonzero(np.round(grid, 10) == round(float(angle), 10))
+        if index.size:
+            found = lookup(probs[name], grid, search_range_deg=search_range(config, name))
+        if found is None:
+            found, index = cached_branches(
+                probs[name], [angle], seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False,
+                search_range_deg=search_range(config, name)), [0]
+        solution = found.solutions[index[0]]
+        solution.all_minima = found.minima[index[0]]
         out[name] = (probs[name], solution)
     return out
 

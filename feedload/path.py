@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from .cache import cached_branches
 from .descent import descend
-from .equilibrium import FOLD_RESOLUTION_DEG, SAME_MINIMUM_TOL, _walk, solve_branches
+from .equilibrium import FOLD_RESOLUTION_DEG, SAME_MINIMUM_TOL, _walk
 from .kinematics import forward_kinematics, pose_jacobian
 from .mount import (
     GUIDES,
@@ -80,8 +81,8 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
     guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
     """
     angles = np.asarray(angles_deg, dtype=float)
-    first = solve_branches(problem, [angles[0]], seeds=POINT_SEEDS, n_jobs=n_jobs,
-                           folds=False, search_range_deg=search_range_deg).solutions[0]
+    first = cached_branches(problem, [angles[0]], seeds=POINT_SEEDS, n_jobs=n_jobs,
+                            folds=False, search_range_deg=search_range_deg).solutions[0]
     count = angles.size
     track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
                        branch_id=[None] * count, snap=np.zeros(count, bool),
@@ -135,8 +136,8 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
     angles = np.asarray(angles_deg, dtype=float)
     lo, hi = np.floor(angles.min()), np.ceil(angles.max())
     grid = np.arange(lo, hi + 0.5, 1.0)
-    branches = solve_branches(problem, grid, n_jobs=n_jobs, folds=False,
-                              search_range_deg=search_range_deg)
+    branches = cached_branches(problem, grid, n_jobs=n_jobs, folds=False,
+                               search_range_deg=search_range_deg)
     for i, (angle, joints) in enumerate(zip(angles, track.joints)):
         if joints is None:
             continue

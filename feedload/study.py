@@ -812,6 +812,30 @@ def values_text(values: dict) -> str:
                     for k, v in values.items())
 
 
+def _solve_shared_guides(plan, pending, workers, echo):
+    """Solve once, into the solve cache, every guide that two or more pending variants share
+    (a study of chain.*, gravity or load_model shares them all); the variants then read it."""
+    from .cache import branches_key, cached_branches, enabled
+    from .sweep import guide_solves
+    if not enabled() or len(pending) < 2:
+        return
+    calls, users = {}, {}
+    for variant in pending:
+        config = parse_config(variant.text, plan.config.source_path)
+        for problem, angles, options in guide_solves(config, plan.train,
+                                                     plan.elevation).values():
+            key = branches_key(problem, angles, **options)
+            calls[key] = (problem, angles, options)
+            users[key] = users.get(key, 0) + 1
+    shared = [calls[key] for key in calls if users[key] > 1]
+    if shared:
+        echo(f"solving {len(shared)} guide{'s' * (len(shared) != 1)} shared by several "
+             "variants once")
+    with workers.solver_context():
+        for problem, angles, options in shared:
+            cached_branches(problem, angles, n_jobs=workers.n_jobs, **options)
+
+
 def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, unit="auto",
               summary_only=False, resume=False, overwrite=False, echo=None) -> StudyOutcome:
     """Run every valid variant of ``plan`` not yet finished in ``out`` and write the study.
@@ -883,6 +907,7 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
             common = {"source_path": plan.config.source_path, "train": plan.train,
                       "elevation": plan.elevation, "model": plan.model,
                       "keep_maps": not summary_only}
+            _solve_shared_guides(plan, pending, workers, echo)
             if chosen == "variant":
                 calls = [((v.id, v.text), {**common, "n_jobs": 1}) for v in pending]
                 for result in workers.imap(solve_variant, calls):

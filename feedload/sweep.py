@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import loads, shooting
+from .cache import cached_branches
 from .equilibrium import COORDINATES, solve_branches
 from .mount import (
     GUIDES,
@@ -166,9 +167,10 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
                "config": config.source_text}
         branches[name] = checkpoint.load(name, key) if checkpoint is not None else None
         if branches[name] is None:
-            branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs,
-                                            progress=report, folds=with_folds,
-                                            search_range_deg=search_range(config, name))
+            branches[name] = cached_branches(probs[name], angles, n_jobs=n_jobs,
+                                             progress=report, folds=with_folds,
+                                             search_range_deg=search_range(config, name),
+                                             solver=solve_branches)
             if checkpoint is not None:
                 checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
@@ -212,6 +214,17 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
                        summary=summary, branches=branch_table)
+
+
+def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
+    """The solve :func:`run_sweep` asks of each guide: name -> (problem, angles [deg],
+    solver options); what its cache key is made of (see feedload.cache)."""
+    probs = problems(config)
+    axes = {"train": (train or config.grid.train).values(),
+            "elevation": (elevation or config.grid.elevation).values()}
+    return {name: (probs[name], axes[config.guides[name].moves_with],
+                   {"folds": with_folds, "search_range_deg": search_range(config, name)})
+            for name in GUIDES}
 
 
 def guide_loads(config, problem, joints):

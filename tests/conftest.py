@@ -101,3 +101,11 @@ def no_traceback(result):
 def error_lines(result):
     """The click error lines of a CliRunner result."""
     return [line for line in result.output.splitlines() if line.startswith("Error:")]
+
+
+@pytest.fixture(autouse=True)
+def private_solve_cache(tmp_path_factory, monkeypatch):
+    """Every test gets an empty solve cache of its own (never the user's, never warm from
+    another test); subprocesses inherit it through the environment."""
+    monkeypatch.setenv("FEEDLOAD_CACHE_DIR", str(tmp_path_factory.mktemp("solve-cache")))
+    monkeypatch.delenv("FEEDLOAD_NO_CACHE", raising=False)
