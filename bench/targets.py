@@ -1,0 +1,206 @@
+"""The speed targets of issue 15, measured in one run, side by side with SLSQP.
+
+Run from the repository root: ``python bench/targets.py`` (``make bench`` runs it after
+bench.py). Prints one table and writes it to bench/targets_results.md. Every CLI timing
+is a fresh subprocess (``python -m feedload``) with its own solve cache directory
+(FEEDLOAD_CACHE_DIR), so "cold" means an empty solve cache (the numba cache is warm: the
+first import in this script loads or compiles it) and "warm" means the same command again.
+
+Rows
+----
+1. Dense sweep, per certified attitude: both example guides solved on the 0.1 deg grid
+   (train -180..180, elevation -10..85; folds included, as a sweep does), n_jobs=1, no
+   cache; wall / attitudes. SLSQP with analytic derivatives (bench/baselines.py) on the
+   10 points of bench.py, which lie on that grid, zero start; the ratio of the two.
+2. ``feedload point --train 45 --elev 30`` cold and warm, and ``feedload --version``.
+3. The 1 deg example sweep (``feedload sweep configs/naval30.yaml``), cold and warm.
+4. Scaling: bench.py's helical guide at n = 25, 400, 1000 pieces, 41 angles (-20..20 deg,
+   1 deg), searched over that range, 48 starts, no folds, n_jobs=1: time per attitude and
+   how many attitudes were certified.
+5. A 9-variant study of chain.speed (3.0 ... 4.0 m/s) against one sweep, both cold.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+CONFIG = ROOT / "configs" / "naval30.yaml"
+SCALING = (25, 400, 1000)
+SCALING_ANGLES = np.arange(-20.0, 20.5, 1.0)
+
+
+def log(message):
+    print(f"[targets {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+def cli(args, cache_dir):
+    """Wall time [s] and return code of ``python -m feedload ARGS`` in a fresh process."""
+    env = dict(os.environ, FEEDLOAD_CACHE_DIR=str(cache_dir),
+               PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT),
+                                                        os.environ.get("PYTHONPATH")])))
+    env.pop("FEEDLOAD_NO_CACHE", None)
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "feedload", *map(str, args)], check=False,
+                          cwd=ROOT,
+                          env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode:
+        log(f"  {' '.join(map(str, args))}: rc {proc.returncode}: {proc.stderr[-300:]}")
+    return wall, proc.returncode
+
+
+def median_cli(args, cache_dir, repeats=3):
+    return statistics.median(cli(args, cache_dir)[0] for _ in range(repeats))
+
+
+def dense_sweep_per_attitude():
+    from feedload.config import GridAxis, load_config
+    from feedload.equilibrium import solve_branches
+    from feedload.mount import problems, search_range
+    config = load_config(CONFIG)
+    probs = problems(config)
+    grids = {"lower": GridAxis(-180.0, 180.0, 0.1).values(),
+             "upper": GridAxis(-10.0, 85.0, 0.1).values()}
+    total, certified, count = 0.0, 0, 0
+    for name, angles in grids.items():
+        start = time.perf_counter()
+        branches = solve_branches(probs[name], angles, n_jobs=1,
+                                  search_range_deg=search_range(config, name))
+        total += time.perf_counter() - start
+        certified += sum(s.success for s in branches.solutions)
+        count += angles.size
+    return total / count, certified, count
+
+
+def slsqp_per_attitude():
+    from baselines import slsqp_analytic
+
+    from bench import POINTS_ALL
+    from feedload.config import load_config
+    from feedload.mount import problems
+    probs = problems(load_config(CONFIG))
+    times = [slsqp_analytic(probs[g], np.radians(a)).seconds for g, a in POINTS_ALL]
+    return float(np.mean(times)), len(times)
+
+
+def scaling():
+    from bench import helical_guide
+    from feedload.equilibrium import solve_branches
+    out = {}
+    for n in SCALING:
+        problem = helical_guide(n)
+        start = time.perf_counter()
+        branches = solve_branches(problem, SCALING_ANGLES, seeds=48, folds=False, n_jobs=1,
+                                  search_range_deg=(-20.0, 20.0))
+        seconds = time.perf_counter() - start
+        ok = sum(s.success for s in branches.solutions)
+        out[n] = (seconds / SCALING_ANGLES.size, ok)
+        log(f"  helix n={n}: {seconds / SCALING_ANGLES.size * 1e3:.1f} ms/att, "
+            f"certified {ok}/{SCALING_ANGLES.size}")
+    return out
+
+
+def status(ok):
+    return "PASS" if ok else "MISS"
+
+
+def render(rows):
+    header = ("target", "measured", "goal", "status", "how")
+    table = [header] + rows
+    widths = [max(len(r[c]) for r in table) for c in range(len(header))]
+
+    def line(cells):
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"
+
+    return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+                     + [line(r) for r in rows])
+
+
+def measure() -> list[tuple]:
+    """Every target's row: (target, measured, goal, status, how)."""
+    import feedload.shooting  # noqa: F401 - load (or compile) the numba kernels first
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="feedload-targets-") as tmp:
+        tmp = Path(tmp)
+        cli(["point", "--train", 45, "--elev", 30], tmp / "warmup")  # numba cache on disk
+        version = median_cli(["--version"], tmp / "v")
+        log(f"--version {version:.2f} s")
+        cold = statistics.median(cli(["point", "--train", 45, "--elev", 30],
+                                     tmp / f"p{i}")[0] for i in range(3))
+        warm = median_cli(["point", "--train", 45, "--elev", 30], tmp / "p0")
+        log(f"point cold {cold:.2f} s, warm {warm:.2f} s")
+        rows.append(("point, warm cache / --version", (f"{warm / version:.2f}x "
+                     f"({warm:.2f} s / {version:.2f} s)"), "<= 3x", status(warm <= 3 * version),
+                     "feedload point --train 45 --elev 30, median of 3, fresh processes"))
+        rows.append(("point, cold cache", f"{cold:.2f} s", "<= 1 s", status(cold <= 1.0),
+                     "same command, empty FEEDLOAD_CACHE_DIR each time, median of 3"))
+        sweep = ["sweep", CONFIG, "-o", tmp / "sweep", "--overwrite", "--quiet"]
+        sweep_cold, _ = cli(sweep, tmp / "s")
+        sweep_warm, _ = cli(sweep, tmp / "s")
+        log(f"sweep cold {sweep_cold:.2f} s, warm {sweep_warm:.2f} s")
+        rows.append(("1 deg example sweep, cold cache", f"{sweep_cold:.2f} s", "< 2 s",
+                     status(sweep_cold < 2.0), ("feedload sweep configs/naval30.yaml, wall "
+                     "with start-up; every core")))
+        rows.append(("1 deg example sweep, warm cache", f"{sweep_warm:.2f} s", "< 2 s",
+                     status(sweep_warm < 2.0), "the same sweep again (solves read back)"))
+        one, _ = cli(sweep, tmp / "one")
+        study, rc = cli(["study", CONFIG, "--vary", "chain.speed=3.0:4.0:0.125", "-o",
+                         tmp / "study", "--quiet"], tmp / "study-cache")
+        log(f"study {study:.2f} s vs one sweep {one:.2f} s")
+        rows.append(("9-variant chain.speed study / one sweep", (f"{study / one:.2f}x "
+                     f"({study:.2f} s / {one:.2f} s)"), "<= 1.3x",
+                     status(rc == 0 and study <= 1.3 * one),
+                     ("feedload study --vary chain.speed=3.0:4.0:0.125 vs feedload sweep, "
+                     "both with an empty cache")))
+    log("dense sweep (0.1 deg, n_jobs=1)")
+    per_att, certified, count = dense_sweep_per_attitude()
+    log(f"  {per_att * 1e3:.3f} ms/att, certified {certified}/{count}")
+    log("SLSQP analytic")
+    slsqp, points = slsqp_per_attitude()
+    rows.insert(0, ("dense sweep per certified attitude vs SLSQP analytic",
+                    f"{slsqp / per_att:.0f}x ({slsqp * 1e3:.0f} ms / {per_att * 1e3:.2f} ms)",
+                    ">= 1000x", status(slsqp / per_att >= 1000),
+                    (f"both guides at 0.1 deg ({count} attitudes, {certified} certified), "
+                    f"n_jobs=1, folds, no cache; SLSQP on {points} points of that grid")))
+    log("scaling")
+    scaled = scaling()
+    base = scaled[SCALING[0]][0]
+    for n in SCALING:
+        per, ok = scaled[n]
+        note = f"certified {ok}/{SCALING_ANGLES.size}"
+        if n != SCALING[0]:
+            note += f"; t({n})/t({SCALING[0]}) = {per / base:.1f}"
+        rows.append((f"helix n={n}: time per attitude", f"{per * 1e3:.1f} ms",
+                     "t(400) <= 20 t(25)" if n == 400 else "",
+                     status(per <= 20 * base and ok == SCALING_ANGLES.size) if n == 400
+                     else "", note + "; 48 starts, 41 angles, n_jobs=1"))
+    return rows
+
+
+def main():
+    start = time.perf_counter()
+    rows = measure()
+    table = render(rows)
+    print(table)
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    load = os.getloadavg()[0]
+    (HERE / "targets_results.md").write_text(
+        f"# Issue 15 targets\n\n- date: {stamp}; `nproc` = {os.cpu_count()}; load average "
+        f"{load:.2f} at the end (the machine is shared)\n- command: `python bench/targets.py`"
+        f" ({time.perf_counter() - start:.0f} s)\n\n{table}\n")
+
+
+if __name__ == "__main__":
+    main()
