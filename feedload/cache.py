@@ -200,31 +200,32 @@ def branches_from_arrays(arrays) -> GuideBranches:
             raise ValueError(f"{name} has {value.shape[:1]} rows, not {S}")
     if lim.shape != (S + 1,) or gap.shape != (S + 1,):
         raise ValueError("ragged offsets do not fit the solutions")
+    # plain Python values once (exact: tolist gives the same floats), then the objects
+    col = {name: a[f"solution_{name}"].tolist() for name in (
+        *_SCALARS, *_FLAGS, "iterations", "n_minima", "message", "branch_id", "has_gap",
+        "energy_gap_J", "has_shape")}
+    minima_J = a["minima_J"].tolist()
+    limits = list(zip(a["limits_joint"].tolist(), a["limits_coordinate"].tolist(),
+                      a["limits_reaction"].tolist()))
+    lim, gap = lim.tolist(), gap.tolist()
+    joints, wrench = a["solution_joints"], a["solution_wrench"]
     rows = []
     for i in range(S):
-        shape = bool(a["solution_has_shape"][i])
+        shape = col["has_shape"][i]
         rows.append(GuideSolution(
-            angle_deg=float(a["solution_angle_deg"][i]),
-            success=bool(a["solution_success"][i]),
-            message=str(a["solution_message"][i]),
-            energy_J=float(a["solution_energy_J"][i]),
-            joints=a["solution_joints"][i].copy() if shape else None,
-            wrench=a["solution_wrench"][i].copy() if shape else None,
-            position_error_m=float(a["solution_position_error_m"][i]),
-            rotation_error_rad=float(a["solution_rotation_error_rad"][i]),
-            stationarity_residual=float(a["solution_stationarity_residual"][i]),
-            stable=bool(a["solution_stable"][i]),
-            converged=bool(a["solution_converged"][i]),
-            iterations=int(a["solution_iterations"][i]),
-            n_minima=int(a["solution_n_minima"][i]),
-            energy_gap_J=(float(a["solution_energy_gap_J"][i]) if a["solution_has_gap"][i]
-                          else None),
-            minima_J=[float(v) for v in a["minima_J"][gap[i]:gap[i + 1]]],
-            active_limits=[(int(j), str(c), float(r)) for j, c, r in zip(
-                a["limits_joint"][lim[i]:lim[i + 1]], a["limits_coordinate"][lim[i]:lim[i + 1]],
-                a["limits_reaction"][lim[i]:lim[i + 1]])],
-            branch_id=(None if a["solution_branch_id"][i] < 0
-                       else int(a["solution_branch_id"][i]))))
+            angle_deg=col["angle_deg"][i], success=col["success"][i],
+            message=col["message"][i], energy_J=col["energy_J"][i],
+            joints=joints[i].copy() if shape else None,
+            wrench=wrench[i].copy() if shape else None,
+            position_error_m=col["position_error_m"][i],
+            rotation_error_rad=col["rotation_error_rad"][i],
+            stationarity_residual=col["stationarity_residual"][i],
+            stable=col["stable"][i], converged=col["converged"][i],
+            iterations=col["iterations"][i], n_minima=col["n_minima"][i],
+            energy_gap_J=col["energy_gap_J"][i] if col["has_gap"][i] else None,
+            minima_J=minima_J[gap[i]:gap[i + 1]],
+            active_limits=limits[lim[i]:lim[i + 1]],
+            branch_id=None if col["branch_id"][i] < 0 else col["branch_id"][i]))
     offsets = a["minima_offsets"]
     minima = [[rows[int(k)] for k in a["minima_rows"][offsets[i]:offsets[i + 1]]]
               for i in range(offsets.size - 1)]
