@@ -8,10 +8,11 @@ first import in this script loads or compiles it) and "warm" means the same comm
 
 Rows
 ----
-1. Dense sweep, per certified attitude: both example guides solved on the 0.1 deg grid
-   (train -180..180, elevation -10..85; folds included, as a sweep does), n_jobs=1, no
-   cache; wall / attitudes. SLSQP with analytic derivatives (bench/baselines.py) on the
-   10 points of bench.py, which lie on that grid, zero start; the ratio of the two.
+1. Dense sweep, per certified attitude: both example guides solved on the 1 deg and the
+   0.1 deg grid (train -180..180, elevation -10..85; folds included, as a sweep does),
+   n_jobs=1, no cache. Marginal cost = extra time / extra attitudes (the issue's measure),
+   mean cost = time / attitudes at 0.1 deg. SLSQP with analytic derivatives
+   (bench/baselines.py) on the 10 points of bench.py, which lie on that grid, zero start.
 2. ``feedload point --train 45 --elev 30`` cold and warm, and ``feedload --version``.
 3. The 1 deg example sweep (``feedload sweep configs/naval30.yaml``), cold and warm.
 4. Scaling: bench.py's helical guide at n = 25, 400, 1000 pieces, 41 angles (-20..20 deg,
@@ -65,14 +66,16 @@ def median_cli(args, cache_dir, repeats=3):
     return statistics.median(cli(args, cache_dir)[0] for _ in range(repeats))
 
 
-def dense_sweep_per_attitude():
+def guide_sweeps(step):
+    """Both example guides on a ``step`` [deg] grid, n_jobs=1, folds, no cache:
+    (wall [s], attitudes certified, attitudes)."""
     from feedload.config import GridAxis, load_config
     from feedload.equilibrium import solve_branches
     from feedload.mount import problems, search_range
     config = load_config(CONFIG)
     probs = problems(config)
-    grids = {"lower": GridAxis(-180.0, 180.0, 0.1).values(),
-             "upper": GridAxis(-10.0, 85.0, 0.1).values()}
+    grids = {"lower": GridAxis(-180.0, 180.0, step).values(),
+             "upper": GridAxis(-10.0, 85.0, step).values()}
     total, certified, count = 0.0, 0, 0
     for name, angles in grids.items():
         start = time.perf_counter()
@@ -81,7 +84,7 @@ def dense_sweep_per_attitude():
         total += time.perf_counter() - start
         certified += sum(s.success for s in branches.solutions)
         count += angles.size
-    return total / count, certified, count
+    return total, certified, count
 
 
 def slsqp_per_attitude():
@@ -164,16 +167,23 @@ def measure() -> list[tuple]:
                      status(rc == 0 and study <= 1.3 * one),
                      ("feedload study --vary chain.speed=3.0:4.0:0.125 vs feedload sweep, "
                      "both with an empty cache")))
-    log("dense sweep (0.1 deg, n_jobs=1)")
-    per_att, certified, count = dense_sweep_per_attitude()
-    log(f"  {per_att * 1e3:.3f} ms/att, certified {certified}/{count}")
+    log("dense sweeps (1 and 0.1 deg, n_jobs=1)")
+    coarse, _, coarse_count = guide_sweeps(1.0)
+    dense, certified, count = guide_sweeps(0.1)
+    per_att = dense / count
+    marginal = (dense - coarse) / (count - coarse_count)
+    log(f"  {per_att * 1e3:.3f} ms/att, marginal {marginal * 1e3:.3f} ms/att, "
+        f"certified {certified}/{count}")
     log("SLSQP analytic")
     slsqp, points = slsqp_per_attitude()
-    rows.insert(0, ("dense sweep per certified attitude vs SLSQP analytic",
+    rows.insert(0, ("dense sweep, marginal cost per certified attitude vs SLSQP analytic",
+                    f"{slsqp / marginal:.0f}x ({slsqp * 1e3:.0f} ms / {marginal * 1e3:.2f} ms)",
+                    ">= 1000x", status(slsqp / marginal >= 1000),
+                    (f"(t(0.1 deg) - t(1 deg)) / extra attitudes, both guides, n_jobs=1, folds, "
+                    f"no cache; SLSQP on {points} points of the grid, same run")))
+    rows.insert(1, ("dense sweep, mean cost per certified attitude vs SLSQP analytic",
                     f"{slsqp / per_att:.0f}x ({slsqp * 1e3:.0f} ms / {per_att * 1e3:.2f} ms)",
-                    ">= 1000x", status(slsqp / per_att >= 1000),
-                    (f"both guides at 0.1 deg ({count} attitudes, {certified} certified), "
-                    f"n_jobs=1, folds, no cache; SLSQP on {points} points of that grid")))
+                    "", "", f"t(0.1 deg) / {count} attitudes ({certified} certified)"))
     log("scaling")
     scaled = scaling()
     base = scaled[SCALING[0]][0]

@@ -56,9 +56,19 @@ elev_range_option = click.option("--elev", "elev_range", default=None, metavar="
 
 
 def _no_cache(ctx, param, value):
-    if value:  # read by feedload.cache (and by study workers, which inherit it)
+    """--no-cache: FEEDLOAD_NO_CACHE=1 (read by feedload.cache, inherited by study
+    workers) for this command only."""
+    if value:
         import os
+        previous = os.environ.get("FEEDLOAD_NO_CACHE")
         os.environ["FEEDLOAD_NO_CACHE"] = "1"
+
+        def restore():
+            if previous is None:
+                os.environ.pop("FEEDLOAD_NO_CACHE", None)
+            else:
+                os.environ["FEEDLOAD_NO_CACHE"] = previous
+        ctx.call_on_close(restore)
 
 
 cache_option = click.option("--no-cache", is_flag=True, expose_value=False, callback=_no_cache,

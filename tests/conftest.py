@@ -108,4 +108,4 @@ def private_solve_cache(tmp_path_factory, monkeypatch):
     """Every test gets an empty solve cache of its own (never the user's, never warm from
     another test); subprocesses inherit it through the environment."""
     monkeypatch.setenv("FEEDLOAD_CACHE_DIR", str(tmp_path_factory.mktemp("solve-cache")))
-    monkeypatch.delenv("FEEDLOAD_NO_CACHE", raising=False)
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "0")  # "0": on; restored after the test

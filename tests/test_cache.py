@@ -169,6 +169,7 @@ def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
               for extra in ((), (), ("--no-cache",))]
     assert all(p.exit_code == 0 for p in points)
     assert points[0].output == points[1].output == points[2].output
+    assert cache.enabled()  # --no-cache held for its own command only
     info = invoke("cache", "info")
     assert info.exit_code == 0 and "entries" in info.output
     cleared = invoke("cache", "clear")
