@@ -19,6 +19,7 @@ Rows
    1 deg), searched over that range, 48 starts, no folds, n_jobs=1: time per attitude and
    how many attitudes were certified.
 5. A 9-variant study of chain.speed (3.0 ... 4.0 m/s) against one sweep, both cold.
+6. The stability test alone, O(n) against the dense reduced Hessian it replaced.
 """
 
 from __future__ import annotations
@@ -115,6 +116,48 @@ def scaling():
     return out
 
 
+def certificate_cost():
+    """Per-call time [s] of the O(n) stability test and of the dense one it replaced, on
+    equilibria of the helical guide (the march balances a given wrench): {n: (O(n), dense)}."""
+    from bench import helical_guide
+    from feedload import shooting, stability
+    out = {}
+    for n in (25, 200, 1000):
+        p = helical_guide(n)
+        q = np.empty((p.n_joints, 4))
+        lam = np.array([1.0, -2.0, 0.5, 0.3, -0.2, 0.1])
+        shooting.march(lam, p.start_R, p.start_r, p.end_R, p.end_r, p.stiffness, p.lower,
+                       p.upper, p.piece_length, q, np.empty(6), np.empty((6, 6)), False)
+        frames, centres = np.empty((n, 3, 3)), np.empty((n, 3))
+        shooting.forward_kinematics(q, p.start_R, p.start_r, p.piece_length, frames, centres)
+        N = q.size
+        axes, pivots = np.empty((N, 3)), np.empty((N, 3))
+        rot = np.empty(N, dtype=np.bool_)
+        shooting.joint_screws(q, frames, centres, axes, pivots, rot)
+        jac = np.empty((6, N))
+        shooting.pose_jacobian(axes, pivots, rot, centres[-1], jac)
+        lam[3:] += np.cross(p.end_r - centres[-1], lam[:3])  # moment about the end reached
+        k = np.tile(p.stiffness, p.n_joints)
+        held = np.zeros(N, dtype=np.bool_)
+        fast = _per_call(stability.reduced_inertia, jac, lam, k, held)
+        dense = float("nan")
+        if n <= 200:  # at n = 1000 one dense call takes about a minute
+            dense = _per_call(shooting.dense_stable, axes, pivots, rot, centres[-1], lam, k,
+                              jac, held)
+        out[n] = (fast, dense)
+        log(f"  certificate n={n}: O(n) {fast * 1e6:.1f} us, dense {dense * 1e3:.2f} ms")
+    return out
+
+
+def _per_call(fn, *args, budget=0.5):
+    fn(*args)
+    calls, start = 0, time.perf_counter()
+    while calls < 3 or time.perf_counter() - start < budget:
+        fn(*args)
+        calls += 1
+    return (time.perf_counter() - start) / calls
+
+
 def status(ok):
     return "PASS" if ok else "MISS"
 
@@ -184,6 +227,12 @@ def measure() -> list[tuple]:
     rows.insert(1, ("dense sweep, mean cost per certified attitude vs SLSQP analytic",
                     f"{slsqp / per_att:.0f}x ({slsqp * 1e3:.0f} ms / {per_att * 1e3:.2f} ms)",
                     "", "", f"t(0.1 deg) / {count} attitudes ({certified} certified)"))
+    log("certificate alone")
+    for n, (fast, dense) in certificate_cost().items():
+        versus = (f"dense {dense * 1e3:.2f} ms, {dense / fast:.0f}x" if np.isfinite(dense)
+                  else "dense not run: O(n^3), about a minute")
+        rows.append((f"stability test alone, n={n}", f"{fast * 1e6:.1f} us ({versus})", "", "",
+                     "stability.reduced_inertia vs shooting.dense_stable, same equilibrium"))
     log("scaling")
     scaled = scaling()
     base = scaled[SCALING[0]][0]
