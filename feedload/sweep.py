@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__, loads, shooting
+from .cache import cached_branches
 from .equilibrium import COORDINATES, Fold, GuideBranches, GuideSolution, solve_branches
 from .loadmap import load_extremes
 from .mount import (
@@ -249,9 +250,9 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         if branches[name] is not None and not _fits(branches[name], probs[name], angles):
             branches[name] = None  # parses, but is not this guide's solve: recompute
         if branches[name] is None:
-            branches[name] = solve_branches(probs[name], angles, n_jobs=n_jobs,
-                                            progress=report, folds=with_folds,
-                                            search_range_deg=searched)
+            branches[name] = cached_branches(probs[name], angles, n_jobs=n_jobs,
+                                             progress=report, folds=with_folds,
+                                             search_range_deg=searched, solver=solve_branches)
             if checkpoint is not None:
                 checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
@@ -297,6 +298,17 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
                        summary=summary, branches=branch_table,
                        run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes)))
+
+
+def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
+    """The solve :func:`run_sweep` asks of each guide: name -> (problem, angles [deg],
+    solver options); what its cache key is made of (see feedload.cache)."""
+    probs = problems(config)
+    axes = {"train": (train or config.grid.train).values(),
+            "elevation": (elevation or config.grid.elevation).values()}
+    return {name: (probs[name], axes[config.guides[name].moves_with],
+                   {"folds": with_folds, "search_range_deg": search_range(config, name)})
+            for name in GUIDES}
 
 
 def guide_loads(config, problem, joints):
