@@ -84,6 +84,11 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     config = _load(config_path)
     solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
     result = evaluate_direction(config, train, elev, model=model, solved=solved)
+    from .envelope import direction_reach, point_envelope
+    from .mount import models_for
+    result["envelope"] = point_envelope(config, result, solved,
+                                        direction_reach(config, train, elev, n_jobs=_jobs(jobs)),
+                                        models_for(config, model))
     if attitude is not None:
         _write_point_attitude(config, solved, result, attitude)
     if plot_path is not None:
@@ -148,6 +153,7 @@ def _point_report(config, result) -> str:
         if len(record.get("branches", [])) > 1:
             lines.append(f"{name} guide minima found (branch: energy, load): " + "; ".join(
                 f"{b['branch_id']}: {b['energy_J']:.5g} J, {b['load_N']:.5g} N"
+                + ("" if b.get("reachable", True) else " (unreachable)")
                 for b in record["branches"]))
         if record["active_limits"]:
             limits = ", ".join(f"joint {a['joint']} {a['coordinate']} ({a['reaction']:.3g})"
@@ -168,7 +174,29 @@ def _point_report(config, result) -> str:
                      "= belt tension at the automat" + ("  SLACK BELT" if result["slack"] else ""))
     if not result["ok"]:
         lines.append("total load          not available: a guide failed (see above)")
+    lines += _point_envelope_lines(result)
     return "\n".join(lines)
+
+
+def _point_envelope_lines(result) -> list:
+    envelope = result.get("envelope")
+    if not envelope:
+        return []
+    assembly = envelope["assembly"]
+    lines = ["", (f"design envelope (from the assembly at train {assembly['train_deg']:g} deg, "
+                  f"elevation {assembly['elevation_deg']:g} deg; quasi-static snaps at folds):")]
+    for name in ("lower", "upper"):
+        minima = result[name].get("branches", [])
+        reachable = [f"{b['load_N']:.5g} N" for b in minima if b.get("reachable")]
+        lines.append(f"  {name} guide: {len(reachable)} of {len(minima)} minima here reachable"
+                     + (f" (loads {', '.join(reachable)})" if reachable else ""))
+    if envelope.get("paper_total_load_N") is not None:
+        lines.append(f"  worst reachable total (paper)   {envelope['paper_total_load_N']:12.4f} N")
+    if envelope.get("tension_N") is not None:
+        lines.append(f"  worst reachable total (capstan) {envelope['tension_N']:12.4f} N")
+    for note in envelope["notes"]:
+        lines.append(f"  note: {note}")
+    return lines
 
 
 @main.command()
@@ -196,7 +224,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     config = _load(config_path)
     out = Path(output_dir)
     names = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
-             "branches.parquet", "summary.json")
+             "branches.parquet", "summary.json", "witness_slew.csv")
     if out.exists() and not out.is_dir():
         raise click.BadParameter(f"{out} exists and is not a directory", param_hint="--output")
     existing = [n for n in names if (out / n).exists()]
@@ -240,6 +268,10 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     write_table(result.attitudes, out / "attitudes.parquet", meta)
     write_table(result.branches, out / "branches.parquet", meta)
     write_json(result.summary, out / "summary.json")
+    if result.witness is not None:
+        write_table(result.witness, out / "witness_slew.csv", meta)
+    elif (out / "witness_slew.csv").exists():
+        (out / "witness_slew.csv").unlink()  # an earlier sweep's witness is not this one's
     checkpoint.clear()
     click.echo(_sweep_summary(result.summary, out))
     if with_plots:
@@ -278,6 +310,7 @@ def _sweep_summary(summary, out) -> str:
                      f"{fold['moving']}: branch {fold['branch_id']} ends, lands on "
                      f"{'branch ' + str(lands) if lands is not None else 'an unknown minimum'}"
                      f"{jump}")
+    lines += _envelope_lines(summary.get("envelope"))
     lines.append(f"failed cells: {summary['failed_cells']}")
     for failure in summary["failed_points"][:20]:
         lines.append(f"  {failure['guide']} guide at {failure['angle_deg']:g} deg: "
@@ -285,8 +318,40 @@ def _sweep_summary(summary, out) -> str:
     if len(summary["failed_points"]) > 20:
         lines.append(f"  ... {len(summary['failed_points']) - 20} more in summary.json")
     lines.append(f"wrote {out}/: loadmap.parquet lower.parquet upper.parquet attitudes.parquet "
-                 "branches.parquet summary.json")
+                 "branches.parquet summary.json"
+                 + (" witness_slew.csv" if (summary.get("envelope") or {}).get("witness_slew",
+                                                                            {}).get("points")
+                    else ""))
     return "\n".join(lines)
+
+
+def _envelope_lines(envelope) -> list:
+    """The design envelope in the sweep summary: reachable branches, worst load, witness."""
+    if not envelope:
+        return []
+    lines = []
+    for name, guide in envelope["guides"].items():
+        lines.append(f"{name} guide branches reachable from the assembly: "
+                     f"{', '.join(map(str, guide['reachable_branches'])) or 'none'}; "
+                     f"unreachable: {', '.join(map(str, guide['unreachable_stable_branches'])) or 'none'}")
+        for text in guide["notes"] + guide["assumed"]:
+            lines.append(f"  note: {text}")
+    for model, figures in envelope["models"].items():
+        worst = figures.get("max")
+        if worst:
+            lines.append(f"envelope max ({model}): {worst['load_N']:.4f} N at train "
+                         f"{worst['train_deg']:g} deg, elevation {worst['elevation_deg']:g} deg "
+                         f"(lower branch {worst['lower_branch']}, upper branch "
+                         f"{worst['upper_branch']})")
+        if "cells_above_lowest" in figures:
+            excess = figures.get("max_excess")
+            lines.append(f"envelope above the lowest-branch map at {figures['cells_above_lowest']} "
+                         "cells" + (f", by up to {excess['excess_N']:.4f} N at train "
+                                    f"{excess['train_deg']:g} deg, elevation "
+                                    f"{excess['elevation_deg']:g} deg" if excess else "")
+                         + f"; below it (lowest branch unreachable) at "
+                           f"{figures['cells_below_lowest']} cells")
+    return lines
 
 
 def _directions(ctx, param, values):

@@ -236,6 +236,17 @@ class Grid:
     elevation: GridAxis
 
 
+@dataclass(frozen=True)
+class Assembly:
+    """The direction in which the guides are fitted: ``train`` and ``elevation`` [deg].
+
+    There each guide is on its lowest minimum; the design envelope starts from it.
+    """
+
+    train: float = 0.0
+    elevation: float = 0.0
+
+
 def _default_gravity() -> np.ndarray:
     return _frozen_array([0.0, 0.0, -9.80665])
 
@@ -246,7 +257,8 @@ class Config:
 
     ``guides`` has exactly the keys ``'lower'`` and ``'upper'``; ``load_model`` is
     ``'paper'`` (default) or ``'capstan'``; ``gravity`` [m/s^2] is in the ship frame, default
-    ``[0, 0, -9.80665]``; ``source_text`` is the YAML as read and ``source_path`` where it
+    ``[0, 0, -9.80665]``; ``assembly`` is the direction the guides are fitted at, default
+    train 0, elevation 0 [deg]; ``source_text`` is the YAML as read and ``source_path`` where it
     came from (for result metadata).
     """
 
@@ -256,6 +268,7 @@ class Config:
     grid: Grid
     load_model: str = "paper"
     gravity: np.ndarray = field(default_factory=_default_gravity)
+    assembly: Assembly = field(default_factory=Assembly)
     source_text: str = ""
     source_path: str | None = None
 
@@ -498,8 +511,24 @@ _TOP = {
     "grid": _section(Grid, {"train": _grid_axis, "elevation": _grid_axis}),
     "load_model": _choice("paper", "capstan"),
     "gravity": _position,
+    "assembly": _section(Assembly, dict.fromkeys(("train", "elevation"), _any_number),
+                         optional=("train", "elevation")),
 }
-_TOP_OPTIONAL = ("load_model", "gravity")
+_TOP_OPTIONAL = ("load_model", "gravity", "assembly")
+
+
+def _check_assembly(fields) -> None:
+    """The assembly direction lies within the grid's range on both axes."""
+    assembly = fields.get("assembly")
+    if assembly is None:
+        return
+    for axis in ("train", "elevation"):
+        value = getattr(assembly, axis)
+        grid = getattr(fields["grid"], axis)
+        if not grid.start <= value <= grid.stop:
+            raise ConfigError(f"assembly.{axis}",
+                              f"must be within the grid's {axis} range {_fmt(grid.start)}.."
+                              f"{_fmt(grid.stop)} [deg], got {_fmt(value)}")
 
 
 # ----------------------------------------------------------------------------- public API
@@ -530,6 +559,7 @@ def parse_config(text: str, source_path: str | None = None) -> Config:
             f"grid, got {type(data).__name__} {_fmt(data)}",
         )
     fields = _fields(data, "", _TOP, _TOP_OPTIONAL)
+    _check_assembly(fields)
     return Config(**fields, source_text=text, source_path=source_path)
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import loads, shooting
+from .envelope import sweep_envelope
 from .equilibrium import COORDINATES, solve_branches
 from .mount import (
     GUIDES,
@@ -35,6 +36,8 @@ UNITS = {
     "lower_load_N": "N", "upper_load_N": "N", "total_load_N": "N", "tension_N": "N",
     "lower_exit_tension_N": "N", "lower_max_normal_force_N": "N",
     "upper_max_normal_force_N": "N", "upper_tension_rise_N": "N",
+    "reachable_max_load_N": "N", "envelope_total_load_N": "N",
+    "envelope_paper_total_load_N": "N", "envelope_tension_N": "N", "envelope_excess_N": "N",
     "x_m": "m", "y_m": "m", "z_m": "m", "theta_deg": "deg", "psi_deg": "deg",
     "phi_deg": "deg", "dz_m": "m",
 }
@@ -53,6 +56,7 @@ class SweepResult:
     attitudes: pd.DataFrame
     summary: dict
     branches: pd.DataFrame = None   # every minimum at every angle, with its branch id
+    witness: pd.DataFrame = None    # the slew to the worst envelope cell (feedload.envelope)
 
 
 def shapes(problem, joints):
@@ -202,6 +206,14 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     loadmap = pd.DataFrame(cells)
     if loadmap["message"].dtype != "category":
         loadmap["message"] = loadmap["message"].astype("category")
+    envelope = sweep_envelope(config, probs, branches, axes, models, loadmap) \
+        if with_folds else None
+    if envelope is not None:
+        for name in GUIDES:
+            for column, values in envelope.guide_columns[name].items():
+                frames[name][column] = values
+        for column, values in envelope.cell_columns.items():
+            loadmap[column] = values
     attitudes = (pd.concat([attitude_frame(probs[name], solutions[name]) for name in GUIDES],
                            ignore_index=True) if with_attitudes else pd.DataFrame())
     branch_table = pd.concat([branch_frame(config, probs[name], branches[name])
@@ -210,8 +222,11 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     summary["folds"] = [fold_record(config, probs[name], fold)
                         for name in GUIDES for fold in branches[name].folds]
     summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
+    if envelope is not None:
+        summary["envelope"] = envelope.summary
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
-                       summary=summary, branches=branch_table)
+                       summary=summary, branches=branch_table,
+                       witness=None if envelope is None else envelope.witness)
 
 
 def guide_loads(config, problem, joints):
