@@ -47,6 +47,9 @@ ASSUMPTION = ("quasi-static snap: past a fold the guide lands where the energy d
 #: two shapes are the same minimum when no joint coordinate differs by more than this
 MATCH_TOL = 1e-5
 
+#: loads that agree to this (relative) are equal: mirror twins, computed in round-off
+LOAD_TIE_RTOL = 1e-9
+
 
 # ----------------------------------------------------------------------------- branch graph
 
@@ -70,6 +73,8 @@ class GuideReach:
     present : dict int -> ndarray of bool  Where (per swept angle) each branch has a minimum
     assumed : list of str  Folds whose landing is not known, and what was assumed
     notes : list of str
+    sole_lowest : list of int or None  Per swept angle: the branch of the lowest minimum when
+        no other minimum ties with it (where a slew that starts there starts)
     """
 
     angles_deg: np.ndarray
@@ -83,6 +88,7 @@ class GuideReach:
     present: dict
     assumed: list = field(default_factory=list)
     notes: list = field(default_factory=list)
+    sole_lowest: list = field(default_factory=list)
 
     @property
     def complete(self) -> bool:
@@ -121,9 +127,14 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
         return GuideReach(angles, float(assembly_deg), None, [], [], sorted(present), {}, {},
                           present, notes=["no minimum at any swept angle"])
     start = min(solved, key=lambda i: (abs(angles[i] - assembly_deg), i))
-    if abs(angles[start] - assembly_deg) > 1e-9:
+    if not angles.min() <= assembly_deg <= angles.max():
+        notes.append(f"assembly angle {assembly_deg:g} deg lies outside the swept range "
+                     f"{angles.min():g}..{angles.max():g} deg: the guide is taken as fitted at "
+                     f"the nearest swept angle, {angles[start]:g} deg")
+    elif abs(angles[start] - assembly_deg) > 1e-9:
         notes.append(f"assembly angle {assembly_deg:g} deg is not a swept angle with a "
-                     f"minimum: the guide is taken as fitted at {angles[start]:g} deg")
+                     f"minimum: the guide is taken as fitted at {angles[start]:g} deg, the "
+                     "nearest one")
     minima = branches.minima[start]
     lowest = minima[0].energy_J
     starts = [int(m.branch_id) for m in minima
@@ -157,8 +168,21 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
                     queue.append(landed)
     reachable = sorted(witness)
     unreachable = sorted(set(present) - set(reachable))
+    sole = []
+    for minima in branches.minima:
+        unique = minima and minima[0].branch_id is not None and (
+            len(minima) == 1
+            or minima[1].energy_J > minima[0].energy_J * (1 + TIE_RTOL) + 1e-300)
+        sole.append(int(minima[0].branch_id) if unique else None)
     return GuideReach(angles, float(assembly_deg), start, starts, reachable, unreachable,
-                      witness, witness_start, present, assumed, notes)
+                      witness, witness_start, present, assumed, notes, sole)
+
+
+def preference(reach: GuideReach, branch) -> tuple:
+    """Sort key among branches of equal load: a witness from the branch ``feedload path``
+    starts on first, then the fewest folds, then the branch id."""
+    return (reach.witness_start[branch] != reach.start_branches[0],
+            len(reach.witness[branch]), branch)
 
 
 def _branches_past(fold, angles, present):
@@ -239,9 +263,12 @@ def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> Guide
                 rows.append((int(m.branch_id), centres, load))
         per_angle.append(rows)
         if rows:
-            k = int(np.argmax([r[2] for r in rows]))
-            best[i] = rows[k][2]
-            best_branch.append(rows[k][0])
+            top = max(r[2] for r in rows)
+            # equal loads (mirror twins): the branch whose witness is easiest to follow
+            tied = [r for r in rows if r[2] >= top - LOAD_TIE_RTOL * abs(top)]
+            chosen = min(tied, key=lambda r: preference(reach, r[0]))
+            best[i] = chosen[2]
+            best_branch.append(chosen[0])
         else:
             best_branch.append(None)
     return GuideEnvelope(reach, per_angle, best, best_branch)
@@ -322,7 +349,8 @@ def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
                "models": {}}
     for model in models:
         summary["models"][model] = _model_summary(
-            totals[model], lowest if model == headline else None, pairs[model], axes)
+            totals[model], lowest if model == headline else None, pairs[model], axes,
+            guides)
     witness = None
     worst = summary["models"][headline].get("max")
     if worst is not None:
@@ -370,13 +398,29 @@ def _slot(guide, k):
     return centres, branch, has
 
 
-def _model_summary(total, lowest, pair, axes) -> dict:
+def _worst_cell(total, pair, guides):
+    """(i, j) of the largest envelope load; among cells equal to round-off (a mirror pair)
+    the one whose branches' witnesses ``feedload path`` can follow, with the fewest folds."""
+    finite = np.isfinite(total)
+    top = float(np.max(total[finite]))
+    candidates = np.argwhere(finite & (total >= top - LOAD_TIE_RTOL * abs(top)))
+
+    def key(cell):
+        i, j = cell
+        keys = [preference(guides[name].reach, int(pair[k][i, j]))
+                for k, name in enumerate(GUIDES) if pair[k][i, j] is not None]
+        return (sum(k[0] for k in keys), sum(k[1] for k in keys), i, j)
+
+    return tuple(int(x) for x in min(candidates, key=key))
+
+
+def _model_summary(total, lowest, pair, axes, guides) -> dict:
     """Largest envelope load, and where it exceeds the lowest-branch map (headline model)."""
     out = {}
     finite = np.isfinite(total)
     if not finite.any():
         return out
-    i, j = np.unravel_index(int(np.argmax(np.where(finite, total, -np.inf))), total.shape)
+    i, j = _worst_cell(total, pair, guides)
     out["max"] = {"load_N": float(total[i, j]), "train_deg": float(axes["train"][i]),
                   "elevation_deg": float(axes["elevation"][j]),
                   "lower_branch": None if pair[0][i, j] is None else int(pair[0][i, j]),
@@ -410,8 +454,17 @@ def guide_route(reach: GuideReach, branch, target_deg) -> list:
     fold where the branch it lands on has a minimum (or just past the fold), then to the
     target.
     """
-    points = [reach.assembly_deg]
     angles = reach.angles_deg
+    points = [reach.assembly_deg]
+    start = reach.witness_start[branch]
+    if start != reach.start_branches[0]:
+        # a tied twin: feedload path takes the other one at the assembly, so the slew starts
+        # at the nearest angle where this one is the lowest, over which it exists throughout
+        for i in sorted(range(angles.size), key=lambda i: abs(angles[i] - reach.assembly_deg)):
+            between = (angles - angles[i]) * (angles - reach.assembly_deg) <= 0
+            if reach.sole_lowest[i] == start and reach.present[start][between].all():
+                points = [float(angles[i])]
+                break
     for fold in reach.witness[branch]:
         landed = fold.lands_on_branch_id
         past = np.flatnonzero(angles * fold.direction > fold.angle_deg * fold.direction)
@@ -448,20 +501,29 @@ def witness_slew(config, guides, worst, axes):
         values = axes[axis]
         steps[axis] = float(np.min(np.diff(values))) if values.size > 1 else 1.0
     position = {"train": config.assembly.train, "elevation": config.assembly.elevation}
+    routes = {name: guide_route(guides[name].reach, branch[name], target[moves[name]])
+              for name in GUIDES}
+    for name in GUIDES:
+        position[moves[name]] = routes[name][0]
     rows = [(position["train"], position["elevation"])]
     waypoints = {}
     for name in GUIDES:
         reach = guides[name].reach
         axis = moves[name]
-        points = guide_route(reach, branch[name], target[axis])
+        points = routes[name]
         waypoints[name] = {"axis": axis, "waypoints_deg": [round(p, 6) for p in points],
                            "start_branch": reach.witness_start[branch[name]],
                            "folds": [fold_step(f) for f in reach.witness[branch[name]]]}
         if reach.witness_start[branch[name]] != reach.start_branches[0]:
+            twin = reach.witness_start[branch[name]]
             waypoints[name]["note"] = (
-                f"starts on branch {reach.witness_start[branch[name]]}, which ties at the "
-                f"assembly with branch {reach.start_branches[0]}: feedload path starts on "
-                "the latter and will not follow this witness")
+                f"starts on branch {twin}, which ties at the assembly with branch "
+                f"{reach.start_branches[0]} (the one feedload path takes there)"
+                + (f": the slew starts at {points[0]:g} deg, where branch {twin} is the "
+                   "lowest minimum and which it reaches from the assembly without a fold"
+                   if points[0] != reach.assembly_deg else
+                   ": no angle was found where it is the lowest, so feedload path will not "
+                   "follow this witness"))
         for a, b in pairwise(points):
             for value in _leg(a, b, steps[axis])[1:]:
                 position[axis] = float(value)

@@ -14,6 +14,8 @@ Pictures (PNG, fixed pixel sizes, see ``SIZES``):
 - ``<guide>_vs_<angle>.png`` (``lower_vs_train.png``, ``upper_vs_elevation.png``): each
   guide's load and elastic energy against its angle: the lowest minimum, the other minima
   found, every branch and fold when ``branches.parquet`` / ``summary.json`` hold them.
+- ``envelope.png`` (when the sweep has the design envelope): the envelope minus the
+  lowest-branch total over the map, the worst reachable cell starred.
 - ``attitude_T{train}_E{elev}.png``: both guides in 3D in the ship frame, equal axis
   scales, pieces coloured by local curvature, end-fitting frames, train and elevation axes.
 """
@@ -436,6 +438,66 @@ def _loadmap_1d(ax, train, elevation, values, ok, data):
     ax.legend(fontsize=9, loc="best")
 
 
+def plot_envelope(data: SweepData, path) -> Path:
+    """``envelope.png``: the design envelope minus the lowest-branch total over the map.
+
+    Positive where a branch the guides can reach from the assembly loads the mechanism more
+    than the lowest minimum; negative where the lowest minimum is a branch they cannot reach.
+    The worst envelope cell (the witness slew's target) is starred.
+    """
+    loadmap = data.loadmap
+    if "envelope_ok" in loadmap:   # cells without a reachable branch known are blank
+        loadmap = loadmap.assign(ok=loadmap["ok"].astype(bool) & loadmap["envelope_ok"])
+    train, elevation, excess, _ = load_grid(loadmap, "envelope_excess_N")
+    envelope = data.summary.get("envelope") or {}
+    models = envelope.get("models") or {}
+    headline = (data.summary.get("models") or list(models) or ["paper"])[0]
+    worst = (models.get(headline) or {}).get("max")
+    fig, ax = plt.subplots(figsize=SIZES["loadmap"], layout="constrained")
+    finite = np.isfinite(excess)
+    span = float(np.nanmax(np.abs(excess))) if finite.any() else 0.0
+    span = span if span > 1e-9 else 1.0
+    norm = mcolors.TwoSlopeNorm(vcenter=0.0, vmin=-span, vmax=span)
+    cmap = plt.get_cmap("RdBu_r").with_extremes(bad=BAD_COLOUR)
+    label = f"envelope minus lowest-branch total ({headline} model) [N]"
+    if train.size > 1 and elevation.size > 1:
+        below_t, above_t = _half_steps(train)
+        below_e, above_e = _half_steps(elevation)
+        x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
+        y_edges = np.concatenate([elevation - below_e, [elevation[-1] + above_e[-1]]])
+        image = ax.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(excess.T), cmap=cmap,
+                              norm=norm, rasterized=True)
+        fig.colorbar(image, ax=ax, pad=0.01, fraction=0.05).set_label(label, fontsize=11)
+        if worst:
+            ax.plot([worst["train_deg"]], [worst["elevation_deg"]], marker="*", ms=17,
+                    mfc="#ffd700", mec="black", ls="none", zorder=7)
+            _annotate_point(ax, worst["train_deg"], worst["elevation_deg"],
+                            f"worst reachable {worst['load_N']:.1f} N\n"
+                            f"train {worst['train_deg']:g}°, elev. {worst['elevation_deg']:g}°",
+                            (x_edges[0], x_edges[-1]), (y_edges[0], y_edges[-1]))
+        ax.set_xlim(x_edges[0], x_edges[-1])
+        ax.set_ylim(y_edges[0], y_edges[-1])
+        ax.set_xlabel("train [deg]", fontsize=11)
+        ax.set_ylabel("elevation [deg]", fontsize=11)
+    else:
+        along_train = train.size > 1 or elevation.size == 1
+        x = train if along_train else elevation
+        y = excess[:, 0] if along_train else excess[0, :]
+        ax.axhline(0.0, color="grey", lw=0.8)
+        ax.plot(x, y, color="#b2182b", lw=2, marker="o" if x.size <= MARKER_LIMIT else None)
+        ax.set_xlabel(f"{'train' if along_train else 'elevation'} [deg]", fontsize=11)
+        ax.set_ylabel(label, fontsize=11)
+        ax.grid(alpha=0.3)
+    assembly = envelope.get("assembly") or {}
+    cells = (models.get(headline) or {}).get("cells_above_lowest")
+    ax.set_title("Design envelope: reachable branches from the assembly at train "
+                 f"{assembly.get('train_deg', 0):g}°, elevation "
+                 f"{assembly.get('elevation_deg', 0):g}°"
+                 + (f"; above the lowest branch at {cells} cells" if cells is not None else ""),
+                 fontsize=12)
+    return _save(fig, path)
+
+
 # ----------------------------------------------------------------------------- guides
 
 
@@ -465,8 +527,16 @@ def plot_guide(data: SweepData, name, path) -> Path:
         for a, b in ranges:
             half = 0.5 * (np.min(np.diff(angle)) if angle.size > 1 else 1.0)
             ax.axvspan(a - half, b + half, color="#fdd49e", alpha=0.35, lw=0, zorder=0)
+    reach = ((data.summary.get("envelope") or {}).get("guides") or {}).get(name)
+    reachable = None if reach is None else set(reach["reachable_branches"])
     if branches is not None:
-        _draw_branches(ax_load, ax_energy, branches, with_markers=marker is not None)
+        _draw_branches(ax_load, ax_energy, branches, with_markers=marker is not None,
+                       reachable=reachable)
+    if "reachable_max_load_N" in frame:
+        worst = pd.to_numeric(frame["reachable_max_load_N"], errors="coerce").to_numpy(
+            dtype=float)
+        ax_load.plot(angle, worst, color="#d62728", lw=1.6, ls=(0, (4, 2)), zorder=5,
+                     label="largest reachable load (envelope)")
     elif "minima_J" in frame:
         # the other minima the sweep found (energies only: their loads are not stored)
         xs, ys = [], []
@@ -514,15 +584,17 @@ def plot_guide(data: SweepData, name, path) -> Path:
             legend.setdefault(label, handle)
     if legend:
         fig.legend(legend.values(), legend.keys(), loc="outside lower center",
-                   ncol=min(len(legend), 6), fontsize=9, frameon=False)
+                   ncol=min(len(legend), 6 if reachable is None else 4), fontsize=9,
+                   frameon=False)
     fig.suptitle(f"{name.capitalize()} guide against {axis_name} "
                  f"({angle.size} angles, {int((frame['n_minima'] > 1).sum()) if 'n_minima' in frame else 0} "
                  "with more than one minimum)", fontsize=13)
     return _save(fig, path)
 
 
-def _draw_branches(ax_load, ax_energy, branches, with_markers=False):
-    """Every branch of minima: stable parts solid, unstable parts dashed."""
+def _draw_branches(ax_load, ax_energy, branches, with_markers=False, reachable=None):
+    """Every branch of minima: stable parts solid, unstable parts dashed. With ``reachable``
+    (branch ids reachable from the assembly), those are drawn bold and the others faint."""
     colours = plt.get_cmap("tab10")
     ids = sorted(branches["branch_id"].dropna().unique())
     for k, branch_id in enumerate(ids):
@@ -532,6 +604,12 @@ def _draw_branches(ax_load, ax_energy, branches, with_markers=False):
                   else np.ones(a.size, dtype=bool))
         colour = colours(k % 10)
         label = f"branch {int(branch_id)}" if k < 10 else None
+        style = {"lw": 1.3}
+        if reachable is not None:
+            on = int(branch_id) in reachable
+            style = {"lw": 2.4, "alpha": 1.0} if on else {"lw": 0.9, "alpha": 0.45}
+            if label is not None:
+                label += " (reachable)" if on else " (unreachable)"
         for ax, column in ((ax_load, "load_N"), (ax_energy, "energy_J")):
             if column not in rows:
                 continue
@@ -539,7 +617,7 @@ def _draw_branches(ax_load, ax_energy, branches, with_markers=False):
             solid = np.where(stable, values, np.nan)
             dashed = np.where(~stable, values, np.nan)
             marker = "." if with_markers else None
-            ax.plot(a, solid, color=colour, lw=1.3, marker=marker, zorder=3, label=label)
+            ax.plot(a, solid, color=colour, marker=marker, zorder=3, label=label, **style)
             if (~stable).any():
                 ax.plot(a, dashed, color=colour, lw=1.1, ls="--", zorder=3)
     if "stable" in branches and (~branches["stable"].astype(bool)).any():
@@ -892,6 +970,8 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> lis
     written = [plot_loadmap(data, out / "loadmap.png")]
     for name in GUIDES:
         written.append(plot_guide(data, name, out / guide_plot_name(data, name)))
+    if "envelope_excess_N" in data.loadmap:
+        written.append(plot_envelope(data, out / "envelope.png"))
     directions = []
     extreme = max_direction(data)
     if extreme is not None:

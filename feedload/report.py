@@ -94,6 +94,8 @@ def _fresh_plots(directory, data) -> bool:
     """True when the standard pictures exist and are not older than the sweep's files."""
     plots = Path(directory) / "plots"
     names = ["loadmap.png"] + [guide_plot_name(data, name) for name in GUIDES]
+    if "envelope_excess_N" in data.loadmap:
+        names.append("envelope.png")
     extreme = max_direction(data)
     if extreme is not None and data.config is not None:
         names.append(attitude_name(extreme[0], extreme[1]))
@@ -185,6 +187,78 @@ def _folds_table(folds) -> str:
             f"<div class='scroll'><table>{head}{''.join(body)}</table></div>")
 
 
+def _envelope_section(envelope) -> str:
+    """The design envelope: reachable branches per guide, the worst load, its witness."""
+    if not envelope:
+        return ""
+    assembly = envelope.get("assembly", {})
+    rows = []
+    for name, guide in (envelope.get("guides") or {}).items():
+        rows.append(
+            f"<tr><td class='text'>{_e(name)}</td>"
+            f"<td class='text'>{_e(', '.join(map(str, guide['start_branches'])) or '-')}</td>"
+            f"<td class='text'>{_e(', '.join(map(str, guide['reachable_branches'])) or '-')}</td>"
+            f"<td class='text'>"
+            f"{_e(', '.join(map(str, guide['unreachable_stable_branches'])) or 'none')}</td>"
+            "</tr>")
+    notes = [note for guide in (envelope.get("guides") or {}).values()
+             for note in guide.get("notes", []) + guide.get("assumed", [])]
+    parts = [
+        "<h3>Design envelope</h3>",
+        (f"<p>Assembled at train {assembly.get('train_deg', 0):g} deg, elevation "
+        f"{assembly.get('elevation_deg', 0):g} deg, each guide starts on its lowest minimum, "
+        "stays on its branch as the mount slews and snaps only at a fold, onto the branch "
+        "the energy descent finds. The branches this can reach are the only ones the guide "
+        f"can be on. Assumed: {_e(envelope.get('assumption', ''))}</p>"),
+        ("<table><tr><th class='text'>guide</th><th class='text'>assembled on branch</th>"
+        "<th class='text'>reachable branches</th><th class='text'>unreachable stable "
+        f"branches</th></tr>{''.join(rows)}</table>")]
+    for model, figures in (envelope.get("models") or {}).items():
+        worst = figures.get("max")
+        if not worst:
+            continue
+        text = (f"Worst load the feed mechanism can see ({_e(model)} model): "
+                f"<b>{worst['load_N']:.4f} N</b> at train {worst['train_deg']:g} deg, "
+                f"elevation {worst['elevation_deg']:g} deg, lower guide on branch "
+                f"{worst['lower_branch']}, upper guide on branch {worst['upper_branch']}")
+        if "lowest_branch_total_load_N" in worst:
+            text += (f"; the lowest-branch map shows {worst['lowest_branch_total_load_N']:.4f} N "
+                     "there")
+        text += "."
+        if "cells_above_lowest" in figures:
+            excess = figures.get("max_excess")
+            text += (f" The envelope lies above the lowest-branch map at "
+                     f"{figures['cells_above_lowest']} cells"
+                     + (f", by up to {excess['excess_N']:.4f} N (train {excess['train_deg']:g} "
+                        f"deg, elevation {excess['elevation_deg']:g} deg)" if excess else "")
+                     + f", and below it at {figures['cells_below_lowest']} cells, where the "
+                     "lowest minimum is a branch the guide cannot reach.")
+        parts.append(f"<p>{text}</p>")
+    route = envelope.get("witness_slew")
+    if route and route.get("guides"):
+        steps = []
+        for name, guide in route["guides"].items():
+            folds = "; ".join(f"fold at {f['angle_deg']:g} deg moving {f['moving']} from "
+                              f"branch {f['from_branch']} to {f['to_branch']}"
+                              for f in guide["folds"]) or "no fold"
+            steps.append(f"{_e(name)} guide ({_e(guide['axis'])}): waypoints "
+                         f"{_e(' → '.join(f'{w:g}' for w in guide['waypoints_deg']))} deg "
+                         f"({_e(folds)})" + (f". {_e(guide['note'])}" if guide.get("note")
+                                               else ""))
+        parts.append(
+            "<p><b>Witness slew</b> (<code>witness_slew.csv</code>, "
+            f"{route['points']} points; run it with <code>feedload path --trajectory "
+            "witness_slew.csv</code>): from the assembly, "
+            + "; then ".join(steps)
+            + f". It ends at train {route['train_deg']:g} deg, elevation "
+            f"{route['elevation_deg']:g} deg with {route['expected_total_load_N']:.4f} N.</p>")
+    elif route and route.get("note"):
+        parts.append(f"<p class='note'>{_e(route['note'])}</p>")
+    if notes:
+        parts.append("<ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    return "".join(parts)
+
+
 def _failed_list(summary) -> str:
     points = summary.get("failed_points") or []
     if not points:
@@ -248,6 +322,10 @@ def _figures(data, directory) -> str:
             f"{name.capitalize()} guide: load and elastic energy of the reported (lowest) "
             f"minimum against {data.moves_with(name)}, with every other minimum or branch the "
             "sweep found, bistable ranges and folds where known.")
+    captions["envelope.png"] = (
+        "Design envelope minus the lowest-branch total: red where a branch the guides can "
+        "reach from the assembly loads the mechanism more than the lowest minimum, blue where "
+        "the lowest minimum is a branch they cannot reach; the worst reachable cell starred.")
     order = list(captions)
     attitudes = sorted(p.name for p in plots.glob("attitude_T*_E*.png")
                        if p.stat().st_mtime >= stamp)
@@ -299,6 +377,7 @@ def render_report(directory, data=None) -> str:
 <table class="summary">{summary_rows}</table>
 {_failed_list(data.summary)}
 {_folds_table(data.summary.get("folds"))}
+{_envelope_section(data.summary.get("envelope"))}
 <h2>Pictures</h2>
 {_figures(data, directory)}
 <h2>Per-guide results</h2>

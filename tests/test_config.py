@@ -216,7 +216,8 @@ BAD = [
         id="unknown-key",
     ),
     pytest.param(
-        setter("colour", "grey"), "colour", "unknown key; allowed: chain,", id="unknown-top-key"
+        setter("colour", "grey"), "colour", "unknown key; allowed: assembly, chain,",
+        id="unknown-top-key"
     ),
     pytest.param(
         setter("guides.middle", {}),

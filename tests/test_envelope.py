@@ -36,7 +36,7 @@ from conftest import config_text, error_lines, no_traceback, pose
 
 from feedload.cli import main
 from feedload.config import ConfigError, GridAxis, parse_config
-from feedload.envelope import reachable_branches
+from feedload.envelope import guide_route, reachable_branches
 from feedload.equilibrium import solve_branches
 from feedload.mount import problems, search_range
 from feedload.path import follow, run_path, slew
@@ -242,6 +242,16 @@ def test_a_tie_at_the_assembly_starts_on_both_twins():
     single = reachable_branches(found, angles, -36.0)
     assert len(single.start_branches) == 1
     assert single.reachable == tied.reachable   # the folds lead from each bow to the other
+    # feedload path starts on the first of the tied pair; a witness for the other twin
+    # starts where that twin is the lowest (8 deg off, either side) and comes back on it:
+    # followed by feedload.path.follow it ends at 0 deg on the twin's minimum, not the first
+    twin = tied.start_branches[1]
+    route = guide_route(tied, twin, 0.0)
+    assert abs(route[0]) == 8.0 and route[-1] == 0.0
+    track = follow(problem, np.array(route), search_range_deg=(-40.0, 40.0))
+    at_zero = {m.branch_id: m for m in found.minima[int(np.flatnonzero(angles == 0.0)[0])]}
+    assert np.abs(track.joints[-1] - at_zero[twin].joints).max() < 1e-6
+    assert np.abs(track.joints[-1] - at_zero[tied.start_branches[0]].joints).max() > 0.1
 
 
 # ----------------------------------------------------------------------------- the example
@@ -338,13 +348,14 @@ def test_random_slews_never_exceed_the_envelope(strip_result):
 
 
 def test_random_slews_through_the_cli_stay_inside(strip_result, tmp_path):
-    # Reference: `feedload path` as a user runs it (a subprocess), on two random slews.
+    # Reference: `feedload path` as a user runs it (a subprocess), on a random slew (the
+    # 50 of the test above go through the library: each subprocess costs a start-up).
     rng = np.random.default_rng(7)
     config = tmp_path / "strip.yaml"
     config.write_text(STRIP_TEXT, encoding="utf-8")
     envelope = strip_result.loadmap.set_index(["train_deg", "elevation_deg"])[
         "envelope_total_load_N"]
-    for k in range(2):
+    for k in range(1):
         points = _random_slew(rng)
         points.insert(0, "time_s", np.arange(len(points), dtype=float))
         trajectory = tmp_path / f"slew{k}.csv"
@@ -433,3 +444,27 @@ def test_point_says_which_branches_are_reachable(tmp_path, bows):
     text = CliRunner().invoke(main, ["point", "--config", str(config), "--train", "28",
                                      "--elev", "30", "-j", "1"]).output
     assert "2 of 2 minima here reachable" in text and "(unreachable)" in text
+
+
+def test_capstan_envelope_marches_every_pair_and_its_witness_reaches_it(strip_result):
+    # Reference: MODEL.md section 6 marched by feedload path (its own march per path point)
+    # on the capstan witness, and the rule that the envelope is the largest tension over
+    # every pair of reachable branches: at least the tension of any pair the path visits,
+    # and equal to it at the witness's end (1e-9: the same minima, two code paths). With
+    # --model both the map carries both envelopes, each equal to its single-model run.
+    capstan = run_sweep(STRIP, model="capstan", n_jobs=1)
+    worst = capstan.summary["envelope"]["models"]["capstan"]["max"]
+    table = run_path(STRIP, capstan.witness, model="capstan")
+    assert table["ok"].all()
+    assert table["tension_N"].iloc[-1] == pytest.approx(worst["load_N"], rel=1e-9)
+    envelope = capstan.loadmap.set_index(["train_deg", "elevation_deg"])["envelope_total_load_N"]
+    on_grid = table[np.isclose(table["train_deg"] % 2.0, 0.0)
+                    & np.isin(table["elevation_deg"], [20.0, 30.0, 40.0])]
+    cells = list(zip(np.round(on_grid["train_deg"], 9), on_grid["elevation_deg"]))
+    assert np.all(on_grid["tension_N"].to_numpy() <= envelope.loc[cells].to_numpy() * (1 + 1e-9))
+    both = run_sweep(STRIP, model="both", n_jobs=1)
+    np.testing.assert_allclose(both.loadmap["envelope_paper_total_load_N"],
+                               strip_result.loadmap["envelope_total_load_N"], rtol=1e-12)
+    np.testing.assert_allclose(both.loadmap["envelope_tension_N"],
+                               capstan.loadmap["envelope_total_load_N"], rtol=1e-12)
+    assert set(both.summary["envelope"]["models"]) == {"paper", "capstan"}
