@@ -33,6 +33,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 from conftest import config_text, error_lines, no_traceback, pose
+from PIL import Image
 
 from feedload.cli import main
 from feedload.config import ConfigError, GridAxis, parse_config
@@ -40,6 +41,7 @@ from feedload.envelope import guide_route, reachable_branches
 from feedload.equilibrium import solve_branches
 from feedload.mount import problems, search_range
 from feedload.path import follow, run_path, slew
+from feedload.plots import pixel_size
 from feedload.sweep import guide_load, run_sweep
 
 N_PIECES, PIECE = 13, 0.08
@@ -468,3 +470,22 @@ def test_capstan_envelope_marches_every_pair_and_its_witness_reaches_it(strip_re
     np.testing.assert_allclose(both.loadmap["envelope_tension_N"],
                                capstan.loadmap["envelope_total_load_N"], rtol=1e-12)
     assert set(both.summary["envelope"]["models"]) == {"paper", "capstan"}
+
+
+def test_pictures_and_report_show_the_envelope(tmp_path):
+    # Reference: the sweep's own summary (the report must state its numbers) and the
+    # picture sizes of feedload.plots.SIZES.
+    (tmp_path / "strip.yaml").write_text(STRIP_TEXT, encoding="utf-8")
+    out = tmp_path / "out"
+    result = _sweep(out, "-j", "1", "--plots")
+    assert result.exit_code == 0, result.output
+    with Image.open(out / "plots" / "envelope.png") as image:
+        assert image.size == pixel_size("loadmap")
+    summary = json.loads((out / "summary.json").read_text())["envelope"]
+    worst = summary["models"]["paper"]["max"]
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert "Design envelope" in html and "witness_slew.csv" in html
+    assert f"{worst['load_N']:.4f} N" in html
+    assert "alt='envelope.png'" in html
+    route = summary["witness_slew"]["guides"]["lower"]
+    assert " → ".join(f"{w:g}" for w in route["waypoints_deg"]) in html
