@@ -160,7 +160,8 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
                     f"{'up' if fold.direction > 0 else 'down'}: landing not known "
                     f"({fold.message or 'no branch of the sweep holds it'}); assumed it may "
                     "land on any branch present past it: "
-                    + (", ".join(map(str, landings)) or "none"))
+                    + (", ".join(map(str, landings)) or "none")
+                    + " (a minimum that no branch holds is not in the envelope)")
             for landed in landings:
                 if landed not in witness:
                     witness[landed] = witness[branch] + [fold]

@@ -489,3 +489,27 @@ def test_pictures_and_report_show_the_envelope(tmp_path):
     assert "alt='envelope.png'" in html
     route = summary["witness_slew"]["guides"]["lower"]
     assert " → ".join(f"{w:g}" for w in route["waypoints_deg"]) in html
+
+
+def test_unknown_landing_is_assumed_and_flagged():
+    # Reference: the rule on a hand-made branch graph (no solve). Angles 0..4; branch 0 on
+    # 0..2 ends moving up at 2.5 with an unknown landing; branches 1 and 2 exist on 3..4,
+    # branch 3 on 0..1 only (reachable from nothing). Assumed: the guide may land on 1 or 2.
+    from types import SimpleNamespace
+
+    from feedload.equilibrium import Fold, GuideBranches
+
+    def minimum(branch, energy):
+        return SimpleNamespace(branch_id=branch, energy_J=energy)
+
+    minima = [[minimum(0, 1.0), minimum(3, 2.0)], [minimum(0, 1.0), minimum(3, 2.0)],
+              [minimum(0, 1.0)], [minimum(1, 0.5), minimum(2, 0.7)],
+              [minimum(1, 0.5), minimum(2, 0.7)]]
+    fold = Fold(2.5, 1, 0, None, 1.2, float("nan"), np.zeros((2, 4)), None,
+                "descent from the fold failed")
+    graph = GuideBranches(solutions=[m[0] for m in minima], minima=minima, folds=[fold])
+    reach = reachable_branches(graph, [0.0, 1.0, 2.0, 3.0, 4.0], 0.0)
+    assert reach.start_branches == [0]
+    assert reach.reachable == [0, 1, 2] and reach.unreachable == [3]
+    assert not reach.complete and "landing not known" in reach.assumed[0]
+    assert reach.witness[2] == [fold] and reach.reachable_at(3) == [1, 2]
