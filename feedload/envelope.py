@@ -456,13 +456,14 @@ def guide_route(reach: GuideReach, branch, target_deg) -> list:
     target.
     """
     angles = reach.angles_deg
-    points = [reach.assembly_deg]
+    # where the envelope takes the guide as fitted (the assembly, or the swept angle nearest)
+    points = [float(angles[reach.start_index])]
     start = reach.witness_start[branch]
     if start != reach.start_branches[0]:
         # a tied twin: feedload path takes the other one at the assembly, so the slew starts
         # at the nearest angle where this one is the lowest, over which it exists throughout
-        for i in sorted(range(angles.size), key=lambda i: abs(angles[i] - reach.assembly_deg)):
-            between = (angles - angles[i]) * (angles - reach.assembly_deg) <= 0
+        for i in sorted(range(angles.size), key=lambda i: abs(angles[i] - points[0])):
+            between = (angles - angles[i]) * (angles - points[0]) <= 0
             if reach.sole_lowest[i] == start and reach.present[start][between].all():
                 points = [float(angles[i])]
                 break
@@ -522,7 +523,7 @@ def witness_slew(config, guides, worst, axes):
                 f"{reach.start_branches[0]} (the one feedload path takes there)"
                 + (f": the slew starts at {points[0]:g} deg, where branch {twin} is the "
                    "lowest minimum and which it reaches from the assembly without a fold"
-                   if points[0] != reach.assembly_deg else
+                   if points[0] != reach.angles_deg[reach.start_index] else
                    ": no angle was found where it is the lowest, so feedload path will not "
                    "follow this witness"))
         for a, b in pairwise(points):
