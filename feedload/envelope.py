@@ -621,7 +621,9 @@ def point_envelope(config, result, solved, reach, models) -> dict:
                         "elevation_deg": config.assembly.elevation},
            "assumption": ASSUMPTION,
            "complete": all(reach[name]["reach"].complete for name in GUIDES),
-           "notes": [f"{name}: {note}" for name in GUIDES
+           # branch numbers in these notes are those of the solve over the grid range
+           "notes": [f"{name} (branches numbered over the grid range): {note}"
+                     for name in GUIDES
                      for note in reach[name]["reach"].notes + reach[name]["reach"].assumed]}
     ok = all(rows[name] for name in GUIDES)
     if ok and "paper" in models:
