@@ -32,6 +32,9 @@ SWEEP_FILES = tuple(f"{name}.parquet" for name in TABLES) + (SUMMARY,)
 #: files drawn from a sweep's set: deleted when a new set replaces it (they describe the
 #: old one); ``feedload plot`` and ``report`` draw them again
 DERIVED = ("report.html",)
+#: the slew to the worst envelope cell (feedload.envelope): a plain CSV that
+#: ``feedload path --trajectory`` reads, part of the set but without a run id
+WITNESS = "witness_slew.csv"
 
 
 class SweepDirError(UsageProblem):
@@ -77,9 +80,11 @@ def write_sweep(directory, result, config_text, extra=None) -> Path:
     """
     model = "both" if len(result.models) > 1 else result.models[0]
     directory = Path(directory)
-    with io.atomic_set(directory, replaces=SWEEP_FILES + DERIVED) as staged:
+    with io.atomic_set(directory, replaces=SWEEP_FILES + (WITNESS,) + DERIVED) as staged:
         stage_sweep(staged, sweep_tables(result), result.summary, model, config_text,
                     result.run_id)
+        if getattr(result, "witness", None) is not None:
+            io.write_table(result.witness, staged.path(WITNESS), {})
         for name, write in (extra or {}).items():
             write(staged.path(name))
     return directory
