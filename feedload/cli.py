@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 from pathlib import Path
@@ -11,8 +12,37 @@ import numpy as np
 
 from . import __version__
 from .config import ConfigError, example_config_path, load_config, parse_range
+from .progress import Progress
 
-JOBS_HELP = "Worker threads (default: every core). Results do not depend on it."
+JOBS_HELP = ("Workers: threads that share the solver's work (default or -1: every core). "
+             "Results do not depend on it.")
+#: commands that keep their finished work and continue it with --resume
+RESUMABLE = ("sweep", "study")
+INTERRUPTED = 130   # exit status of a run stopped by Ctrl-C (128 + SIGINT)
+
+
+class FeedloadGroup(click.Group):
+    """click group whose errors are one line and whose Ctrl-C exits 130."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        argv = list(sys.argv[1:] if args is None else args)
+        command = next((a for a in argv if a in self.commands), None)
+        try:
+            code = super().main(argv, prog_name or "feedload", complete_var,
+                                standalone_mode=False, **extra)
+        except click.ClickException as err:
+            message = " ".join(err.format_message().split())
+            click.echo(f"Error: {message}", err=True)
+            sys.exit(err.exit_code)
+        except (click.Abort, KeyboardInterrupt):
+            hint = ("; run the same command with --resume to continue where it stopped"
+                    if command in RESUMABLE else "")
+            click.echo(f"\nfeedload {command or ''}: interrupted{hint}".replace(" :", ":"),
+                       err=True)
+            sys.exit(INTERRUPTED)
+        sys.exit(code if isinstance(code, int) else 0)
 
 
 def _load(path) -> object:
@@ -41,39 +71,95 @@ def _jobs(value):
     return value
 
 
-config_option = click.option("--config", "config_path", type=click.Path(dir_okay=False),
-                             default=None, help="Mount config (YAML). Default: the packaged "
-                             "example mount, configs/naval30.yaml.")
-jobs_option = click.option("--jobs", "-j", type=int, default=None, help=JOBS_HELP)
+def _one_config(positional, option, required):
+    """The config path from CONFIG or --config FILE (the same thing, given once)."""
+    if positional is not None and option is not None and positional != option:
+        raise click.UsageError(f"config given twice ({positional} and --config {option}): "
+                               "give CONFIG or --config FILE, not both")
+    path = positional if positional is not None else option
+    if path is None and required:
+        raise click.UsageError("missing CONFIG: the mount config (YAML) as the first argument "
+                               "(--config FILE works too)")
+    return path
+
+
+def config_input(required):
+    """CONFIG as the first argument, ``--config FILE`` accepted as the same thing.
+
+    The command receives ``config_path`` (None when optional and not given: the packaged
+    example).
+    """
+    def decorate(function):
+        @functools.wraps(function)
+        def run(*args, config_arg=None, config_opt=None, **kwargs):
+            return function(*args, config_path=_one_config(config_arg, config_opt, required),
+                            **kwargs)
+        default = "" if required else (" Default: the packaged example mount, "
+                                       "configs/naval30.yaml.")
+        run = click.option("--config", "config_opt", type=click.Path(dir_okay=False),
+                           default=None, metavar="FILE",
+                           help="Same as the CONFIG argument." + default)(run)
+        return click.argument("config_arg", metavar="CONFIG" if required else "[CONFIG]",
+                              required=False, type=click.Path(dir_okay=False))(run)
+    return decorate
+
+
+jobs_option = click.option("--jobs", "-j", type=int, default=None, metavar="N", help=JOBS_HELP)
 model_option = click.option("--model", type=click.Choice(["paper", "capstan", "both"]),
                             default=None, help="Load model (default: the config's load_model).")
-quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+quiet_option = click.option("--quiet", "-q", is_flag=True,
+                            help="No progress bar (it is drawn only when stderr is a terminal).")
+log_json_option = click.option("--log-json", "log_json", is_flag=True,
+                               help="Progress and the result as JSON lines on stderr.")
+overwrite_option = click.option("--overwrite", is_flag=True,
+                                help="Replace output files that exist.")
 train_range_option = click.option("--train", "train_range", default=None,
                                   metavar="START:STOP:STEP",
-                                  help="Train grid override [deg], inclusive.")
+                                  help="Train grid override [deg], START:STOP:STEP, inclusive.")
 elev_range_option = click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
-                                 help="Elevation grid override [deg], inclusive.")
+                                 help="Elevation grid override [deg], START:STOP:STEP, "
+                                 "inclusive.")
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def _refuse_existing(path, option, overwrite):
+    """A usage error when the output file ``path`` exists and --overwrite is not given."""
+    if path is not None and Path(path).exists() and not overwrite:
+        raise click.UsageError(f"{path} exists; pass --overwrite to replace it "
+                               f"(or choose another {option})")
+
+
+def _wrote(progress, path, err=False):
+    """One line for a file written (stderr when stdout carries JSON)."""
+    click.echo(f"wrote {path}", err=err)
+    progress.wrote(path)
+
+
+@click.group(cls=FeedloadGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="feedload")
 def main():
     """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
 
 
 @main.command()
-@config_option
-@click.option("--train", type=float, required=True, help="Train angle [deg].")
-@click.option("--elev", type=float, required=True, help="Elevation angle [deg].")
+@config_input(required=False)
+@click.option("--train", type=float, required=True, metavar="DEG",
+              help="Train angle [deg], one number.")
+@click.option("--elev", type=float, required=True, metavar="DEG",
+              help="Elevation angle [deg], one number.")
 @model_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--attitude", type=click.Path(dir_okay=False), default=None,
+              metavar="FILE.parquet|FILE.csv",
               help="Write both guides' attitudes, one row per piece (.parquet or .csv).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as PNG.")
+@overwrite_option
 @jobs_option
-def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
-    """Solve and explain one firing direction."""
+@quiet_option
+@log_json_option
+def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, overwrite=False,
+          quiet=False, log_json=False):
+    """Solve and explain one firing direction (CONFIG: default the packaged example)."""
     from .mount import evaluate_direction, solve_direction
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
@@ -81,18 +167,27 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
     if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
         raise click.BadParameter("must end in .png", param_hint="--plot")
+    _refuse_existing(attitude, "--attitude", overwrite)
+    _refuse_existing(plot_path, "--plot", overwrite)
     config = _load(config_path)
-    solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
-    result = evaluate_direction(config, train, elev, model=model, solved=solved)
+    with Progress("point", parts=2, quiet=quiet, log_json=log_json) as progress:
+        solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs),
+                                 progress=progress.sweep())
+        result = evaluate_direction(config, train, elev, model=model, solved=solved)
+        if plot_path is not None:
+            from .plots import plot_point
+            plot_point(config, train, elev, solved, result, plot_path)
+            progress.step("picture", 1, 1, part="picture")
     if attitude is not None:
         _write_point_attitude(config, solved, result, attitude)
+        _wrote(progress, attitude, err=as_json)
     if plot_path is not None:
-        from .plots import plot_point
-        plot_point(config, train, elev, solved, result, plot_path)
+        _wrote(progress, plot_path, err=as_json)
     if as_json:
         click.echo(json.dumps(result, indent=2))
     else:
         click.echo(_point_report(config, result))
+    progress.result(result)
     if not result["ok"]:
         sys.exit(1)
 
@@ -172,9 +267,9 @@ def _point_report(config, result) -> str:
 
 
 @main.command()
-@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@config_input(required=True)
 @click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
-              default="feedload-out", show_default=True, help="Output directory.")
+              default="feedload-out", show_default=True, metavar="DIR", help="Output directory.")
 @jobs_option
 @train_range_option
 @elev_range_option
@@ -182,14 +277,17 @@ def _point_report(config, result) -> str:
 @click.option("--overwrite", is_flag=True, help="Replace the files of an earlier sweep in DIR.")
 @click.option("--resume", is_flag=True,
               help="Continue a killed sweep in DIR, reusing the guides it had finished.")
-@click.option("--plots", "with_plots", is_flag=True,
-              help="Also draw DIR/plots/*.png and write DIR/report.html.")
+@click.option("--plot", "--plots", "with_plots", is_flag=True,
+              help="Also draw DIR/plots/*.png and write DIR/report.html (--plots: the same).")
 @quiet_option
+@log_json_option
 def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, resume, quiet,
-          with_plots):
-    """Solve the whole train x elevation grid and write Parquet load maps."""
+          with_plots, log_json=False):
+    """Solve the whole train x elevation grid of CONFIG and write Parquet load maps."""
     from .io import Checkpoint, file_metadata, write_json, write_table
     from .sweep import UNITS, run_sweep
+    if resume and overwrite:
+        raise click.UsageError("--resume and --overwrite exclude each other")
     train = _range(train_range, "--train")
     elevation = _range(elev_range, "--elev")
     n_jobs = _jobs(jobs)
@@ -216,24 +314,16 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     except OSError as err:
         raise click.BadParameter(f"cannot write into {out}: {err.strerror or err}",
                                  param_hint="--output") from None
-    show = not quiet and sys.stderr.isatty()
-
-    def progress(guide, stage, done, total):
-        if show:
-            width = 30
-            filled = int(width * done / max(total, 1))
-            bar = "#" * filled + "-" * (width - filled)
-            click.echo(f"\r{guide} guide {stage:>12s} [{bar}] {done}/{total}".ljust(72),
-                       err=True, nl=False)
-
+    progress = Progress("sweep", parts=2, quiet=quiet, log_json=log_json)
     if not resume:
         checkpoint.clear()
-    result = run_sweep(config, train=train, elevation=elevation, model=model, n_jobs=n_jobs,
-                       progress=progress, checkpoint=checkpoint)
-    if show:
-        click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
+    with progress:
+        result = run_sweep(config, train=train, elevation=elevation, model=model,
+                           n_jobs=n_jobs, progress=progress.sweep(), checkpoint=checkpoint)
     model_name = "both" if len(result.models) > 1 else result.models[0]
     meta = file_metadata(model_name, config.source_text, UNITS)
+    _add_run_metadata(result.summary, config, train or config.grid.train,
+                      elevation or config.grid.elevation)
     write_table(result.loadmap, out / "loadmap.parquet", meta)
     for name, frame in result.guides.items():
         write_table(frame, out / f"{name}.parquet", meta)
@@ -242,10 +332,25 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     write_json(result.summary, out / "summary.json")
     checkpoint.clear()
     click.echo(_sweep_summary(result.summary, out))
+    for name in names:
+        progress.wrote(out / name)
+    progress.result(result.summary)
     if with_plots:
-        _draw(out, (), n_jobs, report=True)
+        _draw(out, (), n_jobs, report=True, quiet=quiet, log_json=log_json)
     if result.summary["failed_cells"]:
         sys.exit(1)
+
+
+def _add_run_metadata(summary, config, train, elevation):
+    """What summary.json says about the run itself: version, time, config, grid [deg]."""
+    import datetime
+    summary["feedload_version"] = __version__
+    summary["created_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
+        timespec="seconds")
+    summary["config"] = str(config.source_path) if config.source_path else "packaged example"
+    summary["grid_deg"] = {name: {"start": axis.start, "stop": axis.stop, "step": axis.step,
+                                  "count": axis.count}
+                           for name, axis in (("train", train), ("elevation", elevation))}
 
 
 def _sweep_summary(summary, out) -> str:
@@ -284,8 +389,9 @@ def _sweep_summary(summary, out) -> str:
                      f"{failure['message']}")
     if len(summary["failed_points"]) > 20:
         lines.append(f"  ... {len(summary['failed_points']) - 20} more in summary.json")
-    lines.append(f"wrote {out}/: loadmap.parquet lower.parquet upper.parquet attitudes.parquet "
-                 "branches.parquet summary.json")
+    lines += [f"wrote {out / name}" for name in ("loadmap.parquet", "lower.parquet",
+                                                   "upper.parquet", "attitudes.parquet",
+                                                   "branches.parquet", "summary.json")]
     return "\n".join(lines)
 
 
@@ -304,19 +410,24 @@ def _directions(ctx, param, values):
     return out
 
 
-def _draw(directory, at, n_jobs, report):
+def _draw(directory, at, n_jobs, report, quiet=False, log_json=False, limit=None):
     """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands."""
     from .plots import make_plots
     from .report import write_report
+    command = "report" if report else "plot"
+    progress = Progress(command, quiet=quiet, log_json=log_json)
     try:
-        if report:
-            path = write_report(directory, at=at, n_jobs=n_jobs)
-            click.echo(f"wrote {directory}/plots/ and {path}")
-        else:
-            written = make_plots(directory, at=at, n_jobs=n_jobs)
-            click.echo(f"wrote {directory}/plots/: " + " ".join(p.name for p in written))
+        with progress:
+            if report:
+                written = write_report(directory, at=at, n_jobs=n_jobs, limit=limit,
+                                       progress=progress.step)
+            else:
+                written = make_plots(directory, at=at, n_jobs=n_jobs, progress=progress.step)
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
+    for path in written:
+        _wrote(progress, path)
+    progress.result({"written": [str(p) for p in written]})
 
 
 dir_argument = click.argument("directory", metavar="DIR",
@@ -324,33 +435,54 @@ dir_argument = click.argument("directory", metavar="DIR",
 at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
                          callback=_directions, help="Also draw the guides' attitude at this "
                          "direction [deg] (repeatable; --at=-30,10 for a negative train).")
+limit_option = click.option("--limit", type=float, default=None, metavar="N",
+                            help="Design limit of the total load [N]: drawn as a line, and "
+                            "the report says pass or fail and lists the cells above it.")
+
+
+def _limit(value):
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise click.BadParameter(f"must be a load > 0 [N], got {value:g}", param_hint="--limit")
+    return value
 
 
 @main.command()
 @dir_argument
 @at_option
+@limit_option
 @jobs_option
-def plot(directory, at, jobs):
+@quiet_option
+@log_json_option
+def plot(directory, at, jobs, limit=None, quiet=False, log_json=False):
     """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
     study.parquet): DIR/study-max_total_load_N.png."""
+    limit = _limit(limit)
     if (Path(directory) / "study.parquet").exists() and not at:
         from .study import StudyError, plot_study
+        progress = Progress("plot", quiet=quiet, log_json=log_json)
         try:
-            written = plot_study(directory)
+            written = plot_study(directory, limit=limit)
         except StudyError as err:
             raise click.UsageError(str(err)) from None
-        click.echo("wrote " + " ".join(str(p) for p in written))
+        for path in written:
+            _wrote(progress, path)
+        progress.result({"written": [str(p) for p in written]})
         return
-    _draw(Path(directory), at, _jobs(jobs), report=False)
+    _draw(Path(directory), at, _jobs(jobs), report=False, quiet=quiet, log_json=log_json,
+          limit=limit)
 
 
 @main.command()
 @dir_argument
 @at_option
+@limit_option
 @jobs_option
-def report(directory, at, jobs):
+@quiet_option
+@log_json_option
+def report(directory, at, jobs, limit=None, quiet=False, log_json=False):
     """Write DIR/report.html: one self-contained file for a design review."""
-    _draw(Path(directory), at, _jobs(jobs), report=True)
+    _draw(Path(directory), at, _jobs(jobs), report=True, quiet=quiet, log_json=log_json,
+          limit=_limit(limit))
 
 
 def _waypoints(value, option):
@@ -367,21 +499,30 @@ def _waypoints(value, option):
 
 
 @main.command()
-@config_option
-@click.option("--train", "train_points", default=None, metavar="A:B[:C...]",
-              help="Train waypoints [deg] of a straight slew (A alone: held).")
-@click.option("--elev", "elev_points", default=None, metavar="C:D[:E...]",
-              help="Elevation waypoints [deg] of a straight slew (C alone: held).")
-@click.option("--steps", type=int, default=181, show_default=True,
+@config_input(required=False)
+@click.option("--train-waypoints", "--train", "train_points", default=None, metavar="A:B[:C...]",
+              help="Train waypoints [deg] of a straight slew, colon-separated (A alone: "
+              "held). --train: the same.")
+@click.option("--elev-waypoints", "--elev", "elev_points", default=None, metavar="C:D[:E...]",
+              help="Elevation waypoints [deg] of a straight slew, colon-separated (C alone: "
+              "held). --elev: the same.")
+@click.option("--steps", type=int, default=181, show_default=True, metavar="N",
               help="Points per slew leg, both ends included.")
 @click.option("--trajectory", type=click.Path(exists=True, dir_okay=False), default=None,
+              metavar="FILE.csv",
               help="CSV with columns time_s, train_deg, elevation_deg instead of a slew.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="path.parquet",
-              show_default=True, help="Output table (.parquet or .csv).")
+              show_default=True, metavar="FILE.parquet|FILE.csv",
+              help="Output table (.parquet or .csv).")
+@overwrite_option
 @model_option
 @jobs_option
-def path(config_path, train_points, elev_points, steps, trajectory, output, model, jobs):
-    """Loads along a slew, each guide following its branch and snapping at folds."""
+@quiet_option
+@log_json_option
+def path(config_path, train_points, elev_points, steps, trajectory, output, model, jobs,
+         overwrite=False, quiet=False, log_json=False):
+    """Loads along a slew, each guide following its branch and snapping at folds (CONFIG:
+    default the packaged example)."""
     import pandas as pd
 
     from .io import file_metadata, write_table
@@ -391,7 +532,8 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
     if trajectory is not None:
         if train_points is not None or elev_points is not None:
-            raise click.UsageError("give either --trajectory or --train/--elev, not both")
+            raise click.UsageError("give either --trajectory or --train-waypoints/"
+                                   "--elev-waypoints, not both")
         try:
             points = pd.read_csv(trajectory)
         except (OSError, ValueError, pd.errors.ParserError) as err:
@@ -411,21 +553,28 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
                                      param_hint="--trajectory")
     else:
         if train_points is None or elev_points is None:
-            raise click.UsageError("give --train and --elev waypoints, or --trajectory")
+            raise click.UsageError("give --train-waypoints and --elev-waypoints, "
+                                   "or --trajectory")
         if steps < 2:
             raise click.BadParameter(f"must be >= 2, got {steps}", param_hint="--steps")
-        legs_train = _waypoints(train_points, "--train")
-        legs_elev = _waypoints(elev_points, "--elev")
+        legs_train = _waypoints(train_points, "--train-waypoints")
+        legs_elev = _waypoints(elev_points, "--elev-waypoints")
         if len(legs_train) > 1 and len(legs_elev) > 1 and len(legs_train) != len(legs_elev):
-            raise click.BadParameter("needs as many waypoints as --train (or just one)",
-                                     param_hint="--elev")
+            raise click.BadParameter("needs as many waypoints as --train-waypoints (or just "
+                                     "one)", param_hint="--elev-waypoints")
         points = slew(legs_train, legs_elev, steps)
+    _refuse_existing(output, "--output", overwrite)
     config = _load(config_path)
-    table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
+    with Progress("path", parts=2, quiet=quiet, log_json=log_json) as progress:
+        table = run_path(config, points, model=model, n_jobs=_jobs(jobs),
+                         progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
     snaps = table[table["snap"]]
-    click.echo(f"{len(table)} points; snaps at {len(snaps)}; wrote {output}")
+    click.echo(f"{len(table)} points; snaps at {len(snaps)}")
+    _wrote(progress, output)
+    progress.result({"points": len(table), "snaps": len(snaps),
+                     "failed_points": int((~table["ok"]).sum()), "output": str(output)})
     for row in snaps.itertuples():
         which = [g for g in ("lower", "upper") if getattr(row, f"{g}_snap")]
         click.echo(f"  snap ({', '.join(which)} guide) reaching train {row.train_deg:g} deg, "
@@ -436,7 +585,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
 
 
 @main.command()
-@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@config_input(required=True)
 def validate(config_path):
     """Check a config and the reach of each guide before a long run."""
     from .reach import reach_report
@@ -458,7 +607,7 @@ def validate(config_path):
 
 
 @main.command()
-@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@config_input(required=True)
 @click.option("--vary", "varies", multiple=True, required=True, metavar="FIELD=VALUES",
               help="Config field (dotted path, e.g. chain.speed) and its values, "
               "START:STOP:STEP or a comma list. Several: their Cartesian product.")
@@ -466,14 +615,16 @@ def validate(config_path):
               help="Latin hypercube of N variants over the --vary ranges instead.")
 @click.option("--seed", type=int, default=None, help="Seed of --sample (default 0).")
 @click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
-              default="feedload-study", show_default=True, help="Output directory.")
+              default="feedload-study", show_default=True, metavar="DIR",
+              help="Output directory.")
 @click.option("--backend", type=click.Choice(["loky", "dask"]), default=None,
               help="joblib backend: loky (local cores, default) or dask.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="dask scheduler, e.g. tcp://host:8786 (implies --backend dask); "
               "without it dask starts a LocalCluster of --jobs workers.")
-@click.option("--jobs", "-j", type=int, default=None,
-              help="Workers (default: every core; with --scheduler every worker thread).")
+@click.option("--jobs", "-j", type=int, default=None, metavar="N",
+              help="Workers: processes, or dask workers (default or -1: every core; with "
+              "--scheduler every worker thread of the cluster). Results do not depend on it.")
 @click.option("--unit", type=click.Choice(["auto", "variant", "sweep"]), default="auto",
               show_default=True, help="Work unit: a variant, or one sweep's solver work "
               "spread over the workers; auto: variant when enough are pending.")
@@ -483,9 +634,12 @@ def validate(config_path):
 @click.option("--summary-only", is_flag=True, help="Keep only study.parquet, not the maps.")
 @click.option("--resume", is_flag=True, help="Keep finished variants, run the others.")
 @click.option("--overwrite", is_flag=True, help="Delete an earlier study in DIR first.")
-@click.option("--quiet", "-q", is_flag=True, help="No line per finished variant.")
+@click.option("--quiet", "-q", is_flag=True,
+              help="No progress bar and no line per finished variant.")
+@log_json_option
 def study(config_path, varies, sample, seed, output_dir, backend, scheduler, jobs, unit,
-          train_range, elev_range, model, summary_only, resume, overwrite, quiet):
+          train_range, elev_range, model, summary_only, resume, overwrite, quiet,
+          log_json=False):
     """Run a sweep per variant of CONFIG and tabulate the envelope (DIR/study.parquet)."""
     from . import study as studies
     train = _range(train_range, "--train")
@@ -512,18 +666,26 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
         for variant in plan.invalid:
             click.echo(f"  {variant.id}  {studies.values_text(variant.values)}: "
                        f"{variant.reason}")
+    progress = Progress("study", quiet=quiet, log_json=log_json)
     try:
-        outcome = studies.run_study(
-            plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
-            scheduler=scheduler, n_jobs=jobs, unit=unit, summary_only=summary_only,
-            resume=resume, overwrite=overwrite, echo=None if quiet else click.echo)
+        with progress:
+            outcome = studies.run_study(
+                plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
+                scheduler=scheduler, n_jobs=jobs, unit=unit, summary_only=summary_only,
+                resume=resume, overwrite=overwrite,
+                echo=None if quiet or log_json else progress.echo,
+                progress=lambda done, total: progress.step("variants", done, total))
     except studies.StudyError as err:
         raise click.UsageError(str(err)) from None
     if len(outcome.table):
         click.echo(studies.format_table(plan, outcome.table))
         count = len(outcome.table)
-        click.echo(f"wrote {outcome.path}: {count} variant{'s' * (count != 1)} "
-                   f"({len(outcome.ran)} run now, {len(outcome.reused)} from an earlier run)")
+        click.echo(f"{count} variant{'s' * (count != 1)} ({len(outcome.ran)} run now, "
+                   f"{len(outcome.reused)} from an earlier run)")
+        _wrote(progress, outcome.path)
+    progress.result({"variants": len(outcome.table), "ran": list(outcome.ran),
+                     "reused": list(outcome.reused), "errors": dict(outcome.errors),
+                     "output": str(outcome.path) if outcome.path else None})
     if outcome.errors:
         click.echo(f"{len(outcome.errors)} variant{'s' * (len(outcome.errors) != 1)} raised an "
                    "error and are not in study.parquet (--resume retries them): "

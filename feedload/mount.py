@@ -150,16 +150,19 @@ def capstan_tensions(config, lower_centres, upper_centres, train_deg):
     return lower, upper
 
 
-def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
+def solve_direction(config, train_deg, elevation_deg, n_jobs=1, progress=None) -> dict:
     """Both guides' lowest minima at one firing direction: name -> (problem, solution).
 
-    Every minimum found is in ``solution.all_minima`` (lowest first).
+    Every minimum found is in ``solution.all_minima`` (lowest first). ``progress``:
+    callable(guide, stage, done, total) or None, as in :func:`feedload.sweep.run_sweep`.
     """
     probs = problems(config)
     out = {}
     for name in GUIDES:
+        report = None if progress is None else (
+            lambda stage, done, total, n=name: progress(n, stage, done, total))
         found = solve_branches(probs[name], [guide_angle(config, name, train_deg, elevation_deg)],
-                               seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False,
+                               seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False, progress=report,
                                search_range_deg=search_range(config, name))
         solution = found.solutions[0]
         solution.all_minima = found.minima[0]

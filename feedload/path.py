@@ -73,15 +73,17 @@ def slew(waypoints_train, waypoints_elevation, steps):
     return pd.DataFrame({"train_deg": points[:, 0], "elevation_deg": points[:, 1]})
 
 
-def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
+def follow(problem, angles_deg, n_jobs=1, search_range_deg=None, progress=None) -> GuideTrack:
     """Follow one guide along ``angles_deg`` [deg], starting on the lowest minimum.
 
     Between consecutive points the current shape is continued; where its branch ends the
     guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
+    ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
     """
     angles = np.asarray(angles_deg, dtype=float)
     first = solve_branches(problem, [angles[0]], seeds=POINT_SEEDS, n_jobs=n_jobs,
-                           folds=False, search_range_deg=search_range_deg).solutions[0]
+                           folds=False, search_range_deg=search_range_deg,
+                           progress=progress).solutions[0]
     count = angles.size
     track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
                        branch_id=[None] * count, snap=np.zeros(count, bool),
@@ -115,6 +117,8 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None) -> GuideTrack:
             return _fail_rest(track, i)
         track.joints[i], track.ok[i] = q, True
         track.energy_J[i] = 0.5 * float(np.sum(problem.stiffness * q**2))
+        if progress is not None:
+            progress("following the path", i, count - 1)
     return track
 
 
@@ -125,7 +129,7 @@ def _fail_rest(track, index):
     return track
 
 
-def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
+def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None, progress=None):
     """Give each tracked shape the branch id of the sweep over the path's angle range.
 
     The branches are those of :func:`feedload.equilibrium.solve_branches` on a 1 deg grid
@@ -136,7 +140,7 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
     lo, hi = np.floor(angles.min()), np.ceil(angles.max())
     grid = np.arange(lo, hi + 0.5, 1.0)
     branches = solve_branches(problem, grid, n_jobs=n_jobs, folds=False,
-                              search_range_deg=search_range_deg)
+                              search_range_deg=search_range_deg, progress=progress)
     for i, (angle, joints) in enumerate(zip(angles, track.joints)):
         if joints is None:
             continue
@@ -159,7 +163,7 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None):
     return track
 
 
-def run_path(config, points: pd.DataFrame, model=None, n_jobs=1) -> pd.DataFrame:
+def run_path(config, points: pd.DataFrame, model=None, n_jobs=1, progress=None) -> pd.DataFrame:
     """Loads along a path of (train_deg, elevation_deg) points, with history.
 
     Parameters
@@ -167,6 +171,8 @@ def run_path(config, points: pd.DataFrame, model=None, n_jobs=1) -> pd.DataFrame
     config : feedload.config.Config
     points : DataFrame with ``train_deg``, ``elevation_deg`` and optionally ``time_s``
     model : {'paper', 'capstan', 'both'} or None
+    progress : callable(stage, done, total, part) or None  Called as work finishes; part
+        names the guide
 
     Returns
     -------
@@ -185,10 +191,13 @@ def run_path(config, points: pd.DataFrame, model=None, n_jobs=1) -> pd.DataFrame
     for name in GUIDES:
         angles = guide_angle(config, name, out["train_deg"].to_numpy(),
                              out["elevation_deg"].to_numpy())
+        report = None if progress is None else (
+            lambda stage, done, total, n=name: progress(stage, done, total, f"{n} guide"))
         track = follow(probs[name], angles, n_jobs=n_jobs,
-                       search_range_deg=search_range(config, name))
+                       search_range_deg=search_range(config, name), progress=report)
         tracks[name] = label_branches(probs[name], angles, track, n_jobs=n_jobs,
-                                      search_range_deg=search_range(config, name))
+                                      search_range_deg=search_range(config, name),
+                                      progress=report)
         out[f"{name}_branch"] = pd.array(track.branch_id, dtype="Int64")
         out[f"{name}_energy_J"] = np.where(track.ok, track.energy_J, np.nan)
         out[f"{name}_load_N"] = [guide_load(config, probs[name], j) if ok else np.nan

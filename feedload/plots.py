@@ -652,7 +652,8 @@ def piece_curvature(centres) -> np.ndarray:
     return np.concatenate([[0.0], inner, [0.0]])[: len(centres)]
 
 
-def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) -> Path:
+def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
+                  curvature_max=None) -> Path:
     """3D picture of both guides at one firing direction, in the ship frame.
 
     Parameters
@@ -662,6 +663,8 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) ->
     shapes : dict  guide name -> per-piece table (columns of ``attitudes.parquet``) or None
     path : output PNG
     loads : dict or None  guide name -> load [N] (and 'total'), shown in the title
+    curvature_max : float or None  Top of the curvature colour scale [1/m], shared by the
+        pictures shown together; None: this picture's largest curvature
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     fig = plt.figure(figsize=SIZES["attitude"], layout="constrained")
@@ -675,7 +678,8 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None) ->
         if shapes.get(name) is not None and len(shapes[name]):
             drawn[name] = ship_frame_shape(config, name, shapes[name], train_deg)
     curvature = {name: piece_curvature(c) for name, (c, _, _) in drawn.items()}
-    top = max([float(k.max()) for k in curvature.values() if k.size] + [1e-9])
+    top = max([float(k.max()) for k in curvature.values() if k.size] + [1e-9]
+              + ([curvature_max] if curvature_max else []))
     norm = mcolors.Normalize(0.0, top)
     cmap = plt.get_cmap("plasma")
     points = [c for c, _, _ in drawn.values()]
@@ -845,8 +849,8 @@ def plot_point(config, train_deg, elevation_deg, solved, result, path) -> Path:
     return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads)
 
 
-def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1) -> Path:
-    """Attitude picture of one direction of a sweep (solved afresh if not in its tables)."""
+def attitude_of_sweep(data: SweepData, train_deg, elevation_deg, n_jobs=1):
+    """(shapes, loads) of one direction of a sweep (solved afresh if not in its tables)."""
     config = data.config
     if config is None:
         raise ValueError(f"{data.directory}: the Parquet metadata holds no readable config")
@@ -864,7 +868,25 @@ def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jo
             loads = {name: result[name]["load_N"] for name in GUIDES}
             loads["total"] = result["total_load_N"]
             loads["model"] = "capstan" if result["model"] == "capstan" else "paper"
-    return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads)
+    return shapes, loads
+
+
+def shapes_curvature_max(config, shapes, train_deg) -> float:
+    """Largest piece curvature [1/m] of both guides' shapes (0 when none is drawn)."""
+    tops = [0.0]
+    for name in GUIDES:
+        if shapes.get(name) is not None and len(shapes[name]):
+            centres, _, _ = ship_frame_shape(config, name, shapes[name], train_deg)
+            tops.append(float(piece_curvature(centres).max()))
+    return max(tops)
+
+
+def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1,
+                           curvature_max=None) -> Path:
+    """Attitude picture of one direction of a sweep (solved afresh if not in its tables)."""
+    shapes, loads = attitude_of_sweep(data, train_deg, elevation_deg, n_jobs=n_jobs)
+    return plot_attitude(data.config, train_deg, elevation_deg, shapes, path, loads=loads,
+                         curvature_max=curvature_max)
 
 
 # ----------------------------------------------------------------------------- all
@@ -874,14 +896,19 @@ def guide_plot_name(data: SweepData, name) -> str:
     return f"{name}_vs_{data.moves_with(name)}.png"
 
 
-def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> list[Path]:
+def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
+               progress=None) -> list[Path]:
     """Draw every picture of the sweep in ``directory`` into ``directory/plots/``.
+
+    The attitude pictures share one curvature colour scale: the largest curvature over all
+    of them.
 
     Parameters
     ----------
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures
     n_jobs : int  Threads for a direction that must be solved afresh
+    progress : callable(stage, done, total) or None  Called as each picture is drawn
 
     Returns
     -------
@@ -889,9 +916,6 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> lis
     """
     data = data or read_sweep(directory)
     out = Path(directory) / "plots"
-    written = [plot_loadmap(data, out / "loadmap.png")]
-    for name in GUIDES:
-        written.append(plot_guide(data, name, out / guide_plot_name(data, name)))
     directions = []
     extreme = max_direction(data)
     if extreme is not None:
@@ -899,9 +923,30 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None) -> lis
     for train_deg, elevation_deg in at:
         if (train_deg, elevation_deg) not in directions:
             directions.append((float(train_deg), float(elevation_deg)))
-    if data.config is not None:
-        for train_deg, elevation_deg in directions:
-            written.append(plot_attitude_of_sweep(data, train_deg, elevation_deg,
-                                                  out / attitude_name(train_deg, elevation_deg),
-                                                  n_jobs=n_jobs))
+    if data.config is None:
+        directions = []
+    total = 1 + len(GUIDES) + 2 * len(directions)
+    done = [0]
+
+    def drew(stage):
+        done[0] += 1
+        if progress is not None:
+            progress(stage, done[0], total)
+
+    written = [plot_loadmap(data, out / "loadmap.png")]
+    drew("load map")
+    for name in GUIDES:
+        written.append(plot_guide(data, name, out / guide_plot_name(data, name)))
+        drew(f"{name} guide picture")
+    attitudes = []
+    for train_deg, elevation_deg in directions:
+        attitudes.append(attitude_of_sweep(data, train_deg, elevation_deg, n_jobs=n_jobs))
+        drew("attitudes")
+    top = max([shapes_curvature_max(data.config, shapes, t)
+               for (t, _), (shapes, _) in zip(directions, attitudes)] + [0.0])
+    for (train_deg, elevation_deg), (shapes, loads) in zip(directions, attitudes):
+        written.append(plot_attitude(data.config, train_deg, elevation_deg, shapes,
+                                     out / attitude_name(train_deg, elevation_deg),
+                                     loads=loads, curvature_max=top))
+        drew("attitude pictures")
     return written

@@ -273,7 +273,7 @@ def _figures(data, directory) -> str:
     return "".join(parts) or "<p>No pictures.</p>"
 
 
-def render_report(directory, data=None) -> str:
+def render_report(directory, data=None, limit=None) -> str:
     """The report of the sweep in ``directory`` as HTML text (pictures must exist)."""
     data = data or read_sweep(directory)
     directory = Path(directory)
@@ -311,7 +311,7 @@ def render_report(directory, data=None) -> str:
 """
 
 
-def write_report(directory, at=(), n_jobs=1) -> Path:
+def write_report(directory, at=(), n_jobs=1, limit=None, progress=None) -> list[Path]:
     """Write ``directory/report.html``, drawing the pictures first when missing or stale.
 
     Parameters
@@ -319,11 +319,19 @@ def write_report(directory, at=(), n_jobs=1) -> Path:
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
     n_jobs : int  Threads for a direction that must be solved afresh
+    limit : float or None  Design limit of the total load [N]: pass or fail, and the cells
+        above it
+    progress : callable(stage, done, total) or None  Called as each picture is drawn
+
+    Returns
+    -------
+    list of Path: the pictures drawn (none when they were fresh) and report.html
     """
     directory = Path(directory)
     data = read_sweep(directory)
     at = list(at)
+    written = []
     if at or not _fresh_plots(directory, data):
-        make_plots(directory, at=at, n_jobs=n_jobs, data=data)
-    text = render_report(directory, data=data)
-    return write_text(text, directory / "report.html")
+        written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, progress=progress)
+    text = render_report(directory, data=data, limit=limit)
+    return written + [write_text(text, directory / "report.html")]

@@ -813,7 +813,8 @@ def values_text(values: dict) -> str:
 
 
 def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, unit="auto",
-              summary_only=False, resume=False, overwrite=False, echo=None) -> StudyOutcome:
+              summary_only=False, resume=False, overwrite=False, echo=None,
+              progress=None) -> StudyOutcome:
     """Run every valid variant of ``plan`` not yet finished in ``out`` and write the study.
 
     Parameters
@@ -832,6 +833,7 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
     resume : bool  Keep the finished variants of an earlier run of the same plan
     overwrite : bool  Delete an earlier study in ``out`` first
     echo : callable(str) or None  Progress lines
+    progress : callable(done, total) or None  Called as each pending variant finishes
 
     Raises
     ------
@@ -858,6 +860,8 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
 
     def finish(result):
         variant = by_id[result["variant_id"]]
+        if progress is not None:
+            progress(len(outcome.ran) + len(outcome.errors) + 1, len(pending))
         if result["error"]:
             outcome.errors[variant.id] = result["error"]
             echo(f"  {variant.id}  {values_text(variant.values)}  ERROR {result['error']}")
