@@ -54,6 +54,9 @@ HATCH_CELLS = 300
 #: guide angles beyond which curves are drawn without point markers
 MARKER_LIMIT = 60
 FAILED_COLOUR = "#d62728"
+SWITCH_COLOUR = "#ff7f0e"
+#: PNG text key of an attitude picture's curvature scale top [1/m]
+CURVATURE_KEY = "feedload curvature scale max [1/m]"
 BAD_COLOUR = "#bdbdbd"
 
 
@@ -165,12 +168,16 @@ def max_direction(data: SweepData):
 # ----------------------------------------------------------------------------- helpers
 
 
-def _save(fig, path) -> Path:
-    """Save ``fig`` as PNG to ``path`` atomically (temporary file, then rename)."""
+def _save(fig, path, metadata=None) -> Path:
+    """Save ``fig`` as PNG to ``path`` atomically (temporary file, then rename).
+
+    ``metadata``: extra PNG text chunks (key -> str).
+    """
     path = Path(path)
     try:
         with atomic_path(path) as temporary:
-            fig.savefig(temporary, format="png", dpi=DPI, metadata={"Software": "feedload"})
+            fig.savefig(temporary, format="png", dpi=DPI,
+                        metadata={"Software": "feedload", **(metadata or {})})
     finally:
         plt.close(fig)
     return path
@@ -310,19 +317,24 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
                              label=f"failed cell ({int(failed.sum())})"))
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
+    switches = branch_switches(data)
+    handles += _draw_switches(ax, switches)
     extreme = max_direction(data)
     if extreme is not None:
         t, e, load = extreme
         ax.plot([t], [e], marker="*", ms=17, mfc="#ff3b3b", mec="white", mew=1.2, ls="none",
-                zorder=7)
-        _annotate_point(ax, t, e, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°",
+                zorder=7, clip_on=False)
+        cliff = _beside_switch(switches, t, e)
+        _annotate_point(ax, t, e, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
+                        + (f"\nbeside a branch switch of the\n{cliff} guide: the load "
+                           "jumps here" if cliff else ""),
                         ax.get_xlim(), ax.get_ylim())
         handles.append(Line2D([], [], marker="*", ms=13, mfc="#ff3b3b", mec="white", ls="none",
                               label=f"maximum {load:.1f} N"))
     low = data.summary.get("min_total_load")
     if low:
         ax.plot([low["train_deg"]], [low["elevation_deg"]], marker="v", ms=9, mfc="white",
-                mec="black", ls="none", zorder=7)
+                mec="black", ls="none", zorder=7, clip_on=False)   # whole even on the edge
         handles.append(Line2D([], [], marker="v", ms=8, mfc="white", mec="black", ls="none",
                               label=f"minimum {low['load_N']:.1f} N at train "
                                     f"{low['train_deg']:g}°, elev. {low['elevation_deg']:g}°"))
@@ -333,6 +345,87 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
     ax.set_ylabel("elevation [deg]", fontsize=11)
     ax.xaxis.set_major_locator(MaxNLocator(nbins=12, steps=[1, 2, 2.5, 3, 5, 10]))
     ax.yaxis.set_major_locator(MaxNLocator(nbins=10, steps=[1, 2, 2.5, 5, 10]))
+
+
+@dataclass
+class BranchSwitch:
+    """Where the reported (lowest) minimum of a guide changes branch between two angles."""
+
+    guide: str
+    axis: str            # 'train' or 'elevation'
+    before_deg: float    # last angle on the old branch [deg]
+    after_deg: float     # first angle on the new branch [deg]
+    from_branch: int
+    to_branch: int
+    load_jump_N: float   # load after minus load before [N]
+
+    @property
+    def at_deg(self) -> float:
+        return 0.5 * (self.before_deg + self.after_deg)
+
+
+def branch_switches(data: SweepData) -> list[BranchSwitch]:
+    """Every switch of the reported branch between neighbouring solved angles of a guide."""
+    found = []
+    for name in GUIDES:
+        frame = data.guides[name]
+        if "branch_id" not in frame:
+            continue
+        frame = frame[frame["ok"].astype(bool)].sort_values("angle_deg")
+        ids = pd.to_numeric(frame["branch_id"], errors="coerce").to_numpy(dtype=float)
+        angle = frame["angle_deg"].to_numpy(dtype=float)
+        load = pd.to_numeric(frame["load_N"], errors="coerce").to_numpy(dtype=float)
+        for i in np.flatnonzero((ids[1:] != ids[:-1]) & np.isfinite(ids[1:])
+                                & np.isfinite(ids[:-1])):
+            found.append(BranchSwitch(name, data.moves_with(name), angle[i], angle[i + 1],
+                                      int(ids[i]), int(ids[i + 1]), load[i + 1] - load[i]))
+    return found
+
+
+def _draw_switches(ax, switches) -> list:
+    """Dashed lines on the load map where a guide's reported branch switches (a jump)."""
+    handles = []
+    for guide in GUIDES:
+        mine = [w for w in switches if w.guide == guide]
+        for w in mine:
+            line = ax.axvline if w.axis == "train" else ax.axhline
+            line(w.at_deg, color=SWITCH_COLOUR, lw=1.4, ls=(0, (5, 3)), zorder=5)
+        # one label per group of switches closer than 4 % of the axis (they would overlap)
+        groups = []
+        for w in sorted(mine, key=lambda w: w.at_deg):
+            low, high = ax.get_xlim() if w.axis == "train" else ax.get_ylim()
+            if groups and w.at_deg - groups[-1][-1].at_deg < 0.04 * abs(high - low):
+                groups[-1].append(w)
+            else:
+                groups.append([w])
+        for group in groups if len(groups) <= 12 else []:
+            w = group[0]
+            at = float(np.mean([g.at_deg for g in group]))
+            text = ("→".join([str(w.from_branch)] + [str(g.to_branch) for g in group]) + "\n"
+                    + ", ".join(f"{g.load_jump_N:+.2f}" for g in group) + " N")
+            x, y = (at, 1.0) if w.axis == "train" else (1.0, at)
+            ax.annotate(text, (x, y),
+                        xycoords=("data", "axes fraction") if w.axis == "train"
+                        else ("axes fraction", "data"), xytext=(0, -3),
+                        textcoords="offset points", ha="center" if w.axis == "train" else "right",
+                        va="top" if w.axis == "train" else "center", fontsize=7.5,
+                        color="black", zorder=8,
+                        bbox={"boxstyle": "round,pad=0.15", "fc": "white",
+                              "ec": SWITCH_COLOUR, "alpha": 0.85})
+        if mine:
+            handles.append(Line2D([], [], color=SWITCH_COLOUR, lw=1.4, ls=(0, (5, 3)),
+                                  label=f"{guide} guide's reported branch switches "
+                                        f"({len(mine)}; load jump there)"))
+    return handles
+
+
+def _beside_switch(switches, train_deg, elevation_deg):
+    """The guide whose branch switch is next to the cell (train, elevation), or None."""
+    for w in switches:
+        at = train_deg if w.axis == "train" else elevation_deg
+        if np.isclose(at, w.before_deg) or np.isclose(at, w.after_deg):
+            return w.guide
+    return None
 
 
 def _drop_edge_labels(ax, labels, x_edges, y_edges, margin=0.03):
@@ -450,8 +543,14 @@ def plot_guide(data: SweepData, name, path) -> Path:
     load[~good], energy[~good] = np.nan, np.nan
     marker = "o" if angle.size <= MARKER_LIMIT else None
 
-    fig, (ax_load, ax_energy) = plt.subplots(2, 1, sharex=True, figsize=SIZES["guide"],
-                                             layout="constrained")
+    gap = (pd.to_numeric(frame["energy_gap_J"], errors="coerce").to_numpy(dtype=float)
+           if "energy_gap_J" in frame else np.full(angle.size, np.nan))
+    gap = np.where(good, gap, np.nan)
+    with_gap = bool(np.isfinite(gap).any())
+    fig, axes = plt.subplots(3 if with_gap else 2, 1, sharex=True, figsize=SIZES["guide"],
+                             layout="constrained",
+                             height_ratios=(3, 3, 1.4) if with_gap else (1, 1))
+    ax_load, ax_energy = axes[0], axes[1]
     branches = None
     if data.branches is not None and len(data.branches) and "guide" in data.branches:
         branches = data.branches[data.branches["guide"] == name]
@@ -459,12 +558,18 @@ def plot_guide(data: SweepData, name, path) -> Path:
     # folds keep their number in summary.json's list (the report's fold table uses it too)
     folds = [(number, f) for number, f in enumerate(data.summary.get("folds") or [], start=1)
              if f.get("guide") == name]
-    ranges = (data.summary.get("bistable_ranges") or {}).get(name) or []
-
-    for ax in (ax_load, ax_energy):
+    # shaded: where the guide has more minima than at its other angles (all or none: no
+    # shading, it would say nothing)
+    count = (pd.to_numeric(frame["n_minima"], errors="coerce").to_numpy(dtype=float)
+             if "n_minima" in frame else np.zeros(angle.size))
+    fewest = np.nanmin(count[good]) if good.any() else 0
+    more = good & (count > fewest)
+    ranges = [] if more.all() or not more.any() else _runs(more)
+    for ax in axes:
         for a, b in ranges:
-            half = 0.5 * (np.min(np.diff(angle)) if angle.size > 1 else 1.0)
-            ax.axvspan(a - half, b + half, color="#fdd49e", alpha=0.35, lw=0, zorder=0)
+            lo_half, hi_half = _half_steps(angle)
+            ax.axvspan(angle[a] - lo_half[a], angle[b] + hi_half[b], color="#fdd49e",
+                       alpha=0.45, lw=0, zorder=0)
     if branches is not None:
         _draw_branches(ax_load, ax_energy, branches, with_markers=marker is not None)
     elif "minima_J" in frame:
@@ -495,43 +600,79 @@ def plot_guide(data: SweepData, name, path) -> Path:
         ax_load.plot([], [], ls="none", marker="s", mfc="none", mec=FAILED_COLOUR,
                      label=f"failed ({int((~good).sum())} angles)")
     if ranges:
+        shown = "more than one minimum" if fewest <= 1 else (
+            f"more than {int(fewest)} minima ({int(fewest)} elsewhere)")
         ax_load.plot([], [], ls="none", marker="s", ms=10, mfc="#fdd49e", mec="none",
-                     label="bistable range")
+                     label=shown)
+    if with_gap:
+        _draw_gap(axes[2], angle, gap, marker)
     model = data.model
     load_label = "load [N]" if model in ("paper", "both", "") else "load, paper model [N]"
     ax_load.set_ylabel(f"{name} guide {load_label}", fontsize=11)
     ax_energy.set_ylabel(f"{name} guide elastic energy [J]", fontsize=11)
-    ax_energy.set_xlabel(f"{axis_name} [deg]", fontsize=11)
+    axes[-1].set_xlabel(f"{axis_name} [deg]", fontsize=11)
     if angle.size == 1:
         ax_energy.set_xlim(angle[0] - 1, angle[0] + 1)
     elif angle.size:
         ax_energy.set_xlim(angle[0], angle[-1])
     legend = {}
-    for ax in (ax_load, ax_energy):
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.margins(y=0.08)
         for handle, label in zip(*ax.get_legend_handles_labels()):
             legend.setdefault(label, handle)
     if legend:
         fig.legend(legend.values(), legend.keys(), loc="outside lower center",
-                   ncol=min(len(legend), 6), fontsize=9, frameon=False)
+                   ncol=min(len(legend), 6 if len(legend) <= 12 else 4), fontsize=9,
+                   frameon=False)
     fig.suptitle(f"{name.capitalize()} guide against {axis_name} "
                  f"({angle.size} angles, {int((frame['n_minima'] > 1).sum()) if 'n_minima' in frame else 0} "
                  "with more than one minimum)", fontsize=13)
     return _save(fig, path)
 
 
+def branch_colours(count) -> list:
+    """``count`` distinct RGBA colours, none grey (grey is the reported minimum's band).
+
+    Up to 18: tab20 without its greys, the dark shades first; more: evenly spaced turbo.
+    """
+    tab20 = plt.get_cmap("tab20").colors
+    palette = [tab20[i] for i in list(range(0, 20, 2)) + list(range(1, 20, 2))
+               if i not in (14, 15)]
+    if count <= len(palette):
+        return [mcolors.to_rgba(c) for c in palette[:count]]
+    return [tuple(c) for c in plt.get_cmap("turbo")(np.linspace(0.03, 0.97, count))]
+
+
+#: an energy gap below this [J] is a tie (round-off of two equal minima, e.g. mirror images)
+TIE_GAP_J = 1e-9
+
+
+def _draw_gap(ax, angle, gap, marker):
+    """The energy gap from the reported minimum to the next one [J]; ties marked."""
+    shown = np.where(gap < TIE_GAP_J, 0.0, gap)   # round-off below 0 is a tie
+    ax.plot(angle, shown, color="#555555", lw=1.3, marker=marker, ms=3,
+            label="energy gap to the next minimum")
+    tie = np.isfinite(gap) & (gap < TIE_GAP_J)
+    if tie.any():
+        ax.plot(angle[tie], np.zeros(tie.sum()), ls="none", marker="D", ms=5, mfc="#d95f02",
+                mec="none", zorder=5, clip_on=False,
+                label="tie: two minima of equal energy")
+    ax.set_ylabel("gap to next\nminimum [J]", fontsize=10)
+    ax.set_ylim(bottom=0)
+
+
 def _draw_branches(ax_load, ax_energy, branches, with_markers=False):
     """Every branch of minima: stable parts solid, unstable parts dashed."""
-    colours = plt.get_cmap("tab10")
     ids = sorted(branches["branch_id"].dropna().unique())
+    palette = branch_colours(len(ids))
     for k, branch_id in enumerate(ids):
         rows = branches[branches["branch_id"] == branch_id].sort_values("angle_deg")
         a = rows["angle_deg"].to_numpy(dtype=float)
         stable = (rows["stable"].to_numpy(dtype=bool) if "stable" in rows
                   else np.ones(a.size, dtype=bool))
-        colour = colours(k % 10)
-        label = f"branch {int(branch_id)}" if k < 10 else None
+        colour = palette[k]
+        label = f"branch {int(branch_id)}"
         for ax, column in ((ax_load, "load_N"), (ax_energy, "energy_J")):
             if column not in rows:
                 continue
@@ -668,11 +809,10 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     fig = plt.figure(figsize=SIZES["attitude"], layout="constrained")
-    grid = fig.add_gridspec(2, 2, width_ratios=(2.4, 1.0), height_ratios=(1.0, 1.0))
-    ax = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)
+    grid = fig.add_gridspec(1, 2, width_ratios=(2.6, 1.0))
+    ax = fig.add_subplot(grid[0, 0], projection="3d", computed_zorder=False)
     key = fig.add_subplot(grid[0, 1])
     key.set_axis_off()
-    bar = fig.add_subplot(grid[1, 1])
     drawn = {}
     for name in GUIDES:
         if shapes.get(name) is not None and len(shapes[name]):
@@ -686,7 +826,8 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     span_points = np.vstack(points) if points else np.zeros((1, 3))
     size = float(np.ptp(span_points, axis=0).max()) or 1.0
     triad = 0.07 * size
-    guide_style = {"lower": ("#1f77b4", "o"), "upper": ("#2ca02c", "s")}
+    # pieces are drawn as short thick bars: square markers in the legend, as on screen
+    guide_style = {"lower": ("#1f77b4", "s"), "upper": ("#2ca02c", "s")}
 
     train_axis = config.mount.train_axis
     handles, labels = [], []
@@ -701,8 +842,9 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
                                              linewidths=6, capstyle="butt", zorder=2))
         ax.scatter(*centres.T, s=9, c="white", edgecolors=colour, linewidths=0.8,
                    marker=marker, depthshade=False, zorder=5)
-        handles.append(Line2D([], [], color=colour, marker=marker, mfc="white", mec=colour,
-                              ms=5, label=f"{name} guide: {len(centres)} piece centres"))
+        handles.append(Line2D([], [], color=colour, marker=marker, ms=9, mew=1.5, mec=colour,
+                              mfc=cmap(0.45), label=f"{name} guide: {len(centres)} pieces "
+                              "(fill: curvature)"))
         labels.append((centres[len(centres) // 2], f"{name} guide",
                        {"color": colour, "fontsize": 10, "fontweight": "bold"}))
         ends[name] = (centres[0], centres[-1])
@@ -762,10 +904,12 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     key.legend(handles=handles, loc="upper left", fontsize=9, frameon=False,
                borderaxespad=0.0)
     mappable = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-    bar.set_box_aspect(14)
-    bar.set_anchor("W")
+    # the bar right beside the 3D frame, under the legend (not in a far grid cell)
+    bar = key.inset_axes([0.04, 0.22, 0.06, 0.42])
     colorbar = fig.colorbar(mappable, cax=bar)
-    colorbar.set_label("piece curvature 1/r [1/m]", fontsize=10)
+    colorbar.set_label("piece curvature 1/r [1/m]"
+                       + ("\n(one scale for all pictures of this run)" if curvature_max
+                          else ""), fontsize=10)
     title = f"Guide attitudes at train {train_deg:g}°, elevation {elevation_deg:g}° (ship frame)"
     if loads:
         parts = [f"{name} {loads[name]:.1f} N" for name in GUIDES
@@ -781,7 +925,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     if missing:
         title += f"\n{' and '.join(missing)} guide failed: not drawn"
     fig.suptitle(title, fontsize=12)
-    return _save(fig, path)
+    return _save(fig, path, {CURVATURE_KEY: f"{top:.12g}"})
 
 
 def _screen_labels(ax, labels, train_axis):
@@ -810,7 +954,7 @@ def _equal_axes(ax, points):
     ax.set_xlim(centre[0] - spans[0] / 2, centre[0] + spans[0] / 2)
     ax.set_ylim(centre[1] - spans[1] / 2, centre[1] + spans[1] / 2)
     ax.set_zlim(centre[2] - spans[2] / 2, centre[2] + spans[2] / 2)
-    ax.set_box_aspect(tuple(spans), zoom=1.15)
+    ax.set_box_aspect(tuple(spans), zoom=1.0)   # > 1 cuts the box at extreme attitudes
 
 
 def attitude_name(train_deg, elevation_deg) -> str:
