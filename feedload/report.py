@@ -19,7 +19,16 @@ import pandas as pd
 
 from . import __version__
 from .io import write_text
-from .plots import GUIDES, attitude_name, guide_plot_name, make_plots, max_direction, read_sweep
+from .plots import (
+    CURVATURE_KEY,
+    GUIDES,
+    TIE_GAP_J,
+    attitude_name,
+    guide_plot_name,
+    make_plots,
+    max_direction,
+    read_sweep,
+)
 
 #: most rows of a per-guide table shown in full; longer tables show every k-th row plus
 #: every failed angle and the extremes (the Parquet files hold them all)
@@ -112,7 +121,9 @@ def _summary_rows(data) -> list[tuple[str, str]]:
         return (f"{values[0]:g} .. {values[-1]:g} deg, step {np.min(np.diff(values)):g} deg "
                 f"({values.size} angles)")
 
-    rows = [("load model", _e(data.model or "?")),
+    rows = [("config", _e(summary.get("config", "(not recorded: a sweep of an older "
+                                                "feedload)"))),
+            ("load model", _e(data.model or "?")),
             ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),
             ("train", axis_text(train)), ("elevation", axis_text(elevation))]
     solves = summary.get("attitude_solves")
@@ -163,6 +174,40 @@ def _summary_rows(data) -> list[tuple[str, str]]:
     if folds is not None:
         rows.append(("folds", f"{len(folds)} (table below)" if folds else "none"))
     return rows
+
+
+#: cells above the design limit listed in full in the report (all are counted)
+LIMIT_ROWS = 50
+
+
+def _limit_section(data, limit) -> str:
+    """Pass or fail against the design limit [N], with the cells that exceed it."""
+    if limit is None:
+        return ""
+    loadmap = data.loadmap
+    ok = loadmap["ok"].astype(bool)
+    load = pd.to_numeric(loadmap["total_load_N"], errors="coerce")
+    above = loadmap[ok & (load > limit)].assign(limit_load=load).sort_values("limit_load",
+                                                                        ascending=False)
+    unknown = int((~ok).sum())
+    if len(above):
+        verdict = (f"<span class='bad'>FAIL</span>: {len(above)} of {len(loadmap)} cells "
+                   f"exceed {limit:g} N (largest {above['limit_load'].iloc[0]:.4f} N)")
+    elif unknown:
+        verdict = (f"<span class='bad'>NOT SHOWN</span>: no solved cell exceeds {limit:g} N, "
+                   f"but {unknown} cells failed and have no load")
+    else:
+        verdict = (f"<span class='good'>PASS</span>: every one of the {len(loadmap)} cells "
+                   f"is at most {limit:g} N (largest {load.max():.4f} N)")
+    rows = "".join(f"<tr><td>{r.train_deg:g}</td><td>{r.elevation_deg:g}</td>"
+                   f"<td>{r.limit_load:.4f}</td><td>{r.limit_load - limit:+.4f}</td></tr>"
+                   for r in above.head(LIMIT_ROWS).itertuples())
+    table = ("" if not len(above) else
+             "<div class='scroll'><table><tr><th>train [deg]</th><th>elevation [deg]</th>"
+             f"<th>total load [N]</th><th>over the limit [N]</th></tr>{rows}</table></div>"
+             + (f"<p class='note'>The {LIMIT_ROWS} largest of {len(above)} shown; "
+                "loadmap.parquet holds them all.</p>" if len(above) > LIMIT_ROWS else ""))
+    return (f"<h2>Design limit {limit:g} N</h2><p>{verdict}.</p>{table}")
 
 
 def _folds_table(folds) -> str:
@@ -221,7 +266,10 @@ def _guide_table(data, name) -> str:
     records = frame.to_dict("records")
     body = []
     for i in shown:
-        record = records[i]
+        record = dict(records[i])
+        gap = record.get("energy_gap_J")
+        if gap is not None and np.isfinite(gap) and gap < TIE_GAP_J:
+            record["energy_gap_J"] = "0 (tie)"   # two minima of equal energy, round-off
         css = "failed" if not ok[i] else ("extreme" if i in extremes else "")
         cells = "".join(
             f"<td class='{'text' if c == 'message' else ''}'>{_cell(record.get(c), spec)}</td>"
@@ -297,6 +345,7 @@ def render_report(directory, data=None, limit=None) -> str:
 {_e(__version__)}.</p>
 <h2>Summary</h2>
 <table class="summary">{summary_rows}</table>
+{_limit_section(data, limit)}
 {_failed_list(data.summary)}
 {_folds_table(data.summary.get("folds"))}
 <h2>Pictures</h2>
@@ -309,6 +358,31 @@ def render_report(directory, data=None, limit=None) -> str:
 </body>
 </html>
 """
+
+
+def attitude_scale(path):
+    """The curvature scale top [1/m] an attitude PNG was drawn with (None: not recorded)."""
+    from PIL import Image
+    with Image.open(path) as image:
+        value = image.info.get(CURVATURE_KEY)
+    return None if value is None else float(value)
+
+
+def _attitude_scales(directory):
+    """Scales and (train, elevation) [deg] of the attitude pictures the report would show."""
+    plots = Path(directory) / "plots"
+    stamp = (Path(directory) / "loadmap.parquet").stat().st_mtime
+    scales, directions = [], []
+    for path in sorted(plots.glob("attitude_T*_E*.png")):
+        if path.stat().st_mtime < stamp:
+            continue
+        try:
+            train, elevation = path.stem[len("attitude_T"):].split("_E")
+            directions.append((float(train), float(elevation)))
+        except ValueError:
+            continue
+        scales.append(attitude_scale(path))
+    return scales, directions
 
 
 def write_report(directory, at=(), n_jobs=1, limit=None, progress=None) -> list[Path]:
@@ -331,6 +405,10 @@ def write_report(directory, at=(), n_jobs=1, limit=None, progress=None) -> list[
     data = read_sweep(directory)
     at = list(at)
     written = []
+    scales, directions = _attitude_scales(directory)
+    if len(set(scales)) > 1 or None in scales:
+        # pictures of several plot runs: redraw them all on one curvature scale
+        at += [d for d in directions if d not in at]
     if at or not _fresh_plots(directory, data):
         written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, progress=progress)
     text = render_report(directory, data=data, limit=limit)

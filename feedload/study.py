@@ -948,11 +948,36 @@ def format_table(plan: Plan, table: pd.DataFrame) -> str:
     return "\n".join(text)
 
 
-def plot_study(directory, metric="max_total_load_N", output=None) -> list[Path]:
+#: axis names with units of the study columns and of the fields most often varied
+AXIS_NAMES = {
+    "max_total_load_N": "largest total load [N]", "min_total_load_N": "smallest total load [N]",
+    "paper_max_total_load_N": "largest total load, paper model [N]",
+    "capstan_max_total_load_N": "largest belt tension, capstan model [N]",
+    "chain.speed": "chain speed v [m/s]", "chain.linear_density": "chain density rho [kg/m]",
+    "chain.friction": "friction coefficient f [-]",
+    "chain.fixed_guide_force": "fixed guide force F_f [N]",
+    "max_joint_deg": "largest joint angle [deg]",
+}
+#: units of the last word of a dotted config field, for the fields not in AXIS_NAMES
+FIELD_UNITS = {"pieces": "-", "piece_length": "m", "bend_x": "N m/rad", "bend_y": "N m/rad",
+               "twist": "N m/rad", "axial": "N/m", "start": "deg", "stop": "deg",
+               "step": "deg"}
+
+
+def axis_name(column: str) -> str:
+    """A study column or varied field as an axis label with its unit."""
+    if column in AXIS_NAMES:
+        return AXIS_NAMES[column]
+    unit = FIELD_UNITS.get(column.rsplit(".", 1)[-1])
+    return f"{column} [{unit}]" if unit else column
+
+
+def plot_study(directory, metric="max_total_load_N", output=None, limit=None) -> list[Path]:
     """Draw ``metric`` of a study against each varied field, and a 2D map when two vary.
 
     Reads ``directory/study.parquet`` and writes ``study-<metric>.png`` there (or to
-    ``output``); returns the written paths. Needs matplotlib.
+    ``output``); returns the written paths. Needs matplotlib. ``limit``: a design limit of
+    the metric [N], drawn as a line. With both load models, each model's maximum is drawn.
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -969,20 +994,33 @@ def plot_study(directory, metric="max_total_load_N", output=None) -> list[Path]:
     two_d = len(numeric) == 2
     panels = len(fields) + (1 if two_d else 0)
     figure, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 3.6), squeeze=False)
+    # with both models, the maximum of each (the metric column holds the first model's)
+    models = [(f"{m}_max_total_load_N", f"{m} model") for m in ("paper", "capstan")
+              if metric == "max_total_load_N" and f"{m}_max_total_load_N" in table
+              and table[f"{m}_max_total_load_N"].notna().any()]
+    curves = models if len(models) == 2 else [(metric, None)]
     for ax, name in zip(axes[0], fields):
         others = [f for f in fields if f != name]
-        if len(others) == 1 and table[others[0]].nunique() <= 8:
-            for level, group in table.groupby(others[0], sort=True):
-                group = group.sort_values(name)
-                ax.plot(group[name], group[metric], "o-", label=f"{others[0]}={level:g}"
-                        if isinstance(level, float) else f"{others[0]}={level}")
+        for column, model in curves:
+            style = "o-" if model != "capstan model" else "s--"
+            if len(others) == 1 and table[others[0]].nunique() <= 8:
+                for level, group in table.groupby(others[0], sort=True):
+                    group = group.sort_values(name)
+                    text = (f"{others[0]}={level:g}" if isinstance(level, float)
+                            else f"{others[0]}={level}")
+                    ax.plot(group[name], group[column], style,
+                            label=text + (f", {model}" if model else ""))
+            else:
+                ordered = table.sort_values(name)
+                ax.plot(ordered[name], ordered[column], style if not others else style[0],
+                        label=model)
+        if limit is not None:
+            ax.axhline(limit, color="#b2182b", lw=1.4, ls="--",
+                       label=f"design limit {limit:g} N")
+        if ax.get_legend_handles_labels()[1]:
             ax.legend(fontsize=7)
-        else:
-            ordered = table.sort_values(name)
-            style = "o-" if not others else "o"
-            ax.plot(ordered[name], ordered[metric], style)
-        ax.set_xlabel(name)
-        ax.set_ylabel(metric)
+        ax.set_xlabel(axis_name(name))
+        ax.set_ylabel(axis_name(metric))
         ax.grid(True, alpha=0.3)
     if two_d:
         ax = axes[0][-1]
@@ -992,10 +1030,16 @@ def plot_study(directory, metric="max_total_load_N", output=None) -> list[Path]:
             mesh = ax.pcolormesh(grid.columns, grid.index, grid.to_numpy(), shading="nearest")
         else:
             mesh = ax.scatter(table[x], table[y], c=table[metric])
-        figure.colorbar(mesh, ax=ax, label=metric)
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
-    figure.suptitle(f"{metric}: {directory}", fontsize=9)
+        bar = figure.colorbar(mesh, ax=ax, label=axis_name(metric))
+        if limit is not None and grid.notna().all().all() and grid.size == len(table):
+            ax.contour(grid.columns, grid.index, grid.to_numpy(), levels=[limit],
+                       colors="#b2182b", linestyles="--")
+            bar.ax.axhline(limit, color="#b2182b", lw=2)
+        ax.set_xlabel(axis_name(x))
+        ax.set_ylabel(axis_name(y))
+    figure.suptitle(f"{axis_name(metric)}: {directory}"
+                    + (f" (design limit {limit:g} N dashed)" if limit is not None else ""),
+                    fontsize=9)
     figure.tight_layout()
     target = Path(output) if output else directory / f"study-{metric}.png"
     figure.savefig(target, dpi=120)
