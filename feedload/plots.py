@@ -21,7 +21,7 @@ Pictures (PNG, fixed pixel sizes, see ``SIZES``):
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import matplotlib
@@ -382,8 +382,13 @@ def branch_switches(data: SweepData) -> list[BranchSwitch]:
     return found
 
 
-def _draw_switches(ax, switches) -> list:
-    """Dashed lines on the load map where a guide's reported branch switches (a jump)."""
+def _draw_switches(ax, switches, along=None) -> list:
+    """Dashed lines on the load map where a guide's reported branch switches (a jump).
+
+    ``along``: the x axis's angle name of a map drawn as a curve (None: a 2D map).
+    """
+    if along is not None:
+        switches = [replace(w, axis="train") for w in switches if w.axis == along]
     handles = []
     for guide in GUIDES:
         mine = [w for w in switches if w.guide == guide]
@@ -514,14 +519,21 @@ def _loadmap_1d(ax, train, elevation, values, ok, data):
                        edgecolor=FAILED_COLOUR, hatch="///", lw=0)
     if x.size == 1:
         ax.set_xlim(x[0] - 1, x[0] + 1)
+    switches = branch_switches(data)
+    for handle in _draw_switches(ax, switches, along="train" if along_train else "elevation"):
+        ax.plot([], [], color=handle.get_color(), ls=handle.get_linestyle(),
+                label=handle.get_label())   # into the axes legend
     extreme = max_direction(data)
     if extreme is not None:
         t, e, load = extreme
         at = t if along_train else e
         ax.plot([at], [load], marker="*", ms=17, mfc="#ff3b3b", mec="black", ls="none",
-                zorder=7, label=f"maximum {load:.1f} N")
+                zorder=7, label=f"maximum {load:.1f} N", clip_on=False)
         ax.margins(y=0.25)
-        _annotate_point(ax, at, load, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°",
+        cliff = _beside_switch(switches, t, e)
+        _annotate_point(ax, at, load, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
+                        + (f"\nbeside a branch switch of the\n{cliff} guide: the load "
+                           "jumps here" if cliff else ""),
                         ax.get_xlim(), ax.get_ylim())
     ax.set_xlabel(f"{'train' if along_train else 'elevation'} [deg]", fontsize=11)
     ax.set_ylabel(_model_label(data.model), fontsize=11)

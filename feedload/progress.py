@@ -125,7 +125,8 @@ class Progress:
             if self._bar is None:
                 from tqdm import tqdm
                 self._bar = tqdm(total=self.total(), file=self.stream, dynamic_ncols=True,
-                                 unit="task", leave=False, mininterval=0.2)
+                                 unit="task", leave=False, mininterval=0.2,
+                                 desc=f"{self.command} {stage}")
             self._bar.total = self.total()
             if changed:
                 self._bar.set_description_str(f"{self.command} {stage}", refresh=False)

@@ -134,7 +134,7 @@ def test_point_attitude_file_is_the_reported_shape(tmp_path, suffix):
     path = tmp_path / f"out.{suffix}"
     result = invoke("point", "--train", 45, "--elev", 30, "--json", "--attitude", path)
     assert result.exit_code == 0, result.output
-    report = json.loads(result.output)
+    report = json.loads(result.stdout)  # "wrote FILE" goes to stderr with --json
     table = pd.read_csv(path) if suffix == "csv" else pd.read_parquet(path)
     assert set(ATTITUDE_COLUMNS) <= set(table.columns)
     # one row per piece: 25 lower + 12 upper (example config)

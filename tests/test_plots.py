@@ -181,7 +181,7 @@ def test_point_plot(tmp_path):
     result = CliRunner().invoke(main, ["point", "--train", "45", "--elev", "30", "--json",
                                        "--plot", str(path), "--jobs", "1"])
     assert result.exit_code == 0, result.output
-    json.loads(result.output)           # --plot keeps stdout pure JSON
+    json.loads(result.stdout)           # --plot keeps stdout pure JSON
     check_png(path, "attitude")
     result = CliRunner().invoke(main, ["point", "--train", "45", "--elev", "30",
                                        "--plot", str(tmp_path / "shape.jpg")])
