@@ -33,6 +33,9 @@ class FeedloadGroup(click.Group):
             code = super().main(argv, prog_name or "feedload", complete_var,
                                 standalone_mode=False, **extra)
         except click.ClickException as err:
+            if type(err).__name__ == "NoArgsIsHelpError":   # bare `feedload`: the help
+                click.echo(err.format_message())
+                sys.exit(err.exit_code)
             message = " ".join(err.format_message().split())
             click.echo(f"Error: {message}", err=True)
             sys.exit(err.exit_code)
@@ -422,7 +425,8 @@ def _draw(directory, at, n_jobs, report, quiet=False, log_json=False, limit=None
                 written = write_report(directory, at=at, n_jobs=n_jobs, limit=limit,
                                        progress=progress.step)
             else:
-                written = make_plots(directory, at=at, n_jobs=n_jobs, progress=progress.step)
+                written = make_plots(directory, at=at, n_jobs=n_jobs, progress=progress.step,
+                                     limit=limit)
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
     for path in written:
@@ -436,8 +440,9 @@ at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
                          callback=_directions, help="Also draw the guides' attitude at this "
                          "direction [deg] (repeatable; --at=-30,10 for a negative train).")
 limit_option = click.option("--limit", type=float, default=None, metavar="N",
-                            help="Design limit of the total load [N]: drawn as a line, and "
-                            "the report says pass or fail and lists the cells above it.")
+                            help="Design limit of the total load [N]: a dashed line on the "
+                            "load map (or study plot); the report says pass or fail and lists "
+                            "the cells above it.")
 
 
 def _limit(value):

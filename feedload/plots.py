@@ -55,6 +55,7 @@ HATCH_CELLS = 300
 MARKER_LIMIT = 60
 FAILED_COLOUR = "#d62728"
 SWITCH_COLOUR = "#ff7f0e"
+LIMIT_COLOUR = "#b2182b"
 #: PNG text key of an attitude picture's curvature scale top [1/m]
 CURVATURE_KEY = "feedload curvature scale max [1/m]"
 BAD_COLOUR = "#bdbdbd"
@@ -236,14 +237,22 @@ def _annotate_point(ax, x, y, text, xlim, ylim, colour="black"):
 # ----------------------------------------------------------------------------- load map
 
 
-def plot_loadmap(data: SweepData, path) -> Path:
-    """``loadmap.png``: total load over train (x) and elevation (y)."""
+def plot_loadmap(data: SweepData, path, limit=None) -> Path:
+    """``loadmap.png``: total load over train (x) and elevation (y).
+
+    ``limit``: a design limit of the total load [N], drawn as a contour line (a level line
+    on a map drawn as a curve).
+    """
     train, elevation, values, ok = load_grid(data.loadmap)
     fig, ax = plt.subplots(figsize=SIZES["loadmap"], layout="constrained")
     if train.size > 1 and elevation.size > 1:
-        _loadmap_2d(fig, ax, train, elevation, values, ok, data)
+        _loadmap_2d(fig, ax, train, elevation, values, ok, data, limit=limit)
     else:
         _loadmap_1d(ax, train, elevation, values, ok, data)
+        if limit is not None:
+            ax.axhline(limit, color=LIMIT_COLOUR, lw=2, ls="--",
+                       label=f"design limit {limit:g} N")
+            ax.legend(fontsize=9, loc="best")
     failed = int((~ok).sum())
     title = (f"Feed load map: {train.size} train x {elevation.size} elevation angles"
              + (f", {failed} failed cells" if failed else ""))
@@ -251,7 +260,7 @@ def plot_loadmap(data: SweepData, path) -> Path:
     return _save(fig, path)
 
 
-def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
+def _loadmap_2d(fig, ax, train, elevation, values, ok, data, limit=None):
     below_t, above_t = _half_steps(train)
     below_e, above_e = _half_steps(elevation)
     x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
@@ -338,9 +347,16 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data):
         handles.append(Line2D([], [], marker="v", ms=8, mfc="white", mec="black", ls="none",
                               label=f"minimum {low['load_N']:.1f} N at train "
                                     f"{low['train_deg']:g}°, elev. {low['elevation_deg']:g}°"))
+    if limit is not None:
+        if finite.any() and lo < limit < hi:
+            ax.contour(train, elevation, np.ma.masked_invalid(values.T), levels=[limit],
+                       colors=LIMIT_COLOUR, linewidths=2.0, linestyles="--", zorder=6)
+        handles.append(Line2D([], [], color=LIMIT_COLOUR, lw=2, ls="--",
+                              label=f"design limit {limit:g} N "
+                                    f"({int((values > limit).sum())} cells above)"))
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9,
-                   frameon=False)
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3),
+                   fontsize=9, frameon=False)
     ax.set_xlabel("train [deg]", fontsize=11)
     ax.set_ylabel("elevation [deg]", fontsize=11)
     ax.xaxis.set_major_locator(MaxNLocator(nbins=12, steps=[1, 2, 2.5, 3, 5, 10]))
@@ -1053,7 +1069,7 @@ def guide_plot_name(data: SweepData, name) -> str:
 
 
 def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
-               progress=None) -> list[Path]:
+               progress=None, limit=None) -> list[Path]:
     """Draw every picture of the sweep in ``directory`` into ``directory/plots/``.
 
     The attitude pictures share one curvature colour scale: the largest curvature over all
@@ -1065,6 +1081,7 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
     at : iterable of (train, elevation) [deg]  Extra attitude pictures
     n_jobs : int  Threads for a direction that must be solved afresh
     progress : callable(stage, done, total) or None  Called as each picture is drawn
+    limit : float or None  Design limit of the total load [N], drawn on the load map
 
     Returns
     -------
@@ -1089,7 +1106,7 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
         if progress is not None:
             progress(stage, done[0], total)
 
-    written = [plot_loadmap(data, out / "loadmap.png")]
+    written = [plot_loadmap(data, out / "loadmap.png", limit=limit)]
     drew("load map")
     for name in GUIDES:
         written.append(plot_guide(data, name, out / guide_plot_name(data, name)))

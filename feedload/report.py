@@ -409,7 +409,8 @@ def write_report(directory, at=(), n_jobs=1, limit=None, progress=None) -> list[
     if len(set(scales)) > 1 or None in scales:
         # pictures of several plot runs: redraw them all on one curvature scale
         at += [d for d in directions if d not in at]
-    if at or not _fresh_plots(directory, data):
-        written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, progress=progress)
+    if at or limit is not None or not _fresh_plots(directory, data):
+        written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, progress=progress,
+                             limit=limit)
     text = render_report(directory, data=data, limit=limit)
     return written + [write_text(text, directory / "report.html")]
