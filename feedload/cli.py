@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -36,7 +37,7 @@ class FeedloadGroup(click.Group):
             if type(err).__name__ == "NoArgsIsHelpError":   # bare `feedload`: the help
                 click.echo(err.format_message())
                 sys.exit(err.exit_code)
-            message = " ".join(err.format_message().split())
+            message = re.sub(r"\s*\n\s*", " ", err.format_message().strip())  # one line
             click.echo(f"Error: {message}", err=True)
             sys.exit(err.exit_code)
         except (click.Abort, KeyboardInterrupt):
@@ -208,6 +209,8 @@ def _write_point_attitude(config, solved, result, path):
 def _fmt(value, spec=".6g"):
     if value is None:
         return "-"
+    if isinstance(value, str):
+        return value
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, (list, tuple)):
@@ -215,8 +218,17 @@ def _fmt(value, spec=".6g"):
     return format(value, spec)
 
 
+def _tie(record):
+    """``record`` with a round-off energy gap (two equal minima, e.g. mirror images) as a tie."""
+    from .mount import TIE_GAP_J
+    gap = record.get("energy_gap_J")
+    if gap is not None and gap < TIE_GAP_J:
+        return {**record, "energy_gap_J": "0 (tie)"}
+    return record
+
+
 def _point_report(config, result) -> str:
-    lower, upper = result["lower"], result["upper"]
+    lower, upper = _tie(result["lower"]), _tie(result["upper"])
     rows = [
         ("angle [deg]", "angle_deg", ".3f"), ("energy [J]", "energy_J", ".6g"),
         ("friction F2 [N]", "friction_N", ".6g"), ("load [N]", "load_N", ".6g"),

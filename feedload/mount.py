@@ -37,6 +37,9 @@ def guide_angle(config, name, train_deg, elevation_deg):
 
 #: Newton starts per anchor when one direction is solved
 POINT_SEEDS = 96
+#: an energy gap to the next minimum below this [J] is a tie: two minima of equal energy
+#: (mirror images, say) whose gap is round-off, possibly below 0
+TIE_GAP_J = 1e-9
 
 
 def search_range(config, name):

@@ -672,12 +672,9 @@ def branch_colours(count) -> list:
     return [tuple(c) for c in plt.get_cmap("turbo")(np.linspace(0.03, 0.97, count))]
 
 
-#: an energy gap below this [J] is a tie (round-off of two equal minima, e.g. mirror images)
-TIE_GAP_J = 1e-9
-
-
 def _draw_gap(ax, angle, gap, marker):
     """The energy gap from the reported minimum to the next one [J]; ties marked."""
+    from .mount import TIE_GAP_J
     shown = np.where(gap < TIE_GAP_J, 0.0, gap)   # round-off below 0 is a tie
     ax.plot(angle, shown, color="#555555", lw=1.3, marker=marker, ms=3,
             label="energy gap to the next minimum")

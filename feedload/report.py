@@ -22,7 +22,6 @@ from .io import write_text
 from .plots import (
     CURVATURE_KEY,
     GUIDES,
-    TIE_GAP_J,
     attitude_name,
     guide_plot_name,
     make_plots,
@@ -265,6 +264,7 @@ def _guide_table(data, name) -> str:
                    for c, label, _ in columns)
     records = frame.to_dict("records")
     body = []
+    from .mount import TIE_GAP_J
     for i in shown:
         record = dict(records[i])
         gap = record.get("energy_gap_J")

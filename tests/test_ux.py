@@ -208,6 +208,10 @@ def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
     above = int((loads > 400).sum())
     assert (f"FAIL</span>: {above} of 6 cells" in html) if above else ("PASS" in html)
     assert EXAMPLE in html   # the config is named
+    # train 0 of the example: the lowest minimum and its mirror image tie (gap round-off)
+    lower = pd.read_parquet(out / "lower.parquet").set_index("angle_deg")
+    assert abs(lower.loc[0.0, "energy_gap_J"]) < 1e-9
+    assert "0 (tie)" in html
 
 
 def test_every_branch_has_its_own_colour_and_legend_entry(tmp_path, monkeypatch):
@@ -241,3 +245,36 @@ def test_every_branch_has_its_own_colour_and_legend_entry(tmp_path, monkeypatch)
     assert sorted(drawn) == sorted(f"branch {b}" for b in range(12))
     assert len({tuple(np.round(plots.mcolors.to_rgba(c), 6)) for c in drawn.values()}) == 12
     assert all(f"branch {b}" in legend for b in range(12))
+
+
+def test_progress_is_silent_off_a_terminal_and_when_quiet():
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    for stream, quiet in ((io.StringIO(), False), (Terminal(), True)):
+        progress = Progress("point", stream=stream, quiet=quiet)
+        progress.solver("lower guide")("multi-start", 1, 1)
+        progress.wrote("x.png")
+        progress.result({"ok": True})
+        progress.close()
+        assert stream.getvalue() == ""
+    drawn = Terminal()
+    with Progress("point", stream=drawn) as progress:
+        progress.solver("lower guide")("multi-start", 1, 2)
+    assert "point lower guide: multi-start" in drawn.getvalue()
+
+
+def test_branch_switches_are_found_where_the_reported_branch_changes(tmp_path):
+    # lower guide on branch 3 up to 10 deg, on branch 5 from 20 deg: one switch, between
+    # them, with the load jump read off the two rows
+    guide = pd.DataFrame({"angle_deg": [0.0, 10.0, 20.0, 30.0], "ok": True,
+                          "branch_id": [3, 3, 5, 5], "load_N": [1.0, 2.0, 7.5, 8.0]})
+    steady = guide.assign(branch_id=0)
+    data = plots.SweepData(directory=tmp_path, loadmap=pd.DataFrame(),
+                           guides={"lower": guide, "upper": steady}, summary={}, metadata={})
+    (switch,) = plots.branch_switches(data)
+    assert (switch.guide, switch.axis, switch.at_deg) == ("lower", "train", 15.0)
+    assert (switch.from_branch, switch.to_branch, switch.load_jump_N) == (3, 5, 5.5)
