@@ -41,7 +41,7 @@ class FeedloadGroup(click.Group):
             click.echo(f"Error: {message}", err=True)
             sys.exit(err.exit_code)
         except (click.Abort, KeyboardInterrupt):
-            hint = ("; run the same command with --resume to continue where it stopped"
+            hint = ("; run the same command with --resume to continue (finished work is kept)"
                     if command in RESUMABLE else "")
             click.echo(f"\nfeedload {command or ''}: interrupted{hint}".replace(" :", ":"),
                        err=True)
@@ -300,7 +300,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
           with_plots, log_json=False):
     """Solve the whole train x elevation grid of CONFIG and write Parquet load maps."""
     from .io import Checkpoint, file_metadata, write_json, write_table
-    from .sweep import UNITS, run_sweep
+    from .sweep import UNITS, run_metadata, run_sweep
     if resume and overwrite:
         raise click.UsageError("--resume and --overwrite exclude each other")
     train = _range(train_range, "--train")
@@ -337,8 +337,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
                            n_jobs=n_jobs, progress=progress.sweep(), checkpoint=checkpoint)
     model_name = "both" if len(result.models) > 1 else result.models[0]
     meta = file_metadata(model_name, config.source_text, UNITS)
-    _add_run_metadata(result.summary, config, train or config.grid.train,
-                      elevation or config.grid.elevation)
+    result.summary.update(run_metadata(config, train, elevation))
     write_table(result.loadmap, out / "loadmap.parquet", meta)
     for name, frame in result.guides.items():
         write_table(frame, out / f"{name}.parquet", meta)
@@ -354,18 +353,6 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
         _draw(out, (), n_jobs, report=True, quiet=quiet, log_json=log_json)
     if result.summary["failed_cells"]:
         sys.exit(1)
-
-
-def _add_run_metadata(summary, config, train, elevation):
-    """What summary.json says about the run itself: version, time, config, grid [deg]."""
-    import datetime
-    summary["feedload_version"] = __version__
-    summary["created_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
-        timespec="seconds")
-    summary["config"] = str(config.source_path) if config.source_path else "packaged example"
-    summary["grid_deg"] = {name: {"start": axis.start, "stop": axis.stop, "step": axis.step,
-                                  "count": axis.count}
-                           for name, axis in (("train", train), ("elevation", elevation))}
 
 
 def _sweep_summary(summary, out) -> str:

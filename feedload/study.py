@@ -555,11 +555,14 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
     ``keep_maps``. An exception comes back as ``{'variant_id', 'error'}``, not raised."""
     start = time.perf_counter()
     try:
-        from .sweep import run_sweep
+        from .sweep import run_metadata, run_sweep
         config = parse_config(text, source_path)
         result = run_sweep(config, train=train, elevation=elevation, model=model,
                            n_jobs=n_jobs, with_attitudes=keep_maps)
         metrics = envelope(result)
+        result.summary.update(run_metadata(
+            config, train, elevation,
+            config_name=f"variants/{variant_id}/config.yaml (a variant of {source_path})"))
     except Exception as exc:  # noqa: BLE001 - reported per variant; the study goes on
         return {"variant_id": variant_id, "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}

@@ -344,3 +344,26 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
     return summary
+
+
+def run_metadata(config, train=None, elevation=None, config_name=None) -> dict:
+    """What a sweep's summary.json says about the run itself.
+
+    Returns ``feedload_version``, ``created_utc`` (ISO 8601), ``config`` (its path, or
+    ``config_name``) and ``grid_deg``: per axis ``start``, ``stop``, ``step`` [deg] and
+    ``count``. ``train``, ``elevation``: the grid overrides (None: the config's grid).
+    """
+    import datetime
+
+    from . import __version__
+    axes = (("train", train or config.grid.train),
+            ("elevation", elevation or config.grid.elevation))
+    return {
+        "feedload_version": __version__,
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"),
+        "config": config_name or (str(config.source_path) if config.source_path
+                                  else "packaged example"),
+        "grid_deg": {name: {"start": axis.start, "stop": axis.stop, "step": axis.step,
+                            "count": axis.count} for name, axis in axes},
+    }

@@ -829,6 +829,7 @@ def _same_outputs(a, b):
     summaries = [json.loads((d / "summary.json").read_text()) for d in (a, b)]
     for summary in summaries:
         summary.pop("wall_time_s")
+        summary.pop("created_utc")   # when each run wrote it
     assert summaries[0] == summaries[1]
 
 

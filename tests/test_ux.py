@@ -278,3 +278,18 @@ def test_branch_switches_are_found_where_the_reported_branch_changes(tmp_path):
     (switch,) = plots.branch_switches(data)
     assert (switch.guide, switch.axis, switch.at_deg) == ("lower", "train", 15.0)
     assert (switch.from_branch, switch.to_branch, switch.load_jump_N) == (3, 5, 5.5)
+
+
+def test_study_variant_summary_carries_the_run_metadata_and_logs_json(tmp_path):
+    out = tmp_path / "study"
+    result = invoke("study", "--config", EXAMPLE, "--vary", "chain.speed=3", "--train",
+                    "0:0:1", "--elev", "0:0:1", "--jobs", 1, "-o", out, "--log-json")
+    assert result.exit_code == 0, result.output
+    events = [json.loads(line) for line in result.stderr.splitlines()]
+    assert events[-1]["event"] == "result" and events[-1]["variants"] == 1
+    assert any(e["event"] == "progress" and e["stage"] == "variants" for e in events)
+    (summary_path,) = out.glob("variants/*/summary.json")
+    summary = json.loads(summary_path.read_text())
+    assert summary["feedload_version"] == feedload.__version__
+    assert summary["config"].startswith(f"variants/{summary_path.parent.name}/config.yaml")
+    assert summary["grid_deg"]["train"]["count"] == summary["grid_deg"]["elevation"]["count"] == 1
