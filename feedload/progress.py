@@ -59,24 +59,36 @@ class Progress:
         self.draw = not log_json and not quiet and is_tty
         self.parts = max(1, int(parts))
         self.part_work = []          # work items of each finished part
+        self.part_first = []         # size of each finished part's first batch
         self.part = None             # label of the part running now
         self.current = 0             # work items announced in the running part
+        self.first = 0               # size of the running part's first batch
         self.done = 0
         self.stage = ""
         self.start = time.monotonic()
         self._last_json = 0.0
         self._bar = None
+        self._closed = False
 
     # -------------------------------------------------------------- estimates
 
     def total(self) -> int:
-        """Work items announced so far plus an estimate for the parts not yet started."""
-        announced = sum(self.part_work) + self.current
+        """Work items announced so far plus an estimate for the rest.
+
+        A running part is estimated from its first batch and the ratio of work to first
+        batch of the finished parts (at least what it announced); a part not yet started
+        as the mean finished part (or, before any finished, as the running one).
+        """
+        current = self.current
+        ratios = [work / first for work, first in zip(self.part_work, self.part_first)
+                  if first]
+        if ratios and self.first:
+            current = max(current, self.first * sum(ratios) / len(ratios))
         started = len(self.part_work) + (1 if self.part is not None or self.current else 0)
         left = max(0, self.parts - started)
-        seen = self.part_work + ([self.current] if self.current else [])
+        seen = self.part_work or ([current] if current else [])
         per_part = sum(seen) / len(seen) if seen else 0
-        return max(self.done, round(announced + left * per_part))
+        return max(self.done, round(sum(self.part_work) + current + left * per_part))
 
     # -------------------------------------------------------------- events
 
@@ -84,7 +96,8 @@ class Progress:
         """Start the next part of the run (its label prefix, e.g. 'lower guide')."""
         if self.part is not None:
             self.part_work.append(self.current)
-        self.part, self.current = part, 0
+            self.part_first.append(self.first)
+        self.part, self.current, self.first = part, 0, 0
 
     def batch(self, stage, done, total, part=None):
         """A solver callback: item ``done`` of a batch of ``total`` finished in ``stage``."""
@@ -92,6 +105,7 @@ class Progress:
             self.begin(part)
         if done == 1:     # the solver counts each batch from 1: a new batch is announced
             self.current += total
+            self.first = self.first or total
         self.done += 1
         self._update(f"{self.part}: {stage}" if self.part else stage)
 
@@ -153,6 +167,11 @@ class Progress:
             print(line, flush=True)
 
     def close(self):
+        """End the display; with JSON lines, a last progress line with the actual total."""
+        if self.log_json and self.done and not self._closed:
+            self.event("progress", stage="done", done=self.done, total=self.done,
+                       elapsed_s=round(time.monotonic() - self.start, 3))
+        self._closed = True
         if self._bar is not None:
             self._bar.close()
             self._bar = None

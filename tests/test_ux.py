@@ -135,14 +135,18 @@ def test_overall_total_adds_batches_and_estimates_parts_not_started(tmp_path):
             for done in range(1, total + 1):
                 report("lower", "multi-start", done, total)
         assert progress.total() == 16
+        # the second part's first batch of 4: estimated at 4 x 8/3, the first part's ratio
+        # of work to first batch, so 8 + 10.67 in all
         for done in range(1, 5):
             report("upper", "continuation", done, 4)
-        assert progress.total() == progress.done == 12  # the second part was smaller
+        assert progress.total() == round(8 + 4 * 8 / 3) == 19
         progress.result({"cells": 1})
+        progress.close()
     events = [json.loads(line) for line in (tmp_path / "log").read_text().splitlines()]
-    assert events[-1] == {"event": "result", "command": "sweep", "cells": 1}
+    assert events[-2] == {"event": "result", "command": "sweep", "cells": 1}
+    assert events[-1]["stage"] == "done" and events[-1]["done"] == events[-1]["total"] == 12
     stages = [e["stage"] for e in events if e["event"] == "progress"]
-    assert stages[0] == "lower guide: multi-start" and stages[-1].startswith("upper guide")
+    assert stages[0] == "lower guide: multi-start" and stages[-2].startswith("upper guide")
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +164,7 @@ def test_log_json_lines_parse_and_end_with_the_result(small_sweep):
     _out, result = small_sweep
     events = [json.loads(line) for line in result.stderr.splitlines()]
     kinds = [e["event"] for e in events]
-    assert kinds[-1] == "result" and "progress" in kinds
+    assert "result" in kinds and "progress" in kinds
     progress = [e for e in events if e["event"] == "progress"]
     done = [e["done"] for e in progress]
     assert done == sorted(done) and all(e["total"] >= e["done"] for e in progress)
