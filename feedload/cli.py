@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -17,9 +19,13 @@ from .config import (
     load_config,
     parse_range,
 )
+from .progress import Progress
 
-JOBS_HELP = ("Worker threads (default, or -1: every core this process may use; more than "
-             "that is capped to it, with a notice). Results do not depend on it.")
+JOBS_HELP = ("Workers: threads that share the solver's work (default or -1: every core this "
+             "process may use; more is capped to it, with a notice). Results do not depend on it.")
+#: commands that keep their finished work and continue it with --resume
+RESUMABLE = ("sweep", "study")
+INTERRUPTED = 130   # exit status of a run stopped by Ctrl-C (128 + SIGINT)
 
 #: printed once, on stderr, when numba compiles feedload's kernels (no warm cache)
 COMPILE_NOTICE = "compiling kernels, once (about a minute) ..."
@@ -138,18 +144,54 @@ def _jobs(value):
     return value
 
 
-config_option = click.option("--config", "config_path", type=click.Path(dir_okay=False),
-                             default=None, help="Mount config (YAML). Default: the packaged "
-                             "example mount, configs/naval30.yaml.")
-jobs_option = click.option("--jobs", "-j", type=int, default=None, help=JOBS_HELP)
+def _one_config(positional, option, required):
+    """The config path from CONFIG or --config FILE (the same thing, given once)."""
+    if positional is not None and option is not None and positional != option:
+        raise click.UsageError(f"config given twice ({positional} and --config {option}): "
+                               "give CONFIG or --config FILE, not both")
+    path = positional if positional is not None else option
+    if path is None and required:
+        raise click.UsageError("missing CONFIG: the mount config (YAML) as the first argument "
+                               "(--config FILE works too)")
+    return path
+
+
+def config_input(required):
+    """CONFIG as the first argument, ``--config FILE`` accepted as the same thing.
+
+    The command receives ``config_path`` (None when optional and not given: the packaged
+    example).
+    """
+    def decorate(function):
+        @functools.wraps(function)
+        def run(*args, config_arg=None, config_opt=None, **kwargs):
+            return function(*args, config_path=_one_config(config_arg, config_opt, required),
+                            **kwargs)
+        default = "" if required else (" Default: the packaged example mount, "
+                                       "configs/naval30.yaml.")
+        run = click.option("--config", "config_opt", type=click.Path(dir_okay=False),
+                           default=None, metavar="FILE",
+                           help="Same as the CONFIG argument." + default)(run)
+        return click.argument("config_arg", metavar="CONFIG" if required else "[CONFIG]",
+                              required=False, type=click.Path(dir_okay=False))(run)
+    return decorate
+
+
+jobs_option = click.option("--jobs", "-j", type=int, default=None, metavar="N", help=JOBS_HELP)
 model_option = click.option("--model", type=click.Choice(["paper", "capstan", "both"]),
                             default=None, help="Load model (default: the config's load_model).")
-quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+quiet_option = click.option("--quiet", "-q", is_flag=True,
+                            help="No progress bar (it is drawn only when stderr is a terminal).")
+log_json_option = click.option("--log-json", "log_json", is_flag=True,
+                               help="Progress and the result as JSON lines on stderr.")
+overwrite_option = click.option("--overwrite", is_flag=True,
+                                help="Replace output files that exist.")
 train_range_option = click.option("--train", "train_range", default=None,
                                   metavar="START:STOP:STEP",
-                                  help="Train grid override [deg], inclusive.")
+                                  help="Train grid override [deg], START:STOP:STEP, inclusive.")
 elev_range_option = click.option("--elev", "elev_range", default=None, metavar="START:STOP:STEP",
-                                 help="Elevation grid override [deg], inclusive.")
+                                 help="Elevation grid override [deg], START:STOP:STEP, "
+                                 "inclusive.")
 
 
 def _no_cache(ctx, param, value):
@@ -189,12 +231,6 @@ class _Command(click.Command):
             raise _Failure(f"{where}{os_reason(err)}", 1) from None
 
 
-class _Commands(click.Group):
-    """The command group: every command is a :class:`_Command`."""
-
-    command_class = _Command
-
-
 class _Failure(click.ClickException):
     """One ``Error:`` line and an exit code other than click's usage code 2."""
 
@@ -203,7 +239,51 @@ class _Failure(click.ClickException):
         self.exit_code = exit_code
 
 
-@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
+
+class FeedloadGroup(click.Group):
+    """click group whose errors are one line and whose Ctrl-C exits 130; every command is a
+    :class:`_Command`."""
+
+    command_class = _Command
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        argv = list(sys.argv[1:] if args is None else args)
+        command = next((a for a in argv if a in self.commands), None)
+        try:
+            code = super().main(argv, prog_name or "feedload", complete_var,
+                                standalone_mode=False, **extra)
+        except click.ClickException as err:
+            if type(err).__name__ == "NoArgsIsHelpError":   # bare `feedload`: the help
+                click.echo(err.format_message())
+                sys.exit(err.exit_code)
+            message = re.sub(r"\s*\n\s*", " ", err.format_message().strip())  # one line
+            click.echo(f"Error: {message}", err=True)
+            sys.exit(err.exit_code)
+        except (click.Abort, KeyboardInterrupt):
+            hint = ("; run the same command with --resume to continue (finished work is kept)"
+                    if command in RESUMABLE else "")
+            click.echo(f"\nfeedload {command or ''}: interrupted{hint}".replace(" :", ":"),
+                       err=True)
+            sys.exit(INTERRUPTED)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+def _refuse_existing(path, option, overwrite):
+    """A usage error when the output file ``path`` exists and --overwrite is not given."""
+    if path is not None and Path(path).exists() and not overwrite:
+        raise click.UsageError(f"{path} exists; pass --overwrite to replace it "
+                               f"(or choose another {option})")
+
+
+def _wrote(progress, path, err=False):
+    """One line for a file written (stderr when stdout carries JSON)."""
+    click.echo(f"wrote {path}", err=err)
+    progress.wrote(path)
+
+
+@click.group(cls=FeedloadGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="feedload")
 def main():
     """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
@@ -215,19 +295,26 @@ def main():
 
 
 @main.command()
-@config_option
-@click.option("--train", type=float, required=True, help="Train angle [deg].")
-@click.option("--elev", type=float, required=True, help="Elevation angle [deg].")
+@config_input(required=False)
+@click.option("--train", type=float, required=True, metavar="DEG",
+              help="Train angle [deg], one number.")
+@click.option("--elev", type=float, required=True, metavar="DEG",
+              help="Elevation angle [deg], one number.")
 @model_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--attitude", type=click.Path(dir_okay=False), default=None,
+              metavar="FILE.parquet|FILE.csv",
               help="Write both guides' attitudes, one row per piece (.parquet or .csv).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as PNG.")
+@overwrite_option
 @jobs_option
 @cache_option
-def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
-    """Solve and explain one firing direction."""
+@quiet_option
+@log_json_option
+def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, overwrite=False,
+          quiet=False, log_json=False):
+    """Solve and explain one firing direction (CONFIG: default the packaged example)."""
     from .mount import evaluate_direction, solve_direction
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
@@ -235,6 +322,8 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
     if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
         raise click.BadParameter("must end in .png", param_hint="--plot")
+    _refuse_existing(attitude, "--attitude", overwrite)
+    _refuse_existing(plot_path, "--plot", overwrite)
     config = _load(config_path)
     _check_model(config, model, config_path)
     _warn_outside_grid(config, "--train/--elev:", [train], [elev])
@@ -242,22 +331,27 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs):
     for target, option in ((attitude, "--attitude"), (plot_path, "--plot")):
         if target is not None:
             check_writable(target, option)  # now, not after the solve
-    solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs))
-    result = evaluate_direction(config, train, elev, model=model, solved=solved)
-    from .envelope import direction_reach, point_envelope
-    from .mount import models_for
-    result["envelope"] = point_envelope(config, result, solved,
-                                        direction_reach(config, train, elev, n_jobs=_jobs(jobs)),
-                                        models_for(config, model))
+    with Progress("point", parts=2, quiet=quiet, log_json=log_json) as progress:
+        solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs),
+                                 progress=progress.sweep())
+        result = evaluate_direction(config, train, elev, model=model, solved=solved)
+        from .envelope import direction_reach, point_envelope
+        from .mount import models_for
+        result["envelope"] = point_envelope(
+            config, result, solved, direction_reach(config, train, elev, n_jobs=_jobs(jobs)),
+            models_for(config, model))
     if as_json:  # the answer first: a file that then fails to write does not lose it
         click.echo(json.dumps(result, indent=2))
     else:
         click.echo(_point_report(config, result))
+    progress.result(result)
     if attitude is not None:
         _write_point_attitude(config, solved, result, attitude)
+        _wrote(progress, attitude, err=as_json)
     if plot_path is not None:
         from .plots import plot_point
         plot_point(config, train, elev, solved, result, plot_path)
+        _wrote(progress, plot_path, err=as_json)
     if not result["ok"]:
         sys.exit(1)
 
@@ -275,6 +369,8 @@ def _write_point_attitude(config, solved, result, path):
 def _fmt(value, spec=".6g"):
     if value is None:
         return "-"
+    if isinstance(value, str):
+        return value
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, (list, tuple)):
@@ -282,8 +378,17 @@ def _fmt(value, spec=".6g"):
     return format(value, spec)
 
 
+def _tie(record):
+    """``record`` with a round-off energy gap (two equal minima, e.g. mirror images) as a tie."""
+    from .mount import TIE_GAP_J
+    gap = record.get("energy_gap_J")
+    if gap is not None and gap < TIE_GAP_J:
+        return {**record, "energy_gap_J": "0 (tie)"}
+    return record
+
+
 def _point_report(config, result) -> str:
-    lower, upper = result["lower"], result["upper"]
+    lower, upper = _tie(result["lower"]), _tie(result["upper"])
     rows = [
         ("angle [deg]", "angle_deg", ".3f"), ("energy [J]", "energy_J", ".6g"),
         ("friction F2 [N]", "friction_N", ".6g"), ("load [N]", "load_N", ".6g"),
@@ -360,9 +465,9 @@ def _point_envelope_lines(result) -> list:
 
 
 @main.command()
-@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@config_input(required=True)
 @click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
-              default="feedload-out", show_default=True, help="Output directory.")
+              default="feedload-out", show_default=True, metavar="DIR", help="Output directory.")
 @jobs_option
 @cache_option
 @train_range_option
@@ -371,12 +476,13 @@ def _point_envelope_lines(result) -> list:
 @click.option("--overwrite", is_flag=True, help="Replace the files of an earlier sweep in DIR.")
 @click.option("--resume", is_flag=True,
               help="Continue a killed sweep in DIR, reusing the guides it had finished.")
-@click.option("--plots", "with_plots", is_flag=True,
-              help="Also draw DIR/plots/*.png and write DIR/report.html.")
+@click.option("--plot", "--plots", "with_plots", is_flag=True,
+              help="Also draw DIR/plots/*.png and write DIR/report.html (--plots: the same).")
 @quiet_option
+@log_json_option
 def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwrite, resume, quiet,
-          with_plots):
-    """Solve the whole train x elevation grid and write Parquet load maps."""
+          with_plots, log_json=False):
+    """Solve the whole train x elevation grid of CONFIG and write Parquet load maps."""
     from . import outdir
     from .io import Checkpoint
     from .sweepdir import SWEEP_FILES
@@ -389,51 +495,51 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     _warn_outside_grid(config, "grid override:", train.values() if train else (),
                        elevation.values() if elevation else ())
     out = outdir.check_not_a_file(output_dir)
+    progress = Progress("sweep", parts=2, quiet=quiet, log_json=log_json)
     with outdir.claim(out, notify=lambda line: click.echo(line, err=True)):
         checkpoint = Checkpoint(out)
         outdir.check_existing(out, [n for n in SWEEP_FILES if (out / n).exists()],
                               resume=resume, overwrite=overwrite,
                               resumable=checkpoint.exists())
-        result = _sweep_into(out, checkpoint, config, quiet, resume, train=train,
+        result = _sweep_into(out, checkpoint, config, progress, resume, train=train,
                              elevation=elevation, model=model, n_jobs=n_jobs)
     click.echo(_sweep_summary(result.summary, out))
+    for name in _written(result.summary):
+        progress.wrote(out / name)
+    progress.result(result.summary)
     if with_plots:
-        _draw(out, (), n_jobs, report=True)
+        _draw(out, (), n_jobs, report=True, quiet=quiet, log_json=log_json)
     if result.summary["failed_cells"]:
         sys.exit(1)
 
 
-def _sweep_into(out, checkpoint, config, quiet, resume, **options):
+def _sweep_into(out, checkpoint, config, progress, resume, **options):
     """Solve (keeping each guide's solve in the checkpoint) and write the set; on a
     failed write the checkpoint stays for ``--resume``."""
     from .errors import OutputError
-    from .sweep import run_sweep
+    from .sweep import run_metadata, run_sweep
     from .sweepdir import write_sweep
-    show = not quiet and sys.stderr.isatty()
-
-    def progress(guide, stage, done, total):
-        if show:
-            width = 30
-            filled = int(width * done / max(total, 1))
-            bar = "#" * filled + "-" * (width - filled)
-            click.echo(f"\r{guide} guide {stage:>12s} [{bar}] {done}/{total}".ljust(72),
-                       err=True, nl=False)
-
     if not resume:
         checkpoint.clear()
     try:
         checkpoint.start({"config": config.source_text})
-        result = run_sweep(config, progress=progress, checkpoint=checkpoint, **options)
-        if show:
-            click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
+        with progress:
+            result = run_sweep(config, progress=progress.sweep(), checkpoint=checkpoint,
+                               **options)
+        result.summary.update(run_metadata(config, options["train"], options["elevation"]))
         write_sweep(out, result, config.source_text)
     except OutputError as err:
-        if show:
-            click.echo("", err=True)
         raise OutputError(f"{err}; once it can be written, the same command with --resume "
                           "reuses the finished solves") from None
     checkpoint.clear()
     return result
+
+
+def _written(summary) -> list:
+    """The files of a sweep's set, as written (the witness slew only when there is one)."""
+    from .sweepdir import SWEEP_FILES, WITNESS
+    witness = (summary.get("envelope") or {}).get("witness_slew", {}).get("points")
+    return list(SWEEP_FILES) + ([WITNESS] if witness else [])
 
 
 def _sweep_summary(summary, out) -> str:
@@ -482,11 +588,7 @@ def _sweep_summary(summary, out) -> str:
                      f"{failure['message']}")
     if len(summary["failed_points"]) > 20:
         lines.append(f"  ... {len(summary['failed_points']) - 20} more in summary.json")
-    lines.append(f"wrote {out}/: loadmap.parquet lower.parquet upper.parquet attitudes.parquet "
-                 "branches.parquet summary.json"
-                 + (" witness_slew.csv" if (summary.get("envelope") or {}).get("witness_slew",
-                                                                            {}).get("points")
-                    else ""))
+    lines += [f"wrote {out / name}" for name in _written(summary)]
     return "\n".join(lines)
 
 
@@ -534,26 +636,32 @@ def _directions(ctx, param, values):
     return out
 
 
-def _draw(directory, at, n_jobs, report):
+def _draw(directory, at, n_jobs, report, quiet=False, log_json=False, limit=None):
     """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
 
     Exits 1 when a guide failed at a direction asked for with ``--at`` (each reason printed).
     """
     from .plots import make_plots, read_sweep
     from .report import write_report
+    command = "report" if report else "plot"
+    progress = Progress(command, quiet=quiet, log_json=log_json)
     notes = []
     try:
         data = read_sweep(directory)
         if at and data.config is not None:
             _warn_outside_grid(data.config, "--at:", [a[0] for a in at], [a[1] for a in at])
-        if report:
-            path = write_report(directory, at=at, n_jobs=n_jobs, notes=notes)
-            click.echo(f"wrote {directory}/plots/ and {path}")
-        else:
-            written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, notes=notes)
-            click.echo(f"wrote {directory}/plots/: " + " ".join(p.name for p in written))
+        with progress:
+            if report:
+                written = write_report(directory, at=at, n_jobs=n_jobs, limit=limit,
+                                       progress=progress.step, notes=notes)
+            else:
+                written = make_plots(directory, at=at, n_jobs=n_jobs, data=data,
+                                     progress=progress.step, limit=limit, notes=notes)
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
+    for path in written:
+        _wrote(progress, path)
+    progress.result({"written": [str(p) for p in written]})
     for train, elevation, guide, reason in notes:
         click.echo(f"attitude at train {train:g} deg, elevation {elevation:g} deg: {guide} "
                    f"guide failed: {reason}")
@@ -567,35 +675,57 @@ dir_argument = click.argument("directory", metavar="DIR",
 at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
                          callback=_directions, help="Also draw the guides' attitude at this "
                          "direction [deg] (repeatable; --at=-30,10 for a negative train).")
+limit_option = click.option("--limit", type=float, default=None, metavar="N",
+                            help="Design limit of the total load [N]: a dashed line on the "
+                            "load map (or study plot); the report says pass or fail and lists "
+                            "the cells above it.")
+
+
+def _limit(value):
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise click.BadParameter(f"must be a load > 0 [N], got {value:g}", param_hint="--limit")
+    return value
 
 
 @main.command()
 @dir_argument
 @at_option
+@limit_option
 @jobs_option
 @cache_option
-def plot(directory, at, jobs):
+@quiet_option
+@log_json_option
+def plot(directory, at, jobs, limit=None, quiet=False, log_json=False):
     """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
     study.parquet): DIR/study-max_total_load_N.png."""
+    limit = _limit(limit)
     if (Path(directory) / "study.parquet").exists() and not at:
         from .study import StudyError, plot_study
+        progress = Progress("plot", quiet=quiet, log_json=log_json)
         try:
-            written = plot_study(directory)
+            written = plot_study(directory, limit=limit)
         except StudyError as err:
             raise click.UsageError(str(err)) from None
-        click.echo("wrote " + " ".join(str(p) for p in written))
+        for path in written:
+            _wrote(progress, path)
+        progress.result({"written": [str(p) for p in written]})
         return
-    _draw(Path(directory), at, _jobs(jobs), report=False)
+    _draw(Path(directory), at, _jobs(jobs), report=False, quiet=quiet, log_json=log_json,
+          limit=limit)
 
 
 @main.command()
 @dir_argument
 @at_option
+@limit_option
 @jobs_option
 @cache_option
-def report(directory, at, jobs):
+@quiet_option
+@log_json_option
+def report(directory, at, jobs, limit=None, quiet=False, log_json=False):
     """Write DIR/report.html: one self-contained file for a design review."""
-    _draw(Path(directory), at, _jobs(jobs), report=True)
+    _draw(Path(directory), at, _jobs(jobs), report=True, quiet=quiet, log_json=log_json,
+          limit=_limit(limit))
 
 
 def _waypoints(value, option):
@@ -612,22 +742,31 @@ def _waypoints(value, option):
 
 
 @main.command()
-@config_option
-@click.option("--train", "train_points", default=None, metavar="A:B[:C...]",
-              help="Train waypoints [deg] of a straight slew (A alone: held).")
-@click.option("--elev", "elev_points", default=None, metavar="C:D[:E...]",
-              help="Elevation waypoints [deg] of a straight slew (C alone: held).")
-@click.option("--steps", type=int, default=181, show_default=True,
+@config_input(required=False)
+@click.option("--train-waypoints", "--train", "train_points", default=None, metavar="A:B[:C...]",
+              help="Train waypoints [deg] of a straight slew, colon-separated (A alone: "
+              "held). --train: the same.")
+@click.option("--elev-waypoints", "--elev", "elev_points", default=None, metavar="C:D[:E...]",
+              help="Elevation waypoints [deg] of a straight slew, colon-separated (C alone: "
+              "held). --elev: the same.")
+@click.option("--steps", type=int, default=181, show_default=True, metavar="N",
               help="Points per slew leg, both ends included.")
 @click.option("--trajectory", type=click.Path(exists=True, dir_okay=False), default=None,
+              metavar="FILE.csv",
               help="CSV with columns time_s, train_deg, elevation_deg instead of a slew.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="path.parquet",
-              show_default=True, help="Output table (.parquet or .csv).")
+              show_default=True, metavar="FILE.parquet|FILE.csv",
+              help="Output table (.parquet or .csv).")
+@overwrite_option
 @model_option
 @jobs_option
 @cache_option
-def path(config_path, train_points, elev_points, steps, trajectory, output, model, jobs):
-    """Loads along a slew, each guide following its branch and snapping at folds."""
+@quiet_option
+@log_json_option
+def path(config_path, train_points, elev_points, steps, trajectory, output, model, jobs,
+         overwrite=False, quiet=False, log_json=False):
+    """Loads along a slew, each guide following its branch and snapping at folds (CONFIG:
+    default the packaged example)."""
     import pandas as pd
 
     from .io import file_metadata, write_table
@@ -637,7 +776,8 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
     if trajectory is not None:
         if train_points is not None or elev_points is not None:
-            raise click.UsageError("give either --trajectory or --train/--elev, not both")
+            raise click.UsageError("give either --trajectory or --train-waypoints/"
+                                   "--elev-waypoints, not both")
         try:
             # as text: an error can then quote the value as written
             points = pd.read_csv(trajectory, dtype=str, keep_default_na=False)
@@ -650,25 +790,32 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
             raise click.BadParameter(str(err), param_hint="--trajectory") from None
     else:
         if train_points is None or elev_points is None:
-            raise click.UsageError("give --train and --elev waypoints, or --trajectory")
+            raise click.UsageError("give --train-waypoints and --elev-waypoints, "
+                                   "or --trajectory")
         if steps < 2:
             raise click.BadParameter(f"must be >= 2, got {steps}", param_hint="--steps")
-        legs_train = _waypoints(train_points, "--train")
-        legs_elev = _waypoints(elev_points, "--elev")
+        legs_train = _waypoints(train_points, "--train-waypoints")
+        legs_elev = _waypoints(elev_points, "--elev-waypoints")
         if len(legs_train) > 1 and len(legs_elev) > 1 and len(legs_train) != len(legs_elev):
-            raise click.BadParameter("needs as many waypoints as --train (or just one)",
-                                     param_hint="--elev")
+            raise click.BadParameter("needs as many waypoints as --train-waypoints (or just "
+                                     "one)", param_hint="--elev-waypoints")
         points = slew(legs_train, legs_elev, steps)
+    _refuse_existing(output, "--output", overwrite)
     config = _load(config_path)
     _check_model(config, model, config_path)
     _warn_outside_grid(config, "path:", points["train_deg"], points["elevation_deg"])
     from .io import check_writable
     check_writable(output, "--output")  # now, not after the solve
-    table = run_path(config, points, model=model, n_jobs=_jobs(jobs))
+    with Progress("path", parts=2, quiet=quiet, log_json=log_json) as progress:
+        table = run_path(config, points, model=model, n_jobs=_jobs(jobs),
+                         progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
     snaps = table[table["snap"]]
-    click.echo(f"{len(table)} points; snaps at {len(snaps)}; wrote {output}")
+    click.echo(f"{len(table)} points; snaps at {len(snaps)}")
+    _wrote(progress, output)
+    progress.result({"points": len(table), "snaps": len(snaps),
+                     "failed_points": int((~table["ok"]).sum()), "output": str(output)})
     columns = {"paper": "paper_total_load_N", "capstan": "tension_N"}
     shown = [m for m in ("paper", "capstan") if columns[m] in table]
     for row in snaps.to_dict("records"):
@@ -689,7 +836,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
 
 
 @main.command()
-@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@config_input(required=True)
 def validate(config_path):
     """Check a config and the reach of each guide before a long run."""
     from .reach import reach_report
@@ -715,7 +862,7 @@ def validate(config_path):
 
 
 @main.command()
-@click.argument("config_path", metavar="CONFIG", type=click.Path(dir_okay=False))
+@config_input(required=True)
 @click.option("--vary", "varies", multiple=True, required=True, metavar="FIELD=VALUES",
               help="Config field (dotted path, e.g. chain.speed) and its values, "
               "START:STOP:STEP or a comma list. Several: their Cartesian product.")
@@ -723,15 +870,17 @@ def validate(config_path):
               help="Latin hypercube of N variants over the --vary ranges instead.")
 @click.option("--seed", type=int, default=None, help="Seed of --sample (default 0).")
 @click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False),
-              default="feedload-study", show_default=True, help="Output directory.")
+              default="feedload-study", show_default=True, metavar="DIR",
+              help="Output directory.")
 @click.option("--backend", type=click.Choice(["loky", "dask"]), default=None,
               help="joblib backend: loky (local cores, default) or dask.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="dask scheduler, e.g. tcp://host:8786 (implies --backend dask); "
               "without it dask starts a LocalCluster of --jobs workers.")
-@click.option("--jobs", "-j", type=int, default=None,
-              help="Workers (default, or -1: every core this process may use, and more is "
-              "capped to it with a notice; with --scheduler every worker thread).")
+@click.option("--jobs", "-j", type=int, default=None, metavar="N",
+              help="Workers: processes, or dask workers (default or -1: every core this "
+              "process may use, more is capped to it with a notice; with --scheduler every "
+              "worker thread of the cluster). Results do not depend on it.")
 @click.option("--unit", type=click.Choice(["auto", "variant", "sweep"]), default="auto",
               show_default=True, help="Work unit: a variant, or one sweep's solver work "
               "spread over the workers; auto: variant when enough are pending.")
@@ -741,10 +890,13 @@ def validate(config_path):
 @click.option("--summary-only", is_flag=True, help="Keep only study.parquet, not the maps.")
 @click.option("--resume", is_flag=True, help="Keep finished variants, run the others.")
 @click.option("--overwrite", is_flag=True, help="Delete an earlier study in DIR first.")
-@click.option("--quiet", "-q", is_flag=True, help="No line per finished variant.")
+@click.option("--quiet", "-q", is_flag=True,
+              help="No progress bar and no line per finished variant.")
+@log_json_option
 @cache_option
 def study(config_path, varies, sample, seed, output_dir, backend, scheduler, jobs, unit,
-          train_range, elev_range, model, summary_only, resume, overwrite, quiet):
+          train_range, elev_range, model, summary_only, resume, overwrite, quiet,
+          log_json=False):
     """Run a sweep per variant of CONFIG and tabulate the envelope (DIR/study.parquet)."""
     from . import study as studies
     train = _range(train_range, "--train")
@@ -775,18 +927,26 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
         for variant in plan.invalid:
             click.echo(f"  {variant.id}  {studies.values_text(variant.values)}: "
                        f"{variant.reason}")
+    progress = Progress("study", quiet=quiet, log_json=log_json)
     try:
-        outcome = studies.run_study(
-            plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
-            scheduler=scheduler, n_jobs=jobs if scheduler else _jobs(jobs), unit=unit, summary_only=summary_only,
-            resume=resume, overwrite=overwrite, echo=None if quiet else click.echo)
+        with progress:
+            outcome = studies.run_study(
+                plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
+                scheduler=scheduler, n_jobs=jobs if scheduler else _jobs(jobs), unit=unit,
+                summary_only=summary_only, resume=resume, overwrite=overwrite,
+                echo=None if quiet or log_json else progress.echo,
+                progress=lambda done, total: progress.step("variants", done, total))
     except studies.StudyError as err:
         raise click.UsageError(str(err)) from None
     if len(outcome.table):
         click.echo(studies.format_table(plan, outcome.table))
         count = len(outcome.table)
-        click.echo(f"wrote {outcome.path}: {count} variant{'s' * (count != 1)} "
-                   f"({len(outcome.ran)} run now, {len(outcome.reused)} from an earlier run)")
+        click.echo(f"{count} variant{'s' * (count != 1)} ({len(outcome.ran)} run now, "
+                   f"{len(outcome.reused)} from an earlier run)")
+        _wrote(progress, outcome.path)
+    progress.result({"variants": len(outcome.table), "ran": list(outcome.ran),
+                     "reused": list(outcome.reused), "errors": dict(outcome.errors),
+                     "output": str(outcome.path) if outcome.path else None})
     if outcome.errors:
         click.echo(f"{len(outcome.errors)} variant{'s' * (len(outcome.errors) != 1)} raised an "
                    "error and are not in study.parquet (--resume retries them): "

@@ -38,6 +38,9 @@ def guide_angle(config, name, train_deg, elevation_deg):
 
 #: Newton starts per anchor when one direction is solved
 POINT_SEEDS = 96
+#: an energy gap to the next minimum below this [J] is a tie: two minima of equal energy
+#: (mirror images, say) whose gap is round-off, possibly below 0
+TIE_GAP_J = 1e-9
 
 
 def search_range(config, name):
@@ -152,15 +155,18 @@ def capstan_tensions(config, lower_centres, upper_centres, train_deg):
     return lower, upper
 
 
-def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
+def solve_direction(config, train_deg, elevation_deg, n_jobs=1, progress=None) -> dict:
     """Both guides' lowest minima at one firing direction: name -> (problem, solution).
 
-    Every minimum found is in ``solution.all_minima`` (lowest first).
+    Every minimum found is in ``solution.all_minima`` (lowest first). ``progress``:
+    callable(guide, stage, done, total) or None, as in :func:`feedload.sweep.run_sweep`.
     """
     from .cache import cached_branches, lookup
     probs = problems(config)
     out = {}
     for name in GUIDES:
+        report = None if progress is None else (
+            lambda stage, done, total, n=name: progress(n, stage, done, total))
         angle = guide_angle(config, name, train_deg, elevation_deg)
         # a sweep of the config's grid solved this guide already: take its answer
         grid = (config.grid.train if config.guides[name].moves_with == "train"
@@ -171,7 +177,7 @@ def solve_direction(config, train_deg, elevation_deg, n_jobs=1) -> dict:
         if found is None:
             found, index = cached_branches(
                 probs[name], [angle], seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False,
-                search_range_deg=search_range(config, name)), [0]
+                progress=report, search_range_deg=search_range(config, name)), [0]
         solution = found.solutions[index[0]]
         solution.all_minima = found.minima[index[0]]
         out[name] = (probs[name], solution)

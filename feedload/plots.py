@@ -23,6 +23,7 @@ Pictures (PNG, fixed pixel sizes, see ``SIZES``):
 from __future__ import annotations
 
 import textwrap
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import matplotlib
@@ -57,6 +58,10 @@ HATCH_CELLS = 300
 #: guide angles beyond which curves are drawn without point markers
 MARKER_LIMIT = 60
 FAILED_COLOUR = "#d62728"
+SWITCH_COLOUR = "#ff7f0e"
+LIMIT_COLOUR = "#b2182b"
+#: PNG text key of an attitude picture's curvature scale top [1/m]
+CURVATURE_KEY = "feedload curvature scale max [1/m]"
 BAD_COLOUR = "#bdbdbd"
 
 
@@ -126,11 +131,14 @@ def png_run_id(path) -> str | None:
         return None
 
 
-def _save(fig, path, run_id=None) -> Path:
+def _save(fig, path, metadata=None, run_id=None) -> Path:
     """Save ``fig`` as PNG to ``path`` atomically (temporary file, then rename), tagged
-    with the ``run_id`` of the sweep it shows."""
+    with the ``run_id`` of the sweep it shows.
+
+    ``metadata``: extra PNG text chunks (key -> str).
+    """
     path = Path(path)
-    metadata = {"Software": "feedload"}
+    metadata = {"Software": "feedload", **(metadata or {})}
     if run_id:
         metadata[RUN_ID_KEY] = run_id
     try:
@@ -192,8 +200,12 @@ def _annotate_point(ax, x, y, text, xlim, ylim, colour="black"):
 # ----------------------------------------------------------------------------- load map
 
 
-def plot_loadmap(data: SweepData, path) -> Path:
-    """``loadmap.png``: total load over train (x) and elevation (y), a panel per model."""
+def plot_loadmap(data: SweepData, path, limit=None) -> Path:
+    """``loadmap.png``: total load over train (x) and elevation (y), a panel per model.
+
+    ``limit``: a design limit of the total load [N], drawn as a contour line (a level line
+    on a map drawn as a curve).
+    """
     models = [m for m in data.models if model_load_column(m) in data.loadmap] or ["paper"]
     width, height = SIZES["loadmap"]
     fig, axes = plt.subplots(len(models), 1, figsize=(width, height * len(models)),
@@ -202,9 +214,14 @@ def plot_loadmap(data: SweepData, path) -> Path:
         train, elevation, values, ok = load_grid(data.loadmap, model_load_column(model))
         extremes = model_extremes(data, model)
         if train.size > 1 and elevation.size > 1:
-            _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes)
+            _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes,
+                        limit=limit)
         else:
             _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes)
+            if limit is not None:
+                ax.axhline(limit, color=LIMIT_COLOUR, lw=2, ls="--",
+                           label=f"design limit {limit:g} N")
+                ax.legend(fontsize=9, loc="best")
         failed = int((~ok).sum())
         title = (f"Feed load map ({model} model): {train.size} train x {elevation.size} "
                  "elevation angles" + (f", {failed} failed cells" if failed else ""))
@@ -220,7 +237,7 @@ def _extreme_point(extremes, key):
     return extreme["train_deg"], extreme["elevation_deg"], extreme["load_N"]
 
 
-def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes):
+def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, limit=None):
     below_t, above_t = _half_steps(train)
     below_e, above_e = _half_steps(elevation)
     x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
@@ -286,32 +303,130 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes):
                              label=f"failed cell ({int(failed.sum())})"))
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
+    switches = branch_switches(data)
+    handles += _draw_switches(ax, switches)
     extreme = _extreme_point(extremes, "max")
     if extreme is not None:
         t, e, load = extreme
         ax.plot([t], [e], marker="*", ms=17, mfc="#ff3b3b", mec="white", mew=1.2, ls="none",
-                zorder=7)
-        _annotate_point(ax, t, e, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°",
+                zorder=7, clip_on=False)
+        cliff = _beside_switch(switches, t, e)
+        _annotate_point(ax, t, e, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
+                        + (f"\nbeside a branch switch of the\n{cliff} guide: the load "
+                           "jumps here" if cliff else ""),
                         ax.get_xlim(), ax.get_ylim())
         handles.append(Line2D([], [], marker="*", ms=13, mfc="#ff3b3b", mec="white", ls="none",
                               label=f"maximum {load:.1f} N"))
     low = extremes.get("min")
     if low:
         ax.plot([low["train_deg"]], [low["elevation_deg"]], marker="v", ms=9, mfc="white",
-                mec="black", ls="none", zorder=7)
+                mec="black", ls="none", zorder=7, clip_on=False)   # whole even on the edge
         handles.append(Line2D([], [], marker="v", ms=8, mfc="white", mec="black", ls="none",
                               label=f"minimum {low['load_N']:.1f} N at train "
                                     f"{low['train_deg']:g}°, elev. {low['elevation_deg']:g}°"))
+    if limit is not None:
+        if finite.any() and lo < limit < hi:
+            ax.contour(train, elevation, np.ma.masked_invalid(values.T), levels=[limit],
+                       colors=LIMIT_COLOUR, linewidths=2.0, linestyles="--", zorder=6)
+        handles.append(Line2D([], [], color=LIMIT_COLOUR, lw=2, ls="--",
+                              label=f"design limit {limit:g} N "
+                                    f"({int((values > limit).sum())} cells above)"))
     if handles and len(data.models) > 1:
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1),
                   ncol=len(handles), fontsize=9, frameon=False)
     elif handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9,
-                   frameon=False)
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3),
+                   fontsize=9, frameon=False)
     ax.set_xlabel("train [deg]", fontsize=11)
     ax.set_ylabel("elevation [deg]", fontsize=11)
     ax.xaxis.set_major_locator(MaxNLocator(nbins=12, steps=[1, 2, 2.5, 3, 5, 10]))
     ax.yaxis.set_major_locator(MaxNLocator(nbins=10, steps=[1, 2, 2.5, 5, 10]))
+
+
+@dataclass
+class BranchSwitch:
+    """Where the reported (lowest) minimum of a guide changes branch between two angles."""
+
+    guide: str
+    axis: str            # 'train' or 'elevation'
+    before_deg: float    # last angle on the old branch [deg]
+    after_deg: float     # first angle on the new branch [deg]
+    from_branch: int
+    to_branch: int
+    load_jump_N: float   # load after minus load before [N]
+
+    @property
+    def at_deg(self) -> float:
+        return 0.5 * (self.before_deg + self.after_deg)
+
+
+def branch_switches(data: SweepData) -> list[BranchSwitch]:
+    """Every switch of the reported branch between neighbouring solved angles of a guide."""
+    found = []
+    for name in GUIDES:
+        frame = data.guides[name]
+        if "branch_id" not in frame:
+            continue
+        frame = frame[frame["ok"].astype(bool)].sort_values("angle_deg")
+        ids = pd.to_numeric(frame["branch_id"], errors="coerce").to_numpy(dtype=float)
+        angle = frame["angle_deg"].to_numpy(dtype=float)
+        load = pd.to_numeric(frame["load_N"], errors="coerce").to_numpy(dtype=float)
+        for i in np.flatnonzero((ids[1:] != ids[:-1]) & np.isfinite(ids[1:])
+                                & np.isfinite(ids[:-1])):
+            found.append(BranchSwitch(name, data.moves_with(name), angle[i], angle[i + 1],
+                                      int(ids[i]), int(ids[i + 1]), load[i + 1] - load[i]))
+    return found
+
+
+def _draw_switches(ax, switches, along=None) -> list:
+    """Dashed lines on the load map where a guide's reported branch switches (a jump).
+
+    ``along``: the x axis's angle name of a map drawn as a curve (None: a 2D map).
+    """
+    if along is not None:
+        switches = [replace(w, axis="train") for w in switches if w.axis == along]
+    handles = []
+    for guide in GUIDES:
+        mine = [w for w in switches if w.guide == guide]
+        for w in mine:
+            line = ax.axvline if w.axis == "train" else ax.axhline
+            line(w.at_deg, color=SWITCH_COLOUR, lw=1.4, ls=(0, (5, 3)), zorder=5)
+        # one label per group of switches closer than 4 % of the axis (they would overlap)
+        groups = []
+        for w in sorted(mine, key=lambda w: w.at_deg):
+            low, high = ax.get_xlim() if w.axis == "train" else ax.get_ylim()
+            if groups and w.at_deg - groups[-1][-1].at_deg < 0.04 * abs(high - low):
+                groups[-1].append(w)
+            else:
+                groups.append([w])
+        for group in groups if len(groups) <= 12 else []:
+            w = group[0]
+            at = float(np.mean([g.at_deg for g in group]))
+            text = ("→".join([str(w.from_branch)] + [str(g.to_branch) for g in group]) + "\n"
+                    + ", ".join(f"{g.load_jump_N:+.2f}" for g in group) + " N")
+            x, y = (at, 1.0) if w.axis == "train" else (1.0, at)
+            ax.annotate(text, (x, y),
+                        xycoords=("data", "axes fraction") if w.axis == "train"
+                        else ("axes fraction", "data"), xytext=(0, -3),
+                        textcoords="offset points", ha="center" if w.axis == "train" else "right",
+                        va="top" if w.axis == "train" else "center", fontsize=7.5,
+                        color="black", zorder=8,
+                        bbox={"boxstyle": "round,pad=0.15", "fc": "white",
+                              "ec": SWITCH_COLOUR, "alpha": 0.85})
+        if mine:
+            handles.append(Line2D([], [], color=SWITCH_COLOUR, lw=1.4, ls=(0, (5, 3)),
+                                  label=f"{guide} guide's reported branch switches "
+                                        f"({len(mine)}; load jump there)"))
+    return handles
+
+
+def _beside_switch(switches, train_deg, elevation_deg):
+    """The guide whose branch switch is next to the cell (train, elevation), or None."""
+    for w in switches:
+        at = train_deg if w.axis == "train" else elevation_deg
+        if np.isclose(at, w.before_deg) or np.isclose(at, w.after_deg):
+            return w.guide
+    return None
 
 
 def _drop_edge_labels(ax, labels, x_edges, y_edges, margin=0.03):
@@ -400,14 +515,21 @@ def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
                        edgecolor=FAILED_COLOUR, hatch="///", lw=0)
     if x.size == 1:
         ax.set_xlim(x[0] - 1, x[0] + 1)
+    switches = branch_switches(data)
+    for handle in _draw_switches(ax, switches, along="train" if along_train else "elevation"):
+        ax.plot([], [], color=handle.get_color(), ls=handle.get_linestyle(),
+                label=handle.get_label())   # into the axes legend
     extreme = _extreme_point(extremes, "max")
     if extreme is not None:
         t, e, load = extreme
         at = t if along_train else e
         ax.plot([at], [load], marker="*", ms=17, mfc="#ff3b3b", mec="black", ls="none",
-                zorder=7, label=f"maximum {load:.1f} N")
+                zorder=7, label=f"maximum {load:.1f} N", clip_on=False)
         ax.margins(y=0.25)
-        _annotate_point(ax, at, load, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°",
+        cliff = _beside_switch(switches, t, e)
+        _annotate_point(ax, at, load, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
+                        + (f"\nbeside a branch switch of the\n{cliff} guide: the load "
+                           "jumps here" if cliff else ""),
                         ax.get_xlim(), ax.get_ylim())
     ax.set_xlabel(f"{'train' if along_train else 'elevation'} [deg]", fontsize=11)
     ax.set_ylabel(_model_label(model), fontsize=11)
@@ -489,8 +611,14 @@ def plot_guide(data: SweepData, name, path) -> Path:
     load[~good], energy[~good] = np.nan, np.nan
     marker = "o" if angle.size <= MARKER_LIMIT else None
 
-    fig, (ax_load, ax_energy) = plt.subplots(2, 1, sharex=True, figsize=SIZES["guide"],
-                                             layout="constrained")
+    gap = (pd.to_numeric(frame["energy_gap_J"], errors="coerce").to_numpy(dtype=float)
+           if "energy_gap_J" in frame else np.full(angle.size, np.nan))
+    gap = np.where(good, gap, np.nan)
+    with_gap = bool(np.isfinite(gap).any())
+    fig, axes = plt.subplots(3 if with_gap else 2, 1, sharex=True, figsize=SIZES["guide"],
+                             layout="constrained",
+                             height_ratios=(3, 3, 1.4) if with_gap else (1, 1))
+    ax_load, ax_energy = axes[0], axes[1]
     branches = None
     if data.branches is not None and len(data.branches) and "guide" in data.branches:
         branches = data.branches[data.branches["guide"] == name]
@@ -499,12 +627,18 @@ def plot_guide(data: SweepData, name, path) -> Path:
     # a stalled continuation is no fold: not drawn as one (the report lists it)
     folds = [(number, f) for number, f in enumerate(data.summary.get("folds") or [], start=1)
              if f.get("guide") == name and not f.get("stalled")]
-    ranges = (data.summary.get("bistable_ranges") or {}).get(name) or []
-
-    for ax in (ax_load, ax_energy):
+    # shaded: where the guide has more minima than at its other angles (all or none: no
+    # shading, it would say nothing)
+    count = (pd.to_numeric(frame["n_minima"], errors="coerce").to_numpy(dtype=float)
+             if "n_minima" in frame else np.zeros(angle.size))
+    fewest = np.nanmin(count[good]) if good.any() else 0
+    more = good & (count > fewest)
+    ranges = [] if more.all() or not more.any() else _runs(more)
+    for ax in axes:
         for a, b in ranges:
-            half = 0.5 * (np.min(np.diff(angle)) if angle.size > 1 else 1.0)
-            ax.axvspan(a - half, b + half, color="#fdd49e", alpha=0.35, lw=0, zorder=0)
+            lo_half, hi_half = _half_steps(angle)
+            ax.axvspan(angle[a] - lo_half[a], angle[b] + hi_half[b], color="#fdd49e",
+                       alpha=0.45, lw=0, zorder=0)
     reach = ((data.summary.get("envelope") or {}).get("guides") or {}).get(name)
     reachable = None if reach is None else set(reach["reachable_branches"])
     if branches is not None:
@@ -543,26 +677,30 @@ def plot_guide(data: SweepData, name, path) -> Path:
         ax_load.plot([], [], ls="none", marker="s", mfc="none", mec=FAILED_COLOUR,
                      label=f"failed ({int((~good).sum())} angles)")
     if ranges:
+        shown = "more than one minimum" if fewest <= 1 else (
+            f"more than {int(fewest)} minima ({int(fewest)} elsewhere)")
         ax_load.plot([], [], ls="none", marker="s", ms=10, mfc="#fdd49e", mec="none",
-                     label="bistable range")
+                     label=shown)
+    if with_gap:
+        _draw_gap(axes[2], angle, gap, marker)
     model = data.model
     load_label = "load [N]" if model in ("paper", "both", "") else "load, paper model [N]"
     ax_load.set_ylabel(f"{name} guide {load_label}", fontsize=11)
     ax_energy.set_ylabel(f"{name} guide elastic energy [J]", fontsize=11)
-    ax_energy.set_xlabel(f"{axis_name} [deg]", fontsize=11)
+    axes[-1].set_xlabel(f"{axis_name} [deg]", fontsize=11)
     if angle.size == 1:
         ax_energy.set_xlim(angle[0] - 1, angle[0] + 1)
     elif angle.size:
         ax_energy.set_xlim(angle[0], angle[-1])
     legend = {}
-    for ax in (ax_load, ax_energy):
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.margins(y=0.08)
         for handle, label in zip(*ax.get_legend_handles_labels()):
             legend.setdefault(label, handle)
     if legend:
         fig.legend(legend.values(), legend.keys(), loc="outside lower center",
-                   ncol=min(len(legend), 6 if reachable is None else 4), fontsize=9,
+                   ncol=min(len(legend), 6 if len(legend) <= 12 else 4), fontsize=9,
                    frameon=False)
     fig.suptitle(f"{name.capitalize()} guide against {axis_name} "
                  f"({angle.size} angles, {int((frame['n_minima'] > 1).sum()) if 'n_minima' in frame else 0} "
@@ -570,24 +708,51 @@ def plot_guide(data: SweepData, name, path) -> Path:
     return _save(fig, path, run_id=data.run_id)
 
 
+def branch_colours(count) -> list:
+    """``count`` distinct RGBA colours, none grey (grey is the reported minimum's band).
+
+    Up to 18: tab20 without its greys, the dark shades first; more: evenly spaced turbo.
+    """
+    tab20 = plt.get_cmap("tab20").colors
+    palette = [tab20[i] for i in list(range(0, 20, 2)) + list(range(1, 20, 2))
+               if i not in (14, 15)]
+    if count <= len(palette):
+        return [mcolors.to_rgba(c) for c in palette[:count]]
+    return [tuple(c) for c in plt.get_cmap("turbo")(np.linspace(0.03, 0.97, count))]
+
+
+def _draw_gap(ax, angle, gap, marker):
+    """The energy gap from the reported minimum to the next one [J]; ties marked."""
+    from .mount import TIE_GAP_J
+    shown = np.where(gap < TIE_GAP_J, 0.0, gap)   # round-off below 0 is a tie
+    ax.plot(angle, shown, color="#555555", lw=1.3, marker=marker, ms=3,
+            label="energy gap to the next minimum")
+    tie = np.isfinite(gap) & (gap < TIE_GAP_J)
+    if tie.any():
+        ax.plot(angle[tie], np.zeros(tie.sum()), ls="none", marker="D", ms=5, mfc="#d95f02",
+                mec="none", zorder=5, clip_on=False,
+                label="tie: two minima of equal energy")
+    ax.set_ylabel("gap to next\nminimum [J]", fontsize=10)
+    ax.set_ylim(bottom=0)
+
+
 def _draw_branches(ax_load, ax_energy, branches, with_markers=False, reachable=None):
     """Every branch of minima: stable parts solid, unstable parts dashed. With ``reachable``
     (branch ids reachable from the assembly), those are drawn bold and the others faint."""
-    colours = plt.get_cmap("tab10")
     ids = sorted(branches["branch_id"].dropna().unique())
+    palette = branch_colours(len(ids))
     for k, branch_id in enumerate(ids):
         rows = branches[branches["branch_id"] == branch_id].sort_values("angle_deg")
         a = rows["angle_deg"].to_numpy(dtype=float)
         stable = (rows["stable"].to_numpy(dtype=bool) if "stable" in rows
                   else np.ones(a.size, dtype=bool))
-        colour = colours(k % 10)
-        label = f"branch {int(branch_id)}" if k < 10 else None
+        colour = palette[k]
+        label = f"branch {int(branch_id)}"
         style = {"lw": 1.3}
         if reachable is not None:
             on = int(branch_id) in reachable
             style = {"lw": 2.4, "alpha": 1.0} if on else {"lw": 0.9, "alpha": 0.45}
-            if label is not None:
-                label += " (reachable)" if on else " (unreachable)"
+            label += " (reachable)" if on else " (unreachable)"
         for ax, column in ((ax_load, "load_N"), (ax_energy, "energy_J")):
             if column not in rows:
                 continue
@@ -709,7 +874,7 @@ def piece_curvature(centres) -> np.ndarray:
 
 
 def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
-                  run_id=None) -> Path:
+                  run_id=None, curvature_max=None) -> Path:
     """3D picture of both guides at one firing direction, in the ship frame.
 
     Parameters
@@ -720,27 +885,30 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     path : output PNG
     loads : dict or None  guide name -> load [N] (and 'total'), shown in the title
     run_id : str or None  Run id of the sweep drawn from (kept in the PNG)
+    curvature_max : float or None  Top of the curvature colour scale [1/m], shared by the
+        pictures shown together; None: this picture's largest curvature
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     fig = plt.figure(figsize=SIZES["attitude"], layout="constrained")
-    grid = fig.add_gridspec(2, 2, width_ratios=(2.4, 1.0), height_ratios=(1.0, 1.0))
-    ax = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)
+    grid = fig.add_gridspec(1, 2, width_ratios=(2.6, 1.0))
+    ax = fig.add_subplot(grid[0, 0], projection="3d", computed_zorder=False)
     key = fig.add_subplot(grid[0, 1])
     key.set_axis_off()
-    bar = fig.add_subplot(grid[1, 1])
     drawn = {}
     for name in GUIDES:
         if shapes.get(name) is not None and len(shapes[name]):
             drawn[name] = ship_frame_shape(config, name, shapes[name], train_deg)
     curvature = {name: piece_curvature(c) for name, (c, _, _) in drawn.items()}
-    top = max([float(k.max()) for k in curvature.values() if k.size] + [1e-9])
+    top = max([float(k.max()) for k in curvature.values() if k.size] + [1e-9]
+              + ([curvature_max] if curvature_max else []))
     norm = mcolors.Normalize(0.0, top)
     cmap = plt.get_cmap("plasma")
     points = [c for c, _, _ in drawn.values()]
     span_points = np.vstack(points) if points else np.zeros((1, 3))
     size = float(np.ptp(span_points, axis=0).max()) or 1.0
     triad = 0.07 * size
-    guide_style = {"lower": ("#1f77b4", "o"), "upper": ("#2ca02c", "s")}
+    # pieces are drawn as short thick bars: square markers in the legend, as on screen
+    guide_style = {"lower": ("#1f77b4", "s"), "upper": ("#2ca02c", "s")}
 
     train_axis = config.mount.train_axis
     handles, labels = [], []
@@ -755,8 +923,9 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
                                              linewidths=6, capstyle="butt", zorder=2))
         ax.scatter(*centres.T, s=9, c="white", edgecolors=colour, linewidths=0.8,
                    marker=marker, depthshade=False, zorder=5)
-        handles.append(Line2D([], [], color=colour, marker=marker, mfc="white", mec=colour,
-                              ms=5, label=f"{name} guide: {len(centres)} piece centres"))
+        handles.append(Line2D([], [], color=colour, marker=marker, ms=9, mew=1.5, mec=colour,
+                              mfc=cmap(0.45), label=f"{name} guide: {len(centres)} pieces "
+                              "(fill: curvature)"))
         labels.append((centres[len(centres) // 2], f"{name} guide",
                        {"color": colour, "fontsize": 10, "fontweight": "bold"}))
         ends[name] = (centres[0], centres[-1])
@@ -816,10 +985,12 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     key.legend(handles=handles, loc="upper left", fontsize=9, frameon=False,
                borderaxespad=0.0)
     mappable = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-    bar.set_box_aspect(14)
-    bar.set_anchor("W")
+    # the bar right beside the 3D frame, under the legend (not in a far grid cell)
+    bar = key.inset_axes([0.04, 0.22, 0.06, 0.42])
     colorbar = fig.colorbar(mappable, cax=bar)
-    colorbar.set_label("piece curvature 1/r [1/m]", fontsize=10)
+    colorbar.set_label("piece curvature 1/r [1/m]"
+                       + ("\n(one scale for all pictures of this run)" if curvature_max
+                          else ""), fontsize=10)
     title = f"Guide attitudes at train {train_deg:g}°, elevation {elevation_deg:g}° (ship frame)"
     if loads:
         parts = [f"{name} {loads[name]:.1f} N" for name in GUIDES
@@ -838,7 +1009,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
                                           f"{reasons.get(name) or 'no solution at this angle'}",
                                           80)
     fig.suptitle(title, fontsize=12)
-    return _save(fig, path, run_id=run_id)
+    return _save(fig, path, {CURVATURE_KEY: f"{top:.12g}"}, run_id=run_id)
 
 
 def _screen_labels(ax, labels, train_axis):
@@ -867,7 +1038,7 @@ def _equal_axes(ax, points):
     ax.set_xlim(centre[0] - spans[0] / 2, centre[0] + spans[0] / 2)
     ax.set_ylim(centre[1] - spans[1] / 2, centre[1] + spans[1] / 2)
     ax.set_zlim(centre[2] - spans[2] / 2, centre[2] + spans[2] / 2)
-    ax.set_box_aspect(tuple(spans), zoom=1.15)
+    ax.set_box_aspect(tuple(spans), zoom=1.0)   # > 1 cuts the box at extreme attitudes
 
 
 def attitude_name(train_deg, elevation_deg) -> str:
@@ -918,13 +1089,8 @@ def plot_point(config, train_deg, elevation_deg, solved, result, path) -> Path:
                          loads=result_loads(result))
 
 
-def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1,
-                           notes=None) -> Path:
-    """Attitude picture of one direction of a sweep (solved afresh if not in its tables).
-
-    ``notes``: a list that receives (train, elevation [deg], guide, reason) per guide that
-    failed there.
-    """
+def attitude_of_sweep(data: SweepData, train_deg, elevation_deg, n_jobs=1):
+    """(shapes, loads) of one direction of a sweep (solved afresh if not in its tables)."""
     config = data.config
     if config is None:
         raise ValueError(f"{data.directory}: the Parquet metadata holds no readable config")
@@ -940,13 +1106,40 @@ def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jo
             result = evaluate_direction(config, train_deg, elevation_deg,
                                         model=data.metadata.get("load_model"), solved=solved)
             loads = result_loads(result)
-    if notes is not None:
-        for name in GUIDES:
-            if shapes.get(name) is None:
-                reason = (loads.get("failed") or {}).get(name) or "no solution at this angle"
-                notes.append((float(train_deg), float(elevation_deg), name, reason))
-    return plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=loads,
-                         run_id=data.run_id)
+    return shapes, loads
+
+
+def _note_failures(notes, train_deg, elevation_deg, shapes, loads):
+    """Append (train, elevation [deg], guide, reason) to ``notes`` per guide not drawn."""
+    if notes is None:
+        return
+    for name in GUIDES:
+        if shapes.get(name) is None:
+            reason = (loads.get("failed") or {}).get(name) or "no solution at this angle"
+            notes.append((float(train_deg), float(elevation_deg), name, reason))
+
+
+def shapes_curvature_max(config, shapes, train_deg) -> float:
+    """Largest piece curvature [1/m] of both guides' shapes (0 when none is drawn)."""
+    tops = [0.0]
+    for name in GUIDES:
+        if shapes.get(name) is not None and len(shapes[name]):
+            centres, _, _ = ship_frame_shape(config, name, shapes[name], train_deg)
+            tops.append(float(piece_curvature(centres).max()))
+    return max(tops)
+
+
+def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1,
+                           curvature_max=None, notes=None) -> Path:
+    """Attitude picture of one direction of a sweep (solved afresh if not in its tables).
+
+    ``notes``: a list that receives (train, elevation [deg], guide, reason) per guide that
+    failed there.
+    """
+    shapes, loads = attitude_of_sweep(data, train_deg, elevation_deg, n_jobs=n_jobs)
+    _note_failures(notes, train_deg, elevation_deg, shapes, loads)
+    return plot_attitude(data.config, train_deg, elevation_deg, shapes, path, loads=loads,
+                         curvature_max=curvature_max, run_id=data.run_id)
 
 
 # ----------------------------------------------------------------------------- all
@@ -957,8 +1150,11 @@ def guide_plot_name(data: SweepData, name) -> str:
 
 
 def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
-               notes=None) -> list[Path]:
+               notes=None, progress=None, limit=None) -> list[Path]:
     """Draw every picture of the sweep in ``directory`` into ``directory/plots/``.
+
+    The attitude pictures share one curvature colour scale: the largest curvature over all
+    of them.
 
     Parameters
     ----------
@@ -967,6 +1163,8 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
     n_jobs : int  Threads for a direction that must be solved afresh
     notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
         failed in an attitude picture
+    progress : callable(stage, done, total) or None  Called as each picture is drawn
+    limit : float or None  Design limit of the total load [N], drawn on the load map
 
     Returns
     -------
@@ -974,11 +1172,6 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
     """
     data = data or read_sweep(directory)
     out = Path(directory) / "plots"
-    written = [plot_loadmap(data, out / "loadmap.png")]
-    for name in GUIDES:
-        written.append(plot_guide(data, name, out / guide_plot_name(data, name)))
-    if "envelope_excess_N" in data.loadmap:
-        written.append(plot_envelope(data, out / "envelope.png"))
     directions = []
     extreme = max_direction(data)
     if extreme is not None:
@@ -986,9 +1179,35 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
     for train_deg, elevation_deg in at:
         if (train_deg, elevation_deg) not in directions:
             directions.append((float(train_deg), float(elevation_deg)))
-    if data.config is not None:
-        for train_deg, elevation_deg in directions:
-            written.append(plot_attitude_of_sweep(data, train_deg, elevation_deg,
-                                                  out / attitude_name(train_deg, elevation_deg),
-                                                  n_jobs=n_jobs, notes=notes))
+    if data.config is None:
+        directions = []
+    with_envelope = "envelope_excess_N" in data.loadmap
+    total = 1 + len(GUIDES) + int(with_envelope) + 2 * len(directions)
+    done = [0]
+
+    def drew(stage):
+        done[0] += 1
+        if progress is not None:
+            progress(stage, done[0], total)
+
+    written = [plot_loadmap(data, out / "loadmap.png", limit=limit)]
+    drew("load map")
+    for name in GUIDES:
+        written.append(plot_guide(data, name, out / guide_plot_name(data, name)))
+        drew(f"{name} guide picture")
+    if with_envelope:
+        written.append(plot_envelope(data, out / "envelope.png"))
+        drew("envelope")
+    attitudes = []
+    for train_deg, elevation_deg in directions:
+        attitudes.append(attitude_of_sweep(data, train_deg, elevation_deg, n_jobs=n_jobs))
+        drew("attitudes")
+    top = max([shapes_curvature_max(data.config, shapes, t)
+               for (t, _), (shapes, _) in zip(directions, attitudes)] + [0.0])
+    for (train_deg, elevation_deg), (shapes, loads) in zip(directions, attitudes):
+        _note_failures(notes, train_deg, elevation_deg, shapes, loads)
+        written.append(plot_attitude(data.config, train_deg, elevation_deg, shapes,
+                                     out / attitude_name(train_deg, elevation_deg),
+                                     loads=loads, curvature_max=top, run_id=data.run_id))
+        drew("attitude pictures")
     return written

@@ -21,6 +21,7 @@ from . import __version__
 from .io import write_text
 from .loadmap import MODEL_LABELS
 from .plots import (
+    CURVATURE_KEY,
     GUIDES,
     attitude_name,
     guide_plot_name,
@@ -134,7 +135,9 @@ def _summary_rows(data) -> list[tuple[str, str]]:
         return (f"{values[0]:g} .. {values[-1]:g} deg, step {np.min(np.diff(values)):g} deg "
                 f"({values.size} angles)")
 
-    rows = [("load model", _e(data.model or "?")),
+    rows = [("config", _e(summary.get("config", "(not recorded: a sweep of an older "
+                                                "feedload)"))),
+            ("load model", _e(data.model or "?")),
             ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),
             ("train", axis_text(train)), ("elevation", axis_text(elevation))]
     solves = summary.get("attitude_solves")
@@ -191,6 +194,40 @@ def _summary_rows(data) -> list[tuple[str, str]]:
             text += f"; {stalled} continuation{'s' * (stalled != 1)} stalled (not folds)"
         rows.append(("folds", text))
     return rows
+
+
+#: cells above the design limit listed in full in the report (all are counted)
+LIMIT_ROWS = 50
+
+
+def _limit_section(data, limit) -> str:
+    """Pass or fail against the design limit [N], with the cells that exceed it."""
+    if limit is None:
+        return ""
+    loadmap = data.loadmap
+    ok = loadmap["ok"].astype(bool)
+    load = pd.to_numeric(loadmap["total_load_N"], errors="coerce")
+    above = loadmap[ok & (load > limit)].assign(limit_load=load).sort_values("limit_load",
+                                                                        ascending=False)
+    unknown = int((~ok).sum())
+    if len(above):
+        verdict = (f"<span class='bad'>FAIL</span>: {len(above)} of {len(loadmap)} cells "
+                   f"exceed {limit:g} N (largest {above['limit_load'].iloc[0]:.4f} N)")
+    elif unknown:
+        verdict = (f"<span class='bad'>NOT SHOWN</span>: no solved cell exceeds {limit:g} N, "
+                   f"but {unknown} cells failed and have no load")
+    else:
+        verdict = (f"<span class='good'>PASS</span>: every one of the {len(loadmap)} cells "
+                   f"is at most {limit:g} N (largest {load.max():.4f} N)")
+    rows = "".join(f"<tr><td>{r.train_deg:g}</td><td>{r.elevation_deg:g}</td>"
+                   f"<td>{r.limit_load:.4f}</td><td>{r.limit_load - limit:+.4f}</td></tr>"
+                   for r in above.head(LIMIT_ROWS).itertuples())
+    table = ("" if not len(above) else
+             "<div class='scroll'><table><tr><th>train [deg]</th><th>elevation [deg]</th>"
+             f"<th>total load [N]</th><th>over the limit [N]</th></tr>{rows}</table></div>"
+             + (f"<p class='note'>The {LIMIT_ROWS} largest of {len(above)} shown; "
+                "loadmap.parquet holds them all.</p>" if len(above) > LIMIT_ROWS else ""))
+    return (f"<h2>Design limit {limit:g} N</h2><p>{verdict}.</p>{table}")
 
 
 def _folds_table(folds) -> str:
@@ -322,8 +359,12 @@ def _guide_table(data, name) -> str:
                    for c, label, _ in columns)
     records = frame.to_dict("records")
     body = []
+    from .mount import TIE_GAP_J
     for i in shown:
-        record = records[i]
+        record = dict(records[i])
+        gap = record.get("energy_gap_J")
+        if gap is not None and np.isfinite(gap) and gap < TIE_GAP_J:
+            record["energy_gap_J"] = "0 (tie)"   # two minima of equal energy, round-off
         css = "failed" if not ok[i] else ("extreme" if i in extremes else "")
         cells = "".join(
             f"<td class='{'text' if c == 'message' else ''}'>{_cell(record.get(c), spec)}</td>"
@@ -379,7 +420,7 @@ def _figures(data, directory) -> str:
     return "".join(parts) or "<p>No pictures.</p>"
 
 
-def render_report(directory, data=None) -> str:
+def render_report(directory, data=None, limit=None) -> str:
     """The report of the sweep in ``directory`` as HTML text (pictures must exist)."""
     data = data or read_sweep(directory)
     directory = Path(directory)
@@ -404,6 +445,7 @@ def render_report(directory, data=None) -> str:
 {_e(__version__)}.</p>
 <h2>Summary</h2>
 <table class="summary">{summary_rows}</table>
+{_limit_section(data, limit)}
 {_failed_list(data.summary)}
 {_folds_table(data.summary.get("folds"))}
 {_envelope_section(data.summary.get("envelope"))}
@@ -419,7 +461,32 @@ def render_report(directory, data=None) -> str:
 """
 
 
-def write_report(directory, at=(), n_jobs=1, notes=None) -> Path:
+def attitude_scale(path):
+    """The curvature scale top [1/m] an attitude PNG was drawn with (None: not recorded)."""
+    from PIL import Image
+    with Image.open(path) as image:
+        value = image.info.get(CURVATURE_KEY)
+    return None if value is None else float(value)
+
+
+def _attitude_scales(directory, data):
+    """Scales and (train, elevation) [deg] of the attitude pictures the report would show."""
+    plots = Path(directory) / "plots"
+    scales, directions = [], []
+    for path in sorted(plots.glob("attitude_T*_E*.png")):
+        if not _drawn_from(path, data):
+            continue
+        try:
+            train, elevation = path.stem[len("attitude_T"):].split("_E")
+            directions.append((float(train), float(elevation)))
+        except ValueError:
+            continue
+        scales.append(attitude_scale(path))
+    return scales, directions
+
+
+def write_report(directory, at=(), n_jobs=1, limit=None, progress=None,
+                 notes=None) -> list[Path]:
     """Write ``directory/report.html``, drawing the pictures first when missing or stale.
 
     Parameters
@@ -427,13 +494,26 @@ def write_report(directory, at=(), n_jobs=1, notes=None) -> Path:
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
     n_jobs : int  Threads for a direction that must be solved afresh
+    limit : float or None  Design limit of the total load [N]: pass or fail, and the cells
+        above it
+    progress : callable(stage, done, total) or None  Called as each picture is drawn
     notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
         failed in an attitude picture
+
+    Returns
+    -------
+    list of Path: the pictures drawn (none when they were fresh) and report.html
     """
     directory = Path(directory)
     data = read_sweep(directory)
     at = list(at)
-    if at or not _fresh_plots(directory, data):
-        make_plots(directory, at=at, n_jobs=n_jobs, data=data, notes=notes)
-    text = render_report(directory, data=data)
-    return write_text(text, directory / "report.html")
+    written = []
+    scales, directions = _attitude_scales(directory, data)
+    if len(set(scales)) > 1 or None in scales:
+        # pictures of several plot runs: redraw them all on one curvature scale
+        at += [d for d in directions if d not in at]
+    if at or limit is not None or not _fresh_plots(directory, data):
+        written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, progress=progress,
+                             limit=limit, notes=notes)
+    text = render_report(directory, data=data, limit=limit)
+    return written + [write_text(text, directory / "report.html")]
