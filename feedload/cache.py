@@ -181,6 +181,7 @@ def branches_to_arrays(branches: GuideBranches, n_joints: int) -> dict[str, np.n
     out["fold_joints_before"] = np.array([f.joints_before for f in folds],
                                          dtype=float).reshape(F, n_joints, 4)
     out["fold_has_after"] = np.array([f.joints_after is not None for f in folds], dtype=bool)
+    out["fold_stalled"] = np.array([f.stalled for f in folds], dtype=bool)
     out["fold_joints_after"] = np.array(
         [np.zeros((n_joints, 4)) if f.joints_after is None else f.joints_after for f in folds],
         dtype=float).reshape(F, n_joints, 4)
@@ -239,7 +240,7 @@ def branches_from_arrays(arrays) -> GuideBranches:
                   joints_before=a["fold_joints_before"][i].copy(),
                   joints_after=(a["fold_joints_after"][i].copy() if a["fold_has_after"][i]
                                 else None),
-                  message=str(a["fold_message"][i]))
+                  message=str(a["fold_message"][i]), stalled=bool(a["fold_stalled"][i]))
              for i in range(a["fold_angle_deg"].shape[0])]
     return GuideBranches(solutions=solutions, minima=minima, folds=folds)
 

@@ -472,7 +472,7 @@ def plot_envelope(data: SweepData, path) -> Path:
                  f"{assembly.get('elevation_deg', 0):g}°"
                  + (f"; above the lowest branch at {cells} cells" if cells is not None else ""),
                  fontsize=12)
-    return _save(fig, path)
+    return _save(fig, path, run_id=data.run_id)
 
 
 # ----------------------------------------------------------------------------- guides

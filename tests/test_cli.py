@@ -284,7 +284,8 @@ def test_sweep_refuses_to_overwrite_without_the_flag(sweep_dir):
     assert result.exit_code == 0, result.output
 
 
-def test_sweep_results_do_not_depend_on_jobs(tmp_path):
+def test_sweep_results_do_not_depend_on_jobs(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     maps = []
     for jobs in (1, 2):
         out = tmp_path / f"jobs{jobs}"

@@ -387,6 +387,8 @@ def test_envelope_is_jobs_invariant_and_survives_resume(tmp_path, monkeypatch):
     # checkpoint's (a resumed sweep equals an uninterrupted one), applied to the envelope's
     # columns, its summary entries and the witness file. The interruption is simulated in
     # process: the upper guide's solve dies after the lower guide's checkpoint is written.
+    # The solve cache is off: every run here must solve for itself.
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")
     (tmp_path / "strip.yaml").write_text(STRIP_TEXT, encoding="utf-8")
     outputs = {}
     for jobs in ("1", "2"):
@@ -414,7 +416,7 @@ def test_envelope_is_jobs_invariant_and_survives_resume(tmp_path, monkeypatch):
     killed = tmp_path / "killed"
     monkeypatch.setattr(sweep_module, "solve_branches", dies_on_upper)
     _sweep(killed, "-j", "2")
-    assert (killed / ".feedload-checkpoint" / "lower.pkl").exists()
+    assert (killed / ".feedload-checkpoint" / "lower.npz").exists()
     assert not (killed / "loadmap.parquet").exists()
     monkeypatch.setattr(sweep_module, "solve_branches", real)
     result = _sweep(killed, "-j", "2", "--resume")

@@ -421,6 +421,7 @@ def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references
 
 
 def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # what is counted is the checkpoint's reuse
     from feedload.config import parse_range
     config = parse_config(example_config_path().read_text())
     grid = {"train": parse_range("-10:10:10", "--train"),

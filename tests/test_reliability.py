@@ -833,6 +833,7 @@ def _same_outputs(a, b):
 
 
 def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     killed = tmp_path / "killed"
     process = subprocess.Popen(
         [sys.executable, "-m", "feedload", "sweep", EXAMPLE_PATH, "-o", str(killed),
@@ -886,7 +887,8 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
     _same_outputs(killed, reference)
 
 
-def test_sweeps_with_one_and_two_jobs_write_identical_bytes(tmp_path):
+def test_sweeps_with_one_and_two_jobs_write_identical_bytes(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     outputs = []
     for jobs in (1, 2):
         out = tmp_path / f"jobs{jobs}"

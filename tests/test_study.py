@@ -155,8 +155,9 @@ def test_study_parquet_metadata_names_the_plan(study_2x3, base):
         p.name for p in variant_dirs(out))
 
 
-def test_unit_sweep_and_job_count_give_identical_rows(base, study_2x3, tmp_path):
+def test_unit_sweep_and_job_count_give_identical_rows(base, study_2x3, tmp_path, monkeypatch):
     """One sweep at a time with its solver work on 2 threads, and one job: same values."""
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     out, _ = study_2x3
     reference = without_wall_time(out / "study.parquet")
     for extra in (["--unit", "sweep", "--jobs", 2], ["--jobs", 1]):
@@ -166,7 +167,8 @@ def test_unit_sweep_and_job_count_give_identical_rows(base, study_2x3, tmp_path)
         assert not list((target / "variants" / reference["variant_id"][0]).glob("*.parquet"))
 
 
-def test_dask_local_cluster_gives_identical_study(base, study_2x3, tmp_path):
+def test_dask_local_cluster_gives_identical_study(base, study_2x3, tmp_path, monkeypatch):
+    monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     distributed = pytest.importorskip("distributed")
     out, _ = study_2x3
     reference = without_wall_time(out / "study.parquet")
