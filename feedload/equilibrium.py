@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from joblib import Parallel, delayed
 
-from . import shooting
+from . import resolution, shooting
 
 # two minima are the same when no joint coordinate differs by more than this [rad] or [m]
 SAME_MINIMUM_TOL = 1e-6
@@ -128,6 +128,14 @@ class GuideSolution:
     active_limits : list of (joint, coordinate, reaction)  Joint limits in contact;
         reaction in [N m] or [N]
     branch_id : int or None  Branch of minima (connected by continuation) it belongs to
+    search_support : int  Basin count: independent starts that reached this minimum's
+        branch (direct multi-start starts at every anchor, plus coarse-twin starts whose
+        minimum continuation in resolution carried onto it); 0 when only a fold landing
+        or a bounded last-resort solve found it
+    search_agree : bool or None  Both the direct and the coarse-twin searches reached the
+        branch (None: the guide is too coarse for a twin, only the direct search ran)
+    search_weak : bool  Weakly supported: ``search_support < WEAK_SUPPORT`` or the direct
+        and coarse searches disagree (:data:`WEAK_SUPPORT`)
     all_minima : list of GuideSolution  When filled in: every minimum found at this angle
     """
 
@@ -148,6 +156,9 @@ class GuideSolution:
     minima_J: list = field(default_factory=list)
     active_limits: list = field(default_factory=list)
     branch_id: int | None = None
+    search_support: int = 0
+    search_agree: bool | None = None
+    search_weak: bool = True
     all_minima: list = field(default_factory=list, repr=False)
 
     @property
@@ -190,7 +201,11 @@ def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
 
 
 def _anchor_search(problem, angle, seeds, max_iterations):
-    """Distinct stable minima at one angle from all ``seeds``: list of (E, lam, q, cert, its)."""
+    """Distinct stable minima at one angle from all ``seeds``.
+
+    Returns a list of (item, starts): item = (E, lam, q, cert, its), lowest E first, and
+    how many of the starts converged to it.
+    """
     target_R, target_r = problem.targets([angle])
     count = seeds.shape[0]
     lam = np.empty_like(seeds)
@@ -202,18 +217,66 @@ def _anchor_search(problem, angle, seeds, max_iterations):
                           problem.stiffness, problem.lower, problem.upper, problem.piece_length,
                           problem.length, max_iterations, lam, q, status, iterations)
     # certify each distinct equilibrium once: many starts reach the same one
-    unique = []
+    unique, hits = [], []
     for b in np.flatnonzero(status == shooting.CONVERGED):
-        if not any(np.abs(q[b] - q[u]).max() <= SAME_MINIMUM_TOL for u in unique):
+        for k, u in enumerate(unique):
+            if np.abs(q[b] - q[u]).max() <= SAME_MINIMUM_TOL:
+                hits[k] += 1
+                break
+        else:
             unique.append(b)
+            hits.append(1)
     unique = np.array(unique, dtype=np.int64)
     cert = np.empty((unique.size, 8))
     shooting.certify_batch(q[unique], lam[unique], index[unique], problem.start_R,
                            problem.start_r, target_R, target_r, problem.stiffness,
                            problem.lower, problem.upper, problem.piece_length, cert)
-    found = [(cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b]))
-             for k, b in enumerate(unique) if cert[k, 4] > 0.5 and cert[k, 6] > 0.5]
-    return _distinct(found)
+    found = [((cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b])),
+              hits[k]) for k, b in enumerate(unique) if cert[k, 4] > 0.5 and cert[k, 6] > 0.5]
+    found.sort(key=lambda pair: pair[0][0])
+    return found
+
+
+def _certified_item(problem, angle, lam, q, iterations):
+    """(E, lam, q, cert, its) when (lam, q) is a certified minimum at ``angle``, else None."""
+    target_R, target_r = problem.targets([angle])
+    cert = np.empty(8)
+    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
+                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
+                         cert)
+    if cert[4] > 0.5 and cert[6] > 0.5 and cert[1] <= 1e-9 and cert[2] <= 1e-9:
+        return (cert[0], lam, q, cert, int(iterations))
+    return None
+
+
+def _anchor_minima(problem, angle, seeds, coarse_seeds):
+    """Union of the direct multi-start and the coarse-twin searches at one anchor.
+
+    Returns a list of (item, direct starts, coarse starts), lowest energy first: for each
+    distinct minimum, how many direct starts reached it and how many coarse-twin starts
+    reached a twin minimum that continuation in resolution carried to it.
+    """
+    merged = [[item, hits, 0] for item, hits in _anchor_search(problem, angle, seeds, 40)]
+
+    def add(item, direct, coarse):
+        for entry in merged:
+            if np.abs(item[2] - entry[0][2]).max() <= SAME_MINIMUM_TOL:
+                entry[1] += direct
+                entry[2] += coarse
+                return
+        merged.append([item, direct, coarse])
+
+    for n_joints in resolution.twin_joint_counts(problem):
+        twin = resolution.coarse_twin(problem, n_joints)
+        for twin_item, hits in _anchor_search(twin, angle, wrench_seeds(twin, coarse_seeds), 40):
+            carried = resolution.carry(problem, n_joints, angle, twin_item[1])
+            if carried is None:
+                continue
+            item = _certified_item(problem, angle, *carried)
+            if item is not None:
+                add(item, 0, hits)
+    merged.sort(key=lambda entry: entry[0][0])
+    return [tuple(entry) for entry in merged]
 
 
 def _distinct(found):
@@ -351,6 +414,10 @@ class GuideBranches:
         return ranges
 
 
+#: a lowest minimum reached by fewer independent starts than this, or by only one of the
+#: direct and coarse-twin searches, is reported as weakly supported (search_weak)
+WEAK_SUPPORT = 3
+
 #: half-width [deg] of the range searched around a narrow request (see solve_branches)
 DEFAULT_SEARCH_HALF_WIDTH_DEG = 180.0
 
@@ -407,10 +474,20 @@ def solve_guide(problem: GuideProblem, angles_deg, **options) -> list[GuideSolut
     return solve_branches(problem, angles_deg, folds=False, **options).solutions
 
 
+def _set_support(solution, counts, coarse_searched):
+    """Fill in how well the search supports ``solution`` (see :data:`WEAK_SUPPORT`)."""
+    direct, coarse = counts
+    solution.search_support = int(direct + coarse)
+    solution.search_agree = bool(direct > 0 and coarse > 0) if coarse_searched else None
+    solution.search_weak = bool(solution.search_support < WEAK_SUPPORT
+                                or solution.search_agree is False)
+
+
 def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                    anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
                    n_jobs: int = 1, progress=None, folds: bool = True,
-                   search_range_deg=None) -> GuideBranches:
+                   search_range_deg=None,
+                   coarse_seeds: int = resolution.COARSE_SEEDS) -> GuideBranches:
     """Every minimum a guide has at each angle, its branches and folds, and the lowest.
 
     Parameters
@@ -438,6 +515,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         range (minima found anywhere in it are followed to the angle). None: the requested
         range, widened to DEFAULT_SEARCH_HALF_WIDTH_DEG either side of its centre when it is
         narrower than that.
+    coarse_seeds : int
+        Newton starts per anchor on each coarse twin (:mod:`feedload.resolution`).
 
     Returns
     -------
@@ -465,13 +544,18 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     def reporter(stage):
         return None if progress is None else (lambda done, total: progress(stage, done, total))
 
-    anchor_minima = _run([(lambda a=a: _anchor_search(problem, grid[a], start_wrenches, 40))
-                          for a in anchor_index], n_jobs, reporter("multi-start"))
+    searched = _run([(lambda a=a: _anchor_minima(problem, grid[a], start_wrenches,
+                                                 coarse_seeds)) for a in anchor_index],
+                    n_jobs, reporter("multi-start"))
+    anchor_minima = [[entry[0] for entry in found] for found in searched]
+    support = {}   # anchor node -> (direct starts, coarse-twin starts) that reached it
     # walks: (from grid index, to grid index, start item); anchor minima go both ways
     pending = []
-    for position, (a, minima) in enumerate(zip(anchor_index, anchor_minima)):
-        for item in minima:
-            nodes.node(a, item)
+    for position, (a, found) in enumerate(zip(anchor_index, searched)):
+        for item, direct, coarse in found:
+            key = nodes.node(a, item)
+            old_direct, old_coarse = support.get(key, (0, 0))
+            support[key] = (old_direct + direct, old_coarse + coarse)
             if position > 0:
                 pending.append((a, anchor_index[position - 1], item))
             if position < len(anchor_index) - 1:
@@ -530,6 +614,11 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         run_walks(new_walks, False)
 
     branch_of = nodes.branch_ids()
+    branch_support = {}
+    for key, (direct, coarse) in support.items():
+        old_direct, old_coarse = branch_support.get(branch_of[key], (0, 0))
+        branch_support[branch_of[key]] = (old_direct + direct, old_coarse + coarse)
+    coarse_searched = bool(resolution.twin_joint_counts(problem))
     lookup = {value: i for i, value in enumerate(grid_deg)}
     solutions, all_minima = [], []
     # every minimum at every requested angle gets its full certificate, in parallel chunks
@@ -548,6 +637,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     for position, angle in enumerate(requested):
         minima = _tie_break(problem, [m for m in certified[position] if m.success])
         _summarise_minima(minima)
+        for m in minima:
+            _set_support(m, branch_support.get(m.branch_id, (0, 0)), coarse_searched)
         all_minima.append(minima)
         if angle in refused:
             minima = []

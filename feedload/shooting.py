@@ -115,17 +115,60 @@ def _cross(a, b, out):
 
 
 @njit(cache=True, nogil=True)
-def _clip(value, lo, hi):
-    if value < lo:
-        return lo, True
-    if value > hi:
-        return hi, True
-    return value, False
+def _softplus(u, width):
+    """width * log(1 + exp(u / width)), without overflow."""
+    if u > 0.0:
+        return u + width * np.log1p(np.exp(-u / width))
+    return width * np.log1p(np.exp(u / width))
+
+
+@njit(cache=True, nogil=True)
+def _sigmoid(u):
+    if u >= 0.0:
+        return 1.0 / (1.0 + np.exp(-u))
+    e = np.exp(u)
+    return e / (1.0 + e)
+
+
+@njit(cache=True, nogil=True)
+def _clip(value, lo, hi, softness):
+    """Spring law clipped to [lo, hi]: (coordinate, d coordinate / d value).
+
+    ``softness`` 0 is the hard stop (slope 0 or 1). A positive ``softness`` rounds each
+    stop over a width ``softness * (hi - lo)`` (or ``softness * |bound|`` when one side is
+    free) with a softplus: the law of a smooth, convex stop energy whose coordinate stays
+    strictly inside [lo, hi] and tends to the hard law as ``softness`` goes to 0.
+    """
+    lo_ok = np.isfinite(lo)
+    hi_ok = np.isfinite(hi)
+    if softness <= 0.0 or not (lo_ok or hi_ok):
+        if value < lo:
+            return lo, 0.0
+        if value > hi:
+            return hi, 0.0
+        return value, 1.0
+    if lo_ok and hi_ok:
+        width = softness * (hi - lo)
+        return (lo + _softplus(value - lo, width) - _softplus(value - hi, width),
+                _sigmoid((value - lo) / width) - _sigmoid((value - hi) / width))
+    if lo_ok:
+        width = softness * max(abs(lo), 1e-12)
+        return lo + _softplus(value - lo, width), _sigmoid((value - lo) / width)
+    width = softness * max(abs(hi), 1e-12)
+    return hi - _softplus(hi - value, width), _sigmoid((hi - value) / width)
 
 
 @njit(cache=True, nogil=True)
 def march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
           piece_length, q, residual, jacobian, with_jacobian):
+    """:func:`march_soft` with hard stops."""
+    march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+               piece_length, q, residual, jacobian, with_jacobian, 0.0)
+
+
+@njit(cache=True, nogil=True)
+def march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+               piece_length, q, residual, jacobian, with_jacobian, softness):
     """Joint coordinates that balance the end wrench ``lam``; end-pose residual.
 
     Parameters
@@ -139,6 +182,7 @@ def march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
     q : (n-1, 4) output joint coordinates
     residual : (6,) output: end position error [m], end rotation vector error [rad]
     jacobian : (6, 6) output d residual / d lam (when ``with_jacobian``)
+    softness : 0 for hard joint stops, > 0 for rounded ones (see :func:`_clip`)
     """
     n_joints = q.shape[0]
     F = lam[0:3]
@@ -177,17 +221,19 @@ def march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
         for i in range(3):  # m = R_{j-1}^T M_j
             m[i] = R[0, i] * Mj[0] + R[1, i] * Mj[1] + R[2, i] * Mj[2]
         # spring laws, clipped to the box D: theta about y, psi about Ry x, phi about z_j
-        theta, clip_t = _clip(m[1] / ky, lower[0], upper[0])
+        theta, g_t = _clip(m[1] / ky, lower[0], upper[0], softness)
         c, s = np.cos(theta), np.sin(theta)
-        psi, clip_p = _clip((c * m[0] - s * m[2]) / kx, lower[1], upper[1])
+        psi, g_p = _clip((c * m[0] - s * m[2]) / kx, lower[1], upper[1], softness)
         cp, sp = np.cos(psi), np.sin(psi)
         u[0] = s * cp
         u[1] = -sp
         u[2] = c * cp
-        phi, clip_f = _clip((u[0] * m[0] + u[1] * m[1] + u[2] * m[2]) / kz, lower[2], upper[2])
+        phi, g_f = _clip((u[0] * m[0] + u[1] * m[1] + u[2] * m[2]) / kz, lower[2],
+                         upper[2], softness)
         for i in range(3):
             t[i] = R[i, 0] * u[0] + R[i, 1] * u[1] + R[i, 2] * u[2]
-        dz, clip_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) / kd, lower[3], upper[3])
+        dz, g_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) / kd, lower[3], upper[3],
+                        softness)
         _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf)
         if with_jacobian:
             for p in range(6):
@@ -206,26 +252,20 @@ def march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
                 for i in range(3):
                     dm[i] = (dR[p, 0, i] * Mj[0] + dR[p, 1, i] * Mj[1] + dR[p, 2, i] * Mj[2]
                              + R[0, i] * dMj[0] + R[1, i] * dMj[1] + R[2, i] * dMj[2])
-                dth = 0.0 if clip_t else dm[1] / ky
-                dps = 0.0
-                if not clip_p:
-                    dps = (c * dm[0] - s * dm[2] - (s * m[0] + c * m[2]) * dth) / kx
+                dth = g_t * dm[1] / ky
+                dps = g_p * (c * dm[0] - s * dm[2] - (s * m[0] + c * m[2]) * dth) / kx
                 du[0] = c * cp * dth - s * sp * dps
                 du[1] = -cp * dps
                 du[2] = -s * cp * dth - c * sp * dps
-                dph = 0.0
-                if not clip_f:
-                    dph = (u[0] * dm[0] + u[1] * dm[1] + u[2] * dm[2]
-                           + du[0] * m[0] + du[1] * m[1] + du[2] * m[2]) / kz
+                dph = g_f * (u[0] * dm[0] + u[1] * dm[1] + u[2] * dm[2]
+                             + du[0] * m[0] + du[1] * m[1] + du[2] * m[2]) / kz
                 for i in range(3):
                     dt[i] = (dR[p, i, 0] * u[0] + dR[p, i, 1] * u[1] + dR[p, i, 2] * u[2]
                              + R[i, 0] * du[0] + R[i, 1] * du[1] + R[i, 2] * du[2])
-                ddz = 0.0
-                if not clip_d:
-                    ddz = dt[0] * F[0] + dt[1] * F[1] + dt[2] * F[2]
-                    if dF_p >= 0:
-                        ddz += t[dF_p]
-                    ddz /= kd
+                ddz = dt[0] * F[0] + dt[1] * F[1] + dt[2] * F[2]
+                if dF_p >= 0:
+                    ddz += t[dF_p]
+                ddz = g_d * ddz / kd
                 for a in range(3):
                     for b in range(3):
                         dQ[a, b] = Qt[a, b] * dth + Qp[a, b] * dps + Qf[a, b] * dph
@@ -348,7 +388,74 @@ def _pose_errors(residual):
 @njit(cache=True, nogil=True)
 def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
                piece_length, length_scale, max_iterations, lam, q):
-    """Damped Newton on the 6 end-wrench unknowns from ``lam0``.
+    """Damped Newton on the 6 end-wrench unknowns from ``lam0``, hard joint stops.
+
+    Where joint limits are given and the plain Newton fails (it stalls where the clipped
+    spring law changes its active set), it is retried by homotopy from soft to hard stops
+    (:func:`newton_stops`). Writes the solution wrench to ``lam`` and its joint
+    coordinates to ``q``. Returns (status, iterations).
+    """
+    status, iterations = newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness,
+                                     lower, upper, piece_length, length_scale, max_iterations,
+                                     lam, q, 0.0)
+    if status == CONVERGED or not _has_limits(lower, upper):
+        return status, iterations
+    status2, more = newton_stops(lam0, start_R, start_r, target_R, target_r, stiffness,
+                                 lower, upper, piece_length, length_scale, max_iterations,
+                                 lam, q)
+    return status2, iterations + more
+
+
+@njit(cache=True, nogil=True)
+def _has_limits(lower, upper):
+    for c in range(4):
+        if np.isfinite(lower[c]) or np.isfinite(upper[c]):
+            return True
+    return False
+
+
+# soft-to-hard homotopy of the joint stops: each stop is rounded over this fraction of its
+# range (see _clip), from wide (a smooth problem Newton solves from afar) to round-off
+SOFTNESS_LADDER = (0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-6, 1e-7,
+                   1e-9, 1e-11)
+
+
+@njit(cache=True, nogil=True)
+def newton_stops(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+                 piece_length, length_scale, max_iterations, lam, q):
+    """Newton across changes of the active set of the joint stops, by homotopy.
+
+    Solves the guide with rounded stops (a smooth problem, every coordinate strictly
+    inside its limits) for decreasing roundness, each level started from the previous
+    level's wrench, then with the hard stops. A level that fails is skipped (the next,
+    harder one starts from the last success). Returns (status, iterations).
+    """
+    current = lam0.copy()
+    trial = np.empty(6)
+    trial_q = np.empty_like(q)
+    total = 0
+    solved = False
+    for softness in SOFTNESS_LADDER:
+        status, its = newton_soft(current, start_R, start_r, target_R, target_r, stiffness,
+                                  lower, upper, piece_length, length_scale, max_iterations,
+                                  trial, trial_q, softness)
+        total += its
+        if status == CONVERGED:
+            current[:] = trial
+            solved = True
+        elif not solved:
+            return status, total  # not even the smooth problem is solved from this start
+    status, its = newton_soft(current, start_R, start_r, target_R, target_r, stiffness,
+                              lower, upper, piece_length, length_scale, max_iterations,
+                              lam, q, 0.0)
+    return status, total + its
+
+
+@njit(cache=True, nogil=True)
+def newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+                piece_length, length_scale, max_iterations, lam, q, softness):
+    """Damped Newton on the 6 end-wrench unknowns from ``lam0`` with stops of the given
+    ``softness`` (0: hard, see :func:`_clip`).
 
     Writes the solution wrench to ``lam`` and its joint coordinates to ``q``.
     Returns (status, iterations).
@@ -361,8 +468,8 @@ def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upp
     step = np.empty(6)
     trial = np.empty(6)
     lam[:] = lam0
-    march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-          piece_length, q, residual, jacobian, True)
+    march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
+               piece_length, q, residual, jacobian, True, softness)
     merit = _merit(residual, length_scale)
     for iteration in range(max_iterations + 1):
         pos, rot = _pose_errors(residual)
@@ -378,8 +485,8 @@ def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upp
         for _ in range(MAX_BACKTRACKS):
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
-            march(trial, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-                  piece_length, trial_q, trial_res, trial_jac, True)
+            march_soft(trial, start_R, start_r, target_R, target_r, stiffness, lower,
+                       upper, piece_length, trial_q, trial_res, trial_jac, True, softness)
             trial_merit = _merit(trial_res, length_scale)
             if trial_merit < (1.0 - 1e-4 * alpha) * merit:
                 accepted = True

@@ -1,0 +1,111 @@
+"""Search on coarse twins of a guide and continuation in resolution.
+
+The 6 unknowns of the shooting problem (the end wrench) converge as the pieces are
+refined at fixed length and rigidity: a guide of n pieces of length l and joint
+stiffness k is a discretisation of a rod of length L = (n-1) l with bending and twisting
+rigidities EI = k_bend l, GJ = k_twist l and axial rigidity EA = k_axial l. A *coarse
+twin* is the same rod cut into fewer, longer pieces: same start and end poses (they do
+not depend on the piece count), same L, EI, GJ and EA, and joint limits that are the
+same limits on curvature and strain (a limit per joint scales with the piece length).
+
+On a twin of a few pieces the Newton basins of the minima are wide and starts are cheap,
+so the multi-start search finds branches there that a direct search at a fine
+resolution misses. Each twin minimum is then carried to the real piece count by Newton
+on the wrench, refining the pieces step by step (at most ``RESOLUTION_STEP`` more joints
+per step), and certified there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import shooting
+
+#: joint counts of the coarse twins searched (those at most 1/RESOLUTION_STEP of the guide's)
+COARSE_JOINTS = (6, 12, 24)
+#: Newton starts per anchor on each coarse twin (cheap: a twin has few pieces)
+COARSE_SEEDS = 192
+#: largest ratio of joint counts between two rungs of the continuation in resolution
+RESOLUTION_STEP = 1.5
+#: a rung that Newton cannot reach is split in two, at most this many times per rung
+MAX_RUNG_SPLITS = 4
+#: a joint rotation limit of a coarse twin is capped here [rad] (a joint turns < 180 deg)
+MAX_TWIN_ROTATION_LIMIT = np.radians(170.0)
+
+
+def coarse_twin(problem, n_joints: int):
+    """The same guide cut into ``n_joints`` joints (``n_joints + 1`` pieces).
+
+    Same start, end and axis; piece length L / n_joints; joint stiffness scaled by
+    l / l_twin (same EI, GJ, EA); joint limits scaled by l_twin / l (same curvature and
+    strain limits).
+    """
+    if n_joints == problem.n_joints:
+        return problem
+    piece_length = problem.length / n_joints
+    ratio = piece_length / problem.piece_length
+    scale = np.array([ratio, ratio, ratio, ratio])
+    lower = problem.lower * scale
+    upper = problem.upper * scale
+    lower[:3] = np.maximum(lower[:3], -MAX_TWIN_ROTATION_LIMIT)
+    upper[:3] = np.minimum(upper[:3], MAX_TWIN_ROTATION_LIMIT)
+    return dataclasses.replace(problem, n_pieces=n_joints + 1, piece_length=piece_length,
+                               stiffness=problem.stiffness / ratio, lower=lower, upper=upper)
+
+
+def twin_joint_counts(problem) -> list[int]:
+    """Joint counts of the coarse twins worth searching for ``problem`` (may be empty)."""
+    return [n for n in COARSE_JOINTS if n * RESOLUTION_STEP <= problem.n_joints]
+
+
+def rungs(n_from: int, n_to: int) -> list[int]:
+    """Joint counts from ``n_from`` (excluded) to ``n_to`` (included), geometric, each at
+    most RESOLUTION_STEP times the one before."""
+    steps = max(1, int(np.ceil(np.log(n_to / n_from) / np.log(RESOLUTION_STEP) - 1e-9)))
+    counts = np.round(n_from * (n_to / n_from) ** (np.arange(1, steps + 1) / steps))
+    return sorted({int(c) for c in counts if c > n_from} | {n_to})
+
+
+def _newton(problem, angle_rad, lam0, max_iterations=40):
+    target_R, target_r = problem.targets([angle_rad])
+    lam = np.empty(6)
+    q = np.empty((problem.n_joints, 4))
+    status, its = shooting.newton_one(np.ascontiguousarray(lam0, dtype=float),
+                                      problem.start_R, problem.start_r, target_R[0],
+                                      target_r[0], problem.stiffness, problem.lower,
+                                      problem.upper, problem.piece_length, problem.length,
+                                      max_iterations, lam, q)
+    return status == shooting.CONVERGED, lam, q, its
+
+
+def carry(problem, twin_joints: int, angle_rad: float, lam):
+    """Carry a twin's equilibrium (its wrench ``lam``) to ``problem``'s resolution.
+
+    Returns (wrench (6,), joints (n-1, 4), Newton iterations) at the real resolution,
+    or None when a rung cannot be reached (the branch does not persist under refinement).
+    The result is not certified here.
+    """
+    lam = np.asarray(lam, dtype=float).copy()
+    current = twin_joints
+    total = 0
+    q = None
+    for target in rungs(twin_joints, problem.n_joints):
+        splits = 0
+        while current < target:
+            ok, new_lam, q, its = _newton(coarse_twin(problem, target), angle_rad, lam)
+            total += its
+            if ok:
+                lam, current = new_lam, target
+                break
+            splits += 1
+            mid = round(float(np.sqrt(current * target)))
+            if splits > MAX_RUNG_SPLITS or mid in (current, target):
+                return None
+            ok, new_lam, q, its = _newton(coarse_twin(problem, mid), angle_rad, lam)
+            total += its
+            if not ok:
+                return None
+            lam, current = new_lam, mid
+    return (lam, q, total) if q is not None and current == problem.n_joints else None
