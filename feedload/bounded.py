@@ -131,6 +131,7 @@ def bounded_minimum(problem, angle_rad, x0):
     if free.sum() < 6:
         return None
     lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
+    lam0[3:] = target_R @ lam0[3:]  # the skew rows measure rotation in the target frame
     lam = np.empty(6)
     q = np.empty((problem.n_joints, 4))
     status, _ = shooting.newton_one(lam0, problem.start_R, problem.start_r, target_R, target_r,

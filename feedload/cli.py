@@ -131,6 +131,8 @@ def _point_report(config, result) -> str:
         ("stationarity residual [-]", "stationarity_residual", ".2e"),
         ("stable (minimum)", "stable", ""), ("converged", "converged", ""),
         ("Newton iterations", "iterations", "d"),
+        ("search support (starts)", "search_support", "d"),
+        ("coarse and direct agree", "search_agree", ""),
     ]
     if "exit_tension_N" in lower:
         rows += [("capstan entry tension [N]", "entry_tension_N", ".6g"),
@@ -155,6 +157,10 @@ def _point_report(config, result) -> str:
             lines.append(f"{name} guide active limits: {limits}")
         if not record["ok"]:
             lines.append(f"{name} guide FAILED: {record['message']}")
+        elif record.get("search_weak"):
+            lines.append(f"{name} guide WEAKLY SUPPORTED: few independent starts reached "
+                         "this minimum, or the coarse and direct searches disagree; a lower "
+                         "minimum may exist")
     lines += ["", ("reaction: force and moment (about the end piece's centre) that the guide "
                    "puts on its end fitting;"),
               "  lower guide in the ship frame, upper in the turret frame.",
@@ -264,6 +270,12 @@ def _sweep_summary(summary, out) -> str:
     bistable = summary["bistable_angles"]
     lines.append(f"angles with more than one minimum: lower {bistable['lower']}, "
                  f"upper {bistable['upper']}")
+    weak = summary.get("weakly_supported_angles", {})
+    if any(weak.values()):
+        lines.append("WEAKLY SUPPORTED lowest minima (few starts reached them, or the coarse "
+                     "and direct searches disagree): " + ", ".join(
+                         f"{name} {len(angles)}" for name, angles in weak.items() if angles)
+                     + " angles (search_weak in the guide tables)")
     for name, ranges in summary.get("bistable_ranges", {}).items():
         text = ", ".join(f"{a:g}..{b:g}" for a, b in ranges) or "none"
         lines.append(f"{name} guide bistable (more than one minimum) over [deg]: {text}")

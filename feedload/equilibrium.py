@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from joblib import Parallel, delayed
 
-from . import resolution, shooting
+from . import bounded, resolution, shooting
 
 # two minima are the same when no joint coordinate differs by more than this [rad] or [m]
 SAME_MINIMUM_TOL = 1e-6
@@ -591,6 +591,10 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                     pending.append((stop, anchor_index[position], item))
 
     run_walks(pending, True)
+    stop_messages = {}
+    if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
+        stop_messages = _stops_last_resort(problem, grid, requested, lookup_index(grid_deg),
+                                           nodes, refused, run_walks)
     landings = {}   # fold key -> (Fold fields, item at the grid point past the fold)
     for _ in range(4 if folds else 0):
         branch_of = nodes.branch_ids()
@@ -645,7 +649,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
             all_minima[-1] = minima
         solutions.append(minima[0] if minima else GuideSolution(
             angle_deg=float(angle), success=False,
-            message=refused.get(angle) or _no_minimum_message(problem, seeds, angle)))
+            message=refused.get(angle) or _no_minimum_message(problem, seeds, angle,
+                                                              stop_messages.get(angle))))
     fold_list = []
     for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step)
                  if folds else []):
@@ -692,10 +697,62 @@ def reach_refusals(problem: GuideProblem, angles_deg) -> dict:
             for a, d in zip(angles, distance) if d > available}
 
 
-def _no_minimum_message(problem, seeds, angle_deg):
+def lookup_index(grid_deg):
+    """Grid index of each grid angle [deg]."""
+    return {value: i for i, value in enumerate(grid_deg)}
+
+
+def _stops_last_resort(problem, grid, requested, lookup, nodes, refused, run_walks):
+    """Requested angles of a guide with stops where no minimum was found: show them
+    unreachable (smallest end-pose error inside the limits, bounded least squares), or
+    solve them with a bounded solve warm-started from the nearest solved angle and follow
+    what it finds across the grid. Returns {angle [deg]: message} for the angles left."""
+    messages = {}
+    tried = set()
+    while True:
+        empty = [float(a) for a in requested if a not in refused and a not in tried
+                 and not nodes.items[lookup[a]]]
+        if not empty:
+            return messages
+        angle = empty[0]
+        tried.add(angle)
+        index = lookup[angle]
+        solved = [i for i in range(grid.size) if nodes.items[i]]
+        warm = [min(nodes.items[i], key=lambda item: item[0])[2]
+                for i in sorted(solved, key=lambda i: abs(i - index))[:2]]
+        pos_err, rot_err, closest = bounded.closest_pose(problem, grid[index], warm)
+        worst = max(pos_err, rot_err)
+        found = []
+        if worst <= bounded.UNREACHABLE_ERROR:
+            for start in [closest] + warm:
+                result = bounded.bounded_minimum(problem, grid[index], start)
+                if result is not None:
+                    item = _certified_item(problem, grid[index], result[0], result[1], 0)
+                    if item is not None:
+                        found.append(item)
+        if found:
+            for item in _distinct(found):
+                nodes.node(index, item)
+                run_walks([(index, 0, item), (index, grid.size - 1, item)], False)
+            continue
+        if worst > bounded.UNREACHABLE_ERROR:
+            messages[angle] = (
+                f"unreachable within joint limits: the closest end pose inside the limits "
+                f"misses by {pos_err:.3g} m, {rot_err:.3g} rad (bounded least squares)")
+        else:
+            messages[angle] = (
+                f"no certified minimum found inside the limits, although a configuration "
+                f"inside them comes within {pos_err:.3g} m, {rot_err:.3g} rad of the end pose")
+
+
+def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
     if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
         reason = ("no configuration inside the limits holds the end pose "
                   f"({seeds} starts per anchor and continuation)")
+        if stop_message is not None:
+            if not stop_message.startswith("unreachable"):
+                return stop_message
+            reason = stop_message.split(": ", 1)[1]
         # a joint turns by at most the sum of its three rotation limits
         per_joint = np.minimum(problem.upper[:3], -problem.lower[:3]).sum()
         target_R, _ = problem.targets([np.radians(angle_deg)])

@@ -103,6 +103,9 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
         "active_limits": [
             {"joint": j, "coordinate": c, "reaction": r} for j, c, r in solution.active_limits],
         "branch_id": solution.branch_id,
+        "search_support": int(solution.search_support) if solution.success else None,
+        "search_agree": solution.search_agree if solution.success else None,
+        "search_weak": bool(solution.search_weak) if solution.success else None,
     }
     if not solution.success:
         return record

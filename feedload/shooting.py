@@ -104,6 +104,9 @@ def rotation_vector(R):
     if v[0] * axis[0] + v[1] * axis[1] + v[2] * axis[2] < 0.0:
         axis = -axis
     norm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    if not norm > 0.0:  # not a rotation (non-finite input): let the caller see NaN
+        axis[:] = np.nan
+        return axis
     return axis * (angle / norm)
 
 
@@ -312,7 +315,11 @@ def _solve(A, b, x):
     y = b.copy()
     scale = 0.0
     for i in range(n):
+        if not np.isfinite(y[i]):
+            return False
         for j in range(n):
+            if not np.isfinite(M[i, j]):
+                return False
             scale = max(scale, abs(M[i, j]))
     if not scale > 0.0:
         return False
@@ -321,7 +328,7 @@ def _solve(A, b, x):
         for i in range(k + 1, n):
             if abs(M[i, k]) > abs(M[p, k]):
                 p = i
-        if abs(M[p, k]) < 1e-14 * scale:
+        if not abs(M[p, k]) >= max(1e-14 * scale, 1e-250):
             return False
         if p != k:
             for j in range(n):
@@ -349,13 +356,15 @@ def _det_sign(A):
     scale = 0.0
     for i in range(n):
         for j in range(n):
+            if not np.isfinite(M[i, j]):
+                return 0
             scale = max(scale, abs(M[i, j]))
     for k in range(n):
         p = k
         for i in range(k + 1, n):
             if abs(M[i, k]) > abs(M[p, k]):
                 p = i
-        if not abs(M[p, k]) > 1e-14 * scale:
+        if not abs(M[p, k]) > max(1e-14 * scale, 1e-250):
             return 0
         if p != k:
             for j in range(n):

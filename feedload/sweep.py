@@ -97,6 +97,10 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
             frame[column] = frame[column].astype(float)
     if "branch_id" in frame:
         frame["branch_id"] = frame["branch_id"].astype("Int64")
+    if "search_support" in frame:
+        frame["search_support"] = frame["search_support"].astype("Int64")
+        frame["search_agree"] = frame["search_agree"].astype("boolean")
+        frame["search_weak"] = frame["search_weak"].astype("boolean")
     return frame, centres
 
 
@@ -343,4 +347,8 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
             }
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
+    summary["weakly_supported_angles"] = {
+        name: [float(a) for a in frames[name].loc[
+            frames[name]["search_weak"].fillna(False).astype(bool), "angle_deg"]]
+        if "search_weak" in frames[name] else [] for name in GUIDES}
     return summary
