@@ -196,7 +196,7 @@ def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     spread = np.array([1.0, 3.0, 1.0 / 3.0])[(rows // 2) % 3][:, None]
     draws = rng.normal(0.0, 1.0, (count, 6))
     seeds = draws * np.repeat(family, 3, axis=1) * spread
-    seeds[0] = 0.0
+    seeds[:1] = 0.0
     return seeds
 
 

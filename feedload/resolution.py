@@ -61,11 +61,17 @@ def twin_joint_counts(problem) -> list[int]:
 
 
 def rungs(n_from: int, n_to: int) -> list[int]:
-    """Joint counts from ``n_from`` (excluded) to ``n_to`` (included), geometric, each at
-    most RESOLUTION_STEP times the one before."""
+    """Joint counts from ``n_from`` (excluded) to ``n_to`` (included), each at most
+    RESOLUTION_STEP times the one before, in near-equal ratios."""
     steps = max(1, int(np.ceil(np.log(n_to / n_from) / np.log(RESOLUTION_STEP) - 1e-9)))
-    counts = np.round(n_from * (n_to / n_from) ** (np.arange(1, steps + 1) / steps))
-    return sorted({int(c) for c in counts if c > n_from} | {n_to})
+    counts, current = [], n_from
+    for k in range(1, steps + 1):
+        wanted = round(float(n_from * (n_to / n_from) ** (k / steps)))
+        current = max(current + 1, min(wanted, int(current * RESOLUTION_STEP), n_to))
+        counts.append(current)
+    while counts[-1] < n_to:
+        counts.append(min(n_to, int(counts[-1] * RESOLUTION_STEP)))
+    return counts
 
 
 def _newton(problem, angle_rad, lam0, max_iterations=40):
