@@ -465,6 +465,12 @@ def validate(config_path):
             + ("reachable" if row["reachable"] else
                f"UNREACHABLE at {row['worst_angle_deg']:g} deg (needs "
                f"{row['distance_max_m']:.4f} m)"))
+    from .mount import problems
+    from .resolution import envelope_warnings
+    for name, problem in problems(config).items():
+        for text in envelope_warnings(problem):
+            click.echo(f"warning: {name} guide: {text}; results outside the tested envelope "
+                       "are less certain (see search_support)")
     if not all(row["reachable"] for row in report):
         sys.exit(1)
 

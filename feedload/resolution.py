@@ -115,3 +115,38 @@ def carry(problem, twin_joints: int, angle_rad: float, lam):
                 return None
             lam, current = new_lam, mid
     return (lam, q, total) if q is not None and current == problem.n_joints else None
+
+
+#: what the search has been tested on (tests/test_search.py, tests/test_branches.py):
+#: piece counts of the refinement ladders and the example
+TESTED_PIECES = (12, 97)
+#: largest ratio between the rotation stiffnesses bend_x, bend_y, twist of one guide [-]
+TESTED_STIFFNESS_RATIO = 5.0
+#: joint stops tested only on guides of at most this many pieces ...
+TESTED_LIMITED_PIECES = 12
+#: ... with bend limits of at least this much per metre of guide (curvature) [deg/m]
+TESTED_BEND_LIMIT_DEG_PER_M = 137.0
+
+
+def envelope_warnings(problem) -> list[str]:
+    """Ways in which ``problem`` lies outside what the search has been tested on."""
+    out = []
+    lo, hi = TESTED_PIECES
+    if not lo <= problem.n_pieces <= hi:
+        out.append(f"{problem.n_pieces} pieces: the search is tested on {lo}..{hi} pieces")
+    rotation = problem.stiffness[:3]
+    ratio = float(rotation.max() / rotation.min())
+    if ratio > TESTED_STIFFNESS_RATIO:
+        out.append(f"rotation stiffness ratio {ratio:.3g} (bend_x, bend_y, twist): the "
+                   f"search is tested up to {TESTED_STIFFNESS_RATIO:g}")
+    limited = np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any()
+    if limited:
+        if problem.n_pieces > TESTED_LIMITED_PIECES:
+            out.append(f"joint limits on {problem.n_pieces} pieces: stops are tested on "
+                       f"guides of up to {TESTED_LIMITED_PIECES} pieces")
+        bend = np.degrees(np.minimum(problem.upper[:2], -problem.lower[:2]).min())
+        per_metre = bend / problem.piece_length
+        if np.isfinite(per_metre) and per_metre < TESTED_BEND_LIMIT_DEG_PER_M:
+            out.append(f"bend limit {per_metre:.3g} deg/m of guide: stops are tested down to "
+                       f"{TESTED_BEND_LIMIT_DEG_PER_M:g} deg/m")
+    return out

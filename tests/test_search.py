@@ -17,10 +17,12 @@ References, none taken from the solver under test:
 
 from __future__ import annotations
 
+import itertools
 import re
 
 import numpy as np
 import pytest
+from conftest import example_data, make_config
 from scipy.optimize import least_squares, minimize
 
 from feedload import bounded, resolution
@@ -28,8 +30,6 @@ from feedload.equilibrium import WEAK_SUPPORT, solve_branches, solve_guide
 from feedload.kinematics import forward_kinematics
 from feedload.mount import problems
 from feedload.reference import pose_constraint, pose_constraint_jacobian
-
-from conftest import example_data, make_config
 
 EXAMPLE_STIFFNESS = {k: float(v) for k, v in example_data()["guides"]["lower"]["stiffness"]
                      .items()}
@@ -74,7 +74,7 @@ def _check_ladder(ladder):
     assert np.all(np.sign(moments[:, big]) == np.sign(moments[-1, big])), moments
     # shapes: centres at the same arc length, coarse piece i is fine piece i * ratio
     gaps = []
-    for (p0, s0), (p1, s1) in zip(ladder[:-1], ladder[1:]):
+    for (p0, s0), (p1, s1) in itertools.pairwise(ladder):
         _, c0 = forward_kinematics(p0, s0.joints)
         _, c1 = forward_kinematics(p1, s1.joints)
         step = p1.n_joints // p0.n_joints
@@ -188,7 +188,7 @@ def test_stops_every_angle_solved_and_lowest(stopped):
     active = [frozenset((j, c) for j, c, _ in s.active_limits) for s in solutions]
     assert min(len(a) for a in active) >= 5                  # many joints on their stops
     sample = list(range(0, len(STOP_ANGLES), 2))             # 10 angles
-    assert sum(active[i] != active[j] for i, j in zip(sample[:-1], sample[1:])) >= 5
+    assert sum(active[i] != active[j] for i, j in itertools.pairwise(sample)) >= 5
     for i in sample:
         angle = np.radians(STOP_ANGLES[i])
         reference = _bounded_slsqp(problem, angle, _feasible_starts(problem, angle, 3, i))
@@ -258,4 +258,19 @@ def test_rungs_reach_the_piece_count_in_bounded_steps():
         counts = [start, *resolution.rungs(start, stop)]
         assert counts[-1] == stop
         assert all(b / a <= resolution.RESOLUTION_STEP + 1e-9 and b > a
-                   for a, b in zip(counts[:-1], counts[1:]))
+                   for a, b in itertools.pairwise(counts))
+
+
+def test_validate_warns_outside_the_tested_envelope(tmp_path, build_config_text):
+    from click.testing import CliRunner
+
+    from feedload.cli import main
+
+    path = tmp_path / "fine.yaml"
+    path.write_text(build_config_text({"guides.lower.pieces": 193,
+                                       "guides.lower.piece_length": 0.01}), encoding="utf-8")
+    result = CliRunner().invoke(main, ["validate", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "warning: lower guide: 193 pieces: the search is tested on 12..97 pieces" \
+        in result.output
+    assert "warning: upper guide" not in result.output
