@@ -22,6 +22,7 @@ sweep: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench.py
+	$(BIN)/python bench/search_bench.py
 	$(BIN)/python bench/study_bench.py --coarse --variants 4 | tee bench/study_results.md
 
 lint: $(STAMP)

@@ -258,23 +258,22 @@ def _anchor_minima(problem, angle, seeds, coarse_seeds):
     """
     merged = [[item, hits, 0] for item, hits in _anchor_search(problem, angle, seeds, 40)]
 
-    def add(item, direct, coarse):
+    def known(q, coarse):
         for entry in merged:
-            if np.abs(item[2] - entry[0][2]).max() <= SAME_MINIMUM_TOL:
-                entry[1] += direct
+            if np.abs(q - entry[0][2]).max() <= SAME_MINIMUM_TOL:
                 entry[2] += coarse
-                return
-        merged.append([item, direct, coarse])
+                return True
+        return False
 
     for n_joints in resolution.twin_joint_counts(problem):
         twin = resolution.coarse_twin(problem, n_joints)
         for twin_item, hits in _anchor_search(twin, angle, wrench_seeds(twin, coarse_seeds), 40):
             carried = resolution.carry(problem, n_joints, angle, twin_item[1])
-            if carried is None:
-                continue
+            if carried is None or known(carried[1], hits):
+                continue  # certified once: many twin minima carry onto the same one
             item = _certified_item(problem, angle, *carried)
             if item is not None:
-                add(item, 0, hits)
+                merged.append([item, 0, hits])
     merged.sort(key=lambda entry: entry[0][0])
     return [tuple(entry) for entry in merged]
 

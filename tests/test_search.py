@@ -130,10 +130,14 @@ def test_refined_upper_guide_finds_the_low_branch():
 
 # --- joint stops ---------------------------------------------------------------------
 
-#: upper guide limits under which most joints sit on a stop at every elevation
-STOPS = {"guides.upper.limits": {"bend_x": 15.6, "bend_y": 14.3, "twist": 26.0,
+#: upper guide limits under which most joints sit on a stop at every elevation; beyond
+#: 58 deg the end is out of reach. Before issue 13 the sweep refused 14 and 18 deg as
+#: "unreachable within joint limits" (Newton stalled where the active set changes).
+STOPS = {"guides.upper.limits": {"bend_x": 14.4, "bend_y": 13.2, "twist": 20.0,
                                  "axial": [-0.001, 0.001]}}
-STOP_ANGLES = np.arange(-10.0, 67.0, 4.0)
+STOP_ANGLES = np.arange(-10.0, 59.0, 4.0)
+#: the 10 angles compared with SLSQP, 14 and 18 deg among them
+STOP_SAMPLE = (-10.0, -2.0, 6.0, 10.0, 14.0, 18.0, 26.0, 38.0, 50.0, 58.0)
 
 
 def _feasible_starts(problem, angle_rad, count, seed, tries=8):
@@ -187,7 +191,7 @@ def test_stops_every_angle_solved_and_lowest(stopped):
     assert all(s.success for s in solutions), [(s.angle_deg, s.message) for s in solutions]
     active = [frozenset((j, c) for j, c, _ in s.active_limits) for s in solutions]
     assert min(len(a) for a in active) >= 5                  # many joints on their stops
-    sample = list(range(0, len(STOP_ANGLES), 2))             # 10 angles
+    sample = [int(np.flatnonzero(STOP_ANGLES == a)[0]) for a in STOP_SAMPLE]
     assert sum(active[i] != active[j] for i, j in itertools.pairwise(sample)) >= 5
     for i in sample:
         angle = np.radians(STOP_ANGLES[i])
