@@ -200,6 +200,20 @@ def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     return seeds
 
 
+#: reflection of a wrench (force, moment) through the ship's xz-plane (y -> -y); the
+#: moment is an axial vector
+MIRROR_WRENCH = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def mirrored_seeds(problem: GuideProblem, count: int) -> np.ndarray:
+    """``count`` start wrenches closed under the reflection y -> -y: the first half of
+    :func:`wrench_seeds` and their mirror images. Mounts are often symmetric about the
+    ship's xz-plane (the example is); Newton from mirrored starts then finds the mirror
+    image of every branch at the mirrored angle, so branches and folds pair up."""
+    half = wrench_seeds(problem, (count + 1) // 2)
+    return np.concatenate([half, half[1:] * MIRROR_WRENCH])[:count]
+
+
 def _anchor_search(problem, angle, seeds, max_iterations):
     """Distinct stable minima at one angle from all ``seeds``.
 
@@ -267,7 +281,8 @@ def _anchor_minima(problem, angle, seeds, coarse_seeds):
 
     for n_joints in resolution.twin_joint_counts(problem):
         twin = resolution.coarse_twin(problem, n_joints)
-        for twin_item, hits in _anchor_search(twin, angle, wrench_seeds(twin, coarse_seeds), 40):
+        for twin_item, hits in _anchor_search(twin, angle, mirrored_seeds(twin, coarse_seeds),
+                                              40):
             carried = resolution.carry(problem, n_joints, angle, twin_item[1])
             if carried is None or known(carried[1], hits):
                 continue  # certified once: many twin minima carry onto the same one
