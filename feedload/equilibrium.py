@@ -6,6 +6,10 @@ The search for the lowest minimum at a set of angles has two parts:
    ``anchor_spacing_deg``, plus the ends of the requested range) Newton on the end
    wrench starts from ``seeds`` deterministic pseudo-random wrenches. Every converged,
    stable solution is a minimum.
+   The same multi-start runs on coarse twins of the guide (same length and rigidities,
+   few pieces: :mod:`feedload.resolution`), whose minima are carried to the real piece
+   count by continuation in resolution; the anchor holds the union. How many starts of
+   either search reached a minimum's branch is its ``search_support``.
 2. *Continuation.* Every minimum found is followed along the angle axis to the
    neighbouring anchors (:func:`feedload.shooting.walk`); a branch that arrives at an
    anchor where the multi-start did not find it walks on. Every grid angle then holds
@@ -13,6 +17,11 @@ The search for the lowest minimum at a set of angles has two parts:
 
 Each work item (one anchor's starts, one walk) is independent of how the items are
 shared out, so the result does not depend on ``n_jobs``.
+
+With joint stops, Newton crosses changes of the active set by a soft-to-hard homotopy
+(:func:`feedload.shooting.newton_stops`); a requested angle still without a minimum gets
+the bounded last resort of :mod:`feedload.bounded`, and is refused as unreachable only
+when the smallest end-pose error inside the limits is shown above tolerance.
 """
 
 from __future__ import annotations
