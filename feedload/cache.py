@@ -38,7 +38,7 @@ from .equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
 FORMAT = "feedload-branches-1"
 #: solver modules whose source goes into every key
 SOLVER_SOURCES = ("equilibrium.py", "shooting.py", "stability.py", "descent.py",
-                  "kinematics.py")
+                  "kinematics.py", "resolution.py", "bounded.py")
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("n_jobs", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",

@@ -6,6 +6,10 @@ The search for the lowest minimum at a set of angles has two parts:
    ``anchor_spacing_deg``, plus the ends of the requested range) Newton on the end
    wrench starts from ``seeds`` deterministic pseudo-random wrenches. Every converged,
    stable solution is a minimum.
+   The same multi-start runs on coarse twins of the guide (same length and rigidities,
+   few pieces: :mod:`feedload.resolution`), whose minima are carried to the real piece
+   count by continuation in resolution; the anchor holds the union. How many starts of
+   either search reached a minimum's branch is its ``search_support``.
 2. *Continuation.* Every minimum found is followed along the angle axis to the
    neighbouring anchors (:func:`feedload.shooting.walk`); a branch that arrives at an
    anchor where the multi-start did not find it walks on. Every grid angle then holds
@@ -13,6 +17,11 @@ The search for the lowest minimum at a set of angles has two parts:
 
 Each work item (one anchor's starts, one walk) is independent of how the items are
 shared out, so the result does not depend on ``n_jobs``.
+
+With joint stops, Newton crosses changes of the active set by a soft-to-hard homotopy
+(:func:`feedload.shooting.newton_stops`); a requested angle still without a minimum gets
+the bounded last resort of :mod:`feedload.bounded`, and is refused as unreachable only
+when the smallest end-pose error inside the limits is shown above tolerance.
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from joblib import Parallel, delayed
 
-from . import shooting
+from . import bounded, resolution, shooting
 
 # two minima are the same when no joint coordinate differs by more than this [rad] or [m]
 SAME_MINIMUM_TOL = 1e-6
@@ -128,6 +137,14 @@ class GuideSolution:
     active_limits : list of (joint, coordinate, reaction)  Joint limits in contact;
         reaction in [N m] or [N]
     branch_id : int or None  Branch of minima (connected by continuation) it belongs to
+    search_support : int  Basin count: independent starts that reached this minimum's
+        branch (direct multi-start starts at every anchor, plus coarse-twin starts whose
+        minimum continuation in resolution carried onto it); 0 when only a fold landing
+        or a bounded last-resort solve found it
+    search_agree : bool or None  Both the direct and the coarse-twin searches reached the
+        branch (None: the guide is too coarse for a twin, only the direct search ran)
+    search_weak : bool  Weakly supported: ``search_support < WEAK_SUPPORT``
+        (:data:`WEAK_SUPPORT`); ``search_agree`` says apart whether both searches reached it
     all_minima : list of GuideSolution  When filled in: every minimum found at this angle
     """
 
@@ -148,6 +165,9 @@ class GuideSolution:
     minima_J: list = field(default_factory=list)
     active_limits: list = field(default_factory=list)
     branch_id: int | None = None
+    search_support: int = 0
+    search_agree: bool | None = None
+    search_weak: bool = True
     all_minima: list = field(default_factory=list, repr=False)
 
     @property
@@ -185,12 +205,30 @@ def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     spread = np.array([1.0, 3.0, 1.0 / 3.0])[(rows // 2) % 3][:, None]
     draws = rng.normal(0.0, 1.0, (count, 6))
     seeds = draws * np.repeat(family, 3, axis=1) * spread
-    seeds[0] = 0.0
+    seeds[:1] = 0.0
     return seeds
 
 
+#: reflection of a wrench (force, moment) through the ship's xz-plane (y -> -y); the
+#: moment is an axial vector
+MIRROR_WRENCH = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def mirrored_seeds(problem: GuideProblem, count: int) -> np.ndarray:
+    """``count`` start wrenches closed under the reflection y -> -y: the first half of
+    :func:`wrench_seeds` and their mirror images. Mounts are often symmetric about the
+    ship's xz-plane (the example is); Newton from mirrored starts then finds the mirror
+    image of every branch at the mirrored angle, so branches and folds pair up."""
+    half = wrench_seeds(problem, (count + 1) // 2)
+    return np.concatenate([half, half[1:] * MIRROR_WRENCH])[:count]
+
+
 def _anchor_search(problem, angle, seeds, max_iterations):
-    """Distinct stable minima at one angle from all ``seeds``: list of (E, lam, q, cert, its)."""
+    """Distinct stable minima at one angle from all ``seeds``.
+
+    Returns a list of (item, starts): item = (E, lam, q, cert, its), lowest E first, and
+    how many of the starts converged to it.
+    """
     target_R, target_r = problem.targets([angle])
     count = seeds.shape[0]
     lam = np.empty_like(seeds)
@@ -202,18 +240,66 @@ def _anchor_search(problem, angle, seeds, max_iterations):
                           problem.stiffness, problem.lower, problem.upper, problem.piece_length,
                           problem.length, max_iterations, lam, q, status, iterations)
     # certify each distinct equilibrium once: many starts reach the same one
-    unique = []
+    unique, hits = [], []
     for b in np.flatnonzero(status == shooting.CONVERGED):
-        if not any(np.abs(q[b] - q[u]).max() <= SAME_MINIMUM_TOL for u in unique):
+        for k, u in enumerate(unique):
+            if np.abs(q[b] - q[u]).max() <= SAME_MINIMUM_TOL:
+                hits[k] += 1
+                break
+        else:
             unique.append(b)
+            hits.append(1)
     unique = np.array(unique, dtype=np.int64)
     cert = np.empty((unique.size, 8))
     shooting.certify_batch(q[unique], lam[unique], index[unique], problem.start_R,
                            problem.start_r, target_R, target_r, problem.stiffness,
                            problem.lower, problem.upper, problem.piece_length, cert)
-    found = [(cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b]))
-             for k, b in enumerate(unique) if cert[k, 4] > 0.5 and cert[k, 6] > 0.5]
-    return _distinct(found)
+    found = [((cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b])),
+              hits[k]) for k, b in enumerate(unique) if cert[k, 4] > 0.5 and cert[k, 6] > 0.5]
+    found.sort(key=lambda pair: pair[0][0])
+    return found
+
+
+def _certified_item(problem, angle, lam, q, iterations):
+    """(E, lam, q, cert, its) when (lam, q) is a certified minimum at ``angle``, else None."""
+    target_R, target_r = problem.targets([angle])
+    cert = np.empty(8)
+    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
+                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
+                         cert)
+    if cert[4] > 0.5 and cert[6] > 0.5 and cert[1] <= 1e-9 and cert[2] <= 1e-9:
+        return (cert[0], lam, q, cert, int(iterations))
+    return None
+
+
+def _anchor_minima(problem, angle, seeds, coarse_seeds):
+    """Union of the direct multi-start and the coarse-twin searches at one anchor.
+
+    Returns a list of (item, direct starts, coarse starts), lowest energy first: for each
+    distinct minimum, how many direct starts reached it and how many coarse-twin starts
+    reached a twin minimum that continuation in resolution carried to it.
+    """
+    merged = [[item, hits, 0] for item, hits in _anchor_search(problem, angle, seeds, 40)]
+
+    def known(q, coarse):
+        for entry in merged:
+            if np.abs(q - entry[0][2]).max() <= SAME_MINIMUM_TOL:
+                entry[2] += coarse
+                return True
+        return False
+
+    for n_joints in resolution.twin_joint_counts(problem):
+        twin = resolution.coarse_twin(problem, n_joints)
+        for twin_item, hits in _anchor_search(twin, angle, mirrored_seeds(twin, coarse_seeds),
+                                              40):
+            carried = resolution.carry(problem, n_joints, angle, twin_item[1])
+            if carried is None or known(carried[1], hits):
+                continue  # certified once: many twin minima carry onto the same one
+            item = _certified_item(problem, angle, *carried)
+            if item is not None:
+                merged.append([item, 0, hits])
+    merged.sort(key=lambda entry: entry[0][0])
+    return [tuple(entry) for entry in merged]
 
 
 def _distinct(found):
@@ -355,6 +441,12 @@ class GuideBranches:
         return ranges
 
 
+#: a lowest minimum reached by fewer independent starts than this (direct and coarse-twin
+#: starts together) is reported as weakly supported (search_weak). That only one of the two
+#: searches reached it is reported apart (search_agree): on a finely divided guide the
+#: direct search is expected to miss branches that the coarse twins reach many times over.
+WEAK_SUPPORT = 3
+
 #: half-width [deg] of the range searched around a narrow request (see solve_branches)
 DEFAULT_SEARCH_HALF_WIDTH_DEG = 180.0
 
@@ -411,10 +503,19 @@ def solve_guide(problem: GuideProblem, angles_deg, **options) -> list[GuideSolut
     return solve_branches(problem, angles_deg, folds=False, **options).solutions
 
 
+def _set_support(solution, counts, coarse_searched):
+    """Fill in how well the search supports ``solution`` (see :data:`WEAK_SUPPORT`)."""
+    direct, coarse = counts
+    solution.search_support = int(direct + coarse)
+    solution.search_agree = bool(direct > 0 and coarse > 0) if coarse_searched else None
+    solution.search_weak = bool(solution.search_support < WEAK_SUPPORT)
+
+
 def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                    anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
                    n_jobs: int = 1, progress=None, folds: bool = True,
-                   search_range_deg=None) -> GuideBranches:
+                   search_range_deg=None,
+                   coarse_seeds: int = resolution.COARSE_SEEDS) -> GuideBranches:
     """Every minimum a guide has at each angle, its branches and folds, and the lowest.
 
     Parameters
@@ -442,6 +543,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         range (minima found anywhere in it are followed to the angle). None: the requested
         range, widened to DEFAULT_SEARCH_HALF_WIDTH_DEG either side of its centre when it is
         narrower than that.
+    coarse_seeds : int
+        Newton starts per anchor on each coarse twin (:mod:`feedload.resolution`).
 
     Returns
     -------
@@ -469,13 +572,18 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     def reporter(stage):
         return None if progress is None else (lambda done, total: progress(stage, done, total))
 
-    anchor_minima = _run([(lambda a=a: _anchor_search(problem, grid[a], start_wrenches, 40))
-                          for a in anchor_index], n_jobs, reporter("multi-start"))
+    searched = _run([(lambda a=a: _anchor_minima(problem, grid[a], start_wrenches,
+                                                 coarse_seeds)) for a in anchor_index],
+                    n_jobs, reporter("multi-start"))
+    anchor_minima = [[entry[0] for entry in found] for found in searched]
+    support = {}   # anchor node -> (direct starts, coarse-twin starts) that reached it
     # walks: (from grid index, to grid index, start item); anchor minima go both ways
     pending = []
-    for position, (a, minima) in enumerate(zip(anchor_index, anchor_minima)):
-        for item in minima:
-            nodes.node(a, item)
+    for position, (a, found) in enumerate(zip(anchor_index, searched)):
+        for item, direct, coarse in found:
+            key = nodes.node(a, item)
+            old_direct, old_coarse = support.get(key, (0, 0))
+            support[key] = (old_direct + direct, old_coarse + coarse)
             if position > 0:
                 pending.append((a, anchor_index[position - 1], item))
             if position < len(anchor_index) - 1:
@@ -511,6 +619,10 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                     pending.append((stop, anchor_index[position], item))
 
     run_walks(pending, True)
+    stop_messages = {}
+    if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
+        stop_messages = _stops_last_resort(problem, grid, requested, lookup_index(grid_deg),
+                                           nodes, refused, run_walks)
     landings = {}   # fold key -> (Fold fields, item at the grid point past the fold)
     refined = {}    # walk end -> its refinement (see _fold_ends)
     for _ in range(4 if folds else 0):
@@ -540,6 +652,11 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         run_walks(new_walks, False)
 
     branch_of = nodes.branch_ids()
+    branch_support = {}
+    for key, (direct, coarse) in support.items():
+        old_direct, old_coarse = branch_support.get(branch_of[key], (0, 0))
+        branch_support[branch_of[key]] = (old_direct + direct, old_coarse + coarse)
+    coarse_searched = bool(resolution.twin_joint_counts(problem))
     lookup = {value: i for i, value in enumerate(grid_deg)}
     solutions, all_minima = [], []
     # every minimum at every requested angle gets its full certificate, in parallel chunks
@@ -558,13 +675,16 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
     for position, angle in enumerate(requested):
         minima = _tie_break(problem, [m for m in certified[position] if m.success])
         _summarise_minima(minima)
+        for m in minima:
+            _set_support(m, branch_support.get(m.branch_id, (0, 0)), coarse_searched)
         all_minima.append(minima)
         if angle in refused:
             minima = []
             all_minima[-1] = minima
         solutions.append(minima[0] if minima else GuideSolution(
             angle_deg=float(angle), success=False,
-            message=refused.get(angle) or _no_minimum_message(problem, seeds, angle)))
+            message=refused.get(angle) or _no_minimum_message(problem, seeds, angle,
+                                                              stop_messages.get(angle))))
     fold_list = []
     for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step,
                             refined=refined) if folds else []):
@@ -614,10 +734,62 @@ def reach_refusals(problem: GuideProblem, angles_deg) -> dict:
             for a, d in zip(angles, distance) if d > available}
 
 
-def _no_minimum_message(problem, seeds, angle_deg):
+def lookup_index(grid_deg):
+    """Grid index of each grid angle [deg]."""
+    return {value: i for i, value in enumerate(grid_deg)}
+
+
+def _stops_last_resort(problem, grid, requested, lookup, nodes, refused, run_walks):
+    """Requested angles of a guide with stops where no minimum was found: show them
+    unreachable (smallest end-pose error inside the limits, bounded least squares), or
+    solve them with a bounded solve warm-started from the nearest solved angle and follow
+    what it finds across the grid. Returns {angle [deg]: message} for the angles left."""
+    messages = {}
+    tried = set()
+    while True:
+        empty = [float(a) for a in requested if a not in refused and a not in tried
+                 and not nodes.items[lookup[a]]]
+        if not empty:
+            return messages
+        angle = empty[0]
+        tried.add(angle)
+        index = lookup[angle]
+        solved = [i for i in range(grid.size) if nodes.items[i]]
+        warm = [min(nodes.items[i], key=lambda item: item[0])[2]
+                for i in sorted(solved, key=lambda i: abs(i - index))[:2]]
+        pos_err, rot_err, closest = bounded.closest_pose(problem, grid[index], warm)
+        worst = max(pos_err, rot_err)
+        found = []
+        if worst <= bounded.UNREACHABLE_ERROR:
+            for start in [closest] + warm:
+                result = bounded.bounded_minimum(problem, grid[index], start)
+                if result is not None:
+                    item = _certified_item(problem, grid[index], result[0], result[1], 0)
+                    if item is not None:
+                        found.append(item)
+        if found:
+            for item in _distinct(found):
+                nodes.node(index, item)
+                run_walks([(index, 0, item), (index, grid.size - 1, item)], False)
+            continue
+        if worst > bounded.UNREACHABLE_ERROR:
+            messages[angle] = (
+                f"unreachable within joint limits: the closest end pose inside the limits "
+                f"misses by {pos_err:.3g} m, {rot_err:.3g} rad (bounded least squares)")
+        else:
+            messages[angle] = (
+                f"no certified minimum found inside the limits, although a configuration "
+                f"inside them comes within {pos_err:.3g} m, {rot_err:.3g} rad of the end pose")
+
+
+def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
     if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
         reason = ("no configuration inside the limits holds the end pose "
                   f"({seeds} starts per anchor and continuation)")
+        if stop_message is not None:
+            if not stop_message.startswith("unreachable"):
+                return stop_message
+            reason = stop_message.split(": ", 1)[1]
         # a joint turns by at most the sum of its three rotation limits
         per_joint = np.minimum(problem.upper[:3], -problem.lower[:3]).sum()
         target_R, _ = problem.targets([np.radians(angle_deg)])

@@ -72,7 +72,7 @@ def set_bytes(directory):
 
 
 def same_results(a, b):
-    """Two sweep directories hold the same results (summary.json but for the wall time)."""
+    """Two sweep directories hold the same results (summary.json but for when and how long)."""
     for name in SET[:-1]:
         pd.testing.assert_frame_equal(pd.read_parquet(Path(a) / name),
                                       pd.read_parquet(Path(b) / name), check_exact=True)
@@ -80,6 +80,7 @@ def same_results(a, b):
     summaries = [json.loads((Path(d) / "summary.json").read_text()) for d in (a, b)]
     for summary in summaries:
         summary.pop("wall_time_s")
+        summary.pop("created_utc", None)
     assert summaries[0] == summaries[1]
 
 
