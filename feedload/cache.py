@@ -45,7 +45,7 @@ _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "s
                    "start_r", "end_R", "end_r", "axis_point", "axis_direction")
 _SCALARS = ("angle_deg", "energy_J", "position_error_m", "rotation_error_rad",
             "stationarity_residual")
-_FLAGS = ("success", "stable", "converged")
+_FLAGS = ("success", "stable", "converged", "search_weak")
 
 
 def cache_directory() -> Path:
@@ -147,8 +147,11 @@ def branches_to_arrays(branches: GuideBranches, n_joints: int) -> dict[str, np.n
         out[f"solution_{name}"] = np.array([getattr(s, name) for s in rows], dtype=float)
     for name in _FLAGS:
         out[f"solution_{name}"] = np.array([bool(getattr(s, name)) for s in rows], dtype=bool)
-    for name in ("iterations", "n_minima"):
+    for name in ("iterations", "n_minima", "search_support"):
         out[f"solution_{name}"] = np.array([int(getattr(s, name)) for s in rows], dtype=np.int64)
+    # search_agree is True, False or None (no coarse twin): -1 for None
+    out["solution_search_agree"] = np.array(
+        [-1 if s.search_agree is None else int(s.search_agree) for s in rows], dtype=np.int64)
     out["solution_message"] = np.array([s.message for s in rows], dtype=str).reshape(S)
     out["solution_branch_id"] = np.array(
         [-1 if s.branch_id is None else int(s.branch_id) for s in rows], dtype=np.int64)
@@ -203,8 +206,8 @@ def branches_from_arrays(arrays) -> GuideBranches:
         raise ValueError("ragged offsets do not fit the solutions")
     # plain Python values once (exact: tolist gives the same floats), then the objects
     col = {name: a[f"solution_{name}"].tolist() for name in (
-        *_SCALARS, *_FLAGS, "iterations", "n_minima", "message", "branch_id", "has_gap",
-        "energy_gap_J", "has_shape")}
+        *_SCALARS, *_FLAGS, "iterations", "n_minima", "search_support", "search_agree",
+        "message", "branch_id", "has_gap", "energy_gap_J", "has_shape")}
     minima_J = a["minima_J"].tolist()
     limits = list(zip(a["limits_joint"].tolist(), a["limits_coordinate"].tolist(),
                       a["limits_reaction"].tolist()))
@@ -226,7 +229,10 @@ def branches_from_arrays(arrays) -> GuideBranches:
             energy_gap_J=col["energy_gap_J"][i] if col["has_gap"][i] else None,
             minima_J=minima_J[gap[i]:gap[i + 1]],
             active_limits=limits[lim[i]:lim[i + 1]],
-            branch_id=None if col["branch_id"][i] < 0 else col["branch_id"][i]))
+            branch_id=None if col["branch_id"][i] < 0 else col["branch_id"][i],
+            search_support=col["search_support"][i],
+            search_agree=None if col["search_agree"][i] < 0 else bool(col["search_agree"][i]),
+            search_weak=col["search_weak"][i]))
     offsets = a["minima_offsets"]
     minima = [[rows[int(k)] for k in a["minima_rows"][offsets[i]:offsets[i + 1]]]
               for i in range(offsets.size - 1)]

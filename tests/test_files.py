@@ -284,7 +284,7 @@ def test_a_commit_cut_short_is_finished_by_the_next_read(references, tmp_path, m
 
     monkeypatch.setattr(io.os, "replace", killed_after_two)
     result = sweep(out, *NEW_GRID, "--overwrite")
-    assert result.exit_code == 1 and "Aborted!" in result.output  # click's Ctrl-C
+    assert result.exit_code == 130 and "interrupted" in result.output  # Ctrl-C
     monkeypatch.undo()
     assert (out / io.COMMITTED).is_dir()
     drawn = invoke("plot", out, "--jobs", 1)

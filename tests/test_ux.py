@@ -65,6 +65,8 @@ def test_angle_options_say_which_form_they_take():
 
 def test_shared_options_read_the_same_everywhere():
     for name in main.commands:
+        if name == "cache":   # a group of instant housekeeping commands, not a run
+            continue
         opts = options(name)
         if "--jobs" in opts:
             assert opts["--jobs"].help.startswith("Workers"), name
@@ -161,7 +163,7 @@ def small_sweep(tmp_path_factory):
 
 
 def test_log_json_lines_parse_and_end_with_the_result(small_sweep):
-    _out, result = small_sweep
+    out, result = small_sweep
     events = [json.loads(line) for line in result.stderr.splitlines()]
     kinds = [e["event"] for e in events]
     assert "result" in kinds and "progress" in kinds
@@ -173,7 +175,9 @@ def test_log_json_lines_parse_and_end_with_the_result(small_sweep):
     assert events[-1]["grid"]["cells"] == 6
     # one stdout line per file written
     written = [line for line in result.stdout.splitlines() if line.startswith("wrote ")]
-    assert len(written) == len(wrote) == 6
+    # the six files of the set, and the witness slew when the envelope has one
+    expected = 6 + (out / "witness_slew.csv").exists()
+    assert len(written) == len(wrote) == expected
 
 
 def test_summary_json_names_version_time_config_and_grid(small_sweep):
@@ -235,13 +239,13 @@ def test_every_branch_has_its_own_colour_and_legend_entry(tmp_path, monkeypatch)
     drawn = {}
     original = plots._save
 
-    def keep(fig, path, metadata=None):
+    def keep(fig, path, metadata=None, run_id=None):
         for ax in fig.axes[:1]:
             for line in ax.get_lines():
                 if line.get_label().startswith("branch "):
                     drawn[line.get_label()] = line.get_color()
         drawn["legend"] = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
-        return original(fig, path, metadata)
+        return original(fig, path, metadata, run_id=run_id)
 
     monkeypatch.setattr(plots, "_save", keep)
     plots.plot_guide(data, "lower", tmp_path / "lower.png")
