@@ -4,7 +4,7 @@
    quadratic penalty added to the elastic energy, minimised by scipy BFGS with numerical
    (finite-difference) gradients, ``jac=None``, for increasing penalty weights, each stage
    warm-started from the last. Its end-pose residual shrinks like 1/weight and never
-   reaches round-off: it is not a solution in the sense of MODEL.md section 4.
+   reaches round-off: it is not a solution in the sense of docs/model.md section 4.
 2. ``slsqp_fd`` and 3. ``slsqp_analytic``: SLSQP on the constrained problem, from
    :func:`feedload.reference.slsqp_minimum` (written and owned elsewhere; imported lazily
    so this module loads before it exists).
@@ -75,7 +75,7 @@ def joint_rotations(q):
 
 
 def end_pose(problem, q):
-    """Frame (3, 3) and centre (3,) [m] of the last piece (MODEL.md section 3)."""
+    """Frame (3, 3) and centre (3,) [m] of the last piece (docs/model.md section 3)."""
     Q = joint_rotations(q)
     reach = problem.piece_length + q[:, 3]
     R = problem.start_R.copy()

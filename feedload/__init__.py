@@ -1,6 +1,6 @@
 """feedload: minimum-energy attitude of flexible feed guides and the load on a gun's feed mechanism.
 
-The physics contract is MODEL.md (shipped beside the project as ``../shared/MODEL.md``).
+The physics it computes is written down in ``docs/model.md``; the README shows the commands.
 """
 
 import os

@@ -1,4 +1,4 @@
-"""Certified minimum-energy attitude of one guide (MODEL.md section 4).
+"""Certified minimum-energy attitude of one guide (docs/model.md section 4).
 
 The search for the lowest minimum at a set of angles has two parts:
 
@@ -45,7 +45,7 @@ class GuideProblem:
     """One guide, ready for the solver: all angles in radians, lengths in metres.
 
     Coordinate order in arrays of four is (theta, psi, phi, dz), stiffness
-    (k_y, k_x, k_z, k_d) to match (MODEL.md section 4: k_y goes with theta, k_x with psi).
+    (k_y, k_x, k_z, k_d) to match (docs/model.md section 4: k_y goes with theta, k_x with psi).
     """
 
     name: str

@@ -1,4 +1,4 @@
-"""Kinematics of one guide (MODEL.md section 3), in plain numpy.
+"""Kinematics of one guide (docs/model.md section 3), in plain numpy.
 
 The compiled solver (:mod:`feedload.shooting`) has its own copy of these loops for
 speed; this module is the readable one, used for output, for the independent reference
@@ -105,6 +105,6 @@ def generalised_forces(problem, joints, wrench):
 
 
 def energy(problem, joints):
-    """Elastic energy E = 1/2 sum k q^2 [J] (MODEL.md section 4)."""
+    """Elastic energy E = 1/2 sum k q^2 [J] (docs/model.md section 4)."""
     joints = np.asarray(joints, dtype=float)
     return 0.5 * float(np.sum(problem.stiffness * joints**2))

@@ -1,11 +1,11 @@
-"""Load on the feed mechanism from a solved guide shape (MODEL.md sections 5 and 6).
+"""Load on the feed mechanism from a solved guide shape (docs/model.md sections 5 and 6).
 
 Two load models, both plain vectorised functions of the guide's piece centres:
 
-- ``paper`` (MODEL 5): the seed papers' model. The belt's momentum flux ``F0``, the fixed
+- ``paper`` (model section 5): the seed papers' model. The belt's momentum flux ``F0``, the fixed
   guide's friction ``F_f`` and, for each flexible guide, a friction force ``F2`` from the
   curvature of the circle through every three consecutive centres.
-- ``capstan`` (MODEL 6): a march of the belt tension along the guide that includes the belt's
+- ``capstan`` (model section 6): a march of the belt tension along the guide that includes the belt's
   weight, its tension and its momentum flux.
 
 Every function takes centres of shape ``(..., n, 3)`` [m] (ship frame for the lower guide,
@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-#: Default gravity vector [m/s^2], ship frame, z up (MODEL 6).
+#: Default gravity vector [m/s^2], ship frame, z up (model section 6).
 STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
 
 #: Batch cells that :func:`tension_march` marches at a time (a speed/memory knob only).
@@ -28,7 +28,7 @@ _BLOCK_CELLS = 1 << 15
 
 
 def momentum_flux(linear_density, speed):
-    """Momentum flux of the belt drawn from rest, ``F0 = rho v^2`` (MODEL 5).
+    """Momentum flux of the belt drawn from rest, ``F0 = rho v^2`` (model section 5).
 
     Parameters
     ----------
@@ -44,11 +44,11 @@ def momentum_flux(linear_density, speed):
     """
     linear_density = np.asarray(linear_density, dtype=float)
     speed = np.asarray(speed, dtype=float)
-    return linear_density * speed**2  # F0 = rho v^2  (MODEL 5)
+    return linear_density * speed**2  # F0 = rho v^2  (model section 5)
 
 
 def entry_force(linear_density, speed, fixed_guide_force=0.0):
-    """Belt tension entering the lower flexible guide, ``F1 = F0 + F_f`` (MODEL 5).
+    """Belt tension entering the lower flexible guide, ``F1 = F0 + F_f`` (model section 5).
 
     Parameters
     ----------
@@ -64,12 +64,12 @@ def entry_force(linear_density, speed, fixed_guide_force=0.0):
     numpy.ndarray
         F1 [N], the broadcast shape of the inputs.
     """
-    # F1 = F0 + F_f  (MODEL 5)
+    # F1 = F0 + F_f  (model section 5)
     return momentum_flux(linear_density, speed) + np.asarray(fixed_guide_force, dtype=float)
 
 
 def circle_curvature(centres):
-    """Curvature of the circle through every three consecutive piece centres (MODEL 5).
+    """Curvature of the circle through every three consecutive piece centres (model section 5).
 
     For interior centre i = 1 ... n-2, with ``a = c[i-1] - c[i]`` and ``b = c[i+1] - c[i]``,
 
@@ -104,7 +104,7 @@ def circle_curvature(centres):
 
 
 def paper_friction(centres, linear_density, speed, friction, piece_length):
-    """Friction force of one flexible guide in the paper model, ``F2`` (MODEL 5).
+    """Friction force of one flexible guide in the paper model, ``F2`` (model section 5).
 
         F2 = f * sum_{i=1}^{n-2} (rho l) v^2 / r_i
 
@@ -130,12 +130,12 @@ def paper_friction(centres, linear_density, speed, friction, piece_length):
     curvature_sum = circle_curvature(centres).sum(axis=-1)  # sum_i 1/r_i
     piece_mass = np.asarray(linear_density, dtype=float) * np.asarray(piece_length, dtype=float)
     friction = np.asarray(friction, dtype=float)
-    # F2 = f * sum_i (rho l) v^2 / r_i  (MODEL 5; rho l v^2 is the same for every piece)
+    # F2 = f * sum_i (rho l) v^2 / r_i  (model section 5; rho l v^2 is the same for every piece)
     return friction * piece_mass * np.asarray(speed, dtype=float) ** 2 * curvature_sum
 
 
 def paper_loads(lower_friction, upper_friction, linear_density, speed, fixed_guide_force=0.0):
-    """Combine the guides' friction into the paper model's loads (MODEL 5).
+    """Combine the guides' friction into the paper model's loads (model section 5).
 
     Plain broadcasting: give ``lower_friction`` of shape (N, 1) (one row per train angle) and
     ``upper_friction`` of shape (1, M) (one column per elevation angle) to get the (N, M)
@@ -177,7 +177,7 @@ def paper_loads(lower_friction, upper_friction, linear_density, speed, fixed_gui
 
 
 class TensionResult(NamedTuple):
-    """Result of :func:`tension_march` for one guide (MODEL 6); every field is an array.
+    """Result of :func:`tension_march` for one guide (model section 6); every field is an array.
 
     Attributes
     ----------
@@ -197,7 +197,7 @@ class TensionResult(NamedTuple):
         (``min_tension < 0``): the belt goes slack there and the load is not trustworthy.
     normal_force : numpy.ndarray, shape (..., n-2)
         ``|N_k|`` at interior centre k = 1 ... n-2 [N]: the force the guide supplies across
-        the belt over the piece around centre k (MODEL 6's N_k, a force per piece, not per
+        the belt over the piece around centre k (model section 6's N_k, a force per piece, not per
         unit length).
     """
 
@@ -212,7 +212,7 @@ class TensionResult(NamedTuple):
 
 def tension_march(centres, entry_tension, linear_density, speed, friction,
                   gravity=STANDARD_GRAVITY):
-    """March the belt tension through one guide, the capstan load model (MODEL 6).
+    """March the belt tension through one guide, the capstan load model (model section 6).
 
     Segment k = 1 ... n-1 runs from centre k-1 to centre k with length L_k and unit tangent
     t_k. At interior centre k = 1 ... n-2: turning angle d_k between t_k and t_{k+1}, inward
@@ -258,7 +258,7 @@ def tension_march(centres, entry_tension, linear_density, speed, friction,
     Degenerate geometry is handled without NaN: a zero-length segment (coinciding centres)
     has a zero tangent; where t_{k+1} = t_k the normal n_k is the zero vector (and d_k = 0);
     where the belt reverses (t_{k+1} = -t_k) the mean tangent m_k is the zero vector. The
-    tension may go negative; the march carries on with MODEL 6's formula and ``slack`` says
+    tension may go negative; the march carries on with model section 6's formula and ``slack`` says
     so.
     """
     centres = _as_centres(centres)
@@ -308,9 +308,9 @@ def tension_march(centres, entry_tension, linear_density, speed, friction,
 
 def _march(centres, gravity, entry_tension, linear_density, speed, friction,
            exit_tension, min_tension, normal_force):
-    """MODEL 6's march for one block of the batch, written into the three output arrays."""
+    """model section 6's march for one block of the batch, written into the three output arrays."""
     n = centres.shape[-2]
-    momentum = linear_density * speed**2  # rho v^2  (MODEL 5, F0)
+    momentum = linear_density * speed**2  # rho v^2  (model section 5, F0)
     tension = np.broadcast_to(entry_tension, exit_tension.shape).copy()  # T = T_in
     min_tension[...] = tension
 

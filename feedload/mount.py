@@ -5,7 +5,7 @@ Plain library API (the CLI calls these):
 - :func:`feedload.config.load_config` loads a config;
 - :func:`solve_guide_at` solves one guide at one angle;
 - :func:`evaluate_direction` solves both guides for a (train, elevation) and returns the
-  loads of MODEL.md sections 5 and 6 with every guide's certificate.
+  loads of docs/model.md sections 5 and 6 with every guide's certificate.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def turret_gravity(config, train_deg):
 
 
 def guide_entry_load(config, name) -> float:
-    """What a guide's load adds to its friction F2 [N] (MODEL.md section 5): F1 = F0 + F_f
+    """What a guide's load adds to its friction F2 [N] (docs/model.md section 5): F1 = F0 + F_f
     for the lower guide (lower load = F1 + F2), nothing for the upper (upper load = F2)."""
     if name != "lower":
         return 0.0
@@ -136,7 +136,7 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
 
 
 def capstan_tensions(config, lower_centres, upper_centres, train_deg):
-    """Tension marches of MODEL.md section 6 for both guides.
+    """Tension marches of docs/model.md section 6 for both guides.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Independent reference solver: scipy SLSQP on the energy problem of MODEL.md section 4.
+"""Independent reference solver: scipy SLSQP on the energy problem of docs/model.md section 4.
 
 It shares only the plain numpy kinematics (:mod:`feedload.kinematics`) with the rest of
 the package, not the compiled solver (:mod:`feedload.shooting`), so that the two can check
@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 
 from .kinematics import energy, forward_kinematics, pose_jacobian, rotation_vector, target_pose
 
-POSE_TOL = 1e-9  # end pose tolerance, MODEL.md section 4 [m] and [rad]
+POSE_TOL = 1e-9  # end pose tolerance, docs/model.md section 4 [m] and [rad]
 SAME_ENERGY_RTOL = 1e-9  # two results are one minimum when energies agree to this [-] ...
 SAME_JOINTS_TOL = 1e-6  # ... and no joint coordinate differs by more than this [rad] or [m]
 START_SPREAD_RAD = 0.1  # standard deviation of random start joint rotations [rad]

@@ -1,6 +1,6 @@
 """Compiled kernels: the equilibrium of one guide as a 6-unknown shooting problem.
 
-MODEL.md section 4 asks for the minimum of
+docs/model.md section 4 asks for the minimum of
 
     E = 1/2 sum_j (k_x psi_j^2 + k_y theta_j^2 + k_z phi_j^2 + k_d dz_j^2)
 
@@ -13,7 +13,7 @@ fitting applies to the guide, moment about the end piece's centre):
 For a rotation coordinate with world axis a and pivot p, (J^T lambda) = a . M_p with
 M_p = M + (r_end - p) x F, the wrench's moment about the pivot; for the axial slide
 (J^T lambda) = F . t (t: the piece's axis). Because the axis of each rotation depends
-only on the coordinates before it (R_j = R_{j-1} Ry(theta) Rx(psi) Rz(phi), MODEL.md
+only on the coordinates before it (R_j = R_{j-1} Ry(theta) Rx(psi) Rz(phi), docs/model.md
 section 3), a given wrench fixes theta_j, then psi_j, then phi_j, then dz_j, joint by
 joint from B_0 outwards (the "march"). With a box domain D the separable energy makes
 each coordinate the clipped spring law. The end pose of the marched chain minus the
@@ -38,7 +38,7 @@ MAX_ITERATIONS = 1
 SINGULAR = 2
 STALLED = 3
 
-# end pose tolerance targeted by Newton [m] and [rad]; MODEL.md requires 1e-9
+# end pose tolerance targeted by Newton [m] and [rad]; docs/model.md section 4 asks for 1e-9
 POSE_TOL = 1e-12
 # how a continuation walk ended
 WALK_DONE = 0
@@ -58,7 +58,7 @@ def _matmul(A, B, out):
 
 @njit(cache=True, nogil=True)
 def _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf):
-    """Q = Ry(theta) Rx(psi) Rz(phi) (MODEL.md section 3) and its three partials."""
+    """Q = Ry(theta) Rx(psi) Rz(phi) (docs/model.md section 3) and its three partials."""
     c, s = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
     cf, sf = np.cos(phi), np.sin(phi)
@@ -532,7 +532,7 @@ def newton_batch(lam0, target_index, start_R, start_r, target_R, target_r, stiff
 
 @njit(cache=True, nogil=True)
 def forward_kinematics(q, start_R, start_r, piece_length, frames, centres):
-    """Frames (n, 3, 3) and centres (n, 3) [m] of all pieces (MODEL.md section 3)."""
+    """Frames (n, 3, 3) and centres (n, 3) [m] of all pieces (docs/model.md section 3)."""
     Q = np.empty((3, 3))
     Qt = np.empty((3, 3))
     Qp = np.empty((3, 3))

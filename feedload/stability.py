@@ -1,6 +1,6 @@
 """O(n) stability test of a constrained equilibrium: the inertia of its KKT matrix.
 
-An equilibrium of MODEL.md section 4 is a minimum when the Hessian of the Lagrangian is
+An equilibrium of docs/model.md section 4 is a minimum when the Hessian of the Lagrangian is
 positive definite on the tangent space of the 6 end-pose constraints (joint coordinates
 held at a stop are fixed, i.e. left out). Along a curve q(t) that keeps the end pose,
 the world twist of the end, sum_c xi_c(q) qdot_c, stays zero; differentiating it once

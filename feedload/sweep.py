@@ -1,6 +1,6 @@
 """The train x elevation sweep: N + M attitude solves combined into an N x M load map.
 
-The lower guide sees only train and the upper guide only elevation (MODEL.md section
+The lower guide sees only train and the upper guide only elevation (docs/model.md section
 1), so each guide is solved once per angle of its own axis and the map cells combine
 them. With the capstan model the tension march runs once per cell, vectorised.
 """
@@ -332,7 +332,7 @@ def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
 
 def guide_loads(config, problem, joints):
     """Paper-model load [N] of guide shapes (..., n-1, 4): F1 + F2 for the lower guide,
-    F2 for the upper (MODEL.md section 5)."""
+    F2 for the upper (docs/model.md section 5)."""
     chain = config.chain
     joints = np.asarray(joints, dtype=float)
     _, centres = shapes(problem, joints)
@@ -388,7 +388,7 @@ def fold_record(config, problem, fold) -> dict:
 
 
 def _capstan_cells(config, frames, centres, pick, train_deg, shape):
-    """Tension of MODEL.md section 6 at every map cell (NaN where a guide failed)."""
+    """Tension of docs/model.md section 6 at every map cell (NaN where a guide failed)."""
     # failed angles get straight stand-in centres; their cells are masked afterwards
     stacked = {}
     for name in GUIDES:

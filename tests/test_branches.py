@@ -308,7 +308,7 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
     # Reference: the example mount is mirror-symmetric about y = 0 (start (0.2, 0, 0), end
     # (0.1, 0, 1.8), normals +x, train axis z through the origin), so the y -> -y mirror of
     # a minimum at train +a is a minimum at -a: certified here by the library's certificate
-    # computed afresh on the mirrored joints and wrench. Tolerance 1e-9 m / rad: MODEL.md's
+    # computed afresh on the mirrored joints and wrench. Tolerance 1e-9 m / rad: the model's (docs/model.md section 4)
     # definition of a solution.
     grid = np.arange(-180.0, 181.0, 5.0)
     for angle in (65.0, 135.0):

@@ -1,7 +1,7 @@
-"""The capstan load model wired through the sweep and `point` (MODEL.md section 6).
+"""The capstan load model wired through the sweep and `point` (docs/model.md section 6).
 
 The march itself is tested against closed forms in test_loads.py; here the reference is a
-plain-Python transcription of MODEL.md section 6, applied to the attitudes the sweep wrote,
+plain-Python transcription of docs/model.md section 6, applied to the attitudes the sweep wrote,
 so what is checked is the wiring: which centres, which entry tension, which gravity.
 """
 
@@ -31,7 +31,7 @@ def _config(**changes):
 
 
 def _march_by_hand(points, tension, rho, v, f, g):
-    """MODEL.md section 6, literally, in plain floats."""
+    """docs/model.md section 6, literally, in plain floats."""
     def sub(a, b):
         return [x - y for x, y in zip(a, b)]
 
@@ -90,7 +90,7 @@ def test_sweep_capstan_tension_matches_model_by_hand():
 
 
 def test_no_gravity_no_fixed_friction_needs_no_guide_force():
-    # MODEL.md section 6: with g = 0 and F_f = 0 the tension stays rho v^2 (220.5 N here)
+    # docs/model.md section 6: with g = 0 and F_f = 0 the tension stays rho v^2 (220.5 N here)
     config = _config(gravity=[0.0, 0.0, 0.0])
     result = run_sweep(config, train=GridAxis(0, 90, 45), elevation=GridAxis(0, 60, 30),
                        model="capstan", n_jobs=1)
@@ -123,7 +123,7 @@ def test_point_model_both_reports_both_models(tmp_path):
     assert out.exit_code == 0, out.output
     data = json.loads(out.output)
     assert data["model"] == "both"
-    # paper total = lower load + upper load (MODEL 5)
+    # paper total = lower load + upper load (model section 5)
     assert data["paper_total_load_N"] == pytest.approx(
         data["lower"]["load_N"] + data["upper"]["load_N"], rel=1e-12)
     # capstan: the upper guide starts from the lower guide's exit tension

@@ -57,7 +57,7 @@ def turn(point, axis_point, axis_direction, angle_deg):
     return axis_point + v
 
 
-# MODEL 2 / example config: the lower end (0.10, 0, 1.80) turned by train about z through
+# model section 2 / example config: the lower end (0.10, 0, 1.80) turned by train about z through
 # the origin; the upper end (-0.15, 0.25, 2.45) turned by elevation about -y through
 # (0, 0, 2.6), turret frame
 def lower_target(train_deg):
@@ -93,15 +93,15 @@ def test_point_json_has_every_field_and_consistent_loads(point_45_30):
         assert len(record["reaction_force_N"]) == 3 and len(record["reaction_moment_Nm"]) == 3
         assert record["stable"] is True and record["converged"] is True
         assert record["n_minima"] >= 1 and record["iterations"] >= 1
-        # MODEL 4: the end pose holds to round-off, 1e-9 m / rad at most
+        # model section 4: the end pose holds to round-off, 1e-9 m / rad at most
         assert record["constraint_residual"] <= 1e-9
         assert record["energy_J"] > 0 and record["friction_N"] > 0
         assert isinstance(record["active_limits"], list)  # the example has no limits
-    # MODEL 5: F0 = rho v^2 = 220.5 N, F1 = F0 + F_f with F_f = 0 in the example
+    # model section 5: F0 = rho v^2 = 220.5 N, F1 = F0 + F_f with F_f = 0 in the example
     assert result["F0_N"] == pytest.approx(RHO_V2, rel=1e-15)
     assert result["F1_N"] == pytest.approx(RHO_V2, rel=1e-15)
     lower, upper = result["lower"], result["upper"]
-    # MODEL 5: lower load = F1 + F2(lower), upper load = F2(upper), total = lower + upper;
+    # model section 5: lower load = F1 + F2(lower), upper load = F2(upper), total = lower + upper;
     # these are sums of the printed numbers, so only JSON round-trip (1e-15) separates them
     assert lower["load_N"] == pytest.approx(result["F1_N"] + lower["friction_N"], rel=1e-14)
     assert upper["load_N"] == pytest.approx(upper["friction_N"], rel=1e-14)
@@ -144,7 +144,7 @@ def test_point_attitude_file_is_the_reported_shape(tmp_path, suffix):
     for name, target in (("lower", lower_target(45.0)), ("upper", upper_target(30.0))):
         rows = table[table["guide"] == name].sort_values("piece")
         np.testing.assert_array_equal(rows["piece"], np.arange(len(rows)))
-        # the last centre is the target (MODEL 4: end pose to 1e-9 m)
+        # the last centre is the target (model section 4: end pose to 1e-9 m)
         last = rows.iloc[-1]
         np.testing.assert_allclose([last.x_m, last.y_m, last.z_m], target, rtol=0, atol=1e-9)
         # piece 0 has no joint; the joints of the others give the reported energy
@@ -152,7 +152,7 @@ def test_point_attitude_file_is_the_reported_shape(tmp_path, suffix):
         joints = np.column_stack([np.radians(rows[c].to_numpy()[1:])
                                   for c in ("theta_deg", "psi_deg", "phi_deg")]
                                  + [rows["dz_m"].to_numpy()[1:]])
-        energy = 0.5 * float(np.sum(stiffness[name] * joints**2))  # MODEL 4
+        energy = 0.5 * float(np.sum(stiffness[name] * joints**2))  # model section 4
         assert energy == pytest.approx(report[name]["energy_J"], rel=1e-9)
         # unit direction and normal, orthogonal
         d = rows[["direction_x", "direction_y", "direction_z"]].to_numpy()
@@ -240,13 +240,13 @@ def test_sweep_values_agree_with_the_library(sweep_dir):
             np.testing.assert_allclose(
                 [row.reaction_force_x_N, row.reaction_force_y_N, row.reaction_force_z_N],
                 -solution.wrench[:3], rtol=1e-9, atol=1e-9)
-            # F2 from the solved centres (MODEL 5), recomputed here
+            # F2 from the solved centres (model section 5), recomputed here
             _, centres = kinematics.forward_kinematics(problems[name], solution.joints)
             f2 = float(loads.paper_friction(centres, 18.0, 3.5, 0.18, 0.08))
             friction[name, solution.angle_deg] = f2
             assert row.friction_N == pytest.approx(f2, rel=1e-9)
     for row in loadmap.itertuples():
-        lower = RHO_V2 + friction["lower", row.train_deg]  # MODEL 5: F1 + F2(lower)
+        lower = RHO_V2 + friction["lower", row.train_deg]  # model section 5: F1 + F2(lower)
         upper = friction["upper", row.elevation_deg]  # F2(upper)
         assert row.lower_load_N == pytest.approx(lower, rel=1e-9)
         assert row.upper_load_N == pytest.approx(upper, rel=1e-9)

@@ -451,7 +451,7 @@ def test_point_says_which_branches_are_reachable(tmp_path, bows):
 
 
 def test_capstan_envelope_marches_every_pair_and_its_witness_reaches_it(strip_result):
-    # Reference: MODEL.md section 6 marched by feedload path (its own march per path point)
+    # Reference: docs/model.md section 6 marched by feedload path (its own march per path point)
     # on the capstan witness, and the rule that the envelope is the largest tension over
     # every pair of reachable branches: at least the tension of any pair the path visits,
     # and equal to it at the witness's end (1e-9: the same minima, two code paths). With

@@ -1,4 +1,4 @@
-"""Tests of feedload.loads against answers known without the code (MODEL.md sections 5, 6).
+"""Tests of feedload.loads against answers known without the code (docs/model.md sections 5, 6).
 
 Example numbers are the example mount's chain (configs/naval30.yaml): rho = 18 kg/m,
 v = 3.5 m/s, f = 0.18, l = 0.08 m, so rho v^2 = 220.5 N.
@@ -25,7 +25,7 @@ SPEED = 3.5  # belt speed [m/s]
 FRICTION = 0.18  # friction factor [-]
 PIECE = 0.08  # piece length [m]
 G0 = 9.80665  # standard gravity [m/s^2]
-DOWN = np.array([0.0, 0.0, -G0])  # MODEL 6 default gravity
+DOWN = np.array([0.0, 0.0, -G0])  # model section 6 default gravity
 NO_GRAVITY = np.zeros(3)
 FLUX = RHO * SPEED**2  # rho v^2 = 220.5 N, exact in binary floating point
 
@@ -50,11 +50,11 @@ def straight_centres(n, direction, spacing=PIECE, start=(0.0, 0.0, 0.0)):
 
 
 # ---------------------------------------------------------------------------------------
-# paper model (MODEL 5)
+# paper model (model section 5)
 # ---------------------------------------------------------------------------------------
 
 def test_momentum_flux_and_entry_force_example_numbers():
-    # Reference: MODEL 5, F0 = rho v^2 = 18 * 3.5^2 = 220.5 N by hand; 3.5^2 = 12.25 and
+    # Reference: model section 5, F0 = rho v^2 = 18 * 3.5^2 = 220.5 N by hand; 3.5^2 = 12.25 and
     # 18 * 12.25 are exact in binary, so equality is exact. F1 = F0 + F_f by hand.
     assert momentum_flux(RHO, SPEED) == 220.5
     assert entry_force(RHO, SPEED) == 220.5  # F_f defaults to 0 (config: optional, 0)
@@ -68,7 +68,7 @@ def test_momentum_flux_and_entry_force_example_numbers():
     ((0.25, 0.5, -0.75), (1.0, 2.0, 3.0)),  # a slanted line with exactly representable points
 ])
 def test_collinear_centres_have_zero_curvature_and_no_friction(direction, start):
-    # Reference: three collinear centres lie on no circle; MODEL 5 says they contribute 0.
+    # Reference: three collinear centres lie on no circle; model section 5 says they contribute 0.
     # The points are exact binary numbers, so a x b is exactly the zero vector: equality.
     centres = start + np.arange(7)[:, None] * np.asarray(direction)
     np.testing.assert_array_equal(circle_curvature(centres), np.zeros(5))
@@ -91,7 +91,7 @@ def test_centres_on_a_circle_have_curvature_one_over_radius(plane):
 
 
 def test_paper_friction_on_a_circular_arc():
-    # Reference: MODEL 5 with r_i = R for each of the n - 2 interior centres gives
+    # Reference: model section 5 with r_i = R for each of the n - 2 interior centres gives
     # F2 = f rho l v^2 (n - 2) / R by hand; tolerance as for the curvature (1e-12 relative).
     radius, n = 0.6, 12
     u, w = tilted_plane()
@@ -127,7 +127,7 @@ def test_coinciding_centres_give_zero_curvature():
 
 
 def test_paper_loads_scalars():
-    # Reference: MODEL 5 by hand with F_f = 4 N, F2(lower) = 10 N, F2(upper) = 20 N:
+    # Reference: model section 5 by hand with F_f = 4 N, F2(lower) = 10 N, F2(upper) = 20 N:
     # F0 = 220.5, F1 = 224.5, lower = 234.5, upper = 20, total = 254.5 (all exact binary).
     result = paper_loads(10.0, 20.0, RHO, SPEED, fixed_guide_force=4.0)
     assert result == {
@@ -140,7 +140,7 @@ def test_paper_loads_scalars():
 
 
 def test_paper_loads_broadcast_train_against_elevation():
-    # Reference: MODEL 5, total(i, j) = F1 + F2_lower[i] + F2_upper[j], summed by hand in the
+    # Reference: model section 5, total(i, j) = F1 + F2_lower[i] + F2_upper[j], summed by hand in the
     # same order as the code, so the comparison is exact.
     lower_friction = np.array([70.0, 73.25, 74.5])[:, None]  # (N, 1): train angles
     upper_friction = np.array([90.0, 116.5, 100.125, 93.5])[None, :]  # (1, M): elevations
@@ -155,7 +155,7 @@ def test_paper_loads_broadcast_train_against_elevation():
 
 
 # ---------------------------------------------------------------------------------------
-# capstan model (MODEL 6)
+# capstan model (model section 6)
 # ---------------------------------------------------------------------------------------
 
 def random_polyline(rng, n, shape=()):
@@ -167,7 +167,7 @@ def random_polyline(rng, n, shape=()):
 
 
 def test_weightless_belt_at_momentum_flux_needs_no_guide_force():
-    # Reference: MODEL 6's closing remark: with g = 0 and F_f = 0 (T_in = F1 = rho v^2) the
+    # Reference: model section 6's closing remark: with g = 0 and F_f = 0 (T_in = F1 = rho v^2) the
     # belt needs no guide force and T stays rho v^2. Every N_k is (rho v^2 - T) d_k n_k = 0
     # times a bounded vector, so the result is exact; 1e-9 relative is the brief's margin.
     rng = np.random.default_rng(20240611)
@@ -185,7 +185,7 @@ def test_weightless_belt_at_momentum_flux_needs_no_guide_force():
 def test_weightless_arc_follows_the_discrete_capstan_product():
     # Reference: with g = 0 and T > rho v^2, |N_k| = (T - rho v^2) d_k, so each interior
     # centre multiplies T - rho v^2 by (1 + f d_k): T_out - rho v^2 = (T_in - rho v^2)
-    # prod_k (1 + f d_k), derived by hand from MODEL 6. On a circle the chords turn by the
+    # prod_k (1 + f d_k), derived by hand from model section 6. On a circle the chords turn by the
     # angular step d_k = delta. The turning angles come from 0.1 m chords of O(1) m
     # coordinates (~1e-15 relative) and T_out - rho v^2 loses one digit: 1e-12 relative.
     n, delta = 13, 0.13
@@ -242,7 +242,7 @@ def test_vertical_guide_going_up_lifts_the_belt_weight():
 def test_horizontal_guide_carries_the_belt_weight_across_the_path():
     # Reference: on a straight horizontal guide nothing is lifted and nothing bends; the guide
     # holds up the belt's weight rho s_k g on each interior piece and friction adds f times
-    # that: T_out = T_in + f rho g sum_k s_k (MODEL 6 by hand). Round-off only: 1e-12.
+    # that: T_out = T_in + f rho g sum_k s_k (model section 6 by hand). Round-off only: 1e-12.
     n = 6
     centres = straight_centres(n, (0.6, 0.8, 0.0))
     result = tension_march(centres, 250.0, RHO, SPEED, FRICTION, DOWN)
@@ -319,7 +319,7 @@ def test_grid_broadcasting_and_blocking_equal_cell_by_cell_calls(monkeypatch):
 
 
 def test_hand_computed_four_centre_guide():
-    # Reference: MODEL 6 worked by hand. Centres c0 = 0, c1 = (0.3, 0, 0), c2 = (0.3, 0, 0.5),
+    # Reference: model section 6 worked by hand. Centres c0 = 0, c1 = (0.3, 0, 0), c2 = (0.3, 0, 0.5),
     # c3 = (0.3, 0.2, 0.5): L = 0.3, 0.5, 0.2 and t = x, z, y; both turns are d = pi/2;
     # s_1 = 0.4, s_2 = 0.35; g = (0, 0, -g0).
     #   centre 1: n_1 = (-x + z)/sqrt2, m_1 = (x + z)/sqrt2, g - (g.m_1) m_1 = (g0/2)(x - z)
@@ -348,13 +348,13 @@ def test_hand_computed_four_centre_guide():
     assert result.min_tension == entry  # every step raises T here
     assert result.max_normal_force == pytest.approx(max(normal_1, normal_2), rel=1e-12)
     assert not result.slack
-    # the default gravity is MODEL 6's [0, 0, -9.80665]
+    # the default gravity is model section 6's [0, 0, -9.80665]
     default = tension_march(centres, entry, RHO, SPEED, FRICTION)
     assert default.exit_tension == result.exit_tension
 
 
 def test_two_centre_guide_has_no_interior_centre():
-    # Reference: MODEL 6 with n = 2: one segment, only the lift step. Going up 0.3 m at 45
+    # Reference: model section 6 with n = 2: one segment, only the lift step. Going up 0.3 m at 45
     # degrees raises T by rho g0 (0.3 sin 45deg) by hand; round-off only: 1e-12.
     rise = 0.3 * math.sqrt(0.5)
     centres = [[0.0, 0.0, 0.0], [rise, 0.0, rise]]

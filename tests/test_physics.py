@@ -1,4 +1,4 @@
-"""Physics of the guide equilibrium (MODEL.md sections 3-5) against answers known without the code.
+"""Physics of the guide equilibrium (docs/model.md sections 3-5) against answers known without the code.
 
 Each reference value carries a comment saying where it comes from and why its tolerance is
 what it is. Recurring tolerance arguments:
@@ -48,7 +48,7 @@ def solve_one(problem, angle_deg, seeds=48):
 
 
 def friction_of(problem, joints):
-    """Paper-model F2 [N] of a solved guide (MODEL 5)."""
+    """Paper-model F2 [N] of a solved guide (model section 5)."""
     _, centres = kinematics.forward_kinematics(problem, joints)
     return float(loads.paper_friction(centres, CHAIN.linear_density, CHAIN.speed,
                                       CHAIN.friction, problem.piece_length))
@@ -75,7 +75,7 @@ def test_straight_guide_has_zero_energy_zero_joints_and_no_friction():
     assert solution.energy_J < 1e-20
     assert np.abs(solution.joints).max() <= 1e-12
     assert solution.energy_J == min(solution.minima_J)
-    # reference: collinear centres contribute nothing to F2 (MODEL 5); |a x b| of
+    # reference: collinear centres contribute nothing to F2 (model section 5); |a x b| of
     # round-off-collinear centres is ~1e-17 m^2, so F2 ~ 1e-14 N at most
     assert friction_of(problem, solution.joints) <= 1e-12
 
@@ -112,13 +112,13 @@ def test_planar_bend_is_a_circular_arc_of_equal_joint_angles():
     k_y = problem.stiffness[0]
     np.testing.assert_allclose(solution.wrench, [0, 0, 0, 0, k_y * theta, 0],
                                rtol=0, atol=1e-9 * k_y * theta)
-    # reference: the axial spring law dz_j = F . t_j / k_d (MODEL 4), t_j = R_j e_z; with
+    # reference: the axial spring law dz_j = F . t_j / k_d (model section 4), t_j = R_j e_z; with
     # F ~ 0 it is tiny: |F| <= 1e-9 k_y theta ~ 3e-9 N over k_d = 5e5 N/m gives < 1e-14 m
     frames, centres = kinematics.forward_kinematics(problem, q)
     spring = frames[1:, :, 2] @ solution.wrench[:3] / problem.stiffness[3]
     np.testing.assert_allclose(q[:, 3], spring, rtol=0, atol=1e-15)
     assert np.abs(q[:, 3]).max() <= 1e-12
-    # reference: energy 1/2 k_y (n-1) theta^2 (MODEL 4 with theta the only coordinate);
+    # reference: energy 1/2 k_y (n-1) theta^2 (model section 4 with theta the only coordinate);
     # the joints are right to ~1e-12 rad (Newton's pose tolerance), ~1e-11 of theta, so
     # the energy to ~2e-11 relative; 1e-9 leaves margin
     assert solution.energy_J == pytest.approx(0.5 * k_y * q.shape[0] * theta**2, rel=1e-9)
@@ -232,7 +232,7 @@ def test_numpy_pose_jacobian_matches_finite_differences():
         fd[:3, c] = (r_plus - r_minus) / (2 * h)
         # world angular velocity: R(q+h) R(q-h)^T = exp(2 h [w]x) + O(h^3)
         fd[3:, c] = rotation_vector(R_plus @ R_minus.T) / (2 * h)
-    # reference: finite differences of MODEL 3's forward kinematics; central differences
+    # reference: finite differences of model section 3's forward kinematics; central differences
     # with h = 1e-6 are good to ~1e-10 relative
     assert np.abs(fd - jac).max() <= 1e-7 * np.abs(jac).max()
     # each column is 1e-7-right on its own too, not just the largest entries
@@ -439,7 +439,7 @@ def test_certificate_separates_stable_and_unstable_equilibria():
             stable_energies.append(cert[0])
     # the seeds find both kinds (the bistable guide has saddles between its minima)
     assert verdicts[True] >= 2 and verdicts[False] >= 2, verdicts
-    # the solver's answer is no higher than any minimum found here (MODEL 4: the lowest)
+    # the solver's answer is no higher than any minimum found here (model section 4: the lowest)
     assert solve_one(problem, 45.0).energy_J <= min(stable_energies) * (1 + 1e-9)
 
 
@@ -464,7 +464,7 @@ def rod_problem(n, end_position):
 
 
 def half_piece_shift(n):
-    """MODEL 3 puts joint j at the start of piece j and gives the last piece the end frame,
+    """model section 3 puts joint j at the start of piece j and gives the last piece the end frame,
     so r_end = sum_j l R_j e_z is a one-sided (right-endpoint) rule for int t ds: it
     differs from the continuum rod's end by (l/2) (t_end - t_start) + O(l^2). Aiming the
     chain at the continuum target plus this shift removes the O(l) error."""
@@ -524,7 +524,7 @@ def test_results_do_not_depend_on_n_jobs():
     # contract), so the arithmetic is the same: exact equality
     for angle, a, b in zip(angles, one, two):
         assert a.success and b.success
-        # and they are solutions: the end pose holds (MODEL 4, 1e-9 m / rad)
+        # and they are solutions: the end pose holds (model section 4, 1e-9 m / rad)
         position_error, rotation_error = kinematics.end_pose_error(problem, a.joints,
                                                                    math.radians(angle))
         assert np.abs(position_error).max() <= 1e-9 and np.abs(rotation_error).max() <= 1e-9

@@ -75,7 +75,7 @@ STARTS = 24
 # feedload's and SLSQP's lowest energies must agree to this (the requirement). Both
 # converge to round-off (end pose to ~1e-15, energy change to 1e-14 J), so 1e-7 is loose.
 ENERGY_RTOL = 1e-7
-POSE_TOL = 1e-9  # MODEL.md section 4: the end pose holds to 1e-9 m and 1e-9 rad
+POSE_TOL = 1e-9  # docs/model.md section 4: the end pose holds to 1e-9 m and 1e-9 rad
 
 
 @functools.cache

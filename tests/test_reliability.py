@@ -2,7 +2,7 @@
 
 The four parts of the reliability issue, in order:
 
-1. *Joint limits* (MODEL.md section 4, the domain D). Bounded answers whose structure is
+1. *Joint limits* (docs/model.md section 4, the domain D). Bounded answers whose structure is
    known without the code (a limit that does not bind, a planar S-bend whose ends sit on
    their stops, a circular arc that theta alone cannot make), a sweep that crosses from
    free to limited and back, and agreement with scipy SLSQP *with bounds* from many
@@ -52,7 +52,7 @@ Z_AXIS = [0.0, 0.0, 1.0]
 X_AXIS = [1.0, 0.0, 0.0]
 L_PIECE = 0.08  # example piece length [m]
 K_Y = 30.0  # example bend_y stiffness [N m/rad] (theta)
-POSE_TOL = 1e-9  # MODEL.md section 4: what counts as holding the end pose [m], [rad]
+POSE_TOL = 1e-9  # docs/model.md section 4: what counts as holding the end pose [m], [rad]
 ENERGY_RTOL = 1e-7  # the issue: agreement with SLSQP on the energy
 SEED = 20261214
 SWEEP_NAMES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
@@ -82,7 +82,7 @@ def lower_problem(**fields):
 def chain_end(n, theta_rad):
     """End pose of an n-piece guide from the origin along z (normal x) whose joints bend
     by ``theta_rad`` (array of n-1) about y, everything else zero: forward kinematics
-    of MODEL.md section 3 (the plain numpy one, not the compiled solver)."""
+    of docs/model.md section 3 (the plain numpy one, not the compiled solver)."""
     straight = lower_problem(pieces=n, start=pose([0, 0, 0], Z_AXIS, X_AXIS),
                              end=pose([0, 0, (n - 1) * L_PIECE], Z_AXIS, X_AXIS))
     joints = np.zeros((n - 1, 4))

@@ -4,7 +4,7 @@ References, both O(n^3) and computed from the joint coordinates:
 
 - the dense reduced Hessian that certify_one used before the O(n) route
   (shooting.dense_reduced_hessian: analytic Lagrangian Hessian, Householder null space);
-- an independent numpy one: forward kinematics written here from MODEL.md section 3, the
+- an independent numpy one: forward kinematics written here from docs/model.md section 3, the
   Hessian of the Lagrangian by central differences of its gradient K q - J(q)^T lambda,
   scipy's null space of the free columns of J, numpy's eigvalsh.
 

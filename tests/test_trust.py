@@ -132,7 +132,7 @@ def test_every_fold_releases_energy_at_one_angle(mount):
     # Reference: a snap is a descent in energy with the end held still, so the minimum
     # landed on holds no more energy than the fold shape had at that same angle. The
     # landing must hold the end pose at the landing angle (fold + FOLD_RESOLUTION_DEG in
-    # the direction of motion) to 1e-9 m / rad (MODEL.md's definition of a solution) and be
+    # the direction of motion) to 1e-9 m / rad (the model's (docs/model.md section 4) definition of a solution) and be
     # a minimum; its energy is recomputed here from its joints, 1/2 sum k q^2, to 1e-12
     # relative (round-off of a sum of ~100 terms). A walk that stalls without a snap is no
     # fold: it must say so and claim no landing and no release.
@@ -276,7 +276,7 @@ def swapped(tmp_path):
 
 @pytest.mark.parametrize("command", ["point", "sweep", "path", "study"])
 def test_capstan_with_swapped_axes_is_refused_before_solving(swapped, command, tmp_path):
-    # Reference: MODEL.md section 6: the belt runs from the ship (lower guide, train) into
+    # Reference: docs/model.md section 6: the belt runs from the ship (lower guide, train) into
     # the turret (upper guide, elevation); the other way round the march has no meaning.
     args = {"point": ["point", "--config", swapped, "--train", 1, "--elev", 2],
             "sweep": ["sweep", swapped, "-o", tmp_path / "o"],
