@@ -352,6 +352,9 @@ def cached_branches(problem, angles_deg, cache="default", solver=None,
     key = branches_key(problem, angles_deg, **options)
     found = cache.load(key, problem, angles_deg)
     if found is not None:
+        report = options.get("progress")
+        if report is not None:  # a warm run still says where it is
+            report("from the solve cache", 1, 1)
         return found
     branches = solver(problem, angles_deg, **options)
     try:

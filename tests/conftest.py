@@ -8,6 +8,8 @@ the tests exercise the same validation and frame construction as a user's file.
 from __future__ import annotations
 
 import copy
+import os
+import tempfile
 
 import numpy as np
 import pytest
@@ -101,6 +103,13 @@ def no_traceback(result):
 def error_lines(result):
     """The click error lines of a CliRunner result."""
     return [line for line in result.output.splitlines() if line.startswith("Error:")]
+
+
+def pytest_configure(config):
+    """Fixtures of module or session scope run before the per-test cache below is set: they
+    too must never read or fill the user's solve cache, so the session starts with its own."""
+    os.environ["FEEDLOAD_CACHE_DIR"] = tempfile.mkdtemp(prefix="feedload-test-cache-")
+    os.environ["FEEDLOAD_NO_CACHE"] = "0"
 
 
 @pytest.fixture(autouse=True)

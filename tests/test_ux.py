@@ -301,3 +301,21 @@ def test_study_variant_summary_carries_the_run_metadata_and_logs_json(tmp_path):
     assert summary["feedload_version"] == feedload.__version__
     assert summary["config"].startswith(f"variants/{summary_path.parent.name}/config.yaml")
     assert summary["grid_deg"]["train"]["count"] == summary["grid_deg"]["elevation"]["count"] == 1
+
+
+def test_a_warm_sweep_still_reports_its_progress(tmp_path):
+    # the second run finds both guides in the (per-test) solve cache: it must still say so,
+    # not go silent, and end with the same result line
+    def run(name):
+        result = CliRunner().invoke(main, ["sweep", EXAMPLE, "-o", str(tmp_path / name),
+                                           "--train", "0:10:10", "--elev", "0:10:10",
+                                           "--log-json"])
+        assert result.exit_code == 0, result.output
+        return [json.loads(line) for line in result.stderr.splitlines()]
+    cold, warm = run("cold"), run("warm")
+    stages = [e["stage"] for e in warm if e["event"] == "progress"]
+    assert "lower guide: from the solve cache" in stages
+    assert "upper guide: from the solve cache" in stages
+    assert not any("multi-start" in s for s in stages)
+    assert warm[-1]["event"] == cold[-1]["event"] == "result"
+    assert warm[-1]["grid"] == cold[-1]["grid"]
