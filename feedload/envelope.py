@@ -36,7 +36,8 @@ import numpy as np
 import pandas as pd
 
 from . import loads, shooting
-from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, solve_branches
+from .cache import cached_branches
+from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL
 from .mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
 
 #: what the envelope assumes, in words (summary.json, report)
@@ -563,8 +564,9 @@ def direction_reach(config, train_deg, elevation_deg, n_jobs=1) -> dict:
         assembly = getattr(config.assembly, axis_name)
         lo, hi = search_range(config, name)
         angles = np.unique(np.round([lo, hi, assembly, angle], 10))
-        found = solve_branches(probs[name], angles, n_jobs=n_jobs, folds=True,
-                               search_range_deg=(lo, hi))
+        # cached: a second `point` at this direction does not solve the fold graph again
+        found = cached_branches(probs[name], angles, n_jobs=n_jobs, folds=True,
+                                search_range_deg=(lo, hi))
         reach = reachable_branches(found, angles, assembly)
         index = int(np.flatnonzero(angles == np.round(angle, 10))[0])
         if not lo <= angle <= hi:

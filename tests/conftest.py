@@ -106,15 +106,20 @@ def error_lines(result):
 
 
 def pytest_configure(config):
-    """Fixtures of module or session scope run before the per-test cache below is set: they
-    too must never read or fill the user's solve cache, so the session starts with its own."""
+    """One solve cache for the whole session (per xdist worker), never the user's: fixtures of
+    module or session scope run before the per-test fixture below, so it is set here."""
     os.environ["FEEDLOAD_CACHE_DIR"] = tempfile.mkdtemp(prefix="feedload-test-cache-")
     os.environ["FEEDLOAD_NO_CACHE"] = "0"
+    config.addinivalue_line(
+        "markers", "cold_cache: the test starts from an empty solve cache of its own")
 
 
 @pytest.fixture(autouse=True)
-def private_solve_cache(tmp_path_factory, monkeypatch):
-    """Every test gets an empty solve cache of its own (never the user's, never warm from
-    another test); subprocesses inherit it through the environment."""
-    monkeypatch.setenv("FEEDLOAD_CACHE_DIR", str(tmp_path_factory.mktemp("solve-cache")))
+def solve_cache(request, tmp_path_factory, monkeypatch):
+    """Tests share the session's solve cache, so the example's guides are solved once, not in
+    every test (the cache is keyed on every input, and its own tests prove it exact). A test
+    that counts solves, or must see a cold run, is marked ``cold_cache`` and gets an empty
+    cache of its own; subprocesses inherit either through the environment."""
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "0")  # "0": on; restored after the test
+    if request.node.get_closest_marker("cold_cache") is not None:
+        monkeypatch.setenv("FEEDLOAD_CACHE_DIR", str(tmp_path_factory.mktemp("solve-cache")))

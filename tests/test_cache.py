@@ -1,7 +1,7 @@
 """The solve cache: exact round trip, bad entries recomputed, each guide solved once.
 
-Every test runs on its own empty cache directory (conftest's ``private_solve_cache`` sets
-FEEDLOAD_CACHE_DIR), so nothing here depends on, or touches, the user's cache. Solves are
+Every test runs on its own empty cache directory (the module is marked ``cold_cache``;
+conftest's ``solve_cache`` sets FEEDLOAD_CACHE_DIR), so nothing here depends on, or touches, the user's cache. Solves are
 counted by wrapping the solver that the cache calls on a miss.
 """
 
@@ -11,6 +11,7 @@ import dataclasses
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 from conftest import config_text, make_config
 
@@ -22,6 +23,9 @@ from feedload.config import GridAxis, example_config_path
 from feedload.mount import problems, search_range
 
 GRID = ("--train", "-40:40:20", "--elev", "0:30:15")
+# every test here counts solves or compares a cold run with a warm one
+pytestmark = pytest.mark.cold_cache
+
 TABLES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
           "branches.parquet")
 

@@ -206,6 +206,7 @@ def test_study_resume_refuses_a_variant_of_two_runs(tmp_path):
     one_error(invoke(*args, "--resume"), 2, "different runs", "summary.json", "row.json")
 
 
+@pytest.mark.cold_cache  # counts the solves a resume makes
 def test_a_write_that_fails_part_way_keeps_the_old_set_and_resume_finishes(
         references, tmp_path, monkeypatch):
     """ENOSPC on the third table of the new set (a patched writer: deterministic)."""
@@ -399,6 +400,7 @@ def crafted_npz(path, marker):
         np.savez(handle, document=payload, kinds=payload)
 
 
+@pytest.mark.cold_cache  # counts the solves a resume makes
 def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references, tmp_path,
                                                                       monkeypatch):
     _, new = references

@@ -303,6 +303,7 @@ def test_study_variant_summary_carries_the_run_metadata_and_logs_json(tmp_path):
     assert summary["grid_deg"]["train"]["count"] == summary["grid_deg"]["elevation"]["count"] == 1
 
 
+@pytest.mark.cold_cache  # the first run must solve
 def test_a_warm_sweep_still_reports_its_progress(tmp_path):
     # the second run finds both guides in the (per-test) solve cache: it must still say so,
     # not go silent, and end with the same result line
