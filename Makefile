@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 sweep: $(STAMP)
 	$(BIN)/feedload sweep configs/naval30.yaml -o feedload-out --overwrite --plots
