@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test sweep bench lint clean
+.PHONY: install test test-fast sweep bench lint clean
 
 install: $(STAMP)
 
@@ -16,6 +16,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto
+
+# the fast tier: everything but the long SLSQP comparisons and refinement ladders
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -n auto -m "not slow"
 
 sweep: $(STAMP)
 	$(BIN)/feedload sweep configs/naval30.yaml -o feedload-out --overwrite --plots

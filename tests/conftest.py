@@ -112,6 +112,9 @@ def pytest_configure(config):
     os.environ["FEEDLOAD_NO_CACHE"] = "0"
     config.addinivalue_line(
         "markers", "cold_cache: the test starts from an empty solve cache of its own")
+    config.addinivalue_line(
+        "markers", "slow: a long comparison (SLSQP oracle, refinement ladder); "
+                   "`make test-fast` leaves these out")
 
 
 @pytest.fixture(autouse=True)

@@ -177,6 +177,7 @@ def _slsqp_fold(problem, start_deg, joints, fold_hint_deg):
     raise AssertionError(f"SLSQP never left the branch up to {last} deg")
 
 
+@pytest.mark.slow
 def test_strip_fold_agrees_with_slsqp_continuation(strip_problem, strip_sweep, strip_folds):
     # Reference: scipy SLSQP (feedload.reference, analytic derivatives, independent of the
     # compiled solver), continued along the ending branch from its minimum at the grid angle

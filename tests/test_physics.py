@@ -471,6 +471,7 @@ def half_piece_shift(n):
     return 0.5 * ROD_LENGTH / (n - 1) * (ROD_END_R[:, 2] - Z_AXIS)
 
 
+@pytest.mark.slow
 def test_energy_converges_at_second_order_with_the_half_piece_end_correction():
     energies = []
     for n in REFINEMENT:
@@ -484,6 +485,7 @@ def test_energy_converges_at_second_order_with_the_half_piece_end_correction():
     assert diffs[-1] <= 1e-3 * energies[-1]
 
 
+@pytest.mark.slow
 def test_energy_converges_at_first_order_without_the_correction():
     """Aiming every chain at the same centre-line end point converges only at first order,
     with the leading error predicted by the multipliers: dE/d(target) = lambda_F (the end
@@ -553,6 +555,7 @@ def test_single_angle_solve_finds_the_lowest_minimum_at_train_zero():
         single.energy_J, by_continuation.energy_J)
 
 
+@pytest.mark.slow
 def test_default_seeds_find_the_lowest_minimum_of_a_finely_divided_guide():
     problem = rod_problem(49, ROD_END_POSITION)
     many = solve_one(problem, 0.0, seeds=192)

@@ -153,6 +153,7 @@ def test_finite_difference_baseline_finds_the_same_minimum():
 
 
 @pytest.mark.parametrize("config, guide, angle_deg", CASES)
+@pytest.mark.slow
 def test_slsqp_finds_no_lower_energy_than_feedload(config, guide, angle_deg):
     solution = feedload_solution(config, guide, angle_deg)
     assert solution.success, solution.message

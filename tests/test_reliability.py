@@ -200,6 +200,7 @@ def test_s_bend_free_minimum_exceeds_the_limits_used_below():
     assert solution.active_limits == []
 
 
+@pytest.mark.slow
 def test_s_bend_ends_sit_on_their_stops():
     at_limit = {}
     for limit_deg in (5.5, 5.0):
@@ -242,6 +243,7 @@ def test_s_bend_ends_sit_on_their_stops():
     assert at_limit[5.0] > at_limit[5.5]
 
 
+@pytest.mark.slow
 def test_arc_that_theta_alone_cannot_make_agrees_with_slsqp():
     # the 33 deg arc of 12 pieces (3 deg per joint) with |theta| <= 2.5 deg: theta alone
     # turns the end by at most 11 x 2.5 = 27.5 deg, so the guide must also bend out of

@@ -116,6 +116,7 @@ def test_asymmetric_twisted_guide_refinement_ladder():
     _check_ladder(ladder)
 
 
+@pytest.mark.slow
 def test_refined_upper_guide_finds_the_low_branch():
     # issue 13: the upper guide refined to 89 pieces (l = 0.01 m, stiffness x 8): the old
     # search reported 46.72 J where a 29.46 J minimum exists. The lowest minimum must
@@ -186,6 +187,7 @@ def stopped():
     return problem, solve_guide(problem, STOP_ANGLES)
 
 
+@pytest.mark.slow
 def test_stops_every_angle_solved_and_lowest(stopped):
     problem, solutions = stopped
     assert all(s.success for s in solutions), [(s.angle_deg, s.message) for s in solutions]
