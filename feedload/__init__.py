@@ -1,13 +1,104 @@
 """feedload: minimum-energy attitude of flexible feed guides and the load on a gun's feed mechanism.
 
 The physics it computes is written down in ``docs/model.md``; the README shows the commands.
+
+The public API is :data:`__all__`. Each name is imported from its module on first use, so
+that ``import feedload`` stays cheap (no numba, scipy, pandas or matplotlib) and changes
+nothing in the interpreter (no environment variables, no matplotlib backend).
 """
 
-import os
+from __future__ import annotations
 
-# The linear algebra here is on matrices of a few dozen rows, where BLAS threads only
-# fight feedload's own worker threads; keep BLAS single-threaded unless the user says.
-for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+import importlib
 
-__version__ = "0.1.0"
+#: public name -> module (under feedload) that defines it
+_EXPORTS = {
+    # configuration
+    "load_config": "config", "parse_config": "config", "Config": "config",
+    "ConfigError": "config",
+    # one firing direction
+    "solve_direction": "mount", "evaluate_direction": "mount", "solve_guide_at": "mount",
+    # loads of the mount
+    "mount_loads": "mount", "MountLoads": "mount", "TensionResult": "loads",
+    # the train x elevation sweep
+    "run_sweep": "sweep", "SweepResult": "sweep",
+    # a slew with history
+    "run_path": "path", "slew": "path",
+    # parameter studies
+    "plan_study": "study", "run_study": "study",
+    # the solver and its results
+    "solve_branches": "equilibrium", "GuideProblem": "equilibrium",
+    "GuideSolution": "equilibrium", "GuideBranches": "equilibrium", "Fold": "equilibrium",
+    # errors
+    "FeedloadError": "errors",
+}
+
+__all__ = [  # noqa: RUF022 - grouped as _EXPORTS is
+    "__version__",
+    "load_config", "parse_config", "Config", "ConfigError",
+    "solve_direction", "evaluate_direction", "solve_guide_at",
+    "mount_loads", "MountLoads", "TensionResult",
+    "run_sweep", "SweepResult",
+    "run_path", "slew",
+    "plan_study", "run_study",
+    "solve_branches", "GuideProblem", "GuideSolution", "GuideBranches", "Fold",
+    "FeedloadError",
+]
+
+
+def _version() -> str:
+    """The installed distribution's version, or the source tree's pyproject.toml's."""
+    from importlib import metadata
+    try:
+        return metadata.version("feedload")
+    except metadata.PackageNotFoundError:  # a source tree on sys.path, never installed
+        import pathlib
+        import re
+        pyproject = pathlib.Path(__file__).resolve().parent.parent / "pyproject.toml"
+        try:
+            found = re.search(r'^version\s*=\s*"([^"]+)"', pyproject.read_text(),
+                              re.MULTILINE)
+        except OSError:
+            found = None
+        return found.group(1) if found else "0+unknown"
+
+
+__version__ = _version()
+
+
+#: modules whose import is dear (numba's kernels, scipy): loaded on first attribute access,
+#: so that a command answered from the solve cache never imports numba or scipy
+_LAZY_SUBMODULES = ("stability", "shooting", "bounded")
+
+
+def _register_lazy(name):
+    import importlib.util
+    import sys
+    fullname = f"{__name__}.{name}"
+    if fullname in sys.modules:
+        return
+    spec = importlib.util.find_spec(fullname)
+    loader = importlib.util.LazyLoader(spec.loader)
+    spec.loader = loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[fullname] = module
+    loader.exec_module(module)  # defers the real import to the first attribute access
+    globals()[name] = module    # ``from . import shooting`` finds it without touching it
+
+
+for _name in _LAZY_SUBMODULES:
+    _register_lazy(_name)
+del _name
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'feedload' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # once imported, an ordinary attribute
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

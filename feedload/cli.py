@@ -62,6 +62,51 @@ def _compile_notice_listener():
 _NOTICE = None   # the compile-notice listener, registered once per process
 
 
+def _register_compile_notice(_module=None):
+    global _NOTICE
+    if _NOTICE is None:
+        from numba.core import event
+        _NOTICE = _compile_notice_listener()
+        event.register("numba:compile", _NOTICE)
+
+
+class _AfterImport:
+    """A ``sys.meta_path`` finder that calls ``callback(module)`` once ``name`` is imported,
+    so that a command that never needs numba (a cache hit) never imports it."""
+
+    def __init__(self, name, callback):
+        self.name, self.callback = name, callback
+
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname != self.name:
+            return None
+        import importlib.machinery
+        sys.meta_path.remove(self)
+        spec = importlib.machinery.PathFinder.find_spec(fullname, path)
+        if spec is None or spec.loader is None:
+            return spec
+        loader, callback = spec.loader, self.callback
+
+        class Loader:
+            def create_module(self, spec):
+                return loader.create_module(spec)
+
+            def exec_module(self, module):
+                loader.exec_module(module)
+                callback(module)
+
+        spec.loader = Loader()
+        return spec
+
+
+def _compile_notice_when_numba_loads():
+    """Register the compile notice now if numba is loaded, else as soon as it is."""
+    if "numba" in sys.modules:
+        _register_compile_notice()
+    elif not any(isinstance(f, _AfterImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _AfterImport("numba", _register_compile_notice))
+
+
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity where the OS has one)."""
     import os
@@ -287,11 +332,7 @@ def _wrote(progress, path, err=False):
 @click.version_option(__version__, prog_name="feedload")
 def main():
     """Equilibrium attitude of a gun mount's flexible feed guides and the feed load."""
-    global _NOTICE
-    if _NOTICE is None:
-        from numba.core import event
-        _NOTICE = _compile_notice_listener()
-        event.register("numba:compile", _NOTICE)
+    _compile_notice_when_numba_loads()
 
 
 @main.command()

@@ -31,13 +31,17 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
-from . import loads, shooting
+from . import kinematics, loads, shooting
+from .cache import cached_branches
 from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, solve_branches
 from .mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
+
+if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
+    import pandas as pd
 
 #: what the envelope assumes, in words (summary.json, report)
 ASSUMPTION = ("quasi-static snap: past a fold the guide lands where the energy descent from "
@@ -302,6 +306,7 @@ def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
     -------
     Envelope
     """
+    import pandas as pd
     assembly = config.assembly
     moves = {name: config.guides[name].moves_with for name in GUIDES}
     guides = {name: guide_envelope(config, probs[name], branches[name], axes[moves[name]],
@@ -530,6 +535,7 @@ def witness_slew(config, guides, worst, axes):
             for value in _leg(a, b, steps[axis])[1:]:
                 position[axis] = float(value)
                 rows.append((position["train"], position["elevation"]))
+    import pandas as pd
     table = pd.DataFrame(rows, columns=["train_deg", "elevation_deg"])
     travel = np.abs(np.diff(table.to_numpy(), axis=0)).max(axis=1)
     # nominal slew rate 1 deg/s on the axis that moves
@@ -563,8 +569,8 @@ def direction_reach(config, train_deg, elevation_deg, n_jobs=1) -> dict:
         assembly = getattr(config.assembly, axis_name)
         lo, hi = search_range(config, name)
         angles = np.unique(np.round([lo, hi, assembly, angle], 10))
-        found = solve_branches(probs[name], angles, n_jobs=n_jobs, folds=True,
-                               search_range_deg=(lo, hi))
+        found = cached_branches(probs[name], angles, n_jobs=n_jobs, folds=True,
+                                search_range_deg=(lo, hi), solver=solve_branches)
         reach = reachable_branches(found, angles, assembly)
         index = int(np.flatnonzero(angles == np.round(angle, 10))[0])
         if not lo <= angle <= hi:
@@ -607,7 +613,8 @@ def point_envelope(config, result, solved, reach, models) -> dict:
                  if m.branch_id is not None and int(m.branch_id) in allowed]
         rows[name] = []
         for m in graph:
-            centres = _centres(problem, m.joints)
+            # numpy kinematics, as the point's own records: no kernels for one direction
+            centres = kinematics.forward_kinematics(problem, m.joints)[1]
             load = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
                                               chain.friction, problem.piece_length)) + entry
             rows[name].append((m, centres, load))

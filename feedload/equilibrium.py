@@ -30,7 +30,6 @@ import threading
 from dataclasses import dataclass, field
 
 import numpy as np
-from joblib import Parallel, delayed
 
 from . import bounded, resolution, shooting
 
@@ -359,6 +358,8 @@ def _run(tasks, n_jobs, report=None):
         tasks = [counted(task) for task in tasks]
     if n_jobs == 1 or len(tasks) <= 1:
         return [task() for task in tasks]
+    from joblib import Parallel, delayed  # here: a cache hit never needs joblib
+    shooting.walk  # noqa: B018 - load the (lazy) kernels here, not racing in the workers
     return Parallel(n_jobs=n_jobs, prefer="threads")(delayed(task)() for task in tasks)
 
 

@@ -10,14 +10,15 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from . import __version__
 from .errors import OutputError, os_reason
+
+if TYPE_CHECKING:  # pandas and pyarrow load where a table is written or read, not here
+    import pandas as pd
 
 METADATA_KEY = b"feedload"
 
@@ -75,6 +76,8 @@ def write_table(frame: pd.DataFrame, path, metadata: dict) -> Path:
         if path.suffix.lower() == ".csv":
             frame.to_csv(temporary, index=False)
         else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
             units = metadata.get("units", {})
             meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
             table = pa.Table.from_pandas(frame, preserve_index=False)
@@ -98,6 +101,7 @@ def write_json(data, path) -> Path:
 
 def read_metadata(path) -> dict:
     """The feedload metadata of a Parquet file written by :func:`write_table`."""
+    import pyarrow.parquet as pq
     schema = pq.read_schema(path)
     return json.loads((schema.metadata or {})[METADATA_KEY])
 

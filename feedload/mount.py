@@ -10,6 +10,8 @@ Plain library API (the CLI calls these):
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from . import kinematics, loads
@@ -65,14 +67,16 @@ def models_for(config, model=None):
 
 
 def turret_gravity(config, train_deg):
-    """Gravity in the turret frame [m/s^2], (..., 3): ship gravity turned back by train."""
-    train = np.radians(np.atleast_1d(np.asarray(train_deg, dtype=float)))
+    """Gravity in the turret frame [m/s^2], shape ``train_deg.shape + (3,)`` (a scalar
+    angle gives (1, 3)): ship gravity turned back by train."""
+    train = np.radians(np.asarray(train_deg, dtype=float))
+    shape = train.shape or (1,)
     axis = config.mount.train_axis.direction
     g = np.asarray(config.gravity, dtype=float)
     out = np.empty((train.size, 3))
-    for i, angle in enumerate(train):
+    for i, angle in enumerate(train.ravel()):
         out[i] = kinematics.axis_rotation(axis, angle).T @ g
-    return out
+    return out.reshape(shape + (3,))
 
 
 def guide_entry_load(config, name) -> float:
@@ -135,27 +139,193 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
     return record
 
 
-def capstan_tensions(config, lower_centres, upper_centres, train_deg):
-    """Tension marches of docs/model.md section 6 for both guides.
+def capstan_march(config, lower_centres, upper_centres, train_deg):
+    """Tension marches of docs/model.md section 6 for both guides, at cells.
 
     Parameters
     ----------
-    lower_centres : (N, n, 3)  Lower guide centres at each train angle [m], ship frame
-    upper_centres : (M, m, 3)  Upper guide centres at each elevation angle [m], turret frame
-    train_deg : (N,)  Train angles [deg], to turn gravity into the turret frame
+    lower_centres : (..., n, 3)  Lower guide centres [m], ship frame
+    upper_centres : (..., m, 3)  Upper guide centres [m], turret frame
+    train_deg : float or array  Train angles [deg] of the cells, to turn gravity into the
+        turret frame; it and both centres' leading axes broadcast to the cells
 
     Returns
     -------
-    (lower, upper) : loads.TensionResult over (N,) and (N, M)
+    (lower, upper) : loads.TensionResult, the lower over its own leading shape (it does
+    not depend on the elevation), the upper over the cells
     """
     chain = config.chain
     entry = loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force)
     lower = loads.tension_march(lower_centres, entry, chain.linear_density, chain.speed,
                                 chain.friction, np.asarray(config.gravity, dtype=float))
-    gravity = turret_gravity(config, train_deg)[:, None, :]          # (N, 1, 3)
-    upper = loads.tension_march(upper_centres[None, :, :, :], lower.exit_tension[:, None],
-                                chain.linear_density, chain.speed, chain.friction, gravity)
+    gravity = turret_gravity(config, train_deg)
+    upper = loads.tension_march(upper_centres, lower.exit_tension, chain.linear_density,
+                                chain.speed, chain.friction, gravity)
     return lower, upper
+
+
+def capstan_tensions(config, lower_centres, upper_centres, train_deg):
+    """:func:`capstan_march` over every pair: lower centres (N, n, 3) at train angles
+    ``train_deg`` (N,) [deg] with upper centres (M, m, 3): (lower, upper) over (N, 1) and
+    (N, M)."""
+    return capstan_march(config, np.asarray(lower_centres)[:, None],
+                         np.asarray(upper_centres)[None],
+                         np.asarray(train_deg, dtype=float)[:, None])
+
+
+def shapes(problem, joints):
+    """Frames (A, n, 3, 3) and centres (A, n, 3) [m] of shapes (A, n-1, 4), compiled FK."""
+    from . import shooting
+    joints = np.asarray(joints, dtype=float).reshape(-1, problem.n_joints, 4)
+    frames = np.empty((joints.shape[0], problem.n_pieces, 3, 3))
+    centres = np.empty((joints.shape[0], problem.n_pieces, 3))
+    for i, q in enumerate(joints):
+        shooting.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
+                                    frames[i], centres[i])
+    return frames, centres
+
+
+def guide_loads(config, problem, joints):
+    """Paper-model load [N] of guide shapes (..., n-1, 4): F1 + F2 for the lower guide,
+    F2 for the upper (docs/model.md section 5)."""
+    chain = config.chain
+    joints = np.asarray(joints, dtype=float)
+    _, centres = shapes(problem, joints)
+    load = loads.paper_friction(centres, chain.linear_density, chain.speed, chain.friction,
+                                problem.piece_length)
+    return np.asarray(load + guide_entry_load(config, problem.name)).reshape(joints.shape[:-2])
+
+
+def guide_load(config, problem, joints) -> float:
+    """Paper-model load of one guide shape [N] (see :func:`guide_loads`)."""
+    return float(guide_loads(config, problem, joints))
+
+
+#: per-guide fields of the capstan march in :class:`MountLoads` ``guides`` [N], or bool
+TENSION_FIELDS = ("entry_tension_N", "exit_tension_N", "tension_rise_N", "max_normal_force_N",
+                  "slack")
+
+
+@dataclass(frozen=True)
+class MountLoads:
+    """The loads on the feed mechanism at a set of cells (firing directions).
+
+    Every array has the cells' shape (the broadcast of the inputs of :func:`mount_loads`).
+    Where a cell is not ``ok`` (a guide failed there) every load is NaN and every flag
+    False: a failed cell never carries a number that looks like a load.
+
+    Attributes
+    ----------
+    models : tuple of {'paper', 'capstan'}  The models computed; the first is the headline
+    ok : bool array  Both guides solved at the cell
+    total_load_N : float array  Headline load [N]: ``paper_total_load_N`` when the first
+        model is paper, else ``tension_N``
+    paper_total_load_N : float array or None  Paper model, lower + upper guide load [N];
+        there whenever the guides' paper loads were given, whatever the models
+    tension_N : float array or None  Capstan model, belt tension at the automat [N]
+    slack : bool array or None  Capstan model: the belt goes slack in either guide
+    guides : dict  Guide name -> {field of :data:`TENSION_FIELDS`: array}, capstan only:
+        entry and exit tension, rise, largest normal force [N] and slack of each guide
+    message : object array or None  Per cell '' or which guide failed and why; None when
+        every cell is ok
+    """
+
+    models: tuple
+    ok: np.ndarray
+    total_load_N: np.ndarray
+    paper_total_load_N: np.ndarray | None = None
+    tension_N: np.ndarray | None = None
+    slack: np.ndarray | None = None
+    guides: dict = field(default_factory=dict)
+    message: np.ndarray | None = None
+
+
+def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
+                messages=None) -> MountLoads:
+    """Combine the two guides into the loads of the mount (docs/model.md sections 5 and 6).
+
+    The one place where guides become mount loads: ``point``, ``sweep``, ``path`` and
+    ``study`` all call it. Inputs are per guide and broadcast to the cells, so a sweep's
+    lower guide of shape (N, 1) and upper of (1, M) give an (N, M) map, and a slew's
+    guides of shape (K,) give K cells.
+
+    Parameters
+    ----------
+    config : feedload.config.Config  Its chain and gravity; the capstan model needs the
+        lower guide on train and the upper on elevation (:func:`check_load_model`)
+    models : tuple of {'paper', 'capstan'}  From :func:`models_for`; the first is the headline
+    train_deg : float or array  Train angle [deg] of the cells (turns gravity for the upper
+        guide's march), broadcastable to the cells
+    ok : dict  Guide name -> bool array: the guide solved
+    load_N : dict or None  Guide name -> paper-model load of the guide [N] (NaN where it
+        failed); needed with the paper model, and given, the paper total is always made
+    centres : dict or None  Guide name -> piece centres (..., n, 3) [m] (anything where
+        the guide failed); needed with the capstan model
+    messages : dict or None  Guide name -> why the guide failed (str array, '' where ok)
+
+    Returns
+    -------
+    MountLoads
+    """
+    lower_ok = np.asarray(ok["lower"], dtype=bool)
+    upper_ok = np.asarray(ok["upper"], dtype=bool)
+    cell_ok = lower_ok & upper_ok
+    shape = np.broadcast_shapes(cell_ok.shape, np.shape(train_deg)) if "capstan" in models \
+        else cell_ok.shape
+    cell_ok = np.broadcast_to(cell_ok, shape)
+    out = {"ok": cell_ok}
+    if "paper" in models or load_N is not None:
+        total = np.asarray(load_N["lower"], dtype=float) + np.asarray(load_N["upper"],
+                                                                     dtype=float)
+        out["paper_total_load_N"] = np.where(cell_ok, total, np.nan)
+    if "capstan" in models:
+        out.update(_capstan_loads(config, train_deg, lower_ok, upper_ok, centres, cell_ok))
+    headline = out["paper_total_load_N"] if models[0] == "paper" else out["tension_N"]
+    message = None
+    if messages is not None and not cell_ok.all():
+        message = _failure_messages(ok, messages, shape)
+    return MountLoads(models=tuple(models), total_load_N=headline, message=message, **out)
+
+
+def _capstan_loads(config, train_deg, lower_ok, upper_ok, centres, cell_ok) -> dict:
+    """The capstan march of both guides at every cell, masked where a guide failed."""
+    marched = {}
+    for name, good in (("lower", lower_ok), ("upper", upper_ok)):
+        c = np.asarray(centres[name], dtype=float)
+        good = np.broadcast_to(good, c.shape[:-2])
+        if not good.any():
+            marched = None  # a guide failed everywhere: nothing to march
+            break
+        # failed shapes get a solved one as a stand-in; their cells are masked below
+        stand_in = c[np.unravel_index(np.argmax(good), good.shape)]
+        marched[name] = np.where(good[..., None, None], c, stand_in)
+    nan = np.full(cell_ok.shape, np.nan)
+    fields = {name: {key: (np.zeros(cell_ok.shape, bool) if key == "slack" else nan)
+                     for key in TENSION_FIELDS} for name in GUIDES}
+    if marched is None:
+        return {"tension_N": nan, "slack": np.zeros(cell_ok.shape, bool), "guides": fields}
+    lower, upper = capstan_march(config, marched["lower"], marched["upper"], train_deg)
+    for name, march in (("lower", lower), ("upper", upper)):
+        for key, value in (("entry_tension_N", march.entry_tension),
+                           ("exit_tension_N", march.exit_tension),
+                           ("tension_rise_N", march.rise),
+                           ("max_normal_force_N", march.max_normal_force)):
+            fields[name][key] = np.where(cell_ok, value, np.nan)
+        fields[name]["slack"] = np.broadcast_to(march.slack, cell_ok.shape) & cell_ok
+    return {"tension_N": fields["upper"]["exit_tension_N"],
+            "slack": fields["lower"]["slack"] | fields["upper"]["slack"], "guides": fields}
+
+
+def _failure_messages(ok, messages, shape):
+    """Per cell: '' when both guides solved, else 'lower: why; upper: why' (object array)."""
+    out = np.full(shape, "", dtype=object)
+    for name in GUIDES:
+        guide_ok = np.asarray(ok[name], dtype=bool)
+        text = np.asarray(messages[name], dtype=object)
+        part = np.broadcast_to(np.where(guide_ok, "", f"{name}: " + text.astype(str)).astype(
+            object), shape)
+        out = np.where(out == "", part, np.where(part == "", out, out + "; " + part))
+    return out
 
 
 def solve_direction(config, train_deg, elevation_deg, n_jobs=1, progress=None) -> dict:
@@ -231,25 +401,23 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
         "total_load_N": None,
         "lower": records["lower"], "upper": records["upper"],
     }
-    if ok and "paper" in models:
-        result["paper_total_load_N"] = records["lower"]["load_N"] + records["upper"]["load_N"]
-    if ok and "capstan" in models:
-        centres = {name: kinematics.forward_kinematics(probs[name], solutions[name].joints)[1]
-                   for name in GUIDES}
-        lower, upper = capstan_tensions(config, centres["lower"][None], centres["upper"][None],
-                                        [train_deg])
-        for name, march in (("lower", lower), ("upper", upper)):
-            records[name].update({
-                "entry_tension_N": float(np.ravel(march.entry_tension)[0]),
-                "exit_tension_N": float(np.ravel(march.exit_tension)[0]),
-                "tension_rise_N": float(np.ravel(march.rise)[0]),
-                "max_normal_force_N": float(np.ravel(march.max_normal_force)[0]),
-                "slack": bool(np.ravel(march.slack)[0]),
-            })
-        result["tension_N"] = records["upper"]["exit_tension_N"]
-        result["slack"] = records["lower"]["slack"] or records["upper"]["slack"]
     if ok:
+        centres = None
+        if "capstan" in models:
+            centres = {name: kinematics.forward_kinematics(
+                probs[name], solutions[name].joints)[1][None] for name in GUIDES}
+        mount = mount_loads(config, models, train_deg,
+                            ok={name: np.array([True]) for name in GUIDES},
+                            load_N={name: np.array([records[name]["load_N"]]) for name in GUIDES},
+                            centres=centres)
+        if "paper" in models:
+            result["paper_total_load_N"] = float(mount.paper_total_load_N[0])
+        if "capstan" in models:
+            for name in GUIDES:
+                records[name].update({key: (bool(value[0]) if key == "slack" else float(value[0]))
+                                      for key, value in mount.guides[name].items()})
+            result["tension_N"] = float(mount.tension_N[0])
+            result["slack"] = bool(mount.slack[0])
         # the headline load is the first model's: the config's, or paper when 'both'
-        result["total_load_N"] = (result["paper_total_load_N"] if models[0] == "paper"
-                                  else result["tension_N"])
+        result["total_load_N"] = float(mount.total_load_N[0])
     return result

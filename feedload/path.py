@@ -25,13 +25,13 @@ from .kinematics import forward_kinematics, pose_jacobian
 from .mount import (
     GUIDES,
     POINT_SEEDS,
-    capstan_tensions,
     guide_angle,
+    guide_load,
     models_for,
+    mount_loads,
     problems,
     search_range,
 )
-from .sweep import guide_load
 
 #: snaps allowed between two consecutive path points before the point is given up
 MAX_SNAPS_PER_STEP = 8
@@ -272,23 +272,27 @@ def run_path(config, points: pd.DataFrame, model=None, n_jobs=1, progress=None) 
         out[f"{name}_load_N"] = [guide_load(config, probs[name], j) if ok else np.nan
                                  for j, ok in zip(track.joints, track.ok)]
         out[f"{name}_snap"] = track.snap
-    ok = tracks["lower"].ok & tracks["upper"].ok
+    ok = {name: tracks[name].ok for name in GUIDES}
+    centres = None
+    if "capstan" in models:
+        centres = {name: np.stack([_centres(probs[name], q) if good else
+                                   np.full((probs[name].n_pieces, 3), np.nan)
+                                   for q, good in zip(tracks[name].joints, ok[name])])
+                   for name in GUIDES}
+    mount = mount_loads(config, models, out["train_deg"].to_numpy(), ok,
+                        load_N={name: out[f"{name}_load_N"].to_numpy(dtype=float)
+                                for name in GUIDES},
+                        centres=centres,
+                        messages={name: np.array(tracks[name].message, dtype=object)
+                                  for name in GUIDES})
     out["snap"] = out["lower_snap"] | out["upper_snap"]
     if "paper" in models:
-        out["paper_total_load_N"] = np.where(ok, out["lower_load_N"] + out["upper_load_N"],
-                                             np.nan)
+        out["paper_total_load_N"] = mount.paper_total_load_N
     if "capstan" in models:
-        tension = np.full(len(out), np.nan)
-        for i in np.flatnonzero(ok):
-            centres = {name: _centres(probs[name], tracks[name].joints[i]) for name in GUIDES}
-            _, upper = capstan_tensions(config, centres["lower"][None], centres["upper"][None],
-                                        [out["train_deg"].iloc[i]])
-            tension[i] = float(np.ravel(upper.exit_tension)[0])
-        out["tension_N"] = tension
-    out["total_load_N"] = out["paper_total_load_N"] if models[0] == "paper" else out["tension_N"]
-    out["ok"] = ok
-    out["message"] = ["; ".join(f"{name}: {tracks[name].message[i]}" for name in GUIDES
-                                if tracks[name].message[i]) for i in range(len(out))]
+        out["tension_N"] = mount.tension_N
+    out["total_load_N"] = mount.total_load_N
+    out["ok"] = mount.ok
+    out["message"] = ["" if mount.message is None else mount.message[i] for i in range(len(out))]
     return out
 
 

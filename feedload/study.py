@@ -502,14 +502,8 @@ def envelope(result) -> dict:
         row[f"{key}_load_elevation_deg"] = extreme.get("elevation_deg", math.nan)
     if "capstan" in result.models:
         ok = loadmap["ok"].to_numpy(dtype=bool)
-        if "lower_load_N" in loadmap:
-            paper = (loadmap["lower_load_N"] + loadmap["upper_load_N"]).to_numpy(dtype=float)
-            row["paper_max_total_load_N"] = float(np.nanmax(np.where(ok, paper, np.nan))) \
-                if ok.any() else math.nan
-        else:  # the map is a product of the two guides' loads: its max is the sum of maxima
-            guide_max = [result.guides[g].loc[result.guides[g]["ok"], "load_N"].max()
-                         for g in GUIDES]
-            row["paper_max_total_load_N"] = float(sum(guide_max)) if ok.any() else math.nan
+        paper = result.mount.paper_total_load_N  # NaN where a guide failed
+        row["paper_max_total_load_N"] = float(np.nanmax(paper)) if ok.any() else math.nan
         tension = np.where(ok, loadmap["tension_N"].to_numpy(dtype=float), np.nan)
         at = _argmax(tension)
         row["capstan_max_total_load_N"] = math.nan if at is None else float(tension[at])

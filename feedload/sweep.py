@@ -14,19 +14,23 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import __version__, loads, shooting
+from . import __version__, loads
 from .cache import cached_branches
 from .envelope import sweep_envelope
 from .equilibrium import COORDINATES, Fold, GuideBranches, GuideSolution, solve_branches
 from .loadmap import load_extremes
 from .mount import (
     GUIDES,
-    capstan_tensions,
+    MountLoads,
     guide_entry_load,
+    guide_load,
+    guide_loads,
     guide_record,
     models_for,
+    mount_loads,
     problems,
     search_range,
+    shapes,
 )
 
 #: unit of every column that the sweep writes
@@ -83,6 +87,7 @@ class SweepResult:
     branches: pd.DataFrame = None   # every minimum at every angle, with its branch id
     run_id: str = ""                # digest of the inputs (feedload.sweepdir.run_id)
     witness: pd.DataFrame = None    # the slew to the worst envelope cell (feedload.envelope)
+    mount: MountLoads = None        # the loads of every cell (feedload.mount.mount_loads)
 
 
 #: the types a checkpointed guide solve is made of (feedload.io.read_data builds no other)
@@ -136,17 +141,6 @@ def _arrays_fit(value, shape, may_be_none=True) -> bool:
 
 def _numbers(*values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
-
-
-def shapes(problem, joints):
-    """Frames (A, n, 3, 3) and centres (A, n, 3) [m] of shapes (A, n-1, 4), compiled FK."""
-    joints = np.asarray(joints, dtype=float).reshape(-1, problem.n_joints, 4)
-    frames = np.empty((joints.shape[0], problem.n_pieces, 3, 3))
-    centres = np.empty((joints.shape[0], problem.n_pieces, 3))
-    for i, q in enumerate(joints):
-        shooting.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
-                                    frames[i], centres[i])
-    return frames, centres
 
 
 def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
@@ -272,25 +266,38 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
                    if config.guides[name].moves_with == "train"
                    else np.arange(elevation_deg.size)[None, :]) for name in GUIDES}
     shape = (train_deg.size, elevation_deg.size)
-    ok = np.ones(shape, dtype=bool)
-    for name in GUIDES:
-        ok &= np.broadcast_to(frames[name]["ok"].to_numpy(dtype=bool)[pick[name]], shape)
+    ok = {name: np.broadcast_to(frames[name]["ok"].to_numpy(dtype=bool)[pick[name]], shape)
+          for name in GUIDES}
+    nowhere = {name: np.full((problem.n_pieces, 3), np.nan) for name, problem in probs.items()}
+    mount = mount_loads(
+        config, models, train_deg[:, None], ok,
+        load_N={name: frames[name]["load_N"].to_numpy(dtype=float)[pick[name]]
+                for name in GUIDES},
+        centres=None if "capstan" not in models else {
+            name: np.stack([nowhere[name] if c is None else c for c in centres[name]])[pick[name]]
+            for name in GUIDES},
+        messages={name: frames[name]["message"].to_numpy(dtype=object)[pick[name]]
+                  for name in GUIDES})
     cells = {
         "train_deg": np.repeat(train_deg, elevation_deg.size),
         "elevation_deg": np.tile(elevation_deg, train_deg.size),
     }
     if "paper" in models:
         for name in GUIDES:
-            values = frames[name]["load_N"].to_numpy(dtype=float)[pick[name]]
-            cells[f"{name}_load_N"] = np.broadcast_to(values, shape).ravel()
-        total = cells["lower_load_N"] + cells["upper_load_N"]
-        cells["total_load_N"] = np.where(ok.ravel(), total, np.nan)
+            cells[f"{name}_load_N"] = np.broadcast_to(
+                frames[name]["load_N"].to_numpy(dtype=float)[pick[name]], shape).ravel()
+        cells["total_load_N"] = mount.total_load_N.ravel()
     if "capstan" in models:
-        cells.update(_capstan_cells(config, frames, centres, pick, train_deg, shape))
-        if models[0] == "capstan":
-            cells["total_load_N"] = np.where(ok.ravel(), cells["tension_N"], np.nan)
-    cells["ok"] = ok.ravel()
-    cells["message"] = _cell_messages(frames, pick, shape)
+        cells["lower_exit_tension_N"] = mount.guides["lower"]["exit_tension_N"].ravel()
+        cells["lower_max_normal_force_N"] = mount.guides["lower"]["max_normal_force_N"].ravel()
+        cells["upper_tension_rise_N"] = mount.guides["upper"]["tension_rise_N"].ravel()
+        cells["upper_max_normal_force_N"] = mount.guides["upper"]["max_normal_force_N"].ravel()
+        cells["tension_N"] = mount.tension_N.ravel()
+        cells["slack"] = mount.slack.ravel()
+        cells["total_load_N"] = mount.total_load_N.ravel()
+    cells["ok"] = mount.ok.ravel()
+    cells["message"] = (mount.message.ravel() if mount.message is not None else
+                        pd.Categorical.from_codes(np.zeros(mount.ok.size, dtype=np.int8), [""]))
     loadmap = pd.DataFrame(cells)
     if loadmap["message"].dtype != "category":
         loadmap["message"] = loadmap["message"].astype("category")
@@ -316,7 +323,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
                        summary=summary, branches=branch_table,
                        run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes)),
-                       witness=None if envelope is None else envelope.witness)
+                       witness=None if envelope is None else envelope.witness, mount=mount)
 
 
 def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
@@ -328,22 +335,6 @@ def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
     return {name: (probs[name], axes[config.guides[name].moves_with],
                    {"folds": with_folds, "search_range_deg": search_range(config, name)})
             for name in GUIDES}
-
-
-def guide_loads(config, problem, joints):
-    """Paper-model load [N] of guide shapes (..., n-1, 4): F1 + F2 for the lower guide,
-    F2 for the upper (docs/model.md section 5)."""
-    chain = config.chain
-    joints = np.asarray(joints, dtype=float)
-    _, centres = shapes(problem, joints)
-    load = loads.paper_friction(centres, chain.linear_density, chain.speed, chain.friction,
-                                problem.piece_length)
-    return np.asarray(load + guide_entry_load(config, problem.name)).reshape(joints.shape[:-2])
-
-
-def guide_load(config, problem, joints) -> float:
-    """Paper-model load of one guide shape [N] (see :func:`guide_loads`)."""
-    return float(guide_loads(config, problem, joints))
 
 
 def branch_frame(config, problem, branches) -> pd.DataFrame:
@@ -385,52 +376,6 @@ def fold_record(config, problem, fold) -> dict:
         "load_jump_N": None if after is None else after - before,
         "message": fold.message, "stalled": bool(getattr(fold, "stalled", False)),
     }
-
-
-def _capstan_cells(config, frames, centres, pick, train_deg, shape):
-    """Tension of docs/model.md section 6 at every map cell (NaN where a guide failed)."""
-    # failed angles get straight stand-in centres; their cells are masked afterwards
-    stacked = {}
-    for name in GUIDES:
-        good = next((c for c in centres[name] if c is not None), None)
-        stand_in = np.zeros_like(good) if good is not None else None
-        stacked[name] = np.stack([c if c is not None else stand_in for c in centres[name]]) \
-            if good is not None else None
-    out = {}
-    if stacked["lower"] is None or stacked["upper"] is None:
-        nan = np.full(int(np.prod(shape)), np.nan)
-        return {"tension_N": nan, "lower_exit_tension_N": nan, "slack": np.zeros(nan.size, bool)}
-    if config.guides["lower"].moves_with != "train" or config.guides["upper"].moves_with != "elevation":
-        raise ValueError("the capstan model needs the lower guide on train and the upper on elevation")
-    lower, upper = capstan_tensions(config, stacked["lower"], stacked["upper"], train_deg)
-    lower_ok = frames["lower"]["ok"].to_numpy(dtype=bool)[:, None]
-    upper_ok = frames["upper"]["ok"].to_numpy(dtype=bool)[None, :]
-    good = np.broadcast_to(lower_ok & upper_ok, shape).ravel()
-    out["lower_exit_tension_N"] = np.where(
-        good, np.broadcast_to(lower.exit_tension[:, None], shape).ravel(), np.nan)
-    out["lower_max_normal_force_N"] = np.where(
-        good, np.broadcast_to(lower.max_normal_force[:, None], shape).ravel(), np.nan)
-    out["upper_tension_rise_N"] = np.where(good, upper.rise.ravel(), np.nan)
-    out["upper_max_normal_force_N"] = np.where(good, upper.max_normal_force.ravel(), np.nan)
-    out["tension_N"] = np.where(good, upper.exit_tension.ravel(), np.nan)
-    slack = np.broadcast_to(lower.slack[:, None], shape) | upper.slack
-    out["slack"] = slack.ravel() & good
-    return out
-
-
-def _cell_messages(frames, pick, shape):
-    """Per cell: '' when both guides solved, else which guide failed and why."""
-    if all(frames[name]["ok"].all() for name in GUIDES):
-        return pd.Categorical.from_codes(np.zeros(int(np.prod(shape)), dtype=np.int8), [""])
-    messages = np.full(shape, "", dtype=object)
-    for name in GUIDES:
-        guide_ok = frames[name]["ok"].to_numpy(dtype=bool)
-        text = np.array([("" if good else f"{name}: {msg}")
-                         for good, msg in zip(guide_ok, frames[name]["message"])], dtype=object)
-        part = np.broadcast_to(text[pick[name]], shape)
-        messages = np.where(messages == "", part,
-                            np.where(part == "", messages, messages + "; " + part))
-    return messages.ravel()
 
 
 def summarise(loadmap, frames, wall_time_s, models) -> dict:
