@@ -20,6 +20,9 @@ Rows
    how many attitudes were certified.
 5. A 9-variant study of chain.speed (3.0 ... 4.0 m/s) against one sweep, both cold.
 6. The stability test alone, O(n) against the dense reduced Hessian it replaced.
+
+``python bench/targets.py --startup`` measures rows 2, 3 and 5 only (the command-line
+targets: start-up, imports, writers), in about a minute, and writes no results file.
 """
 
 from __future__ import annotations
@@ -174,8 +177,9 @@ def render(rows):
                      + [line(r) for r in rows])
 
 
-def measure() -> list[tuple]:
-    """Every target's row: (target, measured, goal, status, how)."""
+def measure(startup_only=False) -> list[tuple]:
+    """Every target's row: (target, measured, goal, status, how); with ``startup_only``
+    the command-line rows only."""
     import feedload.shooting  # noqa: F401 - load (or compile) the numba kernels first
     rows = []
     with tempfile.TemporaryDirectory(prefix="feedload-targets-") as tmp:
@@ -210,6 +214,8 @@ def measure() -> list[tuple]:
                      status(rc == 0 and study <= 1.3 * one),
                      ("feedload study --vary chain.speed=3.0:4.0:0.125 vs feedload sweep, "
                      "both with an empty cache")))
+    if startup_only:
+        return rows
     log("dense sweeps (1 and 0.1 deg, n_jobs=1)")
     coarse, _, coarse_count = guide_sweeps(1.0)
     dense, certified, count = guide_sweeps(0.1)
@@ -250,9 +256,12 @@ def measure() -> list[tuple]:
 
 def main():
     start = time.perf_counter()
-    rows = measure()
+    startup_only = "--startup" in sys.argv[1:]
+    rows = measure(startup_only)
     table = render(rows)
     print(table)
+    if startup_only:
+        return
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load = os.getloadavg()[0]
     (HERE / "targets_results.md").write_text(

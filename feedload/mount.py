@@ -241,7 +241,7 @@ class MountLoads:
 
 
 def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
-                messages=None) -> MountLoads:
+                messages=None, shape=None) -> MountLoads:
     """Combine the two guides into the loads of the mount (docs/model.md sections 5 and 6).
 
     The one place where guides become mount loads: ``point``, ``sweep``, ``path`` and
@@ -262,6 +262,9 @@ def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
     centres : dict or None  Guide name -> piece centres (..., n, 3) [m] (anything where
         the guide failed); needed with the capstan model
     messages : dict or None  Guide name -> why the guide failed (str array, '' where ok)
+    shape : tuple or None  The cells' shape; None: the broadcast of ``ok`` (and
+        ``train_deg`` with the capstan model). Each guide's ``ok`` must broadcast to the
+        leading shape of its ``centres``
 
     Returns
     -------
@@ -270,8 +273,9 @@ def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
     lower_ok = np.asarray(ok["lower"], dtype=bool)
     upper_ok = np.asarray(ok["upper"], dtype=bool)
     cell_ok = lower_ok & upper_ok
-    shape = np.broadcast_shapes(cell_ok.shape, np.shape(train_deg)) if "capstan" in models \
-        else cell_ok.shape
+    if shape is None:
+        shape = np.broadcast_shapes(cell_ok.shape, np.shape(train_deg)) \
+            if "capstan" in models else cell_ok.shape
     cell_ok = np.broadcast_to(cell_ok, shape)
     out = {"ok": cell_ok}
     if "paper" in models or load_N is not None:

@@ -1,4 +1,7 @@
-"""Pictures of a sweep, drawn with matplotlib (Agg backend: no display needed).
+"""Pictures of a sweep, drawn with matplotlib's Figure API and its Agg canvas.
+
+No pyplot and no ``matplotlib.use``: drawing here never touches the user's backend or
+pyplot's figures (a notebook keeps its own), and needs no display.
 
 Everything here reads the files that ``feedload sweep`` writes into a directory
 (``loadmap.parquet``, ``lower.parquet``, ``upper.parquet``, ``attitudes.parquet``,
@@ -27,14 +30,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib import colors as mcolors
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PatchCollection
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
@@ -45,6 +47,20 @@ from .sweepdir import SweepData, read_sweep
 
 GUIDES = ("lower", "upper")
 DPI = 100
+
+
+def new_figure(size) -> Figure:
+    """A figure of ``size`` [inch] with constrained layout on its own Agg canvas (no
+    pyplot: nothing global is created or kept)."""
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def colormap(name):
+    """Matplotlib's registered colour map ``name``."""
+    return matplotlib.colormaps[name]
+
 #: figure size [inch] of each picture; at ``DPI`` these give the PNG size in pixels
 SIZES = {"loadmap": (11.0, 6.5), "guide": (10.0, 7.0), "attitude": (9.0, 10.0)}
 #: most points per axis that contour lines are traced on (the heatmap keeps every cell)
@@ -141,11 +157,8 @@ def _save(fig, path, metadata=None, run_id=None) -> Path:
     metadata = {"Software": "feedload", **(metadata or {})}
     if run_id:
         metadata[RUN_ID_KEY] = run_id
-    try:
-        with atomic_path(path) as temporary:
-            fig.savefig(temporary, format="png", dpi=DPI, metadata=metadata)
-    finally:
-        plt.close(fig)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, format="png", dpi=DPI, metadata=metadata)
     return path
 
 
@@ -208,8 +221,8 @@ def plot_loadmap(data: SweepData, path, limit=None) -> Path:
     """
     models = [m for m in data.models if model_load_column(m) in data.loadmap] or ["paper"]
     width, height = SIZES["loadmap"]
-    fig, axes = plt.subplots(len(models), 1, figsize=(width, height * len(models)),
-                             layout="constrained", squeeze=False)
+    fig = new_figure((width, height * len(models)))
+    axes = fig.subplots(len(models), 1, squeeze=False)
     for ax, model in zip(axes[:, 0], models):
         train, elevation, values, ok = load_grid(data.loadmap, model_load_column(model))
         extremes = model_extremes(data, model)
@@ -243,7 +256,7 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
     x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
     y_edges = np.concatenate([elevation - below_e, [elevation[-1] + above_e[-1]]])
     finite = np.isfinite(values)
-    cmap = plt.get_cmap("viridis").with_extremes(bad=BAD_COLOUR)
+    cmap = colormap("viridis").with_extremes(bad=BAD_COLOUR)
     if finite.any():
         lo, hi = float(np.nanmin(values)), float(np.nanmax(values))
     else:
@@ -552,12 +565,13 @@ def plot_envelope(data: SweepData, path) -> Path:
     models = envelope.get("models") or {}
     headline = (data.summary.get("models") or list(models) or ["paper"])[0]
     worst = (models.get(headline) or {}).get("max")
-    fig, ax = plt.subplots(figsize=SIZES["loadmap"], layout="constrained")
+    fig = new_figure(SIZES["loadmap"])
+    ax = fig.subplots()
     finite = np.isfinite(excess)
     span = float(np.nanmax(np.abs(excess))) if finite.any() else 0.0
     span = span if span > 1e-9 else 1.0
     norm = mcolors.TwoSlopeNorm(vcenter=0.0, vmin=-span, vmax=span)
-    cmap = plt.get_cmap("RdBu_r").with_extremes(bad=BAD_COLOUR)
+    cmap = colormap("RdBu_r").with_extremes(bad=BAD_COLOUR)
     label = f"envelope minus lowest-branch total ({headline} model) [N]"
     if train.size > 1 and elevation.size > 1:
         below_t, above_t = _half_steps(train)
@@ -615,9 +629,9 @@ def plot_guide(data: SweepData, name, path) -> Path:
            if "energy_gap_J" in frame else np.full(angle.size, np.nan))
     gap = np.where(good, gap, np.nan)
     with_gap = bool(np.isfinite(gap).any())
-    fig, axes = plt.subplots(3 if with_gap else 2, 1, sharex=True, figsize=SIZES["guide"],
-                             layout="constrained",
-                             height_ratios=(3, 3, 1.4) if with_gap else (1, 1))
+    fig = new_figure(SIZES["guide"])
+    axes = fig.subplots(3 if with_gap else 2, 1, sharex=True,
+                        height_ratios=(3, 3, 1.4) if with_gap else (1, 1))
     ax_load, ax_energy = axes[0], axes[1]
     branches = None
     if data.branches is not None and len(data.branches) and "guide" in data.branches:
@@ -713,12 +727,12 @@ def branch_colours(count) -> list:
 
     Up to 18: tab20 without its greys, the dark shades first; more: evenly spaced turbo.
     """
-    tab20 = plt.get_cmap("tab20").colors
+    tab20 = colormap("tab20").colors
     palette = [tab20[i] for i in list(range(0, 20, 2)) + list(range(1, 20, 2))
                if i not in (14, 15)]
     if count <= len(palette):
         return [mcolors.to_rgba(c) for c in palette[:count]]
-    return [tuple(c) for c in plt.get_cmap("turbo")(np.linspace(0.03, 0.97, count))]
+    return [tuple(c) for c in colormap("turbo")(np.linspace(0.03, 0.97, count))]
 
 
 def _draw_gap(ax, angle, gap, marker):
@@ -889,7 +903,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
         pictures shown together; None: this picture's largest curvature
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
-    fig = plt.figure(figsize=SIZES["attitude"], layout="constrained")
+    fig = new_figure(SIZES["attitude"])
     grid = fig.add_gridspec(1, 2, width_ratios=(2.6, 1.0))
     ax = fig.add_subplot(grid[0, 0], projection="3d", computed_zorder=False)
     key = fig.add_subplot(grid[0, 1])
@@ -902,7 +916,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     top = max([float(k.max()) for k in curvature.values() if k.size] + [1e-9]
               + ([curvature_max] if curvature_max else []))
     norm = mcolors.Normalize(0.0, top)
-    cmap = plt.get_cmap("plasma")
+    cmap = colormap("plasma")
     points = [c for c, _, _ in drawn.values()]
     span_points = np.vstack(points) if points else np.zeros((1, 3))
     size = float(np.ptp(span_points, axis=0).max()) or 1.0
@@ -984,7 +998,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     _screen_labels(ax, labels, train_axis)
     key.legend(handles=handles, loc="upper left", fontsize=9, frameon=False,
                borderaxespad=0.0)
-    mappable = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    mappable = ScalarMappable(norm=norm, cmap=cmap)
     # the bar right beside the 3D frame, under the legend (not in a far grid cell)
     bar = key.inset_axes([0.04, 0.22, 0.06, 0.42])
     colorbar = fig.colorbar(mappable, cax=bar)

@@ -1036,10 +1036,10 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
     ``output``); returns the written paths. Needs matplotlib. ``limit``: a design limit of
     the metric [N], drawn as a line. With both load models, each model's maximum is drawn.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure  # not pyplot: the user's backend is left alone
 
+    from .io import atomic_path
     from .sweepdir import read_table, table_metadata
     directory = Path(directory)
     path = directory / "study.parquet"
@@ -1053,7 +1053,9 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
     numeric = [f for f in fields if pd.api.types.is_numeric_dtype(table[f])]
     two_d = len(numeric) == 2
     panels = len(fields) + (1 if two_d else 0)
-    figure, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 3.6), squeeze=False)
+    figure = Figure(figsize=(4.2 * panels, 3.6))
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(1, panels, squeeze=False)
     # with both models, the maximum of each (the metric column holds the first model's)
     models = [(f"{m}_max_total_load_N", f"{m} model") for m in ("paper", "capstan")
               if metric == "max_total_load_N" and f"{m}_max_total_load_N" in table
@@ -1102,6 +1104,6 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
                     fontsize=9)
     figure.tight_layout()
     target = Path(output) if output else directory / f"study-{metric}.png"
-    figure.savefig(target, dpi=120)
-    plt.close(figure)
+    with atomic_path(target) as temporary:
+        figure.savefig(temporary, format="png", dpi=120)
     return [target]

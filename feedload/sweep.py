@@ -266,8 +266,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
                    if config.guides[name].moves_with == "train"
                    else np.arange(elevation_deg.size)[None, :]) for name in GUIDES}
     shape = (train_deg.size, elevation_deg.size)
-    ok = {name: np.broadcast_to(frames[name]["ok"].to_numpy(dtype=bool)[pick[name]], shape)
-          for name in GUIDES}
+    ok = {name: frames[name]["ok"].to_numpy(dtype=bool)[pick[name]] for name in GUIDES}
     nowhere = {name: np.full((problem.n_pieces, 3), np.nan) for name, problem in probs.items()}
     mount = mount_loads(
         config, models, train_deg[:, None], ok,
@@ -277,7 +276,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
             name: np.stack([nowhere[name] if c is None else c for c in centres[name]])[pick[name]]
             for name in GUIDES},
         messages={name: frames[name]["message"].to_numpy(dtype=object)[pick[name]]
-                  for name in GUIDES})
+                  for name in GUIDES}, shape=shape)
     cells = {
         "train_deg": np.repeat(train_deg, elevation_deg.size),
         "elevation_deg": np.tile(elevation_deg, train_deg.size),

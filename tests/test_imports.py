@@ -1,0 +1,121 @@
+"""Importing feedload has no side effects and stays cheap (issue 14 item 6, issue 15).
+
+Each check runs in a fresh interpreter, since this test process has imported everything.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from click.testing import CliRunner
+
+import feedload
+from feedload.cli import main
+from feedload.config import example_config_path
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = ("numba", "scipy", "pandas", "pyarrow", "joblib", "matplotlib")
+THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def run_python(code, **env):
+    """stdout of ``python -c code`` with this feedload first on the path, as JSON."""
+    environment = dict(os.environ, **env)
+    for variable in THREADS:
+        environment.pop(variable, None)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=environment, cwd=ROOT, check=False, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_import_feedload_is_cheap_and_changes_nothing():
+    seen = run_python(f"""
+import json, os, sys
+before = dict(os.environ)
+import feedload
+print(json.dumps({{"heavy": [m for m in {HEAVY!r} if m in sys.modules],
+                   "environ": [k for k in set(before) | set(os.environ)
+                               if before.get(k) != os.environ.get(k)],
+                   "file": feedload.__file__}}))
+""")
+    assert Path(seen["file"]).resolve() == ROOT / "feedload" / "__init__.py"
+    assert seen["heavy"] == []
+    assert seen["environ"] == []  # BLAS thread limits are the CLI's, not the library's
+
+
+def test_public_api_resolves():
+    for name in feedload.__all__:
+        assert getattr(feedload, name) is not None, name
+    assert set(feedload.__all__) <= set(dir(feedload))
+    # the version is the project's, from the package metadata or pyproject.toml
+    declared = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(),
+                         flags=re.MULTILINE).group(1)
+    assert feedload.__version__ == declared
+    assert "__version__" in feedload.__all__
+
+
+def test_public_api_loads_lazily():
+    seen = run_python("""
+import json, sys
+import feedload
+first = [m for m in ("feedload.config", "feedload.sweep") if m in sys.modules]
+config = feedload.load_config
+print(json.dumps({"first": first, "config": "feedload.config" in sys.modules,
+                  "sweep": "feedload.sweep" in sys.modules,
+                  "same": config is sys.modules["feedload.config"].load_config}))
+""")
+    assert seen == {"first": [], "config": True, "sweep": False, "same": True}
+
+
+def test_plots_leave_the_matplotlib_backend_alone(tmp_path):
+    out = tmp_path / "sweep"
+    result = CliRunner().invoke(main, ["sweep", str(example_config_path()), "-o", str(out), "--quiet", "--jobs", "1",
+                                       "--train", "-20:20:20", "--elev", "0:20:20"])
+    assert result.exit_code == 0, result.output
+    seen = run_python(f"""
+import json, sys
+import matplotlib
+matplotlib.use("svg")          # a user's choice, e.g. a notebook's inline backend
+import feedload.plots as plots
+after_import = matplotlib.get_backend()
+written = plots.make_plots({str(out)!r})
+pyplot = sys.modules.get("matplotlib.pyplot")
+print(json.dumps({{"after_import": after_import, "after_plot": matplotlib.get_backend(),
+                   "written": len(written),
+                   "figures": pyplot.get_fignums() if pyplot else []}}))
+""")
+    assert seen["after_import"] == "svg" and seen["after_plot"] == "svg"
+    assert seen["written"] >= 3
+    assert seen["figures"] == []  # no pyplot figure left open in the user's session
+
+
+def test_point_from_the_cache_imports_no_solver(tmp_path):
+    # a warm point answers from the solve cache: no numba, scipy, pandas, pyarrow, joblib
+    code = f"""
+import contextlib, io, json, sys
+from feedload.__main__ import main
+sys.argv = ["feedload", "point", "--train", "45", "--elev", "30", "--json"]
+out = io.StringIO()
+try:
+    with contextlib.redirect_stdout(out):
+        main()
+except SystemExit as stop:
+    code = stop.code
+print(json.dumps({{"code": code, "total": json.loads(out.getvalue())["total_load_N"],
+                   "heavy": [m for m in {HEAVY!r} if m in sys.modules]}}))
+"""
+    cache = {"FEEDLOAD_CACHE_DIR": str(tmp_path / "cache")}
+    cold = run_python(code, **cache)
+    warm = run_python(code, **cache)
+    assert cold["code"] == warm["code"] == 0
+    assert warm["total"] == cold["total"]  # the same answer, read back exactly
+    assert "numba" in cold["heavy"]        # the cold run did solve
+    assert warm["heavy"] == []
