@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__, loads
-from .cache import cached_branches
+from .cache import cached_branches, lookup
 from .envelope import sweep_envelope
 from .equilibrium import COORDINATES, Fold, GuideBranches, GuideSolution, solve_branches
 from .loadmap import load_extremes
@@ -252,11 +252,16 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         if branches[name] is not None and not _fits(branches[name], probs[name], angles):
             branches[name] = None  # parses, but is not this guide's solve: recompute
         if branches[name] is None:
-            branches[name] = cached_branches(probs[name], angles, n_jobs=n_jobs,
-                                             progress=report, folds=with_folds,
-                                             search_range_deg=searched, solver=solve_branches)
-            if checkpoint is not None:
-                checkpoint.save(name, key, branches[name])
+            # the solve cache's answer needs no checkpoint: a resumed run reads it again
+            branches[name] = lookup(probs[name], angles, folds=with_folds,
+                                    search_range_deg=searched)
+            if branches[name] is None:
+                branches[name] = cached_branches(probs[name], angles, n_jobs=n_jobs,
+                                                 progress=report, folds=with_folds,
+                                                 search_range_deg=searched,
+                                                 solver=solve_branches)
+                if checkpoint is not None:
+                    checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
         frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
 
