@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -398,6 +399,20 @@ def _draw(varies, sample, seed) -> list[tuple]:
     return points
 
 
+@functools.lru_cache(maxsize=64)
+def _parsed(text, source_path):
+    """:func:`parse_config`, once per variant text in this process (a Config is frozen):
+    the plan and the shared-guide pass read the same variants."""
+    return parse_config(text, source_path)
+
+
+def _reach_key(data, train, elevation) -> str:
+    """What a variant's reach check depends on: guides, mount axes and the angles."""
+    axes = [None if a is None else [a.start, a.stop, a.step] for a in (train, elevation)]
+    return json.dumps([{k: data.get(k) for k in ("guides", "mount", "grid")}, axes],
+                      sort_keys=True, default=str)
+
+
 def _reach_problem(config, train, elevation) -> str | None:
     from .reach import reach_report
     angles = {"train": (train or config.grid.train).values(),
@@ -453,6 +468,7 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         design = " x ".join(str(len(v.values)) for v in varies)
     width = max(4, len(str(len(points) - 1)))
     variants = []
+    reach = {}  # reach check by its inputs: a study of chain.* checks the guides once
     for index, point in enumerate(points):
         values = {v.field: value for v, value in zip(varies, point)}
         variant_data = copy.deepcopy(data)
@@ -461,12 +477,15 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         text = yaml.safe_dump(variant_data, sort_keys=False)
         reason = None
         try:
-            variant_config = parse_config(text, config.source_path)
+            variant_config = _parsed(text, config.source_path)
             check_load_model(variant_config, model)
         except ConfigError as err:
             reason = str(err)
         else:
-            reason = _reach_problem(variant_config, train, elevation)
+            key = _reach_key(variant_data, train, elevation)
+            if key not in reach:
+                reach[key] = _reach_problem(variant_config, train, elevation)
+            reason = reach[key]
         variants.append(Variant(index, variant_id(index, values, width), values, text, reason))
     return Plan(config=config, varies=varies, variants=variants, train=train,
                 elevation=elevation, model=model, sample=sample, seed=seed, design=design)
@@ -836,7 +855,7 @@ def _solve_shared_guides(plan, pending, workers, echo):
         return
     calls, users = {}, {}
     for variant in pending:
-        config = parse_config(variant.text, plan.config.source_path)
+        config = _parsed(variant.text, plan.config.source_path)
         for problem, angles, options in guide_solves(config, plan.train,
                                                      plan.elevation).values():
             key = branches_key(problem, angles, **options)
