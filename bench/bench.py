@@ -119,7 +119,7 @@ def machine_info():
     except OSError:
         pass
     try:
-        # nproc honours OMP_NUM_THREADS, which importing feedload sets to 1
+        # nproc honours OMP_NUM_THREADS, which the feedload CLI sets to 1
         env = {k: v for k, v in os.environ.items()
                if k not in ("OMP_NUM_THREADS", "OMP_THREAD_LIMIT")}
         nproc = subprocess.run(["nproc"], check=False, capture_output=True, text=True,

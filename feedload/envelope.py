@@ -366,11 +366,8 @@ def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
 
 
 def _capstan_envelope(config, guides, axes, shape, cell_ok):
-    """Largest capstan tension at each cell over every pair of reachable branches."""
-    if config.guides["lower"].moves_with != "train" or \
-            config.guides["upper"].moves_with != "elevation":
-        raise ValueError("the capstan model needs the lower guide on train and the upper on "
-                         "elevation")
+    """Largest capstan tension at each cell over every pair of reachable branches (the
+    lower guide on train, the upper on elevation: config.check_load_model sees to it)."""
     lower, upper = guides["lower"], guides["upper"]
     widest = {name: max([len(r) for r in guides[name].centres] + [0]) for name in GUIDES}
     best = np.full(shape, -np.inf)
