@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -398,6 +399,20 @@ def _draw(varies, sample, seed) -> list[tuple]:
     return points
 
 
+@functools.lru_cache(maxsize=64)
+def _parsed(text, source_path):
+    """:func:`parse_config`, once per variant text in this process (a Config is frozen):
+    the plan and the shared-guide pass read the same variants."""
+    return parse_config(text, source_path)
+
+
+def _reach_key(data, train, elevation) -> str:
+    """What a variant's reach check depends on: guides, mount axes and the angles."""
+    axes = [None if a is None else [a.start, a.stop, a.step] for a in (train, elevation)]
+    return json.dumps([{k: data.get(k) for k in ("guides", "mount", "grid")}, axes],
+                      sort_keys=True, default=str)
+
+
 def _reach_problem(config, train, elevation) -> str | None:
     from .reach import reach_report
     angles = {"train": (train or config.grid.train).values(),
@@ -453,6 +468,7 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         design = " x ".join(str(len(v.values)) for v in varies)
     width = max(4, len(str(len(points) - 1)))
     variants = []
+    reach = {}  # reach check by its inputs: a study of chain.* checks the guides once
     for index, point in enumerate(points):
         values = {v.field: value for v, value in zip(varies, point)}
         variant_data = copy.deepcopy(data)
@@ -461,12 +477,15 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         text = yaml.safe_dump(variant_data, sort_keys=False)
         reason = None
         try:
-            variant_config = parse_config(text, config.source_path)
+            variant_config = _parsed(text, config.source_path)
             check_load_model(variant_config, model)
         except ConfigError as err:
             reason = str(err)
         else:
-            reason = _reach_problem(variant_config, train, elevation)
+            key = _reach_key(variant_data, train, elevation)
+            if key not in reach:
+                reach[key] = _reach_problem(variant_config, train, elevation)
+            reason = reach[key]
         variants.append(Variant(index, variant_id(index, values, width), values, text, reason))
     return Plan(config=config, varies=varies, variants=variants, train=train,
                 elevation=elevation, model=model, sample=sample, seed=seed, design=design)
@@ -502,14 +521,8 @@ def envelope(result) -> dict:
         row[f"{key}_load_elevation_deg"] = extreme.get("elevation_deg", math.nan)
     if "capstan" in result.models:
         ok = loadmap["ok"].to_numpy(dtype=bool)
-        if "lower_load_N" in loadmap:
-            paper = (loadmap["lower_load_N"] + loadmap["upper_load_N"]).to_numpy(dtype=float)
-            row["paper_max_total_load_N"] = float(np.nanmax(np.where(ok, paper, np.nan))) \
-                if ok.any() else math.nan
-        else:  # the map is a product of the two guides' loads: its max is the sum of maxima
-            guide_max = [result.guides[g].loc[result.guides[g]["ok"], "load_N"].max()
-                         for g in GUIDES]
-            row["paper_max_total_load_N"] = float(sum(guide_max)) if ok.any() else math.nan
+        paper = result.mount.paper_total_load_N  # NaN where a guide failed
+        row["paper_max_total_load_N"] = float(np.nanmax(paper)) if ok.any() else math.nan
         tension = np.where(ok, loadmap["tension_N"].to_numpy(dtype=float), np.nan)
         at = _argmax(tension)
         row["capstan_max_total_load_N"] = math.nan if at is None else float(tension[at])
@@ -842,7 +855,7 @@ def _solve_shared_guides(plan, pending, workers, echo):
         return
     calls, users = {}, {}
     for variant in pending:
-        config = parse_config(variant.text, plan.config.source_path)
+        config = _parsed(variant.text, plan.config.source_path)
         for problem, angles, options in guide_solves(config, plan.train,
                                                      plan.elevation).values():
             key = branches_key(problem, angles, **options)
@@ -1042,10 +1055,10 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
     ``output``); returns the written paths. Needs matplotlib. ``limit``: a design limit of
     the metric [N], drawn as a line. With both load models, each model's maximum is drawn.
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure  # not pyplot: the user's backend is left alone
 
+    from .io import atomic_path
     from .sweepdir import read_table, table_metadata
     directory = Path(directory)
     path = directory / "study.parquet"
@@ -1059,7 +1072,9 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
     numeric = [f for f in fields if pd.api.types.is_numeric_dtype(table[f])]
     two_d = len(numeric) == 2
     panels = len(fields) + (1 if two_d else 0)
-    figure, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 3.6), squeeze=False)
+    figure = Figure(figsize=(4.2 * panels, 3.6))
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(1, panels, squeeze=False)
     # with both models, the maximum of each (the metric column holds the first model's)
     models = [(f"{m}_max_total_load_N", f"{m} model") for m in ("paper", "capstan")
               if metric == "max_total_load_N" and f"{m}_max_total_load_N" in table
@@ -1108,6 +1123,6 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
                     fontsize=9)
     figure.tight_layout()
     target = Path(output) if output else directory / f"study-{metric}.png"
-    figure.savefig(target, dpi=120)
-    plt.close(figure)
+    with atomic_path(target) as temporary:
+        figure.savefig(temporary, format="png", dpi=120)
     return [target]
