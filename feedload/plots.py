@@ -683,7 +683,7 @@ def plot_guide(data: SweepData, name, path) -> Path:
     if folds:
         _draw_folds(ax_load, ax_energy, folds, branches, angle, load, energy)
     if (~good).any():
-        for ax, values in ((ax_load, load), (ax_energy, energy)):
+        for ax in (ax_load, ax_energy):
             for a, b in _runs(~good):
                 lo_half, hi_half = _half_steps(angle)
                 ax.axvspan(angle[a] - lo_half[a], angle[b] + hi_half[b], facecolor="none",

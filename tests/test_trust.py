@@ -361,7 +361,7 @@ def test_no_compile_notice_on_a_warm_cache():
     # loads every kernel from the cache and must stay silent.
     command = [sys.executable, "-m", "feedload", "point", "--train", "0", "--elev", "0",
                "--json"]
-    for attempt in range(2):
+    for _ in range(2):
         done = subprocess.run(command, check=False, capture_output=True, text=True,
                               timeout=900)
         assert done.returncode == 0, done.stderr
