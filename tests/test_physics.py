@@ -457,7 +457,8 @@ REFINEMENT = (7, 13, 25, 49)
 
 def rod_problem(n, end_position):
     piece = ROD_LENGTH / (n - 1)
-    stiffness = {"bend_x": EI_X / piece, "bend_y": EI_Y / piece, "twist": GJ / piece, "axial": EA / piece}
+    stiffness = {"bend_x": EI_X / piece, "bend_y": EI_Y / piece, "twist": GJ / piece,
+                 "axial": EA / piece}
     return lower_problem(pieces=n, piece_length=piece, stiffness=stiffness,
                          start=pose([0, 0, 0], Z_AXIS, X_AXIS),
                          end=pose(end_position, ROD_END_R[:, 2], ROD_END_R[:, 0]))
