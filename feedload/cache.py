@@ -33,12 +33,13 @@ import numpy as np
 
 from . import __version__
 from .equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
+from .options import resolve as resolve_options
 
 #: layout of the arrays; bump when branches_to_arrays changes
 FORMAT = "feedload-branches-1"
 #: solver modules whose source goes into every key
 SOLVER_SOURCES = ("equilibrium.py", "shooting.py", "stability.py", "descent.py",
-                  "kinematics.py", "resolution.py", "bounded.py")
+                  "kinematics.py", "resolution.py", "bounded.py", "options.py")
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("n_jobs", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",
@@ -86,10 +87,26 @@ def solver_digest() -> str:
     return digest.hexdigest()
 
 
-#: solve_branches' defaults, so that an option given or left out makes the same key
+#: solve_branches' defaults of what is not a SolverOptions field, so that an option
+#: given or left out makes the same key
 SOLVER_DEFAULTS = {name: p.default
                    for name, p in inspect.signature(solve_branches).parameters.items()
-                   if p.default is not inspect.Parameter.empty}
+                   if p.default is not inspect.Parameter.empty and name != "options"}
+
+
+def key_options(**options) -> dict:
+    """What of solve_branches' keyword arguments makes its result: ``folds``,
+    ``search_range_deg`` and every solver option (``options=`` completed with single
+    options given by name, then with the defaults), as a plain dict."""
+    full = dict(SOLVER_DEFAULTS)
+    # everything else is a solver option by name (an unknown name is refused here)
+    solver_fields = {name: options.pop(name) for name in list(options)
+                     if name not in SOLVER_DEFAULTS and name not in NOT_IN_KEY
+                     and name != "options"}
+    record = resolve_options(options.pop("options", None), **solver_fields)
+    full.update(options)
+    full.update(record.as_dict())
+    return {name: value for name, value in full.items() if name not in NOT_IN_KEY}
 
 
 def requested_angles(angles_deg) -> np.ndarray:
@@ -99,14 +116,12 @@ def requested_angles(angles_deg) -> np.ndarray:
 
 def branches_key(problem, angles_deg, **options) -> str:
     """Hex key of one solve: the guide (not its name), the angles and the solver options."""
-    full = dict(SOLVER_DEFAULTS)
-    full.update(options)
+    full = key_options(**options)
     payload = {
         "format": FORMAT, "version": __version__, "solver": solver_digest(),
         "problem": {name: _exact(getattr(problem, name)) for name in _PROBLEM_FIELDS},
         "angles": _exact(requested_angles(angles_deg)),
-        "options": {name: _exact(value) for name, value in sorted(full.items())
-                    if name not in NOT_IN_KEY},
+        "options": {name: _exact(value) for name, value in sorted(full.items())},
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import shooting
+from .options import DEFAULT_OPTIONS
 
 
 @dataclass
@@ -71,7 +72,7 @@ def _project(problem, q, target_R, target_r, iterations=20):
     return q if np.abs(residual).max() <= 1e-11 else None
 
 
-def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
+def descend(problem, angle_rad, joints, options=None) -> DescentResult:
     """Follow the energy downhill from ``joints`` with the end held at ``angle_rad``.
 
     Each iteration takes a Newton step on the energy within the constraint manifold (the
@@ -83,8 +84,11 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
     problem : feedload.equilibrium.GuideProblem  (joint limits are not applied here)
     angle_rad : float  Guide angle [rad]
     joints : array_like (n-1, 4)  Starting shape, need not satisfy the end pose
+    options : feedload.options.SolverOptions or None  ``descent_iterations``,
+        ``descent_backtracks`` and ``polish_iterations`` (None: the defaults)
     """
-    result = _descend(problem, angle_rad, joints, max_iterations)
+    options = DEFAULT_OPTIONS if options is None else options
+    result = _descend(problem, angle_rad, joints, options)
     if result.success and result.energy_J > result.start_energy_J + 1e-12 * max(
             1.0, abs(result.start_energy_J)):
         # the polish is Newton on the wrench: it must not climb to another equilibrium
@@ -94,7 +98,8 @@ def descend(problem, angle_rad, joints, max_iterations=400) -> DescentResult:
     return result
 
 
-def _descend(problem, angle_rad, joints, max_iterations):
+def _descend(problem, angle_rad, joints, options):
+    max_iterations = options.descent_iterations
     target_R, target_r = problem.targets([angle_rad])
     target_R, target_r = target_R[0], target_r[0]
     k = np.tile(problem.stiffness, problem.n_joints).reshape(-1, 4)
@@ -119,7 +124,7 @@ def _descend(problem, angle_rad, joints, max_iterations):
         scale = max(np.abs(reduced).sum(axis=1).max(), 1e-12)  # Gershgorin bound
         if shooting._cholesky_is_pd(reduced):
             # in a convex basin: Newton on the end wrench finishes it quadratically
-            finished = _finish(problem, angle_rad, q, lam, iteration)
+            finished = _finish(problem, angle_rad, q, lam, iteration, options)
             if finished.success:
                 finished.start_energy_J = start_energy
                 return finished
@@ -138,7 +143,7 @@ def _descend(problem, angle_rad, joints, max_iterations):
         step = (Z @ tangent).reshape(q.shape)
         alpha = 1.0
         accepted = False
-        for _ in range(40):
+        for _ in range(options.descent_backtracks):
             trial = _project(problem, q + alpha * step, target_R, target_r)
             if trial is not None:
                 trial_energy = 0.5 * float(np.sum(k * trial**2))
@@ -147,7 +152,7 @@ def _descend(problem, angle_rad, joints, max_iterations):
                     break
             alpha *= 0.5
         if not accepted:
-            finished = _finish(problem, angle_rad, q, lam, iteration)
+            finished = _finish(problem, angle_rad, q, lam, iteration, options)
             finished.start_energy_J = start_energy
             return finished
         q, energy = trial, trial_energy
@@ -155,22 +160,24 @@ def _descend(problem, angle_rad, joints, max_iterations):
                          start_energy)
 
 
-def _finish(problem, angle_rad, q, lam, iterations) -> DescentResult:
+def _finish(problem, angle_rad, q, lam, iterations, options) -> DescentResult:
     """Polish into an exact equilibrium with Newton on the wrench, then certify."""
     target_R, target_r = problem.targets([angle_rad])
     wrench = np.empty(6)
     joints = np.empty_like(q)
     status, _ = shooting.newton_one(lam, problem.start_R, problem.start_r, target_R[0],
                                     target_r[0], problem.stiffness, problem.lower, problem.upper,
-                                    problem.piece_length, problem.length, 30, wrench, joints)
+                                    problem.piece_length, problem.length,
+                                    options.polish_iterations, wrench, joints)
     if status != shooting.CONVERGED or np.abs(joints - q).max() > 1e-2:
         return DescentResult(False, q, lam, float("nan"), iterations,
                              "descent ended but Newton could not polish it")
-    cert = np.empty(8)
+    row = np.empty(shooting.CERT_SIZE)
     shooting.certify_one(joints, wrench, problem.start_R, problem.start_r, target_R[0],
                          target_r[0], problem.stiffness, problem.lower, problem.upper,
-                         problem.piece_length, cert)
-    if cert[4] < 0.5:
-        return DescentResult(False, joints, wrench, float(cert[0]), iterations,
+                         problem.piece_length, row)
+    cert = shooting.Certificate.from_row(row)
+    if not cert.stable:
+        return DescentResult(False, joints, wrench, cert.energy_J, iterations,
                              "descent ended on a point that is not a minimum")
-    return DescentResult(True, joints, wrench, float(cert[0]), iterations, "")
+    return DescentResult(True, joints, wrench, cert.energy_J, iterations, "")

@@ -28,14 +28,21 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from joblib import Parallel, delayed
 
 from . import bounded, resolution, shooting
+from .options import DEFAULT_OPTIONS, SolverOptions
+from .options import resolve as resolve_options
 
 # two minima are the same when no joint coordinate differs by more than this [rad] or [m]
 SAME_MINIMUM_TOL = 1e-6
+#: a landing is on a branch when its shape is within this of the branch's [rad] or [m]
+LANDED_TOL = 1e-5
+#: a certified solution holds the end pose to this [m] and [rad] (docs/model.md section 4)
+CERTIFIED_POSE_TOL = 1e-9
 COORDINATES = ("theta", "psi", "phi", "dz")
 SEED = 20261213
 
@@ -223,11 +230,140 @@ def mirrored_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     return np.concatenate([half, half[1:] * MIRROR_WRENCH])[:count]
 
 
-def _anchor_search(problem, angle, seeds, max_iterations):
+def same_shape(q_a, q_b, tolerance=SAME_MINIMUM_TOL) -> bool:
+    """Whether two joint arrays (n-1, 4) are one shape: no coordinate differs by more
+    than ``tolerance`` [rad] or [m]."""
+    return bool(np.abs(q_a - q_b).max() <= tolerance)
+
+
+class Minimum(NamedTuple):
+    """A certified stable equilibrium at one angle, as the search finds and links it."""
+
+    energy_J: float                    #: elastic energy E [J]
+    wrench: np.ndarray                 #: (6,) end wrench, force [N] then moment [N m]
+    joints: np.ndarray                 #: (n-1, 4) theta, psi, phi [rad] and dz [m]
+    certificate: shooting.Certificate  #: what was certified where it was found
+    iterations: int                    #: Newton iterations that produced it [-]
+
+
+class SearchHit(NamedTuple):
+    """A distinct minimum of a multi-start search and the starts that reached it."""
+
+    minimum: Minimum
+    direct_starts: int   #: starts on the guide itself that converged to it [-]
+    coarse_starts: int   #: coarse-twin starts whose minimum was carried onto it [-]
+
+
+class WalkResult(NamedTuple):
+    """One continuation walk (:func:`feedload.shooting.walk`) over a grid of angles."""
+
+    last: int               #: grid index of the last point reached [-]
+    indices: list           #: grid indices of the points reached, in walk order [-]
+    minima: list            #: the Minimum reached at each of those points
+    end_angle_rad: float    #: angle where the walk ended [rad]
+    reason: int             #: how it ended: shooting.WALK_DONE, WALK_FOLD or WALK_UNSTABLE
+    end_wrench: np.ndarray  #: (6,) wrench where it ended, force [N] then moment [N m]
+    end_joints: np.ndarray  #: (n-1, 4) joints where it ended [rad] and [m]
+
+    @property
+    def reached(self) -> Minimum | None:
+        """The minimum at the last grid point reached (None: not one step was made)."""
+        return self.minima[-1] if self.minima else None
+
+
+class _Search(NamedTuple):
+    """What one guide's search shares between its stages (see :func:`solve_branches`)."""
+
+    problem: GuideProblem
+    options: SolverOptions
+    grid: np.ndarray             #: every angle searched, ascending [rad]
+    requested: np.ndarray        #: the angles asked for [deg]
+    nodes: _Nodes                #: minima per grid point, linked into branches
+    ends: list                   #: WalkEnd of every walk that ended before its goal
+    step: float                  #: largest joint step of a continuation step [rad]
+    n_jobs: int
+    progress: object             #: callable(stage, done, total) or None
+
+    def reporter(self, stage):
+        """The progress callback of one stage, or None."""
+        progress = self.progress
+        return None if progress is None else (
+            lambda done, total: progress(stage, done, total))
+
+
+class WalkTask(NamedTuple):
+    """A walk to make: from a minimum at one grid point towards another grid point."""
+
+    begin: int       #: grid index it starts at [-]
+    stop: int        #: grid index it goes to [-]
+    start: Minimum   #: the minimum it starts from
+
+
+class WalkEnd(NamedTuple):
+    """Where a walk ended before reaching its goal (a fold, a loss of stability, a stall)."""
+
+    last: int               #: grid index of the last point reached [-]
+    direction: int          #: +1 walking to larger angles, -1 to smaller
+    angle_rad: float        #: angle where it ended [rad]
+    reason: int             #: shooting.WALK_FOLD or WALK_UNSTABLE
+    wrench: np.ndarray      #: (6,) wrench there, force [N] then moment [N m]
+    joints: np.ndarray      #: (n-1, 4) joints there [rad] and [m]
+    node: tuple             #: node (grid index, minimum number) of the last point
+
+
+class RefinedEnd(NamedTuple):
+    """A walk's end walked on over the fine sub-grid (:func:`_refine_walk_end`)."""
+
+    angle_rad: float          #: angle where the fine walk ended [rad]
+    wrench: np.ndarray        #: (6,) wrench there, force [N] then moment [N m]
+    joints: np.ndarray        #: (n-1, 4) joints there [rad] and [m]
+    reached: Minimum | None   #: the minimum at the goal: the branch goes on, no fold
+    stalled: bool             #: ended without a snap or a loss of stability
+
+
+class FoldEnd(NamedTuple):
+    """A walk's end that is a fold inside the requested range (:func:`_fold_ends`)."""
+
+    angle_deg: float        #: fold angle [deg], to within FOLD_RESOLUTION_DEG
+    branch_id: int          #: the branch that ends [-]
+    direction: int          #: +1 when it ends moving to larger angles, -1 to smaller
+    wrench: np.ndarray      #: (6,) wrench of the fold shape, force [N], moment [N m]
+    joints: np.ndarray      #: (n-1, 4) the fold shape [rad] and [m]
+    beyond: int             #: grid index of the first grid angle past the fold [-]
+    node: tuple             #: node (grid index, minimum number) the branch ends at
+    stalled: bool           #: no snap seen: the continuation stalls (not followed on)
+
+    @property
+    def key(self) -> tuple:
+        """What identifies a fold between the rounds of :func:`_follow_folds`."""
+        return (self.branch_id, self.direction, round(self.angle_deg, 6))
+
+
+def _certificates(problem, q, lam, index, target_R, target_r):
+    """Certificates (Certificate per row) of equilibria (B, n-1, 4), (B, 6) whose targets
+    are ``target_R[index]``, ``target_r[index]``."""
+    rows = np.empty((index.size, shooting.CERT_SIZE))
+    shooting.certify_batch(q, lam, index, problem.start_R, problem.start_r, target_R,
+                           target_r, problem.stiffness, problem.lower, problem.upper,
+                           problem.piece_length, rows)
+    return [shooting.Certificate.from_row(row) for row in rows]
+
+
+def _certificate(problem, angle, lam, q):
+    """The full certificate of one equilibrium at ``angle`` [rad]."""
+    target_R, target_r = problem.targets([angle])
+    row = np.empty(shooting.CERT_SIZE)
+    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
+                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
+                         row)
+    return shooting.Certificate.from_row(row)
+
+
+def _anchor_search(problem, angle, seeds, max_iterations) -> list[tuple[Minimum, int]]:
     """Distinct stable minima at one angle from all ``seeds``.
 
-    Returns a list of (item, starts): item = (E, lam, q, cert, its), lowest E first, and
-    how many of the starts converged to it.
+    Returns a list of (Minimum, starts): lowest energy first, and how many of the starts
+    converged to it.
     """
     target_R, target_r = problem.targets([angle])
     count = seeds.shape[0]
@@ -243,81 +379,88 @@ def _anchor_search(problem, angle, seeds, max_iterations):
     unique, hits = [], []
     for b in np.flatnonzero(status == shooting.CONVERGED):
         for k, u in enumerate(unique):
-            if np.abs(q[b] - q[u]).max() <= SAME_MINIMUM_TOL:
+            if same_shape(q[b], q[u]):
                 hits[k] += 1
                 break
         else:
             unique.append(b)
             hits.append(1)
     unique = np.array(unique, dtype=np.int64)
-    cert = np.empty((unique.size, 8))
-    shooting.certify_batch(q[unique], lam[unique], index[unique], problem.start_R,
-                           problem.start_r, target_R, target_r, problem.stiffness,
-                           problem.lower, problem.upper, problem.piece_length, cert)
-    found = [((cert[k, 0], lam[b].copy(), q[b].copy(), cert[k].copy(), int(iterations[b])),
-              hits[k]) for k, b in enumerate(unique) if cert[k, 4] > 0.5 and cert[k, 6] > 0.5]
-    found.sort(key=lambda pair: pair[0][0])
+    certificates = _certificates(problem, q[unique], lam[unique], index[unique], target_R,
+                                 target_r)
+    found = [(Minimum(cert.energy_J, lam[b].copy(), q[b].copy(), cert, int(iterations[b])),
+              hits[k]) for k, (b, cert) in enumerate(zip(unique, certificates))
+             if cert.is_minimum]
+    found.sort(key=lambda pair: pair[0].energy_J)
     return found
 
 
-def _certified_item(problem, angle, lam, q, iterations):
-    """(E, lam, q, cert, its) when (lam, q) is a certified minimum at ``angle``, else None."""
-    target_R, target_r = problem.targets([angle])
-    cert = np.empty(8)
-    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
-                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
-                         cert)
-    if cert[4] > 0.5 and cert[6] > 0.5 and cert[1] <= 1e-9 and cert[2] <= 1e-9:
-        return (cert[0], lam, q, cert, int(iterations))
+def _certified_minimum(problem, angle, lam, q, iterations) -> Minimum | None:
+    """The Minimum when (lam, q) is a certified minimum at ``angle``, else None."""
+    cert = _certificate(problem, angle, lam, q)
+    if cert.is_minimum and cert.holds_pose(CERTIFIED_POSE_TOL):
+        return Minimum(cert.energy_J, lam, q, cert, int(iterations))
     return None
 
 
-def _anchor_minima(problem, angle, seeds, coarse_seeds):
+def _anchor_minima(problem, angle, seeds, options) -> list[SearchHit]:
     """Union of the direct multi-start and the coarse-twin searches at one anchor.
 
-    Returns a list of (item, direct starts, coarse starts), lowest energy first: for each
-    distinct minimum, how many direct starts reached it and how many coarse-twin starts
-    reached a twin minimum that continuation in resolution carried to it.
+    Returns a SearchHit per distinct minimum, lowest energy first: how many direct starts
+    reached it and how many coarse-twin starts reached a twin minimum that continuation in
+    resolution carried to it.
     """
-    merged = [[item, hits, 0] for item, hits in _anchor_search(problem, angle, seeds, 40)]
+    found = _anchor_search(problem, angle, seeds, options.anchor_iterations)
+    minima = [minimum for minimum, _ in found]
+    direct = [hits for _, hits in found]
+    coarse = [0] * len(found)
 
-    def known(q, coarse):
-        for entry in merged:
-            if np.abs(q - entry[0][2]).max() <= SAME_MINIMUM_TOL:
-                entry[2] += coarse
+    def known(q, hits):
+        for k, minimum in enumerate(minima):
+            if same_shape(q, minimum.joints):
+                coarse[k] += hits
                 return True
         return False
 
-    for n_joints in resolution.twin_joint_counts(problem):
+    for n_joints in resolution.twin_joint_counts(problem, options):
         twin = resolution.coarse_twin(problem, n_joints)
-        for twin_item, hits in _anchor_search(twin, angle, mirrored_seeds(twin, coarse_seeds),
-                                              40):
-            carried = resolution.carry(problem, n_joints, angle, twin_item[1])
-            if carried is None or known(carried[1], hits):
+        for twin_minimum, hits in _anchor_search(
+                twin, angle, mirrored_seeds(twin, options.coarse_seeds),
+                options.anchor_iterations):
+            carried = resolution.carry(problem, n_joints, angle, twin_minimum.wrench, options)
+            if carried is None:
+                continue
+            lam, q, iterations = carried
+            if known(q, hits):
                 continue  # certified once: many twin minima carry onto the same one
-            item = _certified_item(problem, angle, *carried)
-            if item is not None:
-                merged.append([item, 0, hits])
-    merged.sort(key=lambda entry: entry[0][0])
-    return [tuple(entry) for entry in merged]
+            minimum = _certified_minimum(problem, angle, lam, q, iterations)
+            if minimum is not None:
+                minima.append(minimum)
+                direct.append(0)
+                coarse.append(hits)
+    hits = [SearchHit(*entry) for entry in zip(minima, direct, coarse)]
+    hits.sort(key=lambda hit: hit.minimum.energy_J)
+    return hits
 
 
 def _distinct(found):
     """Drop repeats (same joint coordinates), keep the lowest energy first."""
-    found = sorted(found, key=lambda item: item[0])
+    found = sorted(found, key=lambda minimum: minimum.energy_J)
     kept = []
-    for item in found:
-        if not any(np.abs(item[2] - other[2]).max() <= SAME_MINIMUM_TOL for other in kept):
-            kept.append(item)
+    for minimum in found:
+        if not any(same_shape(minimum.joints, other.joints) for other in kept):
+            kept.append(minimum)
     return kept
 
 
-def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad):
-    """One continuation walk: (last index, [(index, item)], end angle [rad], reason, lam, q)."""
+def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
+          options=None) -> WalkResult:
+    """One continuation walk from ``angles_rad[begin]`` towards ``angles_rad[stop]``."""
+    options = DEFAULT_OPTIONS if options is None else options
     W = angles_rad.size
     out_lam = np.zeros((W, 6))
     out_q = np.zeros((W, problem.n_joints, 4))
-    out_cert = np.zeros((W, 8))
+    out_cert = np.zeros((W, shooting.CERT_SIZE))
     out_iterations = np.zeros(W, dtype=np.int64)
     out_valid = np.zeros(W, dtype=np.bool_)
     out_end = np.zeros(2)
@@ -326,16 +469,20 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad):
     last = shooting.walk(lam, q, angles_rad, begin, stop, problem.axis_point,
                          problem.axis_direction, problem.end_R, problem.end_r, problem.start_R,
                          problem.start_r, problem.stiffness, problem.lower, problem.upper,
-                         problem.piece_length, problem.length, max_joint_step_rad, 12,
+                         problem.piece_length, problem.length, max_joint_step_rad,
+                         options.walk_halvings, options.walk_iterations,
                          out_lam, out_q, out_cert, out_iterations, out_valid,
                          out_end, end_lam, end_q)
     order = np.flatnonzero(out_valid)
     if stop < begin:
         order = order[::-1]  # in walk order
-    found = [(int(i), (out_cert[i, 0], out_lam[i].copy(), out_q[i].copy(), out_cert[i].copy(),
-                       int(out_iterations[i])))
-             for i in order]
-    return last, found, float(out_end[0]), int(out_end[1]), end_lam, end_q
+    minima = []
+    for i in order:
+        cert = shooting.Certificate.from_row(out_cert[i])
+        minima.append(Minimum(cert.energy_J, out_lam[i].copy(), out_q[i].copy(), cert,
+                              int(out_iterations[i])))
+    return WalkResult(last, [int(i) for i in order], minima, float(out_end[0]),
+                      int(out_end[1]), end_lam, end_q)
 
 
 def _run(tasks, n_jobs, report=None):
@@ -458,15 +605,16 @@ class _Nodes:
     """Distinct minima per grid point and the continuation links between them."""
 
     def __init__(self, size):
-        self.items = [[] for _ in range(size)]
+        self.minima = [[] for _ in range(size)]   # Minimum per grid point
         self.parent = {}
 
-    def node(self, index, item):
-        for k, other in enumerate(self.items[index]):
-            if np.abs(item[2] - other[2]).max() <= SAME_MINIMUM_TOL:
+    def node(self, index, minimum: Minimum):
+        """The node (grid index, number) of ``minimum``, added when it is new there."""
+        for k, other in enumerate(self.minima[index]):
+            if same_shape(minimum.joints, other.joints):
                 return (index, k)
-        self.items[index].append(item)
-        key = (index, len(self.items[index]) - 1)
+        self.minima[index].append(minimum)
+        key = (index, len(self.minima[index]) - 1)
         self.parent[key] = key
         return key
 
@@ -487,7 +635,7 @@ class _Nodes:
         for key in sorted(self.parent):
             root = self.find(key)
             if root not in roots:
-                roots[root] = (key[0], self.items[key[0]][key[1]][0])
+                roots[root] = (key[0], self.minima[key[0]][key[1]].energy_J)
         order = sorted(roots, key=lambda r: roots[r])
         number = {root: i for i, root in enumerate(order)}
         return {key: number[self.find(key)] for key in self.parent}
@@ -511,29 +659,27 @@ def _set_support(solution, counts, coarse_searched):
     solution.search_weak = bool(solution.search_support < WEAK_SUPPORT)
 
 
-def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
-                   anchor_spacing_deg: float = 30.0, max_joint_step_deg: float = 3.0,
+def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions | None = None,
                    n_jobs: int = 1, progress=None, folds: bool = True,
-                   search_range_deg=None,
-                   coarse_seeds: int = resolution.COARSE_SEEDS) -> GuideBranches:
+                   search_range_deg=None, **changes) -> GuideBranches:
     """Every minimum a guide has at each angle, its branches and folds, and the lowest.
+
+    The stages: :func:`_multi_start` at the anchors, :func:`_continue` along the angle
+    axis, :func:`_stops_last_resort` (guides with stops), :func:`_follow_folds`, then
+    :func:`_certify` and :func:`_fold_records`.
 
     Parameters
     ----------
     problem : GuideProblem
     angles_deg : array_like
         Guide angles [deg] (train for a guide that moves with train, else elevation).
-    seeds : int
-        Newton starts per anchor angle.
-    anchor_spacing_deg : float
-        Spacing of the anchor lattice where the multi-start search runs [deg].
-    max_joint_step_deg : float
-        Largest change of any joint rotation accepted in one continuation step [deg].
+    options : SolverOptions or mapping or None
+        The solver's knobs (None: the defaults, :class:`feedload.options.SolverOptions`).
     n_jobs : int
         Threads; the result does not depend on it.
     progress : callable(stage, done, total) or None
-        Called as each work item of a stage ('multi-start', 'continuation', 'folds')
-        finishes.
+        Called as each work item of a stage ('multi-start', 'continuation', 'folds',
+        'certificates') finishes.
     folds : bool
         Locate folds and the minimum the guide lands on past each (costs one descent
         per fold).
@@ -543,13 +689,15 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
         range (minima found anywhere in it are followed to the angle). None: the requested
         range, widened to DEFAULT_SEARCH_HALF_WIDTH_DEG either side of its centre when it is
         narrower than that.
-    coarse_seeds : int
-        Newton starts per anchor on each coarse twin (:mod:`feedload.resolution`).
+    **changes
+        Single options replacing those of ``options`` (e.g. ``seeds=192``); a name that is
+        no option raises :class:`feedload.options.SolverOptionError`.
 
     Returns
     -------
     GuideBranches
     """
+    options = resolve_options(options, **changes)
     requested = np.round(np.asarray(angles_deg, dtype=float).ravel(), 10)
     refused = reach_refusals(problem, requested)
     if refused and len(refused) == requested.size:
@@ -562,116 +710,156 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
                             centre + DEFAULT_SEARCH_HALF_WIDTH_DEG)
     span = requested if search_range_deg is None else np.concatenate(
         [requested, np.asarray(search_range_deg, dtype=float)])
-    anchors = anchor_angles(span, anchor_spacing_deg)
+    anchors = anchor_angles(span, options.anchor_spacing_deg)
     grid_deg = np.unique(np.concatenate([requested, anchors]))
-    grid = np.radians(grid_deg)
     anchor_index = np.searchsorted(grid_deg, anchors)
-    start_wrenches = wrench_seeds(problem, seeds)
-    nodes = _Nodes(grid_deg.size)
+    search = _Search(problem, options, np.radians(grid_deg), requested, _Nodes(grid_deg.size),
+                     [], np.radians(options.max_joint_step_deg), n_jobs, progress)
 
-    def reporter(stage):
-        return None if progress is None else (lambda done, total: progress(stage, done, total))
-
-    searched = _run([(lambda a=a: _anchor_minima(problem, grid[a], start_wrenches,
-                                                 coarse_seeds)) for a in anchor_index],
-                    n_jobs, reporter("multi-start"))
-    anchor_minima = [[entry[0] for entry in found] for found in searched]
-    support = {}   # anchor node -> (direct starts, coarse-twin starts) that reached it
-    # walks: (from grid index, to grid index, start item); anchor minima go both ways
-    pending = []
-    for position, (a, found) in enumerate(zip(anchor_index, searched)):
-        for item, direct, coarse in found:
-            key = nodes.node(a, item)
-            old_direct, old_coarse = support.get(key, (0, 0))
-            support[key] = (old_direct + direct, old_coarse + coarse)
-            if position > 0:
-                pending.append((a, anchor_index[position - 1], item))
-            if position < len(anchor_index) - 1:
-                pending.append((a, anchor_index[position + 1], item))
-    step = np.radians(max_joint_step_deg)
-    ends = []   # (grid index of the last point, direction, end angle, reason, lam, q, node)
-
-    def run_walks(pending, continue_at_anchors):
-        while pending:
-            results = _run([(lambda w=w: _walk(problem, grid, w[0], w[1], w[2][1], w[2][2],
-                                               step)) for w in pending], n_jobs,
-                           reporter("continuation"))
-            arrivals = []
-            for (begin, stop, start_item), (last, found, end_angle, reason, end_lam,
-                                            end_q) in zip(pending, results):
-                previous = nodes.node(begin, start_item)
-                for i, item in found:
-                    key = nodes.node(i, item)
-                    nodes.link(previous, key)
-                    previous = key
-                direction = 1 if stop > begin else -1
-                if reason != shooting.WALK_DONE:
-                    ends.append((last, direction, end_angle, reason, end_lam, end_q, previous))
-                if continue_at_anchors and last == stop and found:
-                    arrivals.append((stop, direction, found[-1][1]))
-            pending = []
-            for stop, direction, item in arrivals:
-                own = anchor_minima[int(np.searchsorted(anchor_index, stop))]
-                if any(np.abs(item[2] - other[2]).max() <= SAME_MINIMUM_TOL for other in own):
-                    continue  # the anchor's own search has this branch and walks it on
-                position = int(np.searchsorted(anchor_index, stop)) + direction
-                if 0 <= position < len(anchor_index):
-                    pending.append((stop, anchor_index[position], item))
-
-    run_walks(pending, True)
+    searched = _multi_start(search, anchor_index)
+    support, tasks = _seed_branches(search, anchor_index, searched)
+    _continue(search, tasks, anchor_index, [[hit.minimum for hit in found]
+                                            for found in searched])
     stop_messages = {}
     if np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any():
-        stop_messages = _stops_last_resort(problem, grid, requested, lookup_index(grid_deg),
-                                           nodes, refused, run_walks)
-    landings = {}   # fold key -> (Fold fields, item at the grid point past the fold)
-    refined = {}    # walk end -> its refinement (see _fold_ends)
-    for _ in range(4 if folds else 0):
-        branch_of = nodes.branch_ids()
-        new_walks, continued = [], []
-        fold_ends = _fold_ends(problem, grid, requested, nodes, branch_of, ends, step,
-                               continued, refined)
-        for node, beyond, direction, item in continued:
-            # a stalled walk, not a fold: join the branch past it and walk it on
-            nodes.link(node, nodes.node(beyond, item))
-            new_walks.append((beyond, grid.size - 1 if direction > 0 else 0, item))
-        keys = [(fold[1], fold[2], round(fold[0], 6)) for fold in fold_ends]
-        missing = [(key, fold) for key, fold in zip(keys, fold_ends) if key not in landings]
-        for (key, _), result in zip(missing, _run(
-                [(lambda f=fold: _landing(problem, grid, f, step)) for _, fold in missing],
-                n_jobs, reporter("folds"))):
-            landings[key] = result
-        for key, fold in zip(keys, fold_ends):
-            landing, item = landings[key]
-            beyond = fold[5]
-            if item is not None and not any(np.abs(item[2] - other[2]).max() <= 1e-5
-                                            for other in nodes.items[beyond]):
-                # a minimum no branch holds: follow it across the whole grid
-                new_walks += [(beyond, 0, item), (beyond, grid.size - 1, item)]
-        if not new_walks:
-            break
-        run_walks(new_walks, False)
+        stop_messages = _stops_last_resort(search, lookup_index(grid_deg), refused)
+    landings, refined = _follow_folds(search) if folds else ({}, {})
+    branch_of = search.nodes.branch_ids()
+    solutions, all_minima = _certify(search, lookup_index(grid_deg), branch_of, support,
+                                     refused, stop_messages)
+    fold_list = _fold_records(search, branch_of, landings, refined) if folds else []
+    return GuideBranches(solutions=solutions, minima=all_minima, folds=fold_list)
 
-    branch_of = nodes.branch_ids()
+
+def _multi_start(search: _Search, anchor_index) -> list[list[SearchHit]]:
+    """Stage 1: the multi-start search (direct and coarse twins) at every anchor, one work
+    item per anchor. Returns the SearchHits per anchor, lowest energy first."""
+    grid, options = search.grid, search.options
+    start_wrenches = wrench_seeds(search.problem, options.seeds)
+    return _run([(lambda a=a: _anchor_minima(search.problem, grid[a], start_wrenches, options))
+                 for a in anchor_index], search.n_jobs, search.reporter("multi-start"))
+
+
+def _seed_branches(search: _Search, anchor_index, searched):
+    """Put every anchor minimum into the nodes and plan its walks to both neighbouring
+    anchors.
+
+    Returns ({anchor node: (direct starts, coarse-twin starts) that reached it}, the
+    WalkTasks).
+    """
+    support = {}
+    tasks = []
+    for position, (a, found) in enumerate(zip(anchor_index, searched)):
+        for hit in found:
+            key = search.nodes.node(a, hit.minimum)
+            old_direct, old_coarse = support.get(key, (0, 0))
+            support[key] = (old_direct + hit.direct_starts, old_coarse + hit.coarse_starts)
+            if position > 0:
+                tasks.append(WalkTask(a, anchor_index[position - 1], hit.minimum))
+            if position < len(anchor_index) - 1:
+                tasks.append(WalkTask(a, anchor_index[position + 1], hit.minimum))
+    return support, tasks
+
+
+def _continue(search: _Search, tasks, anchor_index=None, anchor_minima=None):
+    """Stage 2: make the walks of ``tasks`` (one work item each) and link what they reach.
+
+    Every walk that ends before its goal is recorded in ``search.ends``. With
+    ``anchor_index`` and ``anchor_minima`` (the minima of each anchor's own search), a
+    walk that arrives at an anchor where that search did not find its branch walks on to
+    the next anchor, and so on until no walk arrives with a new branch.
+    """
+    problem, grid, nodes = search.problem, search.grid, search.nodes
+    while tasks:
+        results = _run([(lambda t=t: _walk(problem, grid, t.begin, t.stop, t.start.wrench,
+                                           t.start.joints, search.step, search.options))
+                        for t in tasks], search.n_jobs, search.reporter("continuation"))
+        arrivals = []
+        for task, walked in zip(tasks, results):
+            previous = nodes.node(task.begin, task.start)
+            for i, minimum in zip(walked.indices, walked.minima):
+                key = nodes.node(i, minimum)
+                nodes.link(previous, key)
+                previous = key
+            direction = 1 if task.stop > task.begin else -1
+            if walked.reason != shooting.WALK_DONE:
+                search.ends.append(WalkEnd(walked.last, direction, walked.end_angle_rad,
+                                           walked.reason, walked.end_wrench,
+                                           walked.end_joints, previous))
+            if anchor_index is not None and walked.last == task.stop and walked.minima:
+                arrivals.append((task.stop, direction, walked.reached))
+        tasks = []
+        for stop, direction, minimum in arrivals:
+            own = anchor_minima[int(np.searchsorted(anchor_index, stop))]
+            if any(same_shape(minimum.joints, other.joints) for other in own):
+                continue  # the anchor's own search has this branch and walks it on
+            position = int(np.searchsorted(anchor_index, stop)) + direction
+            if 0 <= position < len(anchor_index):
+                tasks.append(WalkTask(stop, anchor_index[position], minimum))
+
+
+def _follow_folds(search: _Search):
+    """Stage 3: locate the folds, descend to where the guide lands past each, and follow
+    landings and stalled walks that no branch holds yet, for up to ``fold_rounds`` rounds.
+
+    Returns ({FoldEnd.key: (DescentResult, Minimum past the fold or None)}, the walk-end
+    refinements {walk end key: RefinedEnd}) for :func:`_fold_records`.
+    """
+    grid, nodes = search.grid, search.nodes
+    landings, refined = {}, {}
+    for _ in range(search.options.fold_rounds):
+        branch_of = nodes.branch_ids()
+        tasks, continued = [], []
+        fold_ends = _fold_ends(search, branch_of, continued, refined)
+        for node, beyond, direction, minimum in continued:
+            # a stalled walk, not a fold: join the branch past it and walk it on
+            nodes.link(node, nodes.node(beyond, minimum))
+            tasks.append(WalkTask(beyond, grid.size - 1 if direction > 0 else 0, minimum))
+        missing = [fold for fold in fold_ends if fold.key not in landings]
+        for fold, result in zip(missing, _run(
+                [(lambda f=fold: _landing(search, f)) for fold in missing],
+                search.n_jobs, search.reporter("folds"))):
+            landings[fold.key] = result
+        for fold in fold_ends:
+            _, minimum = landings[fold.key]
+            if minimum is not None and not any(
+                    same_shape(minimum.joints, other.joints, LANDED_TOL)
+                    for other in nodes.minima[fold.beyond]):
+                # a minimum no branch holds: follow it across the whole grid
+                tasks += [WalkTask(fold.beyond, 0, minimum),
+                          WalkTask(fold.beyond, grid.size - 1, minimum)]
+        if not tasks:
+            break
+        _continue(search, tasks)
+    return landings, refined
+
+
+def _certify(search: _Search, lookup, branch_of, support, refused, stop_messages):
+    """Stage 4: the full certificate of every minimum at every requested angle (in
+    ``certificate_chunks`` work items), its search support, and the lowest per angle.
+
+    Returns (the lowest GuideSolution per requested angle, all minima per angle).
+    """
+    problem, nodes, requested = search.problem, search.nodes, search.requested
     branch_support = {}
     for key, (direct, coarse) in support.items():
         old_direct, old_coarse = branch_support.get(branch_of[key], (0, 0))
         branch_support[branch_of[key]] = (old_direct + direct, old_coarse + coarse)
-    coarse_searched = bool(resolution.twin_joint_counts(problem))
-    lookup = {value: i for i, value in enumerate(grid_deg)}
-    solutions, all_minima = [], []
-    # every minimum at every requested angle gets its full certificate, in parallel chunks
+    coarse_searched = bool(resolution.twin_joint_counts(problem, search.options))
     keyed = []
     for angle in requested:
         index = lookup[angle]
-        keyed.append(sorted(((index, k) for k in range(len(nodes.items[index]))),
-                            key=lambda key: nodes.items[key[0]][key[1]][0]))
-    chunks = np.array_split(np.arange(len(requested)), max(1, min(len(requested), 16)))
+        keyed.append(sorted(((index, k) for k in range(len(nodes.minima[index]))),
+                            key=lambda key: nodes.minima[key[0]][key[1]].energy_J))
+    chunks = np.array_split(np.arange(len(requested)),
+                            max(1, min(len(requested), search.options.certificate_chunks)))
     certified = {}
     for chunk, result in zip(chunks, _run([
-            (lambda c=c: [[_full_solution(problem, float(requested[a]), nodes.items[i][k],
+            (lambda c=c: [[_full_solution(problem, float(requested[a]), nodes.minima[i][k],
                                           branch_of[(i, k)]) for i, k in keyed[a]] for a in c])
-            for c in chunks], n_jobs, reporter("certificates"))):
+            for c in chunks], search.n_jobs, search.reporter("certificates"))):
         certified.update(zip(chunk, result))
+    solutions, all_minima = [], []
     for position, angle in enumerate(requested):
         minima = _tie_break(problem, [m for m in certified[position] if m.success])
         _summarise_minima(minima)
@@ -683,30 +871,36 @@ def solve_branches(problem: GuideProblem, angles_deg, *, seeds: int = 96,
             all_minima[-1] = minima
         solutions.append(minima[0] if minima else GuideSolution(
             angle_deg=float(angle), success=False,
-            message=refused.get(angle) or _no_minimum_message(problem, seeds, angle,
-                                                              stop_messages.get(angle))))
+            message=refused.get(angle) or _no_minimum_message(
+                problem, search.options.seeds, angle, stop_messages.get(angle))))
+    return solutions, all_minima
+
+
+def _fold_records(search: _Search, branch_of, landings, refined) -> list[Fold]:
+    """Stage 5: a :class:`Fold` per fold inside the requested range, with the branch the
+    guide lands on, ordered by branch and angle."""
+    problem, nodes = search.problem, search.nodes
     fold_list = []
-    for fold in (_fold_ends(problem, grid, requested, nodes, branch_of, ends, step,
-                            refined=refined) if folds else []):
-        key = (fold[1], fold[2], round(fold[0], 6))
-        landing, item = landings[key] if key in landings else _landing(problem, grid, fold, step)
-        angle_deg, _, direction, _, q, beyond, _, _ = fold
+    for fold in _fold_ends(search, branch_of, refined=refined):
+        landing, minimum = landings[fold.key] if fold.key in landings else \
+            _landing(search, fold)
         landed = None
-        if item is not None:
-            for kk, other in enumerate(nodes.items[beyond]):
-                if np.abs(item[2] - other[2]).max() <= 1e-5:
-                    landed = branch_of[(beyond, kk)]
+        if minimum is not None:
+            for kk, other in enumerate(nodes.minima[fold.beyond]):
+                if same_shape(minimum.joints, other.joints, LANDED_TOL):
+                    landed = branch_of[(fold.beyond, kk)]
         message = landing.message
         if landing.success and landed is None:
             message = "landed on a minimum that no branch of this run holds"
         before = landing.start_energy_J if np.isfinite(landing.start_energy_J) else \
-            0.5 * float(np.sum(problem.stiffness * q**2))
-        fold_list.append(Fold(angle_deg, direction, branch_of[fold[6]], landed,
-                              before, landing.energy_J,
-                              q, landing.joints if landing.success else None, message,
-                              fold[7]))
+            0.5 * float(np.sum(problem.stiffness * fold.joints**2))
+        fold_list.append(Fold(fold.angle_deg, fold.direction, branch_of[fold.node], landed,
+                              before, landing.energy_J, fold.joints,
+                              landing.joints if landing.success else None, message,
+                              fold.stalled))
     fold_list.sort(key=lambda f: (f.branch_id, f.angle_deg))
-    return GuideBranches(solutions=solutions, minima=all_minima, folds=fold_list)
+    return fold_list
+
 
 
 #: with an unlimited axial slide, a stretch beyond this fraction of the guide's length is
@@ -739,23 +933,24 @@ def lookup_index(grid_deg):
     return {value: i for i, value in enumerate(grid_deg)}
 
 
-def _stops_last_resort(problem, grid, requested, lookup, nodes, refused, run_walks):
+def _stops_last_resort(search: _Search, lookup, refused):
     """Requested angles of a guide with stops where no minimum was found: show them
     unreachable (smallest end-pose error inside the limits, bounded least squares), or
     solve them with a bounded solve warm-started from the nearest solved angle and follow
     what it finds across the grid. Returns {angle [deg]: message} for the angles left."""
+    problem, grid, nodes = search.problem, search.grid, search.nodes
     messages = {}
     tried = set()
     while True:
-        empty = [float(a) for a in requested if a not in refused and a not in tried
-                 and not nodes.items[lookup[a]]]
+        empty = [float(a) for a in search.requested if a not in refused and a not in tried
+                 and not nodes.minima[lookup[a]]]
         if not empty:
             return messages
         angle = empty[0]
         tried.add(angle)
         index = lookup[angle]
-        solved = [i for i in range(grid.size) if nodes.items[i]]
-        warm = [min(nodes.items[i], key=lambda item: item[0])[2]
+        solved = [i for i in range(grid.size) if nodes.minima[i]]
+        warm = [min(nodes.minima[i], key=lambda minimum: minimum.energy_J).joints
                 for i in sorted(solved, key=lambda i: abs(i - index))[:2]]
         pos_err, rot_err, closest = bounded.closest_pose(problem, grid[index], warm)
         worst = max(pos_err, rot_err)
@@ -764,13 +959,14 @@ def _stops_last_resort(problem, grid, requested, lookup, nodes, refused, run_wal
             for start in [closest] + warm:
                 result = bounded.bounded_minimum(problem, grid[index], start)
                 if result is not None:
-                    item = _certified_item(problem, grid[index], result[0], result[1], 0)
-                    if item is not None:
-                        found.append(item)
+                    minimum = _certified_minimum(problem, grid[index], result[0], result[1], 0)
+                    if minimum is not None:
+                        found.append(minimum)
         if found:
-            for item in _distinct(found):
-                nodes.node(index, item)
-                run_walks([(index, 0, item), (index, grid.size - 1, item)], False)
+            for minimum in _distinct(found):
+                nodes.node(index, minimum)
+                _continue(search, [WalkTask(index, 0, minimum),
+                                   WalkTask(index, grid.size - 1, minimum)])
             continue
         if worst > bounded.UNREACHABLE_ERROR:
             messages[angle] = (
@@ -810,17 +1006,13 @@ def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
     return f"no stable minimum found ({seeds} starts per anchor and continuation)"
 
 
-def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:
+def _full_solution(problem, angle_deg, minimum: Minimum, branch_id) -> GuideSolution:
     """A minimum with its full certificate recomputed (continuation points carry part)."""
-    _, lam, q, _, iterations = item
-    target_R, target_r = problem.targets([np.radians(angle_deg)])
-    cert = np.empty(8)
-    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
-                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
-                         cert)
-    pos_err, rot_err = float(cert[1]), float(cert[2])
-    stable = bool(cert[4] > 0.5 and cert[6] > 0.5)
-    holds = pos_err <= 1e-9 and rot_err <= 1e-9
+    lam, q = minimum.wrench, minimum.joints
+    cert = _certificate(problem, np.radians(angle_deg), lam, q)
+    pos_err, rot_err = cert.position_error_m, cert.rotation_error_rad
+    stable = cert.is_minimum
+    holds = cert.holds_pose(CERTIFIED_POSE_TOL)
     message = ""
     physical = True
     if not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3]):
@@ -836,10 +1028,10 @@ def _full_solution(problem, angle_deg, item, branch_id) -> GuideSolution:
         message = "not a minimum (reduced Hessian not positive definite)"
     return GuideSolution(
         angle_deg=angle_deg, success=holds and stable and physical, message=message,
-        energy_J=float(cert[0]), joints=q, wrench=lam, position_error_m=pos_err,
-        rotation_error_rad=rot_err, stationarity_residual=float(cert[3]), stable=stable,
-        converged=True, iterations=iterations, branch_id=branch_id,
-        active_limits=active_limits(problem, q, lam) if cert[5] > 0 else [])
+        energy_J=cert.energy_J, joints=q, wrench=lam, position_error_m=pos_err,
+        rotation_error_rad=rot_err, stationarity_residual=cert.stationarity, stable=stable,
+        converged=True, iterations=minimum.iterations, branch_id=branch_id,
+        active_limits=active_limits(problem, q, lam) if cert.n_active_limits > 0 else [])
 
 
 #: minima whose energies agree to this (relative) are equally low: a mirror-image pair
@@ -875,49 +1067,50 @@ def _summarise_minima(minima):
         m.energy_gap_J = energies[i + 1] - energies[i] if i + 1 < len(energies) else None
 
 
-def _fold_ends(problem, grid, requested, nodes, branch_of, ends, step, continued=None,
-               refined=None):
-    """Walk ends that are folds inside the requested range.
+def _fold_ends(search: _Search, branch_of, continued=None, refined=None) -> list[FoldEnd]:
+    """Walk ends (``search.ends``) that are folds inside the requested range.
 
     Every end is walked again on a FOLD_RESOLUTION_DEG sub-grid to the next grid angle: a
     walk can stall where Newton's basin is small although the branch goes on. Such an end is
     no fold; when ``continued`` is a list it receives (node, grid index past the end,
-    direction, item there) to link. ``refined``: a dict that keeps each end's refinement
-    between calls (it costs a fine walk, and a descent per stall).
+    direction, Minimum there) to link. ``refined``: a dict that keeps each end's
+    RefinedEnd between calls (it costs a fine walk, and a descent per stall).
 
-    Returns (angle [deg], branch, direction, lam, q, grid index past the fold, node,
-    stalled) per fold; ``stalled``: the walk could not be carried on, but no snap was seen
-    either (the branch may go on; it is not followed further).
+    Returns a FoldEnd per fold; its ``stalled``: the walk could not be carried on, but no
+    snap was seen either (the branch may go on; it is not followed further).
     """
-    lo, hi = float(requested.min()), float(requested.max())
+    problem, grid, nodes = search.problem, search.grid, search.nodes
+    lo, hi = float(search.requested.min()), float(search.requested.max())
     found = []
-    for last, direction, end_angle, reason, end_lam, end_q, node in ends:
-        branch = branch_of[node]
-        beyond = last + direction
+    for end in search.ends:
+        branch = branch_of[end.node]
+        beyond = end.last + end.direction
         if not 0 <= beyond < grid.size or not lo <= np.degrees(grid[beyond]) <= hi:
             continue
         # a branch that goes on past this point (reached from the other side) has no fold
-        if any(branch_of[(beyond, k)] == branch for k in range(len(nodes.items[beyond]))):
+        if any(branch_of[(beyond, k)] == branch for k in range(len(nodes.minima[beyond]))):
             continue
-        start = grid[last] if reason == shooting.WALK_UNSTABLE else end_angle
-        key = (last, direction, float(end_angle), node)
+        start = grid[end.last] if end.reason == shooting.WALK_UNSTABLE else end.angle_rad
+        key = (end.last, end.direction, float(end.angle_rad), end.node)
         if refined is None or key not in refined:
-            result = _refine_walk_end(problem, start, grid[beyond], end_lam, end_q, step)
+            result = _refine_walk_end(problem, start, grid[beyond], end.wrench, end.joints,
+                                      search.step, search.options)
             if refined is None:
                 refined = {}
             refined[key] = result
-        end_angle, end_lam, end_q, item, stalled = refined[key]
-        if item is not None:
+        fine = refined[key]
+        if fine.reached is not None:
             if continued is not None:
-                continued.append((node, beyond, direction, item))
+                continued.append((end.node, beyond, end.direction, fine.reached))
             continue
-        angle_deg = float(np.degrees(end_angle))
+        angle_deg = float(np.degrees(fine.angle_rad))
         if not lo <= angle_deg <= hi:
             continue
-        if any(f[1] == branch and f[2] == direction and abs(f[0] - angle_deg) < 1e-3
-               for f in found):
+        if any(f.branch_id == branch and f.direction == end.direction
+               and abs(f.angle_deg - angle_deg) < 1e-3 for f in found):
             continue
-        found.append((angle_deg, branch, direction, end_lam, end_q, beyond, node, stalled))
+        found.append(FoldEnd(angle_deg, branch, end.direction, fine.wrench, fine.joints,
+                             beyond, end.node, fine.stalled))
     return found
 
 
@@ -927,11 +1120,7 @@ def _fine_grid(start, stop):
     return np.linspace(start, stop, max(count, 2))
 
 
-#: most stalls one refinement steps over (see _refine_walk_end)
-MAX_STALLS = 200
-
-
-def _refine_walk_end(problem, start, stop, lam, q, step):
+def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> RefinedEnd:
     """Walk on from a walk's end at ``start`` to ``stop`` [rad] on the fine sub-grid.
 
     Newton's basin on the wrench can be so small that a walk stalls on a branch that goes
@@ -939,45 +1128,47 @@ def _refine_walk_end(problem, start, stop, lam, q, step):
     within the walk's joint step of the stalled shape is the branch itself (the walk's own
     criterion), and the walk goes on from it; anything else is a fold.
 
-    Returns (end angle [rad], lam, q, item at ``stop`` or None, stalled): an item means
-    that the branch reaches ``stop``, and the end was no fold; ``stalled`` that the walk
-    ended without a snap or a loss of stability (the descent past it failed, or
-    MAX_STALLS were stepped over).
+    Returns a RefinedEnd: a ``reached`` minimum means that the branch reaches ``stop``,
+    and the end was no fold; ``stalled`` that the walk ended without a snap or a loss of
+    stability (the descent past it failed, or ``options.max_stalls`` were stepped over).
     """
     from .descent import descend
 
+    options = DEFAULT_OPTIONS if options is None else options
     direction = 1.0 if stop > start else -1.0
-    for _ in range(MAX_STALLS):
+    for _ in range(options.max_stalls):
         fine = _fine_grid(start, stop)
-        last, found, end_angle, reason, end_lam, end_q = _walk(
-            problem, fine, 0, fine.size - 1, lam, q, step)
-        if last == fine.size - 1 and reason == shooting.WALK_DONE and found:
-            return end_angle, end_lam, end_q, found[-1][1], False
-        past = end_angle + direction * np.radians(FOLD_RESOLUTION_DEG)
-        if reason != shooting.WALK_FOLD or (past - stop) * direction >= 0:
-            return end_angle, end_lam, end_q, None, False
-        onward = descend(problem, past, end_q)
+        walked = _walk(problem, fine, 0, fine.size - 1, lam, q, step, options)
+        end = (walked.end_angle_rad, walked.end_wrench, walked.end_joints)
+        if walked.last == fine.size - 1 and walked.reason == shooting.WALK_DONE \
+                and walked.minima:
+            return RefinedEnd(*end, walked.reached, False)
+        past = walked.end_angle_rad + direction * np.radians(FOLD_RESOLUTION_DEG)
+        if walked.reason != shooting.WALK_FOLD or (past - stop) * direction >= 0:
+            return RefinedEnd(*end, None, False)
+        onward = descend(problem, past, walked.end_joints, options=options)
         if not onward.success:
-            return end_angle, end_lam, end_q, None, True
-        if np.abs(onward.joints - end_q).max() > step:
-            return end_angle, end_lam, end_q, None, False   # a snap: a fold
+            return RefinedEnd(*end, None, True)
+        if not same_shape(onward.joints, walked.end_joints, step):
+            return RefinedEnd(*end, None, False)   # a snap: a fold
         start, lam, q = past, onward.wrench, onward.joints
-    return end_angle, end_lam, end_q, None, True
+    return RefinedEnd(*end, None, True)
 
 
-def _landing(problem, grid, fold, step):
+def _landing(search: _Search, fold: FoldEnd):
     """Descend from the fold shape just past the fold and follow the minimum reached to the
-    next grid angle: (DescentResult, item there or None).
+    next grid angle: (DescentResult, Minimum there or None).
 
     The descent starts from the fold shape carried onto the end pose at the landing angle,
     so that ``start_energy_J`` and ``energy_J`` are energies at one angle.
     """
     from .descent import descend
 
-    angle_deg, _, direction, _, q, beyond, _, stalled = fold
-    past = np.radians(angle_deg + direction * FOLD_RESOLUTION_DEG)
-    landing = descend(problem, past, q)
-    if stalled:
+    problem, options = search.problem, search.options
+    angle_deg = fold.angle_deg
+    past = np.radians(angle_deg + fold.direction * FOLD_RESOLUTION_DEG)
+    landing = descend(problem, past, fold.joints, options=options)
+    if fold.stalled:
         landing.success = False
         landing.message = (f"not a fold: the continuation stalls at {angle_deg:.3f} deg "
                            "(Newton on the end wrench fails there; no snap seen), the branch "
@@ -986,10 +1177,10 @@ def _landing(problem, grid, fold, step):
     if not landing.success:
         landing.message = f"descent from the fold failed: {landing.message}"
         return landing, None
-    path = _fine_grid(past, grid[beyond])
-    last, found, _, _, _, _ = _walk(problem, path, 0, path.size - 1, landing.wrench,
-                                    landing.joints, step)
-    return landing, (found[-1][1] if last == path.size - 1 and found else None)
+    path = _fine_grid(past, search.grid[fold.beyond])
+    walked = _walk(problem, path, 0, path.size - 1, landing.wrench, landing.joints,
+                   search.step, options)
+    return landing, (walked.reached if walked.last == path.size - 1 else None)
 
 
 def active_limits(problem: GuideProblem, joints, wrench):

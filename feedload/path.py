@@ -103,18 +103,18 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None, progress=None) 
     for i in range(1, count):
         current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
         for _ in range(MAX_SNAPS_PER_STEP + 1):
-            last, found, end_angle, _, end_lam, end_q = _walk(
-                problem, np.array([current, goal]), 0, 1, lam, q, step)
-            if last == 1:
-                lam, q = found[-1][1][1], found[-1][1][2]
+            walked = _walk(problem, np.array([current, goal]), 0, 1, lam, q, step)
+            if walked.last == 1:
+                lam, q = walked.reached.wrench, walked.reached.joints
                 break
             # finer steps, over stalls of Newton's small basin, as the sweep's folds are found
-            end_angle, end_lam, end_q, item, stalled = _refine_walk_end(
-                problem, end_angle, goal, end_lam, end_q, step)
-            if item is not None:
-                lam, q = item[1], item[2]
+            refined = _refine_walk_end(problem, walked.end_angle_rad, goal, walked.end_wrench,
+                                       walked.end_joints, step)
+            end_angle, end_q = refined.angle_rad, refined.joints
+            if refined.reached is not None:
+                lam, q = refined.reached.wrench, refined.reached.joints
                 break
-            if stalled:
+            if refined.stalled:
                 track.message[i] = (f"the continuation stalls at {np.degrees(end_angle):.3f} "
                                     "deg (Newton on the end wrench fails there; no snap seen)")
                 break
@@ -167,10 +167,10 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None, 
         # and compare joint by joint with the minima there
         for nearest in np.argsort(np.abs(grid - angle), kind="stable")[:2]:
             target = np.radians([angle, grid[nearest]])
-            last, found, *_ = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
-            if last != 1:
+            walked = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
+            if walked.last != 1:
                 continue
-            shape = found[-1][1][2]
+            shape = walked.reached.joints
             match = [m.branch_id for m in branches.minima[nearest]
                      if np.abs(m.joints - shape).max() <= max(1e-5, 100 * SAME_MINIMUM_TOL)]
             if match:

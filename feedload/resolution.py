@@ -11,8 +11,9 @@ same limits on curvature and strain (a limit per joint scales with the piece len
 On a twin of a few pieces the Newton basins of the minima are wide and starts are cheap,
 so the multi-start search finds branches there that a direct search at a fine
 resolution misses. Each twin minimum is then carried to the real piece count by Newton
-on the wrench, refining the pieces step by step (at most ``RESOLUTION_STEP`` more joints
-per step), and certified there.
+on the wrench, refining the pieces step by step (at most ``resolution_step`` times more
+joints per step), and certified there. The twins searched, their starts and the steps are
+solver options (:class:`feedload.options.SolverOptions`).
 """
 
 from __future__ import annotations
@@ -22,15 +23,8 @@ import dataclasses
 import numpy as np
 
 from . import shooting
+from .options import DEFAULT_OPTIONS
 
-#: joint counts of the coarse twins searched (those at most 1/RESOLUTION_STEP of the guide's)
-COARSE_JOINTS = (6, 12, 24)
-#: Newton starts per anchor on each coarse twin (cheap: a twin has few pieces)
-COARSE_SEEDS = 192
-#: largest ratio of joint counts between two rungs of the continuation in resolution
-RESOLUTION_STEP = 1.5
-#: a rung that Newton cannot reach is split in two, at most this many times per rung
-MAX_RUNG_SPLITS = 4
 #: a joint rotation limit of a coarse twin is capped here [rad] (a joint turns < 180 deg)
 MAX_TWIN_ROTATION_LIMIT = np.radians(170.0)
 
@@ -55,26 +49,28 @@ def coarse_twin(problem, n_joints: int):
                                stiffness=problem.stiffness / ratio, lower=lower, upper=upper)
 
 
-def twin_joint_counts(problem) -> list[int]:
-    """Joint counts of the coarse twins worth searching for ``problem`` (may be empty)."""
-    return [n for n in COARSE_JOINTS if n * RESOLUTION_STEP <= problem.n_joints]
+def twin_joint_counts(problem, options=DEFAULT_OPTIONS) -> list[int]:
+    """Joint counts of the coarse twins worth searching for ``problem`` (may be empty):
+    ``options.coarse_joints`` at most 1 / ``options.resolution_step`` of the guide's."""
+    return [n for n in options.coarse_joints
+            if n * options.resolution_step <= problem.n_joints]
 
 
-def rungs(n_from: int, n_to: int) -> list[int]:
+def rungs(n_from: int, n_to: int, step: float = DEFAULT_OPTIONS.resolution_step) -> list[int]:
     """Joint counts from ``n_from`` (excluded) to ``n_to`` (included), each at most
-    RESOLUTION_STEP times the one before, in near-equal ratios."""
-    steps = max(1, int(np.ceil(np.log(n_to / n_from) / np.log(RESOLUTION_STEP) - 1e-9)))
+    ``step`` times the one before, in near-equal ratios."""
+    steps = max(1, int(np.ceil(np.log(n_to / n_from) / np.log(step) - 1e-9)))
     counts, current = [], n_from
     for k in range(1, steps + 1):
         wanted = round(float(n_from * (n_to / n_from) ** (k / steps)))
-        current = max(current + 1, min(wanted, int(current * RESOLUTION_STEP), n_to))
+        current = max(current + 1, min(wanted, int(current * step), n_to))
         counts.append(current)
     while counts[-1] < n_to:
-        counts.append(min(n_to, int(counts[-1] * RESOLUTION_STEP)))
+        counts.append(min(n_to, int(counts[-1] * step)))
     return counts
 
 
-def _newton(problem, angle_rad, lam0, max_iterations=40):
+def _newton(problem, angle_rad, lam0, max_iterations):
     target_R, target_r = problem.targets([angle_rad])
     lam = np.empty(6)
     q = np.empty((problem.n_joints, 4))
@@ -86,7 +82,7 @@ def _newton(problem, angle_rad, lam0, max_iterations=40):
     return status == shooting.CONVERGED, lam, q, its
 
 
-def carry(problem, twin_joints: int, angle_rad: float, lam):
+def carry(problem, twin_joints: int, angle_rad: float, lam, options=DEFAULT_OPTIONS):
     """Carry a twin's equilibrium (its wrench ``lam``) to ``problem``'s resolution.
 
     Returns (wrench (6,), joints (n-1, 4), Newton iterations) at the real resolution,
@@ -97,19 +93,22 @@ def carry(problem, twin_joints: int, angle_rad: float, lam):
     current = twin_joints
     total = 0
     q = None
-    for target in rungs(twin_joints, problem.n_joints):
+    iterations = options.anchor_iterations
+    for target in rungs(twin_joints, problem.n_joints, options.resolution_step):
         splits = 0
         while current < target:
-            ok, new_lam, q, its = _newton(coarse_twin(problem, target), angle_rad, lam)
+            ok, new_lam, q, its = _newton(coarse_twin(problem, target), angle_rad, lam,
+                                          iterations)
             total += its
             if ok:
                 lam, current = new_lam, target
                 break
             splits += 1
             mid = round(float(np.sqrt(current * target)))
-            if splits > MAX_RUNG_SPLITS or mid in (current, target):
+            if splits > options.max_rung_splits or mid in (current, target):
                 return None
-            ok, new_lam, q, its = _newton(coarse_twin(problem, mid), angle_rad, lam)
+            ok, new_lam, q, its = _newton(coarse_twin(problem, mid), angle_rad, lam,
+                                          iterations)
             total += its
             if not ok:
                 return None

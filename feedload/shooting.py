@@ -27,6 +27,8 @@ Everything here is numba-compiled, ``nogil`` so that joblib's threads run in par
 Coordinate order inside a joint row: (theta, psi, phi, dz).
 """
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -47,6 +49,52 @@ WALK_UNSTABLE = 2
 
 # step halvings in one Newton line search before the start is given up as stalled
 MAX_BACKTRACKS = 10
+
+# slots of the certificate row that certify_one writes (CERT_SIZE floats); the kernels
+# write them by these names and Python code reads them through Certificate
+CERT_ENERGY = 0           # elastic energy E [J]
+CERT_POSITION_ERROR = 1   # end position error [m]
+CERT_ROTATION_ERROR = 2   # end rotation error [rad]
+CERT_STATIONARITY = 3     # max |k q - J^T lambda| over free coordinates, relative [-]
+CERT_STABLE = 4           # reduced Hessian positive definite (1/0)
+CERT_ACTIVE_LIMITS = 5    # number of coordinates on a joint stop [-]
+CERT_DUAL_FEASIBLE = 6    # every stop pushes the right way (1/0)
+CERT_LARGEST_REACTION = 7  # largest |stop reaction| [N m] or [N]
+CERT_SIZE = 8
+
+
+class Certificate(NamedTuple):
+    """A certificate row (:func:`certify_one`) read by name.
+
+    A continuation point's row (:func:`walk`) fills only the energy, the pose errors and
+    ``stable``; the rest stay 0.
+    """
+
+    energy_J: float               #: elastic energy E [J]
+    position_error_m: float       #: end position error [m]
+    rotation_error_rad: float     #: end rotation error [rad]
+    stationarity: float           #: max |k q - J^T lambda| on free coordinates, relative [-]
+    stable: bool                  #: reduced Hessian positive definite on the tangent space
+    n_active_limits: int          #: coordinates on a joint stop [-]
+    dual_feasible: bool           #: every stop's reaction pushes the right way
+    largest_reaction: float       #: largest |stop reaction| [N m] or [N]
+
+    @classmethod
+    def from_row(cls, row) -> "Certificate":
+        """The record of one certificate row (CERT_SIZE floats)."""
+        return cls(float(row[CERT_ENERGY]), float(row[CERT_POSITION_ERROR]),
+                   float(row[CERT_ROTATION_ERROR]), float(row[CERT_STATIONARITY]),
+                   bool(row[CERT_STABLE] > 0.5), int(row[CERT_ACTIVE_LIMITS]),
+                   bool(row[CERT_DUAL_FEASIBLE] > 0.5), float(row[CERT_LARGEST_REACTION]))
+
+    @property
+    def is_minimum(self) -> bool:
+        """Stable with dual-feasible stops: a local minimum inside the limits."""
+        return self.stable and self.dual_feasible
+
+    def holds_pose(self, tolerance) -> bool:
+        """Both end-pose errors within ``tolerance`` [m] and [rad]."""
+        return self.position_error_m <= tolerance and self.rotation_error_rad <= tolerance
 
 
 @njit(cache=True, nogil=True)
@@ -754,9 +802,8 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
                 piece_length, out):
     """Certificate of one solution, recomputed from its joint coordinates.
 
-    ``out`` (8,): energy [J], position error [m], rotation error [rad], stationarity
-    residual (relative), stable (1/0), number of active limits, limits dual-feasible
-    (1/0), largest |bound multiplier| [N m or N].
+    ``out`` (CERT_SIZE,): the slots CERT_ENERGY ... CERT_LARGEST_REACTION (read them with
+    :class:`Certificate`).
     """
     n_joints = q.shape[0]
     n = n_joints + 1
@@ -821,14 +868,14 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
             stable = dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, active)
         else:
             stable = negative == 0 and zero == 0
-    out[0] = energy
-    out[1] = np.sqrt(pos)
-    out[2] = np.sqrt(rv[0] ** 2 + rv[1] ** 2 + rv[2] ** 2)
-    out[3] = stationarity
-    out[4] = 1.0 if stable else 0.0
-    out[5] = n_active
-    out[6] = 1.0 if dual_ok else 0.0
-    out[7] = worst_mu
+    out[CERT_ENERGY] = energy
+    out[CERT_POSITION_ERROR] = np.sqrt(pos)
+    out[CERT_ROTATION_ERROR] = np.sqrt(rv[0] ** 2 + rv[1] ** 2 + rv[2] ** 2)
+    out[CERT_STATIONARITY] = stationarity
+    out[CERT_STABLE] = 1.0 if stable else 0.0
+    out[CERT_ACTIVE_LIMITS] = n_active
+    out[CERT_DUAL_FEASIBLE] = 1.0 if dual_ok else 0.0
+    out[CERT_LARGEST_REACTION] = worst_mu
 
 
 @njit(cache=True, nogil=True)
@@ -854,15 +901,17 @@ def target_pose(angle, axis_point, axis_direction, end_R, end_r, target_R, targe
 @njit(cache=True, nogil=True)
 def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, end_R, end_r,
          start_R, start_r, stiffness, lower, upper, piece_length, length_scale,
-         max_joint_step, max_halvings, out_lam, out_q, out_cert, out_iterations, out_valid,
-         out_end, end_lam, end_q):
+         max_joint_step, max_halvings, max_iterations, out_lam, out_q, out_cert,
+         out_iterations, out_valid, out_end, end_lam, end_q):
     """Follow one equilibrium branch by continuation from ``angles[begin]`` to ``angles[stop]``.
 
     Each grid step is tried whole, with a secant predictor, and halved when Newton fails
     or a joint coordinate moves by more than ``max_joint_step``. The walk ends where the
     step cannot be made (a fold, or a branch that stops existing) or where the branch
-    turns unstable. Solutions are recorded at grid points ``begin + direction ... stop``
-    (``out_valid`` marks them). Returns the last grid index reached.
+    turns unstable. Newton gets ``max_iterations`` per try. Solutions are recorded at grid
+    points ``begin + direction ... stop`` (``out_valid`` marks them; ``out_cert`` rows
+    hold CERT_ENERGY, the pose errors and CERT_STABLE). ``out_end`` gets the angle [rad]
+    where the walk ended and how (WALK_*). Returns the last grid index reached.
     """
     direction = 1 if stop >= begin else -1
     n_joints = q_start.shape[0]
@@ -886,7 +935,7 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
         return last
     residual = np.empty(6)
     jacobian = np.empty((6, 6))
-    full = np.empty(8)
+    full = np.empty(CERT_SIZE)
     target_pose(angles[begin], axis_point, axis_direction, end_R, end_r, target_R, target_r)
     march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper, piece_length,
           trial_q, residual, jacobian, True)
@@ -908,8 +957,8 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
             else:
                 pred[:] = lam
             status, its = newton_one(pred, start_R, start_r, target_R, target_r, stiffness,
-                                     lower, upper, piece_length, length_scale, 20,
-                                     trial_lam, trial_q)
+                                     lower, upper, piece_length, length_scale,
+                                     max_iterations, trial_lam, trial_q)
             iterations += its
             ok = status == CONVERGED
             if ok:
@@ -941,7 +990,7 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
         if new_sign == 0 or new_sign != sign:
             certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
                         piece_length, full)
-            if full[4] < 0.5 or full[6] < 0.5:
+            if full[CERT_STABLE] < 0.5 or full[CERT_DUAL_FEASIBLE] < 0.5:
                 out_end[1] = WALK_UNSTABLE
                 return last
             sign = new_sign
@@ -949,9 +998,10 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
         for j in range(n_joints):
             for k in range(4):
                 energy += 0.5 * stiffness[k] * q[j, k] ** 2
-        out_cert[i, 0] = energy
-        out_cert[i, 1], out_cert[i, 2] = _pose_errors(residual)
-        out_cert[i, 4] = 1.0
+        out_cert[i, CERT_ENERGY] = energy
+        out_cert[i, CERT_POSITION_ERROR], out_cert[i, CERT_ROTATION_ERROR] = \
+            _pose_errors(residual)
+        out_cert[i, CERT_STABLE] = 1.0
         out_lam[i] = lam
         out_q[i] = q
         out_iterations[i] = iterations

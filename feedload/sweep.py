@@ -28,6 +28,7 @@ from .mount import (
     problems,
     search_range,
 )
+from .options import resolve as resolve_options
 
 #: unit of every column that the sweep writes
 UNITS = {
@@ -89,13 +90,14 @@ class SweepResult:
 CHECKPOINT_TYPES = (GuideBranches, GuideSolution, Fold)
 
 
-def run_key(config, axes, models, with_folds, with_attitudes) -> dict:
+def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> dict:
     """What a sweep's results depend on: its run id is the digest of this."""
     return {"feedload_version": __version__, "config": config.source_text,
             "train": [float(a) for a in axes["train"]],
             "elevation": [float(a) for a in axes["elevation"]],
             "models": list(models), "folds": bool(with_folds),
-            "attitudes": bool(with_attitudes)}
+            "attitudes": bool(with_attitudes),
+            "solver_options": resolve_options(options).as_dict()}
 
 
 def _fits(branches, problem, angles) -> bool:
@@ -219,7 +221,8 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
 
 
 def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progress=None,
-              with_attitudes=True, with_folds=True, checkpoint=None) -> SweepResult:
+              with_attitudes=True, with_folds=True, checkpoint=None,
+              options=None) -> SweepResult:
     """Solve a mount over its train x elevation grid.
 
     Parameters
@@ -234,12 +237,15 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     with_folds : bool  Locate the folds of every branch and where the guide lands
     checkpoint : feedload.io.Checkpoint or None  Where each guide's finished solve is kept
         (and taken from, when a killed run left it)
+    options : feedload.options.SolverOptions or None  The solver's knobs (None: the
+        defaults); they enter the solve-cache and checkpoint keys and the summary
 
     Returns
     -------
     SweepResult
     """
     start_time = time.perf_counter()
+    options = resolve_options(options)
     models = models_for(config, model)
     axes = {"train": (train or config.grid.train).values(),
             "elevation": (elevation or config.grid.elevation).values()}
@@ -252,7 +258,8 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         searched = search_range(config, name)
         key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
                "config": config.source_text, "feedload_version": __version__,
-               "search_range_deg": None if searched is None else [float(a) for a in searched]}
+               "search_range_deg": None if searched is None else [float(a) for a in searched],
+               "solver_options": options.as_dict()}
         branches[name] = None if checkpoint is None else checkpoint.load(
             name, key, types=CHECKPOINT_TYPES)
         if branches[name] is not None and not _fits(branches[name], probs[name], angles):
@@ -260,7 +267,8 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
         if branches[name] is None:
             branches[name] = cached_branches(probs[name], angles, n_jobs=n_jobs,
                                              progress=report, folds=with_folds,
-                                             search_range_deg=searched, solver=solve_branches)
+                                             search_range_deg=searched, solver=solve_branches,
+                                             options=options)
             if checkpoint is not None:
                 checkpoint.save(name, key, branches[name])
         solutions[name] = branches[name].solutions
@@ -310,12 +318,14 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     summary["folds"] = [fold_record(config, probs[name], fold)
                         for name in GUIDES for fold in branches[name].folds]
     summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
+    summary["solver_options"] = options.as_dict()
     if envelope is not None:
         summary["envelope"] = envelope.summary
     from .sweepdir import run_id
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
                        summary=summary, branches=branch_table,
-                       run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes)),
+                       run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes,
+                                             options)),
                        witness=None if envelope is None else envelope.witness)
 
 

@@ -29,6 +29,7 @@ from feedload import bounded, resolution
 from feedload.equilibrium import WEAK_SUPPORT, solve_branches, solve_guide
 from feedload.kinematics import forward_kinematics
 from feedload.mount import problems
+from feedload.options import SolverOptions
 from feedload.reference import pose_constraint, pose_constraint_jacobian
 
 EXAMPLE_STIFFNESS = {k: float(v) for k, v in example_data()["guides"]["lower"]["stiffness"]
@@ -257,11 +258,12 @@ def test_search_support_low_when_few_starts_reach_the_lowest():
 
 
 def test_rungs_reach_the_piece_count_in_bounded_steps():
-    # continuation in resolution: each rung at most RESOLUTION_STEP times the one before
+    # continuation in resolution: each rung at most resolution_step times the one before
+    step = SolverOptions().resolution_step
     for start, stop in ((6, 96), (12, 88), (24, 25), (6, 400)):
-        counts = [start, *resolution.rungs(start, stop)]
+        counts = [start, *resolution.rungs(start, stop, step)]
         assert counts[-1] == stop
-        assert all(b / a <= resolution.RESOLUTION_STEP + 1e-9 and b > a
+        assert all(b / a <= step + 1e-9 and b > a
                    for a, b in itertools.pairwise(counts))
 
 
