@@ -315,15 +315,16 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
         i = int(np.flatnonzero(grid == angle)[0])
         target_R, target_r = example_problem.targets([np.radians(-angle)])
         for m in example_sweep.minima[i]:
-            cert = np.empty(8)
+            row = np.empty(shooting.CERT_SIZE)
             shooting.certify_one(m.joints * EXAMPLE_MIRROR, m.wrench * EXAMPLE_WRENCH_MIRROR,
                                  example_problem.start_R, example_problem.start_r,
                                  target_R[0], target_r[0], example_problem.stiffness,
                                  example_problem.lower, example_problem.upper,
-                                 example_problem.piece_length, cert)
-            assert cert[1] <= 1e-9 and cert[2] <= 1e-9            # the end pose holds
-            assert cert[4] > 0.5 and cert[6] > 0.5                # stable: a minimum
-            assert cert[0] == pytest.approx(m.energy_J, rel=1e-12)
+                                 example_problem.piece_length, row)
+            cert = shooting.Certificate.from_row(row)
+            assert cert.holds_pose(1e-9)                          # the end pose holds
+            assert cert.is_minimum                                # stable: a minimum
+            assert cert.energy_J == pytest.approx(m.energy_J, rel=1e-12)
 
 
 def test_example_folds_mirror_paired(example_sweep):

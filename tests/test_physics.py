@@ -417,12 +417,13 @@ def test_certificate_separates_stable_and_unstable_equilibria():
             distinct.append(b)
     verdicts = {True: 0, False: 0}
     stable_energies = []
-    cert = np.empty(8)
+    row = np.empty(shooting.CERT_SIZE)
     for b in distinct:
         shooting.certify_one(q[b], lam[b], problem.start_R, problem.start_r, target_R[0],
                              target_r[0], problem.stiffness, problem.lower, problem.upper,
-                             problem.piece_length, cert)
-        assert cert[1] <= 1e-9 and cert[2] <= 1e-9  # an equilibrium that meets the end pose
+                             problem.piece_length, row)
+        cert = shooting.Certificate.from_row(row)
+        assert cert.holds_pose(1e-9)  # an equilibrium that meets the end pose
         # independent reduced Hessian: scipy null space of the numpy pose Jacobian and a
         # finite-difference Hessian of the numpy generalised forces
         Z = null_space(kinematics.pose_jacobian(problem, q[b]))
@@ -430,13 +431,13 @@ def test_certificate_separates_stable_and_unstable_equilibria():
         eig = np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
         # the verdict must not hinge on round-off: |smallest| well clear of FD noise
         assert abs(eig[0]) > 1e-6 * eig[-1], (b, eig[0], eig[-1])
-        stable = bool(cert[4] > 0.5)
+        stable = cert.stable
         # reference: second-order condition -- a minimum has a positive definite reduced
         # Hessian, a saddle a negative eigenvalue
-        assert stable == (eig[0] > 0.0), (b, cert[0], eig[0])
+        assert stable == (eig[0] > 0.0), (b, cert.energy_J, eig[0])
         verdicts[stable] += 1
         if stable:
-            stable_energies.append(cert[0])
+            stable_energies.append(cert.energy_J)
     # the seeds find both kinds (the bistable guide has saddles between its minima)
     assert verdicts[True] >= 2 and verdicts[False] >= 2, verdicts
     # the solver's answer is no higher than any minimum found here (model section 4: the lowest)

@@ -501,11 +501,12 @@ def test_the_fold_of_a_closed_three_piece_guide_is_a_certified_minimum():
     lam = np.linalg.lstsq(jac.T, k_q, rcond=None)[0]
     assert np.abs(jac.T @ lam - k_q).max() <= 1e-9 * np.abs(k_q).max()
     target_R, target_r = problem.targets([0.0])
-    cert = np.empty(8)
+    row = np.empty(shooting.CERT_SIZE)
     shooting.certify_one(FOLD, lam, problem.start_R, problem.start_r, target_R[0],
                          target_r[0], problem.stiffness, problem.lower, problem.upper,
-                         problem.piece_length, cert)
-    assert cert[1] <= 1e-12 and cert[2] <= 1e-12 and cert[4] == 1.0
+                         problem.piece_length, row)
+    cert = shooting.Certificate.from_row(row)
+    assert cert.holds_pose(1e-12) and cert.stable
 
 
 def test_closed_three_piece_guide_is_not_reported_crushed():

@@ -165,16 +165,18 @@ def compare(problem, states, with_numpy=6):
         dense = np.linalg.eigvalsh(shooting.dense_reduced_hessian(
             axes, pivots, is_rotation, end_r, lam, k, jac, held))
         gap = np.abs(dense).min() / np.abs(dense).max()
-        cert = np.empty(8)
+        row = np.empty(shooting.CERT_SIZE)
         shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R, target_r,
                              problem.stiffness, problem.lower, problem.upper,
-                             problem.piece_length, cert)
-        assert cert[1] < 1e-9 and cert[2] < 1e-9 and cert[3] < 1e-8  # an equilibrium
-        assert cert[6] == 1.0  # the stops push, never pull
+                             problem.piece_length, row)
+        cert = shooting.Certificate.from_row(row)
+        assert cert.position_error_m < 1e-9 and cert.rotation_error_rad < 1e-9 \
+            and cert.stationarity < 1e-8  # an equilibrium
+        assert cert.dual_feasible  # the stops push, never pull
         # the certificate's verdict is the dense Cholesky test's, always
         dense_ok = shooting.dense_stable(axes, pivots, is_rotation, end_r, lam, k, jac, held)
-        assert bool(cert[4] > 0.5) == dense_ok
-        assert int(cert[5]) == int(held.sum())
+        assert cert.stable == dense_ok
+        assert cert.n_active_limits == int(held.sum())
         if gap < COUNT_GAP:
             continue
         assert not unsure

@@ -149,12 +149,13 @@ def test_every_fold_releases_energy_at_one_angle(mount):
         assert fold.joints_after is not None, fold.message
         landing = np.radians(fold.angle_deg + fold.direction * FOLD_RESOLUTION_DEG)
         target_R, target_r = problem.targets([landing])
-        cert = np.empty(8)
+        row = np.empty(shooting.CERT_SIZE)
         # the end-pose errors depend on the joints only (the wrench enters stationarity)
         shooting.certify_one(fold.joints_after, np.zeros(6), problem.start_R, problem.start_r,
                              target_R[0], target_r[0], problem.stiffness, problem.lower,
-                             problem.upper, problem.piece_length, cert)
-        assert cert[1] <= 1e-9 and cert[2] <= 1e-9, (fold, cert[1], cert[2])
+                             problem.upper, problem.piece_length, row)
+        cert = shooting.Certificate.from_row(row)
+        assert cert.holds_pose(1e-9), (fold, cert)
         energy = 0.5 * float(np.sum(problem.stiffness * fold.joints_after**2))
         assert fold.energy_after_J == pytest.approx(energy, rel=1e-12)
         assert fold.energy_after_J <= fold.energy_before_J, fold

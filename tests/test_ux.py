@@ -23,6 +23,7 @@ import feedload
 from feedload import plots
 from feedload.cli import INTERRUPTED, main
 from feedload.config import example_config_path
+from feedload.options import SolverOptions
 from feedload.progress import Progress
 from feedload.report import attitude_scale
 
@@ -189,6 +190,8 @@ def test_summary_json_names_version_time_config_and_grid(small_sweep):
     assert summary["grid_deg"] == {
         "train": {"start": -20.0, "stop": 20.0, "step": 20.0, "count": 3},
         "elevation": {"start": 0.0, "stop": 30.0, "step": 30.0, "count": 2}}
+    # the solver's knobs are recorded with the results (the defaults here)
+    assert summary["solver_options"] == SolverOptions().as_dict()
 
 
 # ----------------------------------------------------------------------------- pictures
