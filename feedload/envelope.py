@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from . import loads, shooting
-from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, solve_branches
+from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape, solve_branches
 from .mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
 
 #: what the envelope assumes, in words (summary.json, report)
@@ -578,7 +578,7 @@ def direction_reach(config, train_deg, elevation_deg, n_jobs=1) -> dict:
 
 def is_same_minimum(a, b) -> bool:
     """Two joint arrays (n-1, 4) hold the same minimum (to MATCH_TOL)."""
-    return bool(np.abs(np.asarray(a) - np.asarray(b)).max() <= MATCH_TOL)
+    return same_shape(np.asarray(a), np.asarray(b), MATCH_TOL)
 
 
 def point_envelope(config, result, solved, reach, models) -> dict:

@@ -16,7 +16,14 @@ The search for the lowest minimum at a set of angles has two parts:
    the distinct minima of all branches that reach it; the lowest is the answer.
 
 Each work item (one anchor's starts, one walk) is independent of how the items are
-shared out, so the result does not depend on ``n_jobs``.
+shared out, so the result does not depend on ``n_jobs``. The knobs (``seeds``,
+``anchor_spacing_deg``, ...) are the fields of :class:`feedload.options.SolverOptions`.
+
+What the stages pass on is named: a :class:`Minimum` (found by :func:`_anchor_search`
+or a walk, linked into branches by ``_Nodes``), a :class:`WalkResult` per walk, a
+:class:`WalkEnd` where a walk stopped short, a :class:`RefinedEnd` when that end is walked
+again finely, and a :class:`FoldEnd` where it is a fold; certificates are read through
+:class:`feedload.shooting.Certificate`.
 
 With joint stops, Newton crosses changes of the active set by a soft-to-hard homotopy
 (:func:`feedload.shooting.newton_stops`); a requested angle still without a minimum gets

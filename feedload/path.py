@@ -20,6 +20,7 @@ from .equilibrium import (
     SAME_MINIMUM_TOL,
     _refine_walk_end,
     _walk,
+    same_shape,
 )
 from .kinematics import forward_kinematics, pose_jacobian
 from .mount import (
@@ -172,7 +173,7 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None, 
                 continue
             shape = walked.reached.joints
             match = [m.branch_id for m in branches.minima[nearest]
-                     if np.abs(m.joints - shape).max() <= max(1e-5, 100 * SAME_MINIMUM_TOL)]
+                     if same_shape(m.joints, shape, max(1e-5, 100 * SAME_MINIMUM_TOL))]
             if match:
                 track.branch_id[i] = match[0]
                 break

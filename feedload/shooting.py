@@ -357,38 +357,68 @@ def march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, uppe
             jacobian[5, p] = 0.5 * (T2[1, 0] - T2[0, 1])
 
 
+#: a pivot must exceed this fraction of the matrix's largest entry (else: singular)
+PIVOT_FLOOR = 1e-14
+
+
 @njit(cache=True, nogil=True)
-def _solve(A, b, x):
-    """x = A^{-1} b by Gaussian elimination with partial pivoting; False if singular."""
-    n = b.shape[0]
-    M = A.copy()
-    y = b.copy()
+def _lu_factor(M, perm):
+    """LU factorisation with partial pivoting of the square ``M``, in place.
+
+    Afterwards U is on and above the diagonal of ``M``, the multipliers of L below it, and
+    ``perm[k]`` is the row swapped with row k at step k. Returns the sign of det(M) (+1 or
+    -1), or 0 when ``M`` has a non-finite entry or a pivot not above PIVOT_FLOOR times its
+    largest entry (numerically singular; ``M`` is then left part-factored).
+    """
+    n = M.shape[0]
     scale = 0.0
     for i in range(n):
-        if not np.isfinite(y[i]):
-            return False
         for j in range(n):
             if not np.isfinite(M[i, j]):
-                return False
+                return 0
             scale = max(scale, abs(M[i, j]))
-    if not scale > 0.0:
-        return False
+    sign = 1
     for k in range(n):
         p = k
         for i in range(k + 1, n):
             if abs(M[i, k]) > abs(M[p, k]):
                 p = i
-        if not abs(M[p, k]) >= max(1e-14 * scale, 1e-250):
-            return False
+        if not abs(M[p, k]) > max(PIVOT_FLOOR * scale, 1e-250):
+            return 0
+        perm[k] = p
         if p != k:
             for j in range(n):
                 M[k, j], M[p, j] = M[p, j], M[k, j]
-            y[k], y[p] = y[p], y[k]
+            sign = -sign
+        if M[k, k] < 0.0:
+            sign = -sign
         for i in range(k + 1, n):
             f = M[i, k] / M[k, k]
-            for j in range(k, n):
+            M[i, k] = f
+            for j in range(k + 1, n):
                 M[i, j] -= f * M[k, j]
-            y[i] -= f * y[k]
+    return sign
+
+
+@njit(cache=True, nogil=True)
+def _solve(A, b, x):
+    """x = A^{-1} b by :func:`_lu_factor`; False if singular or not finite."""
+    n = b.shape[0]
+    for i in range(n):
+        if not np.isfinite(b[i]):
+            return False
+    M = A.copy()
+    perm = np.empty(n, dtype=np.int64)
+    if _lu_factor(M, perm) == 0:
+        return False
+    y = b.copy()
+    for k in range(n):
+        p = perm[k]
+        if p != k:
+            y[k], y[p] = y[p], y[k]
+    for k in range(n):
+        for i in range(k + 1, n):
+            y[i] -= M[i, k] * y[k]
     for k in range(n - 1, -1, -1):
         acc = y[k]
         for j in range(k + 1, n):
@@ -399,34 +429,9 @@ def _solve(A, b, x):
 
 @njit(cache=True, nogil=True)
 def _det_sign(A):
-    """Sign of det(A) by LU with partial pivoting (0 when numerically singular)."""
-    n = A.shape[0]
-    M = A.copy()
-    sign = 1
-    scale = 0.0
-    for i in range(n):
-        for j in range(n):
-            if not np.isfinite(M[i, j]):
-                return 0
-            scale = max(scale, abs(M[i, j]))
-    for k in range(n):
-        p = k
-        for i in range(k + 1, n):
-            if abs(M[i, k]) > abs(M[p, k]):
-                p = i
-        if not abs(M[p, k]) > max(1e-14 * scale, 1e-250):
-            return 0
-        if p != k:
-            for j in range(n):
-                M[k, j], M[p, j] = M[p, j], M[k, j]
-            sign = -sign
-        if M[k, k] < 0.0:
-            sign = -sign
-        for i in range(k + 1, n):
-            f = M[i, k] / M[k, k]
-            for j in range(k, n):
-                M[i, j] -= f * M[k, j]
-    return sign
+    """Sign of det(A) by :func:`_lu_factor` (0 when numerically singular)."""
+    perm = np.empty(A.shape[0], dtype=np.int64)
+    return _lu_factor(A.copy(), perm)
 
 
 @njit(cache=True, nogil=True)
