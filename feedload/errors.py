@@ -29,6 +29,13 @@ class UsageProblem(FeedloadError):
     exit_code = 2
 
 
+class SolverOptionError(FeedloadError):
+    """A solver option (:class:`feedload.options.SolverOptions`) that does not exist, or a
+    value outside its range; exit 2, like a bad option."""
+
+    exit_code = 2
+
+
 def os_reason(err: OSError) -> str:
     """``No space left on device`` rather than ``[Errno 28] No space left on device: '...'``
     (or pyarrow's ``Error writing bytes to file. Detail: [errno 28] ...``)."""

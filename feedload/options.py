@@ -16,14 +16,9 @@ import dataclasses
 import numbers
 from dataclasses import dataclass
 
-from .errors import FeedloadError
+from .errors import SolverOptionError
 
-
-class SolverOptionError(FeedloadError):
-    """A solver option that does not exist, or a value outside its range (exit 2)."""
-
-    exit_code = 2
-
+__all__ = ["DEFAULT_OPTIONS", "SolverOptionError", "SolverOptions", "resolve"]
 
 @dataclass(frozen=True)
 class SolverOptions:
