@@ -37,7 +37,7 @@ import numpy as np
 
 from . import kinematics, loads, shooting
 from .cache import cached_branches
-from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, solve_branches
+from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape, solve_branches
 from .mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
@@ -581,7 +581,7 @@ def direction_reach(config, train_deg, elevation_deg, n_jobs=1) -> dict:
 
 def is_same_minimum(a, b) -> bool:
     """Two joint arrays (n-1, 4) hold the same minimum (to MATCH_TOL)."""
-    return bool(np.abs(np.asarray(a) - np.asarray(b)).max() <= MATCH_TOL)
+    return same_shape(np.asarray(a), np.asarray(b), MATCH_TOL)
 
 
 def point_envelope(config, result, solved, reach, models) -> dict:
