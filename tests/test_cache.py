@@ -45,6 +45,7 @@ def count_solves(monkeypatch):
 
     monkeypatch.setattr("feedload.cache.solve_branches", counting)
     monkeypatch.setattr("feedload.sweep.solve_branches", counting)
+    monkeypatch.setattr("feedload.envelope.solve_branches", counting)  # point's reach graph
     return solved
 
 
@@ -183,8 +184,9 @@ def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
 
 
 def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
-    """A point on the sweep's grid reads the sweep's branch set: no solve, the same minimum
-    (and branch id) as the sweep's table at that angle."""
+    """A point on the sweep's grid reads the sweep's branch set (the same minimum and branch
+    id as the sweep's table at that angle); what it adds, the reach graph over the arc's ends
+    and the assembly angle, is solved once and then kept too."""
     text = config_text({"grid.train": {"start": -40, "stop": 40, "step": 20},
                         "grid.elevation": {"start": 0, "stop": 30, "step": 15}})
     path = tmp_path / "mount.yaml"
@@ -192,12 +194,18 @@ def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
     result = invoke("sweep", path, "-o", tmp_path / "out", "--quiet")
     assert result.exit_code == 0, result.output
     solved = count_solves(monkeypatch)
-    point = invoke("point", "--config", path, "--train", 20, "--elev", 15, "--json")
-    assert point.exit_code == 0 and solved == []
+    args = ["point", "--config", path, "--train", 20, "--elev", 15, "--json"]
+    point = invoke(*args)
+    assert point.exit_code == 0, point.output
+    # at most one reach solve per guide (upper's reach angles 0, 15, 30 are the sweep's own)
+    first = list(solved)
+    assert len(first) == len(set(first)) and "upper" not in first
+    again = invoke(*args)
+    assert again.output == point.output and solved == first  # the second point solves nothing
     record = json.loads(point.output)
     import pandas as pd
     lower = pd.read_parquet(tmp_path / "out" / "lower.parquet").set_index("angle_deg")
     assert record["lower"]["energy_J"] == lower.loc[20.0, "energy_J"]
-    # off the grid, a point solves (and keeps) its own
+    # off the grid, a point solves (and keeps) its own: the lower guide only
     invoke("point", "--config", path, "--train", 25, "--elev", 15, "--json")
-    assert solved == ["lower"]
+    assert set(solved[len(first):]) == {"lower"}
