@@ -29,6 +29,7 @@ _EXPORTS = {
     # the solver and its results
     "solve_branches": "equilibrium", "GuideProblem": "equilibrium",
     "GuideSolution": "equilibrium", "GuideBranches": "equilibrium", "Fold": "equilibrium",
+    "SolverOptions": "options",
     # errors
     "FeedloadError": "errors",
 }
@@ -42,6 +43,7 @@ __all__ = [  # noqa: RUF022 - grouped as _EXPORTS is
     "run_path", "slew",
     "plan_study", "run_study",
     "solve_branches", "GuideProblem", "GuideSolution", "GuideBranches", "Fold",
+    "SolverOptions",
     "FeedloadError",
 ]
 
