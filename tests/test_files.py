@@ -512,7 +512,7 @@ def test_point_prints_its_report_before_a_write_that_fails(tmp_path, monkeypatch
         if disk is not None:
             fill(disk, leave=0)
         else:
-            monkeypatch.setattr(io.pq, "write_table",
+            monkeypatch.setattr(pq, "write_table",
                                 lambda *a, **k: (_ for _ in ()).throw(OSError(
                                     errno.ENOSPC, os.strerror(errno.ENOSPC))))
             monkeypatch.setattr("matplotlib.figure.Figure.savefig",

@@ -807,7 +807,7 @@ def test_a_write_that_dies_midway_leaves_no_file_under_the_final_name(tmp_path, 
         Path(where).write_bytes(b"PAR1 half a file")
         raise KeyboardInterrupt  # what a Ctrl-C in the middle of the write looks like
 
-    monkeypatch.setattr(io.pq, "write_table", dies_midway)
+    monkeypatch.setattr(pq, "write_table", dies_midway)
     for path in (target, earlier):
         with pytest.raises(KeyboardInterrupt):
             io.write_table(frame * 2, path, {"units": {}})
