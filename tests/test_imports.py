@@ -102,7 +102,7 @@ def test_point_from_the_cache_imports_no_solver(tmp_path):
     code = f"""
 import contextlib, io, json, sys
 from feedload.__main__ import main
-sys.argv = ["feedload", "point", "--train", "45", "--elev", "30", "--json"]
+sys.argv = [sys.executable, "point", "--train", "45", "--elev", "30", "--json"]  # argv[0] unread
 out = io.StringIO()
 try:
     with contextlib.redirect_stdout(out):
