@@ -36,10 +36,10 @@ from .equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
 from .options import resolve as resolve_options
 
 #: layout of the arrays; bump when branches_to_arrays changes
-FORMAT = "feedload-branches-1"
+FORMAT = "feedload-branches-2"
 #: solver modules whose source goes into every key
 SOLVER_SOURCES = ("equilibrium.py", "shooting.py", "stability.py", "descent.py",
-                  "kinematics.py", "resolution.py", "bounded.py", "options.py")
+                  "pieces.py", "resolution.py", "bounded.py", "options.py")
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("n_jobs", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",
@@ -181,6 +181,18 @@ def branches_to_arrays(branches: GuideBranches, n_joints: int) -> dict[str, np.n
             joints[i] = s.joints
             wrench[i] = s.wrench
     out["solution_joints"], out["solution_wrench"] = joints, wrench
+    # piece centres of every shape and frames of the lowest minima (what the attitude
+    # tables draw), so that a warm run needs no compiled kinematics
+    out["solution_has_centres"] = np.array([s.centres is not None for s in rows], dtype=bool)
+    centres = np.zeros((S, n_joints + 1, 3))
+    for i, s in enumerate(rows):
+        if s.centres is not None:
+            centres[i] = s.centres
+    framed = sorted({int(k) for k in picked if rows[k].frames is not None})
+    out["framed_rows"] = np.array(framed, dtype=np.int64)
+    out["framed_frames"] = np.array([rows[k].frames for k in framed],
+                                    dtype=float).reshape(len(framed), n_joints + 1, 3, 3)
+    out["solution_centres"] = centres
     out["minima_J_offsets"], out["minima_J"] = _ragged([s.minima_J for s in rows], float)
     limits = [s.active_limits for s in rows]
     out["limits_offsets"], out["limits_joint"] = _ragged([[j for j, _, _ in x] for x in limits],
@@ -200,6 +212,14 @@ def branches_to_arrays(branches: GuideBranches, n_joints: int) -> dict[str, np.n
                                          dtype=float).reshape(F, n_joints, 4)
     out["fold_has_after"] = np.array([f.joints_after is not None for f in folds], dtype=bool)
     out["fold_stalled"] = np.array([f.stalled for f in folds], dtype=bool)
+    out["fold_centres_before"] = np.array(
+        [np.zeros((n_joints + 1, 3)) if f.centres_before is None else f.centres_before
+         for f in folds], dtype=float).reshape(F, n_joints + 1, 3)
+    out["fold_centres_after"] = np.array(
+        [np.zeros((n_joints + 1, 3)) if f.centres_after is None else f.centres_after
+         for f in folds], dtype=float).reshape(F, n_joints + 1, 3)
+    out["fold_has_centres"] = np.array([f.centres_before is not None for f in folds],
+                                       dtype=bool)
     out["fold_joints_after"] = np.array(
         [np.zeros((n_joints, 4)) if f.joints_after is None else f.joints_after for f in folds],
         dtype=float).reshape(F, n_joints, 4)
@@ -222,12 +242,19 @@ def branches_from_arrays(arrays) -> GuideBranches:
     # plain Python values once (exact: tolist gives the same floats), then the objects
     col = {name: a[f"solution_{name}"].tolist() for name in (
         *_SCALARS, *_FLAGS, "iterations", "n_minima", "search_support", "search_agree",
-        "message", "branch_id", "has_gap", "energy_gap_J", "has_shape")}
+        "message", "branch_id", "has_gap", "energy_gap_J", "has_shape", "has_centres")}
     minima_J = a["minima_J"].tolist()
     limits = list(zip(a["limits_joint"].tolist(), a["limits_coordinate"].tolist(),
                       a["limits_reaction"].tolist()))
     lim, gap = lim.tolist(), gap.tolist()
     joints, wrench = a["solution_joints"], a["solution_wrench"]
+    centres, framed = a["solution_centres"], a["framed_rows"]
+    frames = dict(zip(framed.tolist(), a["framed_frames"]))
+    if centres.shape[1:] != (joints.shape[1] + 1, 3) or \
+            a["framed_frames"].shape[1:] != (joints.shape[1] + 1, 3, 3) or \
+            framed.shape[:1] != a["framed_frames"].shape[:1] or \
+            not all(0 <= k < S for k in frames):
+        raise ValueError("piece frames or centres do not fit the shapes")
     rows = []
     for i in range(S):
         shape = col["has_shape"][i]
@@ -247,7 +274,9 @@ def branches_from_arrays(arrays) -> GuideBranches:
             branch_id=None if col["branch_id"][i] < 0 else col["branch_id"][i],
             search_support=col["search_support"][i],
             search_agree=None if col["search_agree"][i] < 0 else bool(col["search_agree"][i]),
-            search_weak=col["search_weak"][i]))
+            search_weak=col["search_weak"][i],
+            frames=frames[i].copy() if i in frames else None,
+            centres=centres[i].copy() if col["has_centres"][i] else None))
     offsets = a["minima_offsets"]
     minima = [[rows[int(k)] for k in a["minima_rows"][offsets[i]:offsets[i + 1]]]
               for i in range(offsets.size - 1)]
@@ -261,7 +290,12 @@ def branches_from_arrays(arrays) -> GuideBranches:
                   joints_before=a["fold_joints_before"][i].copy(),
                   joints_after=(a["fold_joints_after"][i].copy() if a["fold_has_after"][i]
                                 else None),
-                  message=str(a["fold_message"][i]), stalled=bool(a["fold_stalled"][i]))
+                  message=str(a["fold_message"][i]), stalled=bool(a["fold_stalled"][i]),
+                  centres_before=(a["fold_centres_before"][i].copy()
+                                  if a["fold_has_centres"][i] else None),
+                  centres_after=(a["fold_centres_after"][i].copy()
+                                 if a["fold_has_centres"][i] and a["fold_has_after"][i]
+                                 else None))
              for i in range(a["fold_angle_deg"].shape[0])]
     return GuideBranches(solutions=solutions, minima=minima, folds=folds)
 

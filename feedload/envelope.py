@@ -35,10 +35,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import kinematics, loads, shooting
+from . import loads
 from .cache import cached_branches
 from .equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape, solve_branches
 from .mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
+from .pieces import solution_centres
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
     import pandas as pd
@@ -229,14 +230,6 @@ def reach_record(reach: GuideReach) -> dict:
 # ----------------------------------------------------------------------------- loads
 
 
-def _centres(problem, joints):
-    frames = np.empty((problem.n_pieces, 3, 3))
-    centres = np.empty((problem.n_pieces, 3))
-    shooting.forward_kinematics(np.ascontiguousarray(joints, dtype=float), problem.start_R,
-                                problem.start_r, problem.piece_length, frames, centres)
-    return centres
-
-
 @dataclass
 class GuideEnvelope:
     """Per swept angle of one guide: the reachable minima, their shapes and paper loads."""
@@ -262,7 +255,7 @@ def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> Guide
         rows = []
         for m in minima:
             if m.branch_id is not None and int(m.branch_id) in allowed:
-                centres = _centres(problem, m.joints)
+                centres = solution_centres(problem, [m])[0]
                 load = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
                                                   chain.friction, problem.piece_length)) + entry
                 rows.append((int(m.branch_id), centres, load))
@@ -610,8 +603,7 @@ def point_envelope(config, result, solved, reach, models) -> dict:
                  if m.branch_id is not None and int(m.branch_id) in allowed]
         rows[name] = []
         for m in graph:
-            # numpy kinematics, as the point's own records: no kernels for one direction
-            centres = kinematics.forward_kinematics(problem, m.joints)[1]
+            centres = solution_centres(problem, [m])[0]
             load = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
                                               chain.friction, problem.piece_length)) + entry
             rows[name].append((m, centres, load))

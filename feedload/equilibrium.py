@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import bounded, resolution, shooting
+from . import bounded, pieces, resolution, shooting
 from .options import DEFAULT_OPTIONS, SolverOptions
 from .options import resolve as resolve_options
 
@@ -159,6 +159,9 @@ class GuideSolution:
     search_weak : bool  Weakly supported: ``search_support < WEAK_SUPPORT``
         (:data:`WEAK_SUPPORT`); ``search_agree`` says apart whether both searches reached it
     all_minima : list of GuideSolution  When filled in: every minimum found at this angle
+    frames : ndarray (n, 3, 3) or None  Piece frames of the shape [-], as the solver's
+        kinematics computes them (:func:`feedload.pieces.piece_frames`)
+    centres : ndarray (n, 3) or None  Piece centres [m], likewise
     """
 
     angle_deg: float
@@ -182,6 +185,8 @@ class GuideSolution:
     search_agree: bool | None = None
     search_weak: bool = True
     all_minima: list = field(default_factory=list, repr=False)
+    frames: np.ndarray | None = field(default=None, repr=False)
+    centres: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def constraint_residual(self) -> float:
@@ -547,6 +552,8 @@ class Fold:
     message : str  Notes on the landing
     stalled : bool  No fold seen: the continuation stalls here (Newton on the end wrench
         fails) without a snap or a loss of stability; the branch is not followed further
+    centres_before, centres_after : ndarray (n, 3) or None  Piece centres [m] of the two
+        shapes (:func:`feedload.pieces.with_shapes`)
     """
 
     angle_deg: float
@@ -559,6 +566,8 @@ class Fold:
     joints_after: np.ndarray | None
     message: str = ""
     stalled: bool = False
+    centres_before: np.ndarray | None = field(default=None, repr=False)
+    centres_after: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def energy_released_J(self) -> float:
@@ -736,7 +745,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
     solutions, all_minima = _certify(search, lookup_index(grid_deg), branch_of, support,
                                      refused, stop_messages)
     fold_list = _fold_records(search, branch_of, landings, refined) if folds else []
-    return GuideBranches(solutions=solutions, minima=all_minima, folds=fold_list)
+    return pieces.with_shapes(problem, GuideBranches(solutions=solutions, minima=all_minima,
+                                                     folds=fold_list))
 
 
 def _multi_start(search: _Search, anchor_index) -> list[list[SearchHit]]:
@@ -1193,9 +1203,7 @@ def _landing(search: _Search, fold: FoldEnd):
 
 def active_limits(problem: GuideProblem, joints, wrench):
     """Joint limits in contact: list of (joint number 1..n-1, coordinate, reaction [N m] or [N])."""
-    from .kinematics import generalised_forces  # local: kinematics imports nothing of ours
-
-    forces = generalised_forces(problem, joints, wrench)
+    forces = pieces.generalised_forces(problem, joints, wrench)
     out = []
     for j in range(joints.shape[0]):
         for c in range(4):

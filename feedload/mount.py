@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kinematics, loads
+from . import loads, pieces
 from .config import check_load_model
 from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
 
@@ -66,6 +66,15 @@ def models_for(config, model=None):
     return LOAD_MODELS if model == "both" else (model,)
 
 
+def axis_rotation(direction, angle):
+    """Rotation matrix (3, 3) by ``angle`` [rad] about the unit vector ``direction``
+    (right-hand rule; Rodrigues' formula)."""
+    a = np.asarray(direction, dtype=float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
+
+
 def turret_gravity(config, train_deg):
     """Gravity in the turret frame [m/s^2], shape ``train_deg.shape + (3,)`` (a scalar
     angle gives (1, 3)): ship gravity turned back by train."""
@@ -75,7 +84,7 @@ def turret_gravity(config, train_deg):
     g = np.asarray(config.gravity, dtype=float)
     out = np.empty((train.size, 3))
     for i, angle in enumerate(train.ravel()):
-        out[i] = kinematics.axis_rotation(axis, angle).T @ g
+        out[i] = axis_rotation(axis, angle).T @ g
     return out.reshape(shape + (3,))
 
 
@@ -120,7 +129,7 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
         return record
     if friction is None:
         if centres is None:
-            _, centres = kinematics.forward_kinematics(problem, solution.joints)
+            centres = pieces.solution_centres(problem, [solution])[0]
         friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
                                               chain.friction, problem.piece_length))
     record.update({
@@ -173,32 +182,19 @@ def capstan_tensions(config, lower_centres, upper_centres, train_deg):
                          np.asarray(train_deg, dtype=float)[:, None])
 
 
-def shapes(problem, joints):
-    """Frames (A, n, 3, 3) and centres (A, n, 3) [m] of shapes (A, n-1, 4), compiled FK."""
-    from . import shooting
-    joints = np.asarray(joints, dtype=float).reshape(-1, problem.n_joints, 4)
-    frames = np.empty((joints.shape[0], problem.n_pieces, 3, 3))
-    centres = np.empty((joints.shape[0], problem.n_pieces, 3))
-    for i, q in enumerate(joints):
-        shooting.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
-                                    frames[i], centres[i])
-    return frames, centres
-
-
-def guide_loads(config, problem, joints):
-    """Paper-model load [N] of guide shapes (..., n-1, 4): F1 + F2 for the lower guide,
-    F2 for the upper (docs/model.md section 5)."""
+def guide_loads(config, problem, centres):
+    """Paper-model load [N] of guide shapes given their piece centres (..., n, 3) [m]:
+    F1 + F2 for the lower guide, F2 for the upper (docs/model.md section 5)."""
     chain = config.chain
-    joints = np.asarray(joints, dtype=float)
-    _, centres = shapes(problem, joints)
+    centres = np.asarray(centres, dtype=float)
     load = loads.paper_friction(centres, chain.linear_density, chain.speed, chain.friction,
                                 problem.piece_length)
-    return np.asarray(load + guide_entry_load(config, problem.name)).reshape(joints.shape[:-2])
+    return np.asarray(load + guide_entry_load(config, problem.name)).reshape(centres.shape[:-2])
 
 
-def guide_load(config, problem, joints) -> float:
+def guide_load(config, problem, centres) -> float:
     """Paper-model load of one guide shape [N] (see :func:`guide_loads`)."""
-    return float(guide_loads(config, problem, joints))
+    return float(guide_loads(config, problem, centres))
 
 
 #: per-guide fields of the capstan march in :class:`MountLoads` ``guides`` [N], or bool
@@ -408,8 +404,8 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
     if ok:
         centres = None
         if "capstan" in models:
-            centres = {name: kinematics.forward_kinematics(
-                probs[name], solutions[name].joints)[1][None] for name in GUIDES}
+            centres = {name: pieces.solution_centres(probs[name], [solutions[name]])
+                       for name in GUIDES}
         mount = mount_loads(config, models, train_deg,
                             ok={name: np.array([True]) for name in GUIDES},
                             load_N={name: np.array([records[name]["load_N"]]) for name in GUIDES},

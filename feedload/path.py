@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from . import pieces
 from .cache import cached_branches
 from .descent import descend
 from .equilibrium import (
@@ -22,12 +23,11 @@ from .equilibrium import (
     _walk,
     same_shape,
 )
-from .kinematics import forward_kinematics, pose_jacobian
 from .mount import (
     GUIDES,
     POINT_SEEDS,
     guide_angle,
-    guide_load,
+    guide_loads,
     models_for,
     mount_loads,
     problems,
@@ -162,7 +162,7 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None, 
         if joints is None:
             continue
         k = np.tile(problem.stiffness, problem.n_joints)
-        wrench = np.linalg.lstsq(pose_jacobian(problem, joints).T, k * joints.ravel(),
+        wrench = np.linalg.lstsq(pieces.pose_jacobian(problem, joints).T, k * joints.ravel(),
                                  rcond=None)[0]
         # continue the shape to the nearest grid angle (or, past a fold, the next nearest)
         # and compare joint by joint with the minima there
@@ -270,16 +270,13 @@ def run_path(config, points: pd.DataFrame, model=None, n_jobs=1, progress=None) 
                                       progress=report)
         out[f"{name}_branch"] = pd.array(track.branch_id, dtype="Int64")
         out[f"{name}_energy_J"] = np.where(track.ok, track.energy_J, np.nan)
-        out[f"{name}_load_N"] = [guide_load(config, probs[name], j) if ok else np.nan
-                                 for j, ok in zip(track.joints, track.ok)]
+        out[f"{name}_load_N"] = [float(guide_loads(config, probs[name], c)) if ok else np.nan
+                                 for c, ok in zip(_centres(probs[name], track), track.ok)]
         out[f"{name}_snap"] = track.snap
     ok = {name: tracks[name].ok for name in GUIDES}
     centres = None
     if "capstan" in models:
-        centres = {name: np.stack([_centres(probs[name], q) if good else
-                                   np.full((probs[name].n_pieces, 3), np.nan)
-                                   for q, good in zip(tracks[name].joints, ok[name])])
-                   for name in GUIDES}
+        centres = {name: _centres(probs[name], tracks[name]) for name in GUIDES}
     mount = mount_loads(config, models, out["train_deg"].to_numpy(), ok,
                         load_N={name: out[f"{name}_load_N"].to_numpy(dtype=float)
                                 for name in GUIDES},
@@ -297,6 +294,11 @@ def run_path(config, points: pd.DataFrame, model=None, n_jobs=1, progress=None) 
     return out
 
 
-def _centres(problem, joints):
-    return forward_kinematics(problem, joints)[1]
+def _centres(problem, track):
+    """Piece centres (A, n, 3) [m] along a track; NaN where it has no shape."""
+    centres = np.full((len(track.joints), problem.n_pieces, 3), np.nan)
+    for i, (joints, good) in enumerate(zip(track.joints, track.ok)):
+        if good:
+            centres[i] = pieces.piece_frames(problem, joints)[1]
+    return centres
 

@@ -828,7 +828,7 @@ def _draw_folds(ax_load, ax_energy, folds, branches, angle, load, energy):
 
 
 def _rotation(axis, angle_deg):
-    from .kinematics import axis_rotation
+    from .mount import axis_rotation
     return axis_rotation(axis.direction, np.radians(angle_deg))
 
 

@@ -30,9 +30,9 @@ from .mount import (
     mount_loads,
     problems,
     search_range,
-    shapes,
 )
 from .options import resolve as resolve_options
+from .pieces import fold_centres, solution_centres, solution_shapes
 
 #: unit of every column that the sweep writes
 UNITS = {
@@ -152,7 +152,7 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
     centres = [None] * len(solutions)
     friction = {}
     if solved:
-        _, stacked = shapes(problem, [solutions[i].joints for i in solved])
+        stacked = solution_centres(problem, [solutions[i] for i in solved])
         values = loads.paper_friction(stacked, chain.linear_density, chain.speed,
                                       chain.friction, problem.piece_length)
         for k, i in enumerate(solved):
@@ -193,7 +193,7 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
     n = problem.n_pieces
     if not solved:
         return pd.DataFrame()
-    frames, centres = shapes(problem, [s.joints for s in solved])
+    frames, centres = solution_shapes(problem, solved)
     frames = frames.reshape(-1, 3, 3)
     centres = centres.reshape(-1, 3)
     no_joint = np.full((1, 4), np.nan)
@@ -357,7 +357,7 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
     everything = [(rank, m) for minima in branches.minima for rank, m in enumerate(minima)]
     if not everything:
         return pd.DataFrame()
-    load = guide_loads(config, problem, np.stack([m.joints for _, m in everything]))
+    load = guide_loads(config, problem, solution_centres(problem, [m for _, m in everything]))
     entry = guide_entry_load(config, problem.name)
     return pd.DataFrame({
         "guide": problem.name,
@@ -379,9 +379,9 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
 
 def fold_record(config, problem, fold) -> dict:
     """A fold as the summary lists it: where, which branch ends, where it lands, the jump."""
-    before = guide_load(config, problem, fold.joints_before)
-    after = guide_load(config, problem, fold.joints_after) if fold.joints_after is not None \
-        else None
+    centres_before, centres_after = fold_centres(problem, fold)
+    before = guide_load(config, problem, centres_before)
+    after = None if centres_after is None else guide_load(config, problem, centres_after)
     return {
         "guide": problem.name, "angle_deg": round(fold.angle_deg, 4),
         "moving": "up" if fold.direction > 0 else "down",

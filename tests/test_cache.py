@@ -7,6 +7,7 @@ counted by wrapping the solver that the cache calls on a miss.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 
@@ -69,6 +70,18 @@ def same(a, b):
         assert type(a) is type(b) and a == b, (a, b)
 
 
+def _as_cached(branches):
+    """What the cache keeps of ``branches``: everything, except that piece frames are kept
+    for the lowest minimum at each angle only (the attitude tables draw no others)."""
+    kept = copy.deepcopy(branches)
+    lowest = {id(s) for s in kept.solutions}
+    for minima in kept.minima:
+        for m in minima:
+            if id(m) not in lowest:
+                m.frames = None
+    return kept
+
+
 def _lower(changes=None):
     config = make_config(changes)
     return config, problems(config)["lower"]
@@ -84,7 +97,7 @@ def test_round_trip_is_exact_with_folds_failures_and_limits():
     assert any(s.active_limits for s in branches.solutions if s.success)
     arrays = cache.branches_to_arrays(branches, problem.n_joints)
     assert all(a.dtype.kind in "biufU" for a in arrays.values())  # numbers and text only
-    same(cache.branches_from_arrays(arrays), branches)
+    same(cache.branches_from_arrays(arrays), _as_cached(branches))
     # failed solutions (no shape) too: an angle the guide cannot reach
     far = make_config({"guides.lower.end.position": [3.0, 0.0, 1.8]})
     refused = equilibrium.solve_branches(problems(far)["lower"], [0.0, 10.0])
@@ -102,7 +115,7 @@ def test_bad_entries_are_recomputed_never_trusted(monkeypatch):
     key = cache.branches_key(problem, [30.0], **options)
     entry = store.path(key)
     assert entry.is_file() and solved == ["lower"]
-    same(cache.cached_branches(problem, [30.0], **options), first)
+    same(cache.cached_branches(problem, [30.0], **options), _as_cached(first))
     assert solved == ["lower"]  # a hit
     good = entry.read_bytes()
     # flipped bytes, a truncated file, another solve's entry under this key, a changed number

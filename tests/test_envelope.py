@@ -39,10 +39,11 @@ from feedload.cli import main
 from feedload.config import ConfigError, GridAxis, parse_config
 from feedload.envelope import guide_route, reachable_branches
 from feedload.equilibrium import solve_branches
-from feedload.mount import problems, search_range
+from feedload.mount import guide_load, problems, search_range
 from feedload.path import follow, run_path, slew
+from feedload.pieces import piece_frames
 from feedload.plots import pixel_size
-from feedload.sweep import guide_load, run_sweep
+from feedload.sweep import run_sweep
 
 N_PIECES, PIECE = 13, 0.08
 LENGTH = (N_PIECES - 1) * PIECE
@@ -341,7 +342,8 @@ def test_random_slews_never_exceed_the_envelope(strip_result):
             track = follow(probs[name], points[column].to_numpy(),
                            search_range_deg=search_range(STRIP, name))
             assert track.ok.all(), track.message
-            total += [guide_load(STRIP, probs[name], q) for q in track.joints]
+            total += [guide_load(STRIP, probs[name], piece_frames(probs[name], q)[1])
+                      for q in track.joints]
         cells = list(zip(points["train_deg"], points["elevation_deg"]))
         bound = envelope.loc[cells].to_numpy()
         assert np.all(total <= bound * (1 + 1e-9)), np.max(total - bound)
