@@ -18,6 +18,7 @@ _EXPORTS = {
     "ConfigError": "config",
     # one firing direction
     "solve_direction": "mount", "evaluate_direction": "mount", "solve_guide_at": "mount",
+    "solve_point": "mount", "PointResult": "mount", "Status": "status",
     # loads of the mount
     "mount_loads": "mount", "MountLoads": "mount", "TensionResult": "loads",
     # the train x elevation sweep
@@ -38,6 +39,7 @@ __all__ = [  # noqa: RUF022 - grouped as _EXPORTS is
     "__version__",
     "load_config", "parse_config", "Config", "ConfigError",
     "solve_direction", "evaluate_direction", "solve_guide_at",
+    "solve_point", "PointResult", "Status",
     "mount_loads", "MountLoads", "TensionResult",
     "run_sweep", "SweepResult",
     "run_path", "slew",

@@ -356,7 +356,8 @@ def main():
 def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, overwrite=False,
           quiet=False, log_json=False):
     """Solve and explain one firing direction (CONFIG: default the packaged example)."""
-    from .mount import evaluate_direction, solve_direction
+    from .io import point_json
+    from .mount import solve_direction, solve_point
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
@@ -375,7 +376,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
     with Progress("point", parts=2, quiet=quiet, log_json=log_json) as progress:
         solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs),
                                  progress=progress.sweep())
-        result = evaluate_direction(config, train, elev, model=model, solved=solved)
+        result = point_json(solve_point(config, train, elev, model=model, solved=solved))
         from .envelope import direction_reach, point_envelope
         from .mount import models_for
         result["envelope"] = point_envelope(
@@ -401,10 +402,10 @@ def _write_point_attitude(config, solved, result, path):
     import pandas as pd
 
     from .io import file_metadata, write_table
-    from .sweep import UNITS, attitude_frame
+    from .sweep import attitude_frame
     frames = [attitude_frame(problem, [solution]) for problem, solution in solved.values()]
     write_table(pd.concat(frames, ignore_index=True), path,
-                file_metadata(result["model"], config.source_text, UNITS))
+                file_metadata(result["model"], config.source_text), table="attitudes")
 
 
 def _fmt(value, spec=".6g"):
@@ -824,7 +825,6 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
 
     from .io import file_metadata, write_table
     from .path import TrajectoryError, check_trajectory, run_path, slew
-    from .sweep import UNITS
     if Path(output).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
     if trajectory is not None:
@@ -863,7 +863,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         table = run_path(config, points, model=model, n_jobs=_jobs(jobs),
                          progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
-    write_table(table, output, file_metadata(model_name, config.source_text, UNITS))
+    write_table(table, output, file_metadata(model_name, config.source_text), table="path")
     snaps = table[table["snap"]]
     click.echo(f"{len(table)} points; snaps at {len(snaps)}")
     _wrote(progress, output)

@@ -133,7 +133,8 @@ class GuideSolution:
     ----------
     angle_deg : float  Guide angle (train or elevation) [deg]
     success : bool  A certified minimum was found
-    message : str  Why not, when ``success`` is False
+    message : str  Why not, when ``success`` is False ('' when it is True)
+    status : feedload.status.Status  (property) ``success`` and ``message`` as an enum
     energy_J : float  Elastic energy E [J]
     joints : ndarray (n-1, 4)  theta, psi, phi [rad] and dz [m] per joint
     wrench : ndarray (6,)  Force [N] and moment [N m] that the end fitting applies to the
@@ -182,6 +183,13 @@ class GuideSolution:
     search_agree: bool | None = None
     search_weak: bool = True
     all_minima: list = field(default_factory=list, repr=False)
+
+    @property
+    def status(self):
+        """How the solve ended, a :class:`feedload.status.Status` named from ``success``
+        and ``message`` (derived, so that stored solves need no new field)."""
+        from .status import status_of
+        return status_of(self.success, self.message)
 
     @property
     def constraint_residual(self) -> float:
@@ -575,11 +583,35 @@ class GuideBranches:
     minima : list of list of GuideSolution  All minima per requested angle, lowest first,
         each with ``branch_id`` (certified in full: stable and converged)
     folds : list of Fold  Folds inside the requested range
+    success : bool  (property) Every requested angle has a certified minimum
+    status : feedload.status.Status  (property) OK; PARTIAL when some angles failed; or
+        the status of the first angle when every angle failed
+    message : str  (property) '' or how many angles failed and the first one's reason
     """
 
     solutions: list
     minima: list
     folds: list
+
+    @property
+    def success(self) -> bool:
+        return all(s.success for s in self.solutions)
+
+    @property
+    def status(self):
+        from .status import Status
+        failed = [s for s in self.solutions if not s.success]
+        if not failed:
+            return Status.OK
+        return failed[0].status if len(failed) == len(self.solutions) else Status.PARTIAL
+
+    @property
+    def message(self) -> str:
+        failed = [s for s in self.solutions if not s.success]
+        if not failed:
+            return ""
+        return (f"{len(failed)} of {len(self.solutions)} angles failed; first at "
+                f"{failed[0].angle_deg:g} deg: {failed[0].message}")
 
     def bistable_ranges(self):
         """Angle ranges [deg] (inclusive, on the grid) with more than one minimum."""

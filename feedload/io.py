@@ -23,10 +23,13 @@ if TYPE_CHECKING:  # pandas and pyarrow load where a table is written or read, n
 METADATA_KEY = b"feedload"
 
 
-def file_metadata(model, config_text, units, extra=None) -> dict:
-    """The metadata every output carries: version, load model, config text, units."""
+def file_metadata(model, config_text, units=None, extra=None) -> dict:
+    """The metadata every output carries: version, load model, config text, units.
+
+    ``units`` ({column: unit}) is for tables outside :mod:`feedload.schema`; a table
+    written with ``table=`` gets its units from the schema (:func:`write_table`)."""
     meta = {"feedload_version": __version__, "load_model": model, "config": config_text,
-            "units": units}
+            "units": units or {}}
     if extra:
         meta.update(extra)
     return meta
@@ -65,20 +68,26 @@ def atomic_path(path):
             temporary.unlink()
 
 
-def write_table(frame: pd.DataFrame, path, metadata: dict) -> Path:
+def write_table(frame: pd.DataFrame, path, metadata: dict, table: str | None = None) -> Path:
     """Write ``frame`` to ``path`` (.parquet or .csv) atomically: temp file, then rename.
 
     Parquet files carry ``metadata`` (JSON) in the Arrow schema under the key
     ``feedload``; units per column are in ``metadata['units']``. A CSV gets no metadata.
+    ``table``: the :mod:`feedload.schema` table ``frame`` is; its units then come from the
+    schema, and a column the schema lacks raises :class:`feedload.schema.SchemaError`
+    before anything is written.
     """
     path = Path(path)
+    units = metadata.get("units", {})
+    if table is not None:
+        from . import schema
+        units = schema.units(table, frame.columns)
     with atomic_path(path) as temporary:
         if path.suffix.lower() == ".csv":
             frame.to_csv(temporary, index=False)
         else:
             import pyarrow as pa
             import pyarrow.parquet as pq
-            units = metadata.get("units", {})
             meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
             table = pa.Table.from_pandas(frame, preserve_index=False)
             schema_meta = dict(table.schema.metadata or {})
@@ -441,3 +450,85 @@ class Checkpoint:
 
     def clear(self):
         shutil.rmtree(self.directory, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------- JSON
+
+def guide_fields(solution, friction_N=None, load_N=None) -> dict:
+    """The per-guide record of ``point --json`` (and a row of ``lower``/``upper.parquet``)
+    of a :class:`feedload.equilibrium.GuideSolution` with its paper friction and load [N].
+
+    A failed solution gets ``ok = False``, its ``status`` and ``message``, and None for
+    every number."""
+    record = {
+        "angle_deg": solution.angle_deg,
+        "ok": bool(solution.success),
+        "message": solution.message,
+        "status": solution.status.value,
+        "energy_J": None, "friction_N": None, "load_N": None,
+        "n_minima": int(solution.n_minima),
+        "energy_gap_J": solution.energy_gap_J,
+        "minima_J": list(solution.minima_J),
+        "constraint_residual": None, "position_error_m": None, "rotation_error_rad": None,
+        "stationarity_residual": None,
+        "stable": bool(solution.stable), "converged": bool(solution.converged),
+        "iterations": int(solution.iterations),
+        "reaction_force_N": None, "reaction_moment_Nm": None,
+        "max_joint_deg": None,
+        "active_limits": [
+            {"joint": j, "coordinate": c, "reaction": r} for j, c, r in solution.active_limits],
+        "branch_id": solution.branch_id,
+        "search_support": int(solution.search_support) if solution.success else None,
+        "search_agree": solution.search_agree if solution.success else None,
+        "search_weak": bool(solution.search_weak) if solution.success else None,
+    }
+    if not solution.success:
+        return record
+    record.update({
+        "energy_J": solution.energy_J,
+        "friction_N": friction_N,
+        "load_N": load_N,
+        "constraint_residual": solution.constraint_residual,
+        "position_error_m": solution.position_error_m,
+        "rotation_error_rad": solution.rotation_error_rad,
+        "stationarity_residual": solution.stationarity_residual,
+        # the guide pushes on its fitting with minus the wrench the fitting applies to it
+        "reaction_force_N": [float(x) for x in -solution.wrench[:3]],
+        "reaction_moment_Nm": [float(x) for x in -solution.wrench[3:]],
+        "max_joint_deg": solution.max_joint_deg,
+    })
+    return record
+
+
+#: keys of a branch in a ``point --json`` guide record's ``branches``
+BRANCH_KEYS = ("branch_id", "energy_J", "friction_N", "load_N", "max_joint_deg")
+
+
+def point_json(result) -> dict:
+    """The ``point --json`` document of a :class:`feedload.mount.PointResult`."""
+    records = {}
+    for name, guide in result.guides.items():
+        record = guide_fields(guide.solution, guide.friction_N, guide.load_N)
+        record["branches"] = [
+            {key: fields[key] for key in BRANCH_KEYS}
+            for fields in (guide_fields(m.solution, m.friction_N, m.load_N)
+                           for m in guide.branches)]
+        record.update(guide.tensions)
+        records[name] = record
+    document = {
+        "model": result.model,
+        "train_deg": result.train_deg, "elevation_deg": result.elevation_deg,
+        "F0_N": result.F0_N, "F1_N": result.F1_N,
+        "ok": bool(result.success),
+        "status": result.status.value,
+        "message": result.message,
+        "total_load_N": result.total_load_N,
+        **records,
+    }
+    if result.success:
+        if "paper" in result.models:
+            document["paper_total_load_N"] = result.paper_total_load_N
+        if "capstan" in result.models:
+            document["tension_N"] = result.tension_N
+            document["slack"] = result.slack
+    return document

@@ -17,6 +17,7 @@ import numpy as np
 from . import kinematics, loads
 from .config import check_load_model
 from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
+from .status import Status, first_failure
 
 GUIDES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")
@@ -90,53 +91,30 @@ def guide_entry_load(config, name) -> float:
 
 def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres=None,
                  friction=None) -> dict:
-    """Per-guide result fields (the keys of ``point --json``), paper friction included.
+    """Per-guide result fields (the keys of ``point --json``), paper friction included:
+    :func:`feedload.io.guide_fields` of the solution and its paper loads.
 
-    Failed solutions get ``ok = False``, their message, and None for every number.
+    Failed solutions get ``ok = False``, their status and message, and None for every number.
     """
-    chain = config.chain
-    record = {
-        "angle_deg": solution.angle_deg,
-        "ok": bool(solution.success),
-        "message": solution.message,
-        "energy_J": None, "friction_N": None, "load_N": None,
-        "n_minima": int(solution.n_minima),
-        "energy_gap_J": solution.energy_gap_J,
-        "minima_J": list(solution.minima_J),
-        "constraint_residual": None, "position_error_m": None, "rotation_error_rad": None,
-        "stationarity_residual": None,
-        "stable": bool(solution.stable), "converged": bool(solution.converged),
-        "iterations": int(solution.iterations),
-        "reaction_force_N": None, "reaction_moment_Nm": None,
-        "max_joint_deg": None,
-        "active_limits": [
-            {"joint": j, "coordinate": c, "reaction": r} for j, c, r in solution.active_limits],
-        "branch_id": solution.branch_id,
-        "search_support": int(solution.search_support) if solution.success else None,
-        "search_agree": solution.search_agree if solution.success else None,
-        "search_weak": bool(solution.search_weak) if solution.success else None,
-    }
+    from .io import guide_fields
+    friction, load = guide_paper_loads(config, problem, solution, centres, friction)
+    return guide_fields(solution, friction, load)
+
+
+def guide_paper_loads(config, problem: GuideProblem, solution: GuideSolution, centres=None,
+                      friction=None):
+    """(friction F2, load) [N] of a solved guide in the paper model (docs/model.md section
+    5), (None, None) when it failed. ``centres`` (n, 3) [m] or ``friction`` [N], when at
+    hand, spare the forward kinematics."""
     if not solution.success:
-        return record
+        return None, None
+    chain = config.chain
     if friction is None:
         if centres is None:
             _, centres = kinematics.forward_kinematics(problem, solution.joints)
         friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
                                               chain.friction, problem.piece_length))
-    record.update({
-        "energy_J": solution.energy_J,
-        "friction_N": friction,
-        "load_N": friction + guide_entry_load(config, problem.name),
-        "constraint_residual": solution.constraint_residual,
-        "position_error_m": solution.position_error_m,
-        "rotation_error_rad": solution.rotation_error_rad,
-        "stationarity_residual": solution.stationarity_residual,
-        # the guide pushes on its fitting with minus the wrench the fitting applies to it
-        "reaction_force_N": [float(x) for x in -solution.wrench[:3]],
-        "reaction_moment_Nm": [float(x) for x in -solution.wrench[3:]],
-        "max_joint_deg": solution.max_joint_deg,
-    })
-    return record
+    return friction, friction + guide_entry_load(config, problem.name)
 
 
 def capstan_march(config, lower_centres, upper_centres, train_deg):
@@ -361,8 +339,101 @@ def solve_direction(config, train_deg, elevation_deg, n_jobs=1, progress=None) -
     return out
 
 
-def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
-                       solved=None) -> dict:
+@dataclass(frozen=True)
+class MinimumLoads:
+    """One minimum of a guide with its paper-model loads.
+
+    Attributes
+    ----------
+    solution : GuideSolution  The minimum and its certificate
+    friction_N : float or None  Paper friction F2 [N]; None when the solve failed
+    load_N : float or None  Paper load of the guide [N]: F1 + F2 lower, F2 upper
+    """
+
+    solution: GuideSolution
+    friction_N: float | None
+    load_N: float | None
+
+
+@dataclass(frozen=True)
+class GuidePoint:
+    """One guide at a firing direction: its lowest minimum, its loads, every minimum.
+
+    Attributes
+    ----------
+    name : {'lower', 'upper'}  The guide
+    problem : GuideProblem  What was solved
+    solution : GuideSolution  The lowest certified minimum (or why none), with
+        ``success``, ``status`` and ``message``
+    friction_N : float or None  Paper friction F2 [N]; None when the guide failed
+    load_N : float or None  Paper load of the guide [N]; None when it failed
+    branches : list of MinimumLoads  Every certified minimum at this direction, lowest first
+    tensions : dict  Capstan model (when computed and both guides solved): field of
+        :data:`TENSION_FIELDS` -> value [N], or bool for ``slack``; else empty
+    """
+
+    name: str
+    problem: GuideProblem
+    solution: GuideSolution
+    friction_N: float | None
+    load_N: float | None
+    branches: list = field(default_factory=list)
+    tensions: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return bool(self.solution.success)
+
+    @property
+    def status(self):
+        return self.solution.status
+
+    @property
+    def message(self) -> str:
+        return self.solution.message
+
+
+@dataclass(frozen=True)
+class PointResult:
+    """Both guides and the mount's loads at one firing direction (``feedload point``).
+
+    :func:`feedload.io.point_json` makes the ``point --json`` document of it.
+
+    Attributes
+    ----------
+    model : {'paper', 'capstan', 'both'}  The load model asked for
+    models : tuple of {'paper', 'capstan'}  The models computed; the first is the headline
+    train_deg, elevation_deg : float  The firing direction [deg]
+    F0_N : float  Momentum flux of the belt, rho v^2 [N]
+    F1_N : float  Entry force F1 = F0 + F_f [N]
+    success : bool  Both guides solved
+    status : feedload.status.Status  OK, or the first failing guide's status (lower first)
+    message : str  '' or which guide failed and why ('lower: ...; upper: ...')
+    total_load_N : float or None  Headline load [N] (the first model's); None on failure
+    paper_total_load_N : float or None  Paper model: lower + upper guide load [N]
+    tension_N : float or None  Capstan model: belt tension at the automat [N]
+    slack : bool or None  Capstan model: the belt goes slack in either guide
+    guides : dict  'lower', 'upper' -> GuidePoint
+    """
+
+    model: str
+    models: tuple
+    train_deg: float
+    elevation_deg: float
+    F0_N: float
+    F1_N: float
+    success: bool
+    status: Status
+    message: str
+    total_load_N: float | None
+    paper_total_load_N: float | None
+    tension_N: float | None
+    slack: bool | None
+    guides: dict
+
+
+def solve_point(config, train_deg, elevation_deg, model=None, n_jobs=1,
+                solved=None) -> PointResult:
     """Both guides solved for one firing direction, with loads and certificates.
 
     Parameters
@@ -370,41 +441,26 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
     config : feedload.config.Config
     train_deg, elevation_deg : float  Firing direction [deg]
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
+    n_jobs : int  Threads for the solve
     solved : dict or None  The result of :func:`solve_direction`, when already at hand
 
     Returns
     -------
-    dict with the keys of ``feedload point --json`` (see README): ``model``, ``train_deg``,
-    ``elevation_deg``, ``F0_N``, ``F1_N``, ``total_load_N``, ``ok``, and ``lower`` / ``upper``
-    per-guide records; with the capstan model also ``tension_N`` and tension fields per
-    guide. Loads are None when a guide failed.
+    PointResult  Failed guides are in it with their status and message, and no load.
     """
     chain = config.chain
     models = models_for(config, model)
     solved = solved or solve_direction(config, train_deg, elevation_deg, n_jobs=n_jobs)
     probs = {name: solved[name][0] for name in GUIDES}
     solutions = {name: solved[name][1] for name in GUIDES}
-    records = {name: guide_record(config, probs[name], solutions[name]) for name in GUIDES}
-    for name in GUIDES:
-        # every branch found at this direction, lowest first
-        records[name]["branches"] = []
-        for minimum in solutions[name].all_minima or [solutions[name]]:
-            if minimum.success:
-                record = guide_record(config, probs[name], minimum)
-                records[name]["branches"].append({
-                    key: record[key] for key in ("branch_id", "energy_J", "friction_N",
-                                                 "load_N", "max_joint_deg")})
-    ok = all(records[name]["ok"] for name in GUIDES)
-    result = {
-        "model": "both" if len(models) > 1 else models[0],
-        "train_deg": float(train_deg), "elevation_deg": float(elevation_deg),
-        "F0_N": float(loads.momentum_flux(chain.linear_density, chain.speed)),
-        "F1_N": float(loads.entry_force(chain.linear_density, chain.speed,
-                                        chain.fixed_guide_force)),
-        "ok": ok,
-        "total_load_N": None,
-        "lower": records["lower"], "upper": records["upper"],
-    }
+    paper = {name: guide_paper_loads(config, probs[name], solutions[name]) for name in GUIDES}
+    branches = {name: [MinimumLoads(minimum, *guide_paper_loads(config, probs[name], minimum))
+                       for minimum in solutions[name].all_minima or [solutions[name]]
+                       if minimum.success] for name in GUIDES}
+    ok = all(solutions[name].success for name in GUIDES)
+    tensions = {name: {} for name in GUIDES}
+    totals = {"total_load_N": None, "paper_total_load_N": None, "tension_N": None,
+              "slack": None}
     if ok:
         centres = None
         if "capstan" in models:
@@ -412,16 +468,45 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
                 probs[name], solutions[name].joints)[1][None] for name in GUIDES}
         mount = mount_loads(config, models, train_deg,
                             ok={name: np.array([True]) for name in GUIDES},
-                            load_N={name: np.array([records[name]["load_N"]]) for name in GUIDES},
+                            load_N={name: np.array([paper[name][1]]) for name in GUIDES},
                             centres=centres)
         if "paper" in models:
-            result["paper_total_load_N"] = float(mount.paper_total_load_N[0])
+            totals["paper_total_load_N"] = float(mount.paper_total_load_N[0])
         if "capstan" in models:
             for name in GUIDES:
-                records[name].update({key: (bool(value[0]) if key == "slack" else float(value[0]))
-                                      for key, value in mount.guides[name].items()})
-            result["tension_N"] = float(mount.tension_N[0])
-            result["slack"] = bool(mount.slack[0])
+                tensions[name] = {key: (bool(value[0]) if key == "slack" else float(value[0]))
+                                  for key, value in mount.guides[name].items()}
+            totals["tension_N"] = float(mount.tension_N[0])
+            totals["slack"] = bool(mount.slack[0])
         # the headline load is the first model's: the config's, or paper when 'both'
-        result["total_load_N"] = float(mount.total_load_N[0])
-    return result
+        totals["total_load_N"] = float(mount.total_load_N[0])
+    message = "; ".join(f"{name}: {solutions[name].message}" for name in GUIDES
+                        if not solutions[name].success)
+    return PointResult(
+        model="both" if len(models) > 1 else models[0], models=tuple(models),
+        train_deg=float(train_deg), elevation_deg=float(elevation_deg),
+        F0_N=float(loads.momentum_flux(chain.linear_density, chain.speed)),
+        F1_N=float(loads.entry_force(chain.linear_density, chain.speed,
+                                     chain.fixed_guide_force)),
+        success=ok, status=first_failure(solutions[name].status for name in GUIDES),
+        message=message,
+        guides={name: GuidePoint(name, probs[name], solutions[name], *paper[name],
+                                 branches=branches[name], tensions=tensions[name])
+                for name in GUIDES},
+        **totals)
+
+
+def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
+                       solved=None) -> dict:
+    """The ``point --json`` document of :func:`solve_point` (same parameters).
+
+    Returns
+    -------
+    dict with the keys of ``feedload point --json`` (docs/outputs.md): ``model``,
+    ``train_deg``, ``elevation_deg``, ``F0_N``, ``F1_N``, ``ok``, ``status``, ``message``,
+    ``total_load_N``, and ``lower`` / ``upper`` per-guide records; with the capstan model
+    also ``tension_N`` and tension fields per guide. Loads are None when a guide failed.
+    """
+    from .io import point_json
+    return point_json(solve_point(config, train_deg, elevation_deg, model=model,
+                                  n_jobs=n_jobs, solved=solved))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import __version__, loads
+from . import __version__, loads, schema
 from .cache import cached_branches, lookup
 from .envelope import sweep_envelope
 from .equilibrium import COORDINATES, Fold, GuideBranches, GuideSolution, solve_branches
@@ -33,25 +33,7 @@ from .mount import (
     shapes,
 )
 from .options import resolve as resolve_options
-
-#: unit of every column that the sweep writes
-UNITS = {
-    "angle_deg": "deg", "train_deg": "deg", "elevation_deg": "deg",
-    "energy_J": "J", "friction_N": "N", "load_N": "N", "energy_gap_J": "J", "minima_J": "J",
-    "constraint_residual": "m or rad", "position_error_m": "m", "rotation_error_rad": "rad",
-    "stationarity_residual": "1 (relative)", "max_joint_deg": "deg",
-    "lower_load_N": "N", "upper_load_N": "N", "total_load_N": "N", "tension_N": "N",
-    "lower_exit_tension_N": "N", "lower_max_normal_force_N": "N",
-    "upper_max_normal_force_N": "N", "upper_tension_rise_N": "N",
-    "reachable_max_load_N": "N", "envelope_total_load_N": "N",
-    "envelope_paper_total_load_N": "N", "envelope_tension_N": "N", "envelope_excess_N": "N",
-    "x_m": "m", "y_m": "m", "z_m": "m", "theta_deg": "deg", "psi_deg": "deg",
-    "phi_deg": "deg", "dz_m": "m",
-}
-for _axis in "xyz":
-    UNITS[f"reaction_force_{_axis}_N"] = "N"
-    UNITS[f"reaction_moment_{_axis}_Nm"] = "N m"
-
+from .status import Status
 
 #: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
 MAX_MAP_CELLS = 20_000_000
@@ -78,17 +60,44 @@ def grid_problem(train_count, elevation_count, models) -> str | None:
 
 @dataclass
 class SweepResult:
-    """Everything a sweep produces: tables ready to write and a summary."""
+    """Everything a sweep produces: its status, tables ready to write and a summary.
+
+    The columns of every table, with their units, are in :mod:`feedload.schema`
+    (docs/outputs.md).
+
+    Attributes
+    ----------
+    models : tuple of {'paper', 'capstan'}  The load models; the first is the headline
+    loadmap : DataFrame  One row per (train, elevation) cell: loads [N], ``ok``,
+        ``message``, ``status`` (schema table ``loadmap``)
+    guides : dict  'lower', 'upper' -> DataFrame, one row per angle of that guide: the
+        lowest minimum, its loads [N] and certificate (schema table ``guide``)
+    attitudes : DataFrame  One row per guide, angle and piece: centres [m], axes, joints
+        [deg], [m] (schema table ``attitudes``; empty without attitudes)
+    summary : dict  What ``summary.json`` holds (grid, wall time [s], extremes [N], failed
+        points, folds, bistable ranges, envelope)
+    branches : DataFrame  Every minimum at every angle, with its branch id
+    run_id : str  Digest of the inputs (:func:`feedload.sweepdir.run_id`)
+    witness : DataFrame or None  The slew [deg], [s] to the worst envelope cell
+    mount : MountLoads  The loads of every cell (:func:`feedload.mount.mount_loads`)
+    success : bool  Every cell solved
+    status : feedload.status.Status  OK; PARTIAL when some cells failed; when every cell
+        failed, the status of the first failed guide angle (lower first)
+    message : str  '' or how many cells failed and the first failed guide angle's reason
+    """
 
     models: tuple
     loadmap: pd.DataFrame
-    guides: dict            # name -> per-angle DataFrame
+    guides: dict
     attitudes: pd.DataFrame
     summary: dict
-    branches: pd.DataFrame = None   # every minimum at every angle, with its branch id
-    run_id: str = ""                # digest of the inputs (feedload.sweepdir.run_id)
-    witness: pd.DataFrame = None    # the slew to the worst envelope cell (feedload.envelope)
-    mount: MountLoads = None        # the loads of every cell (feedload.mount.mount_loads)
+    branches: pd.DataFrame = None
+    run_id: str = ""
+    witness: pd.DataFrame = None
+    mount: MountLoads = None
+    success: bool = True
+    status: Status = Status.OK
+    message: str = ""
 
 
 #: the types a checkpointed guide solve is made of (feedload.io.read_data builds no other)
@@ -169,18 +178,7 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
                 record[unit_key.format(axis)] = value
         record["active_limits"] = json.dumps(record["active_limits"])
         rows.append(record)
-    frame = pd.DataFrame(rows)
-    for column in frame.columns:
-        if column.endswith(("_J", "_N", "_Nm", "_deg", "_m", "_rad", "residual")) \
-                and column != "minima_J":
-            frame[column] = frame[column].astype(float)
-    if "branch_id" in frame:
-        frame["branch_id"] = frame["branch_id"].astype("Int64")
-    if "search_support" in frame:
-        frame["search_support"] = frame["search_support"].astype("Int64")
-        frame["search_agree"] = frame["search_agree"].astype("boolean")
-        frame["search_weak"] = frame["search_weak"].astype("boolean")
-    return frame, centres
+    return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres
 
 
 def attitude_frame(problem, solutions) -> pd.DataFrame:
@@ -314,6 +312,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     loadmap = pd.DataFrame(cells)
     if loadmap["message"].dtype != "category":
         loadmap["message"] = loadmap["message"].astype("category")
+    loadmap["status"] = pd.Categorical(cell_status(frames, pick, shape).ravel())
     envelope = sweep_envelope(config, probs, branches, axes, models, loadmap) \
         if with_folds else None
     if envelope is not None:
@@ -338,7 +337,31 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
                        summary=summary, branches=branch_table,
                        run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes,
                                              options)),
-                       witness=None if envelope is None else envelope.witness, mount=mount)
+                       witness=None if envelope is None else envelope.witness, mount=mount,
+                       **sweep_status(loadmap, solutions))
+
+
+def cell_status(frames, pick, shape) -> np.ndarray:
+    """Per cell the status text (feedload.status.Status values): 'ok', or the lower
+    guide's status where it failed, else the upper's."""
+    out = np.full(shape, Status.OK.value, dtype=object)
+    for name in reversed(GUIDES):  # the lower guide's reason wins, as in the messages
+        status = frames[name]["status"].to_numpy(dtype=object)[pick[name]]
+        out = np.where(status != Status.OK.value, np.broadcast_to(status, shape), out)
+    return out
+
+
+def sweep_status(loadmap, solutions) -> dict:
+    """``success``, ``status`` and ``message`` of a sweep (see :class:`SweepResult`)."""
+    failed_cells = int((~loadmap["ok"]).sum())
+    if not failed_cells:
+        return {"success": True, "status": Status.OK, "message": ""}
+    guide, first = next((name, s) for name in GUIDES for s in solutions[name]
+                        if not s.success)
+    status = first.status if failed_cells == len(loadmap) else Status.PARTIAL
+    return {"success": False, "status": status,
+            "message": f"{failed_cells} of {len(loadmap)} cells failed; first: {guide} "
+                       f"at {first.angle_deg:g} deg: {first.message}"}
 
 
 def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:

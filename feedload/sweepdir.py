@@ -27,6 +27,9 @@ from .errors import UsageProblem
 GUIDES = ("lower", "upper")
 TABLES = ("loadmap", "lower", "upper", "attitudes", "branches")
 SUMMARY = "summary.json"
+#: member -> its table in feedload.schema (units, dtypes and docs of its columns)
+SCHEMA_TABLE = {"loadmap": "loadmap", "lower": "guide", "upper": "guide",
+                "attitudes": "attitudes", "branches": "branches"}
 #: the members of a sweep's set, in the order they are written
 SWEEP_FILES = tuple(f"{name}.parquet" for name in TABLES) + (SUMMARY,)
 #: files drawn from a sweep's set: deleted when a new set replaces it (they describe the
@@ -58,10 +61,9 @@ def stage_sweep(staged, tables: dict, summary: dict, model: str, config_text: st
                 identity: str) -> None:
     """Write a sweep's ``tables`` and ``summary`` into ``staged`` (an open
     :func:`feedload.io.atomic_set`), each carrying the run id ``identity``."""
-    from .sweep import UNITS
-    meta = io.file_metadata(model, config_text, UNITS, {"run_id": identity})
+    meta = io.file_metadata(model, config_text, None, {"run_id": identity})
     for name, frame in tables.items():
-        io.write_table(frame, staged.path(f"{name}.parquet"), meta)
+        io.write_table(frame, staged.path(f"{name}.parquet"), meta, table=SCHEMA_TABLE[name])
     io.write_json({**summary, "run_id": identity}, staged.path(SUMMARY))
 
 
@@ -84,7 +86,7 @@ def write_sweep(directory, result, config_text, extra=None) -> Path:
         stage_sweep(staged, sweep_tables(result), result.summary, model, config_text,
                     result.run_id)
         if getattr(result, "witness", None) is not None:
-            io.write_table(result.witness, staged.path(WITNESS), {})
+            io.write_table(result.witness, staged.path(WITNESS), {}, table="witness")
         for name, write in (extra or {}).items():
             write(staged.path(name))
     return directory
