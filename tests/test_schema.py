@@ -53,9 +53,8 @@ def test_every_written_column_has_its_schema_entry_dtype_and_unit(written):
         for name in frame.columns:
             expected = known[name].dtype
             actual = str(frame[name].dtype)
-            if expected == "category":
-                # Parquet keeps a dictionary column; pandas reads it back as a category
-                assert actual == "category", (path.name, name, actual)
+            if expected == "str":  # text: pandas' own string dtype, whichever it infers
+                assert pd.api.types.is_string_dtype(frame[name]), (path.name, name, actual)
             else:
                 assert actual == expected, (path.name, name, actual, expected)
         units = io.read_metadata(path)["units"]
@@ -80,7 +79,7 @@ def test_units_agree_with_the_name_suffix_and_across_tables():
     for table, columns in schema.TABLES.items():
         for column in columns:
             assert column.meaning and column.dtype in (
-                "float64", "int64", "Int64", "bool", "boolean", "object", "category"), column
+                "float64", "int64", "Int64", "bool", "boolean", "str", "object", "category"), column
             suffix = re.search(r"_(N|Nm|J|deg|m|rad|s)$", column.name)
             if suffix:
                 assert column.unit == SUFFIX_UNITS[f"_{suffix.group(1)}"], column

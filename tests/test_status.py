@@ -4,7 +4,7 @@ The failures are made geometrically, with the numbers worked out here by hand:
 
 - *not reachable*: the upper guide's end fitting moved 1 m up, to (-0.15, 0.25, 3.45) m,
   from its start (0.10, 0, 1.80) m. The distance is sqrt(0.25^2 + 0.25^2 + 1.65^2) =
-  1.6876 m; the guide is 11 joints x 0.08 m = 0.88 m straight and may slide 5 % more
+  1.6875 m; the guide is 11 joints x 0.08 m = 0.88 m straight and may slide 5 % more
   (0.924 m) with no axial limit, so no shape can hold the end pose.
 - *not reachable within the limits*: the example's upper end must turn the piece axis from
   (0, 0, 1) to (0, -0.6, 0.8), by acos(0.8) = 36.87 deg at elevation 0; 11 joints bending
@@ -44,7 +44,7 @@ def tight_point():
 
 def test_unreachable_point_is_failed_with_its_status_and_the_distances(far_point):
     distance = float(np.linalg.norm(np.array(FAR_END) - UPPER_START))
-    assert distance == pytest.approx(1.6876, abs=1e-4) and distance > AVAILABLE_M
+    assert distance == pytest.approx(1.68745, abs=1e-5) and distance > AVAILABLE_M
     upper = far_point.guides["upper"]
     assert upper.success is False and upper.status is Status.NOT_REACHABLE
     assert upper.load_N is None and upper.friction_N is None  # no number posing as a load
