@@ -146,12 +146,12 @@ def fail_on_table(monkeypatch, number, error=ENOSPC):
     real = io.write_table
     calls = []
 
-    def failing(frame, path, metadata):
+    def failing(frame, path, metadata, **options):
         calls.append(path)
         if len(calls) == number:
             Path(path).write_bytes(b"PAR1 half a table")
             raise OSError(error.errno, error.strerror, str(path))
-        return real(frame, path, metadata)
+        return real(frame, path, metadata, **options)
 
     monkeypatch.setattr(io, "write_table", failing)
     return calls

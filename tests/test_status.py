@@ -6,6 +6,9 @@ The failures are made geometrically, with the numbers worked out here by hand:
   from its start (0.10, 0, 1.80) m. The distance is sqrt(0.25^2 + 0.25^2 + 1.65^2) =
   1.6875 m; the guide is 11 joints x 0.08 m = 0.88 m straight and may slide 5 % more
   (0.924 m) with no axial limit, so no shape can hold the end pose.
+- *no equilibrium*: a search starved to one Newton iteration per start (and no coarse
+  twin) cannot bring any start to the 1e-9 pose tolerance, so nothing is certified at a
+  reachable direction of the example;
 - *not reachable within the limits*: the example's upper end must turn the piece axis from
   (0, 0, 1) to (0, -0.6, 0.8), by acos(0.8) = 36.87 deg at elevation 0; 11 joints bending
   by at most 0.5 + 0.5 deg tilt it by at most 11 deg.
@@ -20,7 +23,8 @@ import numpy as np
 import pytest
 from conftest import make_config, pose
 
-from feedload import io, mount
+from feedload import equilibrium, io, mount
+from feedload.options import SolverOptions
 from feedload.status import Status, status_of
 
 FAR_END = [-0.15, 0.25, 3.45]
@@ -80,6 +84,26 @@ def test_point_beyond_its_limits_fails_with_the_binding_limit(tight_point):
     assert tight_point.message.startswith("upper: unreachable within joint limits")
 
 
+def test_point_without_an_equilibrium_is_failed_with_its_status():
+    config = make_config()
+    problem = mount.problems(config)["upper"]
+    starved = SolverOptions(anchor_iterations=1, coarse_seeds=0)
+    (failed,) = equilibrium.solve_branches(problem, [0.0], options=starved,
+                                           folds=False).solutions
+    assert failed.success is False and failed.status is Status.NO_EQUILIBRIUM
+    assert failed.message.startswith("no stable minimum found")
+    solved = mount.solve_direction(config, 0.0, 0.0)
+    solved["upper"] = (problem, failed)
+    point = mount.solve_point(config, 0.0, 0.0, model="paper", solved=solved)
+    assert point.success is False and point.status is Status.NO_EQUILIBRIUM
+    assert point.message.startswith("upper: no stable minimum found")
+    assert point.guides["lower"].status is Status.OK
+    assert point.total_load_N is None and point.guides["upper"].load_N is None
+    document = io.point_json(point)
+    assert document["status"] == "no_equilibrium" and document["ok"] is False
+    assert document["upper"]["status"] == "no_equilibrium"
+
+
 def test_solved_point_is_ok_and_its_loads_add_up():
     point = mount.solve_point(make_config(), 0.0, 0.0, model="paper")
     assert point.success is True and point.status is Status.OK and point.message == ""
@@ -92,9 +116,8 @@ def test_solved_point_is_ok_and_its_loads_add_up():
 
 
 @pytest.mark.parametrize(("message", "status"), [
-    # the solver's reasons as it writes them (feedload/equilibrium.py, docs/cli.md)
-    ("no stable minimum found (96 starts per anchor and continuation)",
-     Status.NO_EQUILIBRIUM),
+    # the solver's other reasons as it writes them (feedload/equilibrium.py, docs/cli.md),
+    # the ones no small geometry above makes
     ("no certified minimum found inside the limits, although a configuration inside them "
      "comes within 0.001 m, 0.002 rad of the end pose", Status.NO_EQUILIBRIUM),
     ("end pose misses by 1e-06 m, 2e-07 rad", Status.POSE_NOT_HELD),
