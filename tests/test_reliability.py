@@ -386,11 +386,13 @@ def test_limits_that_nothing_can_reach_within_fail_per_point(tmp_path):
     upper = pd.read_parquet(out / "upper.parquet")
     assert len(upper) == 3 and not upper["ok"].any() and upper["load_N"].isna().all()
     assert all(m.startswith("unreachable within joint limits") for m in upper["message"])
+    assert (upper["status"] == "not_reachable_within_limits").all()
     lower = pd.read_parquet(out / "lower.parquet")
-    assert lower["ok"].all()  # the other guide is not affected
+    assert lower["ok"].all() and (lower["status"] == "ok").all()  # the other guide is fine
     loadmap = pd.read_parquet(out / "loadmap.parquet")
     assert not loadmap["ok"].any() and loadmap["total_load_N"].isna().all()
     assert all("upper: unreachable within joint limits" in m for m in loadmap["message"])
+    assert (loadmap["status"] == "not_reachable_within_limits").all()
 
 
 def test_unreachable_within_limits_says_which_limit_binds():

@@ -20,6 +20,7 @@ import json
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from conftest import make_config, pose
 
@@ -128,3 +129,18 @@ def test_solved_point_is_ok_and_its_loads_add_up():
 def test_each_reason_of_the_solver_has_its_status(message, status):
     assert status_of(False, message) is status
     assert status_of(True, "") is Status.OK
+
+
+
+def test_a_sweep_status_counts_its_failed_cells(far_point):
+    from feedload.sweep import sweep_status
+
+    solutions = {name: [far_point.guides[name].solution] for name in ("lower", "upper")}
+    everywhere = sweep_status(pd.DataFrame({"ok": [False, False]}), solutions)
+    assert everywhere["success"] is False and everywhere["status"] is Status.NOT_REACHABLE
+    assert everywhere["message"].startswith("2 of 2 cells failed; first: upper at 0 deg: "
+                                            "unreachable")
+    some = sweep_status(pd.DataFrame({"ok": [True, False]}), solutions)
+    assert some["success"] is False and some["status"] is Status.PARTIAL
+    assert sweep_status(pd.DataFrame({"ok": [True]}), solutions) == {
+        "success": True, "status": Status.OK, "message": ""}
