@@ -134,9 +134,7 @@ def bounded_minimum(problem, angle_rad, x0):
     lam0[3:] = target_R @ lam0[3:]  # the skew rows measure rotation in the target frame
     lam = np.empty(6)
     q = np.empty((problem.n_joints, 4))
-    status, _ = shooting.newton_one(lam0, problem.start_R, problem.start_r, target_R, target_r,
-                                    problem.stiffness, problem.lower, problem.upper,
-                                    problem.piece_length, problem.length, 40, lam, q)
+    status, _ = shooting.newton_one(problem.chain, lam0, target_R, target_r, 40, lam, q)
     if status != shooting.CONVERGED or np.abs(q.ravel() - x).max() > 1e-4:
         return None
     return lam, q

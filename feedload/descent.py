@@ -165,17 +165,13 @@ def _finish(problem, angle_rad, q, lam, iterations, options) -> DescentResult:
     target_R, target_r = problem.targets([angle_rad])
     wrench = np.empty(6)
     joints = np.empty_like(q)
-    status, _ = shooting.newton_one(lam, problem.start_R, problem.start_r, target_R[0],
-                                    target_r[0], problem.stiffness, problem.lower, problem.upper,
-                                    problem.piece_length, problem.length,
+    status, _ = shooting.newton_one(problem.chain, lam, target_R[0], target_r[0],
                                     options.polish_iterations, wrench, joints)
     if status != shooting.CONVERGED or np.abs(joints - q).max() > 1e-2:
         return DescentResult(False, q, lam, float("nan"), iterations,
                              "descent ended but Newton could not polish it")
     row = np.empty(shooting.CERT_SIZE)
-    shooting.certify_one(joints, wrench, problem.start_R, problem.start_r, target_R[0],
-                         target_r[0], problem.stiffness, problem.lower, problem.upper,
-                         problem.piece_length, row)
+    shooting.certify_one(problem.chain, joints, wrench, target_R[0], target_r[0], row)
     cert = shooting.Certificate.from_row(row)
     if not cert.stable:
         return DescentResult(False, joints, wrench, cert.energy_J, iterations,

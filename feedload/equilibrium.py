@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -83,13 +84,25 @@ class GuideProblem:
         """Straight centre-line length B_0 to B_{n-1} [m]."""
         return self.n_joints * self.piece_length
 
+    @cached_property
+    def chain(self) -> shooting.Chain:
+        """The guide as the kernels take it (built once; Newton's length scale is
+        :attr:`length`)."""
+        def array(value):
+            return np.ascontiguousarray(value, dtype=float)
+        return shooting.Chain(
+            start_R=array(self.start_R), start_r=array(self.start_r),
+            end_R=array(self.end_R), end_r=array(self.end_r),
+            axis_point=array(self.axis_point), axis_direction=array(self.axis_direction),
+            stiffness=array(self.stiffness), lower=array(self.lower), upper=array(self.upper),
+            piece_length=float(self.piece_length), length_scale=float(self.length))
+
     def targets(self, angles_rad):
         """Target frames (A, 3, 3) and centres (A, 3) [m] of B_{n-1} at ``angles_rad``."""
         angles = np.ascontiguousarray(np.atleast_1d(angles_rad), dtype=float)
         target_R = np.empty((angles.size, 3, 3))
         target_r = np.empty((angles.size, 3))
-        shooting.targets_batch(angles, self.axis_point, self.axis_direction, self.end_R,
-                               self.end_r, target_R, target_r)
+        shooting.targets_batch(self.chain, angles, target_R, target_r)
         return target_R, target_r
 
 
@@ -349,9 +362,7 @@ def _certificates(problem, q, lam, index, target_R, target_r):
     """Certificates (Certificate per row) of equilibria (B, n-1, 4), (B, 6) whose targets
     are ``target_R[index]``, ``target_r[index]``."""
     rows = np.empty((index.size, shooting.CERT_SIZE))
-    shooting.certify_batch(q, lam, index, problem.start_R, problem.start_r, target_R,
-                           target_r, problem.stiffness, problem.lower, problem.upper,
-                           problem.piece_length, rows)
+    shooting.certify_batch(problem.chain, q, lam, index, target_R, target_r, rows)
     return [shooting.Certificate.from_row(row) for row in rows]
 
 
@@ -359,9 +370,7 @@ def _certificate(problem, angle, lam, q):
     """The full certificate of one equilibrium at ``angle`` [rad]."""
     target_R, target_r = problem.targets([angle])
     row = np.empty(shooting.CERT_SIZE)
-    shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R[0], target_r[0],
-                         problem.stiffness, problem.lower, problem.upper, problem.piece_length,
-                         row)
+    shooting.certify_one(problem.chain, q, lam, target_R[0], target_r[0], row)
     return shooting.Certificate.from_row(row)
 
 
@@ -378,9 +387,8 @@ def _anchor_search(problem, angle, seeds, max_iterations) -> list[tuple[Minimum,
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    shooting.newton_batch(seeds, index, problem.start_R, problem.start_r, target_R, target_r,
-                          problem.stiffness, problem.lower, problem.upper, problem.piece_length,
-                          problem.length, max_iterations, lam, q, status, iterations)
+    shooting.newton_batch(problem.chain, seeds, index, target_R, target_r, max_iterations, lam,
+                          q, status, iterations)
     # certify each distinct equilibrium once: many starts reach the same one
     unique, hits = [], []
     for b in np.flatnonzero(status == shooting.CONVERGED):
@@ -464,31 +472,25 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
     """One continuation walk from ``angles_rad[begin]`` towards ``angles_rad[stop]``."""
     options = DEFAULT_OPTIONS if options is None else options
     W = angles_rad.size
-    out_lam = np.zeros((W, 6))
-    out_q = np.zeros((W, problem.n_joints, 4))
-    out_cert = np.zeros((W, shooting.CERT_SIZE))
-    out_iterations = np.zeros(W, dtype=np.int64)
-    out_valid = np.zeros(W, dtype=np.bool_)
-    out_end = np.zeros(2)
-    end_lam = np.zeros(6)
-    end_q = np.zeros((problem.n_joints, 4))
-    last = shooting.walk(lam, q, angles_rad, begin, stop, problem.axis_point,
-                         problem.axis_direction, problem.end_R, problem.end_r, problem.start_R,
-                         problem.start_r, problem.stiffness, problem.lower, problem.upper,
-                         problem.piece_length, problem.length, max_joint_step_rad,
-                         options.walk_halvings, options.walk_iterations,
-                         out_lam, out_q, out_cert, out_iterations, out_valid,
-                         out_end, end_lam, end_q)
-    order = np.flatnonzero(out_valid)
+    out = shooting.WalkOutput(
+        lam=np.zeros((W, 6)), q=np.zeros((W, problem.n_joints, 4)),
+        cert=np.zeros((W, shooting.CERT_SIZE)), iterations=np.zeros(W, dtype=np.int64),
+        valid=np.zeros(W, dtype=np.bool_), end=np.zeros(2), end_lam=np.zeros(6),
+        end_q=np.zeros((problem.n_joints, 4)))
+    settings = shooting.WalkSettings(max_joint_step=float(max_joint_step_rad),
+                                     max_halvings=int(options.walk_halvings),
+                                     max_iterations=int(options.walk_iterations))
+    last = shooting.walk(problem.chain, settings, lam, q, angles_rad, begin, stop, out)
+    order = np.flatnonzero(out.valid)
     if stop < begin:
         order = order[::-1]  # in walk order
     minima = []
     for i in order:
-        cert = shooting.Certificate.from_row(out_cert[i])
-        minima.append(Minimum(cert.energy_J, out_lam[i].copy(), out_q[i].copy(), cert,
-                              int(out_iterations[i])))
-    return WalkResult(last, [int(i) for i in order], minima, float(out_end[0]),
-                      int(out_end[1]), end_lam, end_q)
+        cert = shooting.Certificate.from_row(out.cert[i])
+        minima.append(Minimum(cert.energy_J, out.lam[i].copy(), out.q[i].copy(), cert,
+                              int(out.iterations[i])))
+    return WalkResult(last, [int(i) for i in order], minima, float(out.end[0]),
+                      int(out.end[1]), out.end_lam, out.end_q)
 
 
 def _run(tasks, n_jobs, report=None):

@@ -74,11 +74,8 @@ def _newton(problem, angle_rad, lam0, max_iterations):
     target_R, target_r = problem.targets([angle_rad])
     lam = np.empty(6)
     q = np.empty((problem.n_joints, 4))
-    status, its = shooting.newton_one(np.ascontiguousarray(lam0, dtype=float),
-                                      problem.start_R, problem.start_r, target_R[0],
-                                      target_r[0], problem.stiffness, problem.lower,
-                                      problem.upper, problem.piece_length, problem.length,
-                                      max_iterations, lam, q)
+    status, its = shooting.newton_one(problem.chain, np.ascontiguousarray(lam0, dtype=float),
+                                      target_R[0], target_r[0], max_iterations, lam, q)
     return status == shooting.CONVERGED, lam, q, its
 
 

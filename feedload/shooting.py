@@ -97,6 +97,49 @@ class Certificate(NamedTuple):
         return self.position_error_m <= tolerance and self.rotation_error_rad <= tolerance
 
 
+class Chain(NamedTuple):
+    """A guide's fixed description, as the kernels take it (built once per guide by
+    :attr:`feedload.equilibrium.GuideProblem.chain`).
+
+    Arrays of four are in coordinate order (theta, psi, phi, dz). numba compiles a kernel
+    for this record's field types, so every field has the dtype and shape given here
+    (C-contiguous float64 arrays, floats).
+    """
+
+    start_R: np.ndarray       #: (3, 3) frame of B_0 [-]
+    start_r: np.ndarray       #: (3,) centre of B_0 [m]
+    end_R: np.ndarray         #: (3, 3) frame of B_{n-1} at guide angle 0 [-]
+    end_r: np.ndarray         #: (3,) centre of B_{n-1} at guide angle 0 [m]
+    axis_point: np.ndarray    #: (3,) a point of the axis the end turns about [m]
+    axis_direction: np.ndarray  #: (3,) unit direction of that axis [-]
+    stiffness: np.ndarray     #: (4,) k_y, k_x, k_z [N m/rad], k_d [N/m]
+    lower: np.ndarray         #: (4,) lower joint limits [rad], [m] (-inf when free)
+    upper: np.ndarray         #: (4,) upper joint limits [rad], [m] (+inf when free)
+    piece_length: float       #: l, centre-to-centre length of a piece [m]
+    length_scale: float       #: Newton's merit divides position errors by it, (n-1) l [m]
+
+
+class WalkSettings(NamedTuple):
+    """How a continuation walk (:func:`walk`) steps."""
+
+    max_joint_step: float  #: largest change of any joint coordinate in one step [rad] or [m]
+    max_halvings: int      #: step halvings before the walk ends as a fold [-]
+    max_iterations: int    #: Newton iterations per try [-]
+
+
+class WalkOutput(NamedTuple):
+    """Where :func:`walk` writes (W: grid points, n-1: joints); the caller allocates it."""
+
+    lam: np.ndarray         #: (W, 6) wrench at each grid point reached, [N] then [N m]
+    q: np.ndarray           #: (W, n-1, 4) joint coordinates there [rad] and [m]
+    cert: np.ndarray        #: (W, CERT_SIZE) certificate rows: energy, pose errors, stable
+    iterations: np.ndarray  #: (W,) int64 Newton iterations spent reaching each point [-]
+    valid: np.ndarray       #: (W,) bool, True where the walk recorded a solution
+    end: np.ndarray         #: (2,) angle where the walk ended [rad], how (WALK_*)
+    end_lam: np.ndarray     #: (6,) wrench where it ended
+    end_q: np.ndarray       #: (n-1, 4) joint coordinates where it ended
+
+
 @njit(cache=True, nogil=True)
 def _matmul(A, B, out):
     for i in range(3):
@@ -212,36 +255,34 @@ def _clip(value, lo, hi, softness):
 
 
 @njit(cache=True, nogil=True)
-def march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-          piece_length, q, residual, jacobian, with_jacobian):
+def march(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian):
     """:func:`march_soft` with hard stops."""
-    march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-               piece_length, q, residual, jacobian, with_jacobian, 0.0)
+    march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian, 0.0)
 
 
 @njit(cache=True, nogil=True)
-def march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-               piece_length, q, residual, jacobian, with_jacobian, softness):
+def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian,
+               softness):
     """Joint coordinates that balance the end wrench ``lam``; end-pose residual.
 
     Parameters
     ----------
+    chain : Chain  the guide (start pose, stiffness, limits, piece length)
     lam : (6,) end wrench on the guide, force [N] then moment about r_target [N m]
-    start_R, start_r : pose of B_0, (3, 3) and (3,) [m]
-    target_R, target_r : target pose of B_{n-1}
-    stiffness : (4,) k_y, k_x, k_z [N m/rad], k_d [N/m] in (theta, psi, phi, dz) order
-    lower, upper : (4,) joint limits in the same order [rad], [m] (+-inf when free)
-    piece_length : l [m]
+    target_R, target_r : target pose of B_{n-1}, (3, 3) and (3,) [m]
     q : (n-1, 4) output joint coordinates
     residual : (6,) output: end position error [m], end rotation vector error [rad]
     jacobian : (6, 6) output d residual / d lam (when ``with_jacobian``)
     softness : 0 for hard joint stops, > 0 for rounded ones (see :func:`_clip`)
     """
     n_joints = q.shape[0]
+    lower = chain.lower
+    upper = chain.upper
+    piece_length = chain.piece_length
     F = lam[0:3]
     M = lam[3:6]
-    R = start_R.copy()
-    r = start_r.copy()
+    R = chain.start_R.copy()
+    r = chain.start_r.copy()
     dR = np.zeros((6, 3, 3))
     dr = np.zeros((6, 3))
     dR_next = np.empty((6, 3, 3))
@@ -263,6 +304,7 @@ def march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, uppe
     dQ = np.empty((3, 3))
     T1 = np.empty((3, 3))
     T2 = np.empty((3, 3))
+    stiffness = chain.stiffness
     ky, kx, kz, kd = stiffness[0], stiffness[1], stiffness[2], stiffness[3]
     for j in range(n_joints):
         # moment of the end wrench about this joint's pivot r_{j-1}
@@ -450,8 +492,7 @@ def _pose_errors(residual):
 
 
 @njit(cache=True, nogil=True)
-def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-               piece_length, length_scale, max_iterations, lam, q):
+def newton_one(chain, lam0, target_R, target_r, max_iterations, lam, q):
     """Damped Newton on the 6 end-wrench unknowns from ``lam0``, hard joint stops.
 
     Where joint limits are given and the plain Newton fails (it stalls where the clipped
@@ -459,14 +500,11 @@ def newton_one(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upp
     (:func:`newton_stops`). Writes the solution wrench to ``lam`` and its joint
     coordinates to ``q``. Returns (status, iterations).
     """
-    status, iterations = newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness,
-                                     lower, upper, piece_length, length_scale, max_iterations,
-                                     lam, q, 0.0)
-    if status == CONVERGED or not _has_limits(lower, upper):
+    status, iterations = newton_soft(chain, lam0, target_R, target_r, max_iterations, lam, q,
+                                     0.0)
+    if status == CONVERGED or not _has_limits(chain.lower, chain.upper):
         return status, iterations
-    status2, more = newton_stops(lam0, start_R, start_r, target_R, target_r, stiffness,
-                                 lower, upper, piece_length, length_scale, max_iterations,
-                                 lam, q)
+    status2, more = newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q)
     return status2, iterations + more
 
 
@@ -485,8 +523,7 @@ SOFTNESS_LADDER = (0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-
 
 
 @njit(cache=True, nogil=True)
-def newton_stops(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-                 piece_length, length_scale, max_iterations, lam, q):
+def newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q):
     """Newton across changes of the active set of the joint stops, by homotopy.
 
     Solves the guide with rounded stops (a smooth problem, every coordinate strictly
@@ -500,24 +537,20 @@ def newton_stops(lam0, start_R, start_r, target_R, target_r, stiffness, lower, u
     total = 0
     solved = False
     for softness in SOFTNESS_LADDER:
-        status, its = newton_soft(current, start_R, start_r, target_R, target_r, stiffness,
-                                  lower, upper, piece_length, length_scale, max_iterations,
-                                  trial, trial_q, softness)
+        status, its = newton_soft(chain, current, target_R, target_r, max_iterations, trial,
+                                  trial_q, softness)
         total += its
         if status == CONVERGED:
             current[:] = trial
             solved = True
         elif not solved:
             return status, total  # not even the smooth problem is solved from this start
-    status, its = newton_soft(current, start_R, start_r, target_R, target_r, stiffness,
-                              lower, upper, piece_length, length_scale, max_iterations,
-                              lam, q, 0.0)
+    status, its = newton_soft(chain, current, target_R, target_r, max_iterations, lam, q, 0.0)
     return status, total + its
 
 
 @njit(cache=True, nogil=True)
-def newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-                piece_length, length_scale, max_iterations, lam, q, softness):
+def newton_soft(chain, lam0, target_R, target_r, max_iterations, lam, q, softness):
     """Damped Newton on the 6 end-wrench unknowns from ``lam0`` with stops of the given
     ``softness`` (0: hard, see :func:`_clip`).
 
@@ -532,9 +565,8 @@ def newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness, lower, up
     step = np.empty(6)
     trial = np.empty(6)
     lam[:] = lam0
-    march_soft(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-               piece_length, q, residual, jacobian, True, softness)
-    merit = _merit(residual, length_scale)
+    march_soft(chain, lam, target_R, target_r, q, residual, jacobian, True, softness)
+    merit = _merit(residual, chain.length_scale)
     for iteration in range(max_iterations + 1):
         pos, rot = _pose_errors(residual)
         if pos <= POSE_TOL and rot <= POSE_TOL:
@@ -549,9 +581,9 @@ def newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness, lower, up
         for _ in range(MAX_BACKTRACKS):
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
-            march_soft(trial, start_R, start_r, target_R, target_r, stiffness, lower,
-                       upper, piece_length, trial_q, trial_res, trial_jac, True, softness)
-            trial_merit = _merit(trial_res, length_scale)
+            march_soft(chain, trial, target_R, target_r, trial_q, trial_res, trial_jac, True,
+                       softness)
+            trial_merit = _merit(trial_res, chain.length_scale)
             if trial_merit < (1.0 - 1e-4 * alpha) * merit:
                 accepted = True
                 break
@@ -570,15 +602,13 @@ def newton_soft(lam0, start_R, start_r, target_R, target_r, stiffness, lower, up
 
 
 @njit(cache=True, nogil=True)
-def newton_batch(lam0, target_index, start_R, start_r, target_R, target_r, stiffness,
-                 lower, upper, piece_length, length_scale, max_iterations,
-                 lam_out, q_out, status_out, iterations_out):
+def newton_batch(chain, lam0, target_index, target_R, target_r, max_iterations, lam_out,
+                 q_out, status_out, iterations_out):
     """:func:`newton_one` for every row of ``lam0``; row i aims at target ``target_index[i]``."""
     for b in range(lam0.shape[0]):
         k = target_index[b]
-        status, iterations = newton_one(
-            lam0[b], start_R, start_r, target_R[k], target_r[k], stiffness, lower, upper,
-            piece_length, length_scale, max_iterations, lam_out[b], q_out[b])
+        status, iterations = newton_one(chain, lam0[b], target_R[k], target_r[k],
+                                        max_iterations, lam_out[b], q_out[b])
         status_out[b] = status
         iterations_out[b] = iterations
 
@@ -803,8 +833,7 @@ def dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
 
 
 @njit(cache=True, nogil=True)
-def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-                piece_length, out):
+def certify_one(chain, q, lam, target_R, target_r, out):
     """Certificate of one solution, recomputed from its joint coordinates.
 
     ``out`` (CERT_SIZE,): the slots CERT_ENERGY ... CERT_LARGEST_REACTION (read them with
@@ -815,7 +844,7 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
     N = 4 * n_joints
     frames = np.empty((n, 3, 3))
     centres = np.empty((n, 3))
-    forward_kinematics(q, start_R, start_r, piece_length, frames, centres)
+    forward_kinematics(q, chain.start_R, chain.start_r, chain.piece_length, frames, centres)
     end_r = centres[n - 1]
     pos = 0.0
     for i in range(3):
@@ -841,7 +870,7 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
     gen_force_scale = 0.0
     stationarity = 0.0
     for c in range(N):
-        kk = stiffness[c % 4]
+        kk = chain.stiffness[c % 4]
         k_diag[c] = kk
         qc = q[c // 4, c % 4]
         energy += 0.5 * kk * qc * qc
@@ -849,8 +878,8 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
         for i in range(6):
             gen_force += jac[i, c] * lam[i]
         gen_force_scale = max(gen_force_scale, abs(gen_force), abs(kk * qc))
-        lo = lower[c % 4]
-        hi = upper[c % 4]
+        lo = chain.lower[c % 4]
+        hi = chain.upper[c % 4]
         at_hi = np.isfinite(hi) and qc >= hi - 1e-12 * max(1.0, abs(hi))
         at_lo = np.isfinite(lo) and qc <= lo + 1e-12 * max(1.0, abs(lo))
         if at_hi or at_lo:
@@ -884,40 +913,44 @@ def certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, 
 
 
 @njit(cache=True, nogil=True)
-def certify_batch(q, lam, target_index, start_R, start_r, target_R, target_r, stiffness,
-                  lower, upper, piece_length, out):
+def certify_batch(chain, q, lam, target_index, target_R, target_r, out):
+    """:func:`certify_one` for every row of ``q``; row i's target is ``target_index[i]``."""
     for b in range(q.shape[0]):
         k = target_index[b]
-        certify_one(q[b], lam[b], start_R, start_r, target_R[k], target_r[k], stiffness,
-                    lower, upper, piece_length, out[b])
+        certify_one(chain, q[b], lam[b], target_R[k], target_r[k], out[b])
 
 
 @njit(cache=True, nogil=True)
-def target_pose(angle, axis_point, axis_direction, end_R, end_r, target_R, target_r):
-    """End pose turned by ``angle`` [rad] about the axis (right-hand rule, Rodrigues)."""
-    a = axis_direction
+def target_pose(chain, angle, target_R, target_r):
+    """The chain's end pose turned by ``angle`` [rad] about its axis (right-hand rule,
+    Rodrigues)."""
+    a = chain.axis_direction
     c, s = np.cos(angle), np.sin(angle)
     K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
     Rot = np.eye(3) + s * K + (1.0 - c) * (K @ K)
-    target_R[:, :] = Rot @ end_R
-    target_r[:] = axis_point + Rot @ (end_r - axis_point)
+    target_R[:, :] = Rot @ chain.end_R
+    target_r[:] = chain.axis_point + Rot @ (chain.end_r - chain.axis_point)
 
 
 @njit(cache=True, nogil=True)
-def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, end_R, end_r,
-         start_R, start_r, stiffness, lower, upper, piece_length, length_scale,
-         max_joint_step, max_halvings, max_iterations, out_lam, out_q, out_cert,
-         out_iterations, out_valid, out_end, end_lam, end_q):
-    """Follow one equilibrium branch by continuation from ``angles[begin]`` to ``angles[stop]``.
+def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
+    """Follow one equilibrium branch of ``chain`` by continuation from ``angles[begin]`` to
+    ``angles[stop]`` (``angles`` [rad]), from the equilibrium ``lam_start``, ``q_start``.
 
     Each grid step is tried whole, with a secant predictor, and halved when Newton fails
-    or a joint coordinate moves by more than ``max_joint_step``. The walk ends where the
-    step cannot be made (a fold, or a branch that stops existing) or where the branch
-    turns unstable. Newton gets ``max_iterations`` per try. Solutions are recorded at grid
-    points ``begin + direction ... stop`` (``out_valid`` marks them; ``out_cert`` rows
-    hold CERT_ENERGY, the pose errors and CERT_STABLE). ``out_end`` gets the angle [rad]
-    where the walk ended and how (WALK_*). Returns the last grid index reached.
+    or a joint coordinate moves by more than ``settings.max_joint_step``. The walk ends
+    where the step cannot be made in ``settings.max_halvings`` halvings (a fold, or a
+    branch that stops existing) or where the branch turns unstable. Newton gets
+    ``settings.max_iterations`` per try. Solutions are recorded in ``out``
+    (:class:`WalkOutput`) at grid points ``begin + direction ... stop`` (``out.valid`` marks
+    them; ``out.cert`` rows hold CERT_ENERGY, the pose errors and CERT_STABLE). ``out.end``
+    gets the angle [rad] where the walk ended and how (WALK_*), ``out.end_lam`` and
+    ``out.end_q`` the equilibrium there. Returns the last grid index reached.
     """
+    stiffness = chain.stiffness
+    out_end = out.end
+    end_lam = out.end_lam
+    end_q = out.end_q
     direction = 1 if stop >= begin else -1
     n_joints = q_start.shape[0]
     lam = lam_start.copy()
@@ -941,9 +974,8 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
     residual = np.empty(6)
     jacobian = np.empty((6, 6))
     full = np.empty(CERT_SIZE)
-    target_pose(angles[begin], axis_point, axis_direction, end_R, end_r, target_R, target_r)
-    march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper, piece_length,
-          trial_q, residual, jacobian, True)
+    target_pose(chain, angles[begin], target_R, target_r)
+    march(chain, lam, target_R, target_r, trial_q, residual, jacobian, True)
     sign = _det_sign(jacobian)
     for i in range(begin + direction, stop + direction, direction):
         goal = angles[i]
@@ -954,22 +986,21 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
             trial_angle = cur_angle + sub
             if (sub > 0 and trial_angle > goal) or (sub < 0 and trial_angle < goal):
                 trial_angle = goal
-            target_pose(trial_angle, axis_point, axis_direction, end_R, end_r, target_R, target_r)
+            target_pose(chain, trial_angle, target_R, target_r)
             if have_prev and cur_angle != prev_angle:
                 ratio = (trial_angle - cur_angle) / (cur_angle - prev_angle)
                 for k in range(6):
                     pred[k] = lam[k] + (lam[k] - prev_lam[k]) * ratio
             else:
                 pred[:] = lam
-            status, its = newton_one(pred, start_R, start_r, target_R, target_r, stiffness,
-                                     lower, upper, piece_length, length_scale,
-                                     max_iterations, trial_lam, trial_q)
+            status, its = newton_one(chain, pred, target_R, target_r,
+                                     settings.max_iterations, trial_lam, trial_q)
             iterations += its
             ok = status == CONVERGED
             if ok:
                 for j in range(n_joints):
                     for k in range(4):
-                        if abs(trial_q[j, k] - q[j, k]) > max_joint_step:
+                        if abs(trial_q[j, k] - q[j, k]) > settings.max_joint_step:
                             ok = False
             if ok:
                 prev_lam[:] = lam
@@ -983,18 +1014,16 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
             else:
                 sub *= 0.5
                 halvings += 1
-                if halvings > max_halvings:
+                if halvings > settings.max_halvings:
                     out_end[0] = cur_angle
                     out_end[1] = WALK_FOLD
                     end_lam[:] = lam
                     end_q[:, :] = q
                     return last
-        march(lam, start_R, start_r, target_R, target_r, stiffness, lower, upper, piece_length,
-              trial_q, residual, jacobian, True)
+        march(chain, lam, target_R, target_r, trial_q, residual, jacobian, True)
         new_sign = _det_sign(jacobian)
         if new_sign == 0 or new_sign != sign:
-            certify_one(q, lam, start_R, start_r, target_R, target_r, stiffness, lower, upper,
-                        piece_length, full)
+            certify_one(chain, q, lam, target_R, target_r, full)
             if full[CERT_STABLE] < 0.5 or full[CERT_DUAL_FEASIBLE] < 0.5:
                 out_end[1] = WALK_UNSTABLE
                 return last
@@ -1003,14 +1032,14 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
         for j in range(n_joints):
             for k in range(4):
                 energy += 0.5 * stiffness[k] * q[j, k] ** 2
-        out_cert[i, CERT_ENERGY] = energy
-        out_cert[i, CERT_POSITION_ERROR], out_cert[i, CERT_ROTATION_ERROR] = \
+        out.cert[i, CERT_ENERGY] = energy
+        out.cert[i, CERT_POSITION_ERROR], out.cert[i, CERT_ROTATION_ERROR] = \
             _pose_errors(residual)
-        out_cert[i, CERT_STABLE] = 1.0
-        out_lam[i] = lam
-        out_q[i] = q
-        out_iterations[i] = iterations
-        out_valid[i] = True
+        out.cert[i, CERT_STABLE] = 1.0
+        out.lam[i] = lam
+        out.q[i] = q
+        out.iterations[i] = iterations
+        out.valid[i] = True
         last = i
         out_end[0] = cur_angle
         end_lam[:] = lam
@@ -1019,6 +1048,7 @@ def walk(lam_start, q_start, angles, begin, stop, axis_point, axis_direction, en
 
 
 @njit(cache=True, nogil=True)
-def targets_batch(angles, axis_point, axis_direction, end_R, end_r, target_R, target_r):
+def targets_batch(chain, angles, target_R, target_r):
+    """:func:`target_pose` at every angle of ``angles`` [rad]."""
     for i in range(angles.shape[0]):
-        target_pose(angles[i], axis_point, axis_direction, end_R, end_r, target_R[i], target_r[i])
+        target_pose(chain, angles[i], target_R[i], target_r[i])

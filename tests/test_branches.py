@@ -317,11 +317,9 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
         target_R, target_r = example_problem.targets([np.radians(-angle)])
         for m in example_sweep.minima[i]:
             row = np.empty(shooting.CERT_SIZE)
-            shooting.certify_one(m.joints * EXAMPLE_MIRROR, m.wrench * EXAMPLE_WRENCH_MIRROR,
-                                 example_problem.start_R, example_problem.start_r,
-                                 target_R[0], target_r[0], example_problem.stiffness,
-                                 example_problem.lower, example_problem.upper,
-                                 example_problem.piece_length, row)
+            shooting.certify_one(example_problem.chain, m.joints * EXAMPLE_MIRROR,
+                                 m.wrench * EXAMPLE_WRENCH_MIRROR, target_R[0], target_r[0],
+                                 row)
             cert = shooting.Certificate.from_row(row)
             assert cert.holds_pose(1e-9)                          # the end pose holds
             assert cert.is_minimum                                # stable: a minimum

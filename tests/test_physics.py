@@ -17,6 +17,7 @@ Configs are built as YAML text from the example (conftest.py) and parsed by pars
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -271,14 +272,13 @@ def test_compiled_kinematics_agree_with_numpy():
 
 
 def run_march(problem, lam, target_R, target_r, lower=None, upper=None):
+    if lower is not None:
+        problem = dataclasses.replace(problem, lower=lower, upper=upper)
     q = np.empty((problem.n_joints, 4))
     residual = np.empty(6)
     jacobian = np.empty((6, 6))
-    shooting.march(np.asarray(lam, dtype=float), problem.start_R, problem.start_r, target_R,
-                   target_r, problem.stiffness,
-                   problem.lower if lower is None else lower,
-                   problem.upper if upper is None else upper,
-                   problem.piece_length, q, residual, jacobian, True)
+    shooting.march(problem.chain, np.asarray(lam, dtype=float), target_R, target_r, q,
+                   residual, jacobian, True)
     return q, residual, jacobian
 
 
@@ -406,9 +406,8 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    shooting.newton_batch(seeds, index, problem.start_R, problem.start_r, target_R, target_r,
-                          problem.stiffness, problem.lower, problem.upper, problem.piece_length,
-                          problem.length, 40, lam, q, status, iterations)
+    shooting.newton_batch(problem.chain, seeds, index, target_R, target_r, 40, lam, q, status,
+                          iterations)
     converged = np.flatnonzero(status == shooting.CONVERGED)
     # distinct equilibria only (same joints to 1e-6)
     distinct = []
@@ -419,9 +418,7 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     stable_energies = []
     row = np.empty(shooting.CERT_SIZE)
     for b in distinct:
-        shooting.certify_one(q[b], lam[b], problem.start_R, problem.start_r, target_R[0],
-                             target_r[0], problem.stiffness, problem.lower, problem.upper,
-                             problem.piece_length, row)
+        shooting.certify_one(problem.chain, q[b], lam[b], target_R[0], target_r[0], row)
         cert = shooting.Certificate.from_row(row)
         assert cert.holds_pose(1e-9)  # an equilibrium that meets the end pose
         # independent reduced Hessian: scipy null space of the numpy pose Jacobian and a

@@ -121,10 +121,8 @@ def equilibria(problem, angle_deg, count, scale=1.0):
     found = []
     for start in wrench_seeds(problem, count) * scale:
         lam, q = np.empty(6), np.empty((problem.n_joints, 4))
-        status, _ = shooting.newton_one(start, problem.start_R, problem.start_r, target_R[0],
-                                        target_r[0], problem.stiffness, problem.lower,
-                                        problem.upper, problem.piece_length, problem.length,
-                                        40, lam, q)
+        status, _ = shooting.newton_one(problem.chain, start, target_R[0], target_r[0], 40,
+                                        lam, q)
         if status == shooting.CONVERGED and not any(
                 np.abs(q - other[2]).max() < 1e-6 for other in found):
             found.append((target_R[0], target_r[0], q, lam))
@@ -138,9 +136,8 @@ def marched_equilibria(problem, count, scale=1.0):
     found = []
     for lam in wrench_seeds(problem, count)[1:] * scale:
         q = np.empty((problem.n_joints, 4))
-        shooting.march(lam, problem.start_R, problem.start_r, problem.end_R, problem.end_r,
-                       problem.stiffness, problem.lower, problem.upper, problem.piece_length,
-                       q, np.empty(6), np.empty((6, 6)), False)
+        shooting.march(problem.chain, lam, problem.end_R, problem.end_r, q, np.empty(6),
+                       np.empty((6, 6)), False)
         frames = np.empty((problem.n_pieces, 3, 3))
         centres = np.empty((problem.n_pieces, 3))
         shooting.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
@@ -166,9 +163,7 @@ def compare(problem, states, with_numpy=6):
             axes, pivots, is_rotation, end_r, lam, k, jac, held))
         gap = np.abs(dense).min() / np.abs(dense).max()
         row = np.empty(shooting.CERT_SIZE)
-        shooting.certify_one(q, lam, problem.start_R, problem.start_r, target_R, target_r,
-                             problem.stiffness, problem.lower, problem.upper,
-                             problem.piece_length, row)
+        shooting.certify_one(problem.chain, q, lam, target_R, target_r, row)
         cert = shooting.Certificate.from_row(row)
         assert cert.position_error_m < 1e-9 and cert.rotation_error_rad < 1e-9 \
             and cert.stationarity < 1e-8  # an equilibrium

@@ -151,9 +151,8 @@ def test_every_fold_releases_energy_at_one_angle(mount):
         target_R, target_r = problem.targets([landing])
         row = np.empty(shooting.CERT_SIZE)
         # the end-pose errors depend on the joints only (the wrench enters stationarity)
-        shooting.certify_one(fold.joints_after, np.zeros(6), problem.start_R, problem.start_r,
-                             target_R[0], target_r[0], problem.stiffness, problem.lower,
-                             problem.upper, problem.piece_length, row)
+        shooting.certify_one(problem.chain, fold.joints_after, np.zeros(6), target_R[0],
+                             target_r[0], row)
         cert = shooting.Certificate.from_row(row)
         assert cert.holds_pose(1e-9), (fold, cert)
         energy = 0.5 * float(np.sum(problem.stiffness * fold.joints_after**2))
