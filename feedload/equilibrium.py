@@ -374,11 +374,11 @@ def _certificate(problem, angle, lam, q):
     return shooting.Certificate.from_row(row)
 
 
-def _anchor_search(problem, angle, seeds, max_iterations) -> list[tuple[Minimum, int]]:
+def _anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
     """Distinct stable minima at one angle from all ``seeds``.
 
-    Returns a list of (Minimum, starts): lowest energy first, and how many of the starts
-    converged to it.
+    Returns a SearchHit per minimum, lowest energy first, with how many of the starts
+    converged to it (``direct_starts``; ``coarse_starts`` 0).
     """
     target_R, target_r = problem.targets([angle])
     count = seeds.shape[0]
@@ -402,10 +402,11 @@ def _anchor_search(problem, angle, seeds, max_iterations) -> list[tuple[Minimum,
     unique = np.array(unique, dtype=np.int64)
     certificates = _certificates(problem, q[unique], lam[unique], index[unique], target_R,
                                  target_r)
-    found = [(Minimum(cert.energy_J, lam[b].copy(), q[b].copy(), cert, int(iterations[b])),
-              hits[k]) for k, (b, cert) in enumerate(zip(unique, certificates))
-             if cert.is_minimum]
-    found.sort(key=lambda pair: pair[0].energy_J)
+    found = [SearchHit(minimum=Minimum(cert.energy_J, lam[b].copy(), q[b].copy(), cert,
+                                       int(iterations[b])),
+                       direct_starts=hits[k], coarse_starts=0)
+             for k, (b, cert) in enumerate(zip(unique, certificates)) if cert.is_minimum]
+    found.sort(key=lambda hit: hit.minimum.energy_J)
     return found
 
 
@@ -425,8 +426,8 @@ def _anchor_minima(problem, angle, seeds, options) -> list[SearchHit]:
     resolution carried to it.
     """
     found = _anchor_search(problem, angle, seeds, options.anchor_iterations)
-    minima = [minimum for minimum, _ in found]
-    direct = [hits for _, hits in found]
+    minima = [hit.minimum for hit in found]
+    direct = [hit.direct_starts for hit in found]
     coarse = [0] * len(found)
 
     def known(q, hits):
@@ -438,21 +439,22 @@ def _anchor_minima(problem, angle, seeds, options) -> list[SearchHit]:
 
     for n_joints in resolution.twin_joint_counts(problem, options):
         twin = resolution.coarse_twin(problem, n_joints)
-        for twin_minimum, hits in _anchor_search(
-                twin, angle, mirrored_seeds(twin, options.coarse_seeds),
-                options.anchor_iterations):
-            carried = resolution.carry(problem, n_joints, angle, twin_minimum.wrench, options)
+        for twin_hit in _anchor_search(twin, angle, mirrored_seeds(twin, options.coarse_seeds),
+                                       options.anchor_iterations):
+            carried = resolution.carry(problem, n_joints, angle, twin_hit.minimum.wrench,
+                                       options)
             if carried is None:
                 continue
-            lam, q, iterations = carried
-            if known(q, hits):
+            if known(carried.joints, twin_hit.direct_starts):
                 continue  # certified once: many twin minima carry onto the same one
-            minimum = _certified_minimum(problem, angle, lam, q, iterations)
+            minimum = _certified_minimum(problem, angle, carried.wrench, carried.joints,
+                                         carried.iterations)
             if minimum is not None:
                 minima.append(minimum)
                 direct.append(0)
-                coarse.append(hits)
-    hits = [SearchHit(*entry) for entry in zip(minima, direct, coarse)]
+                coarse.append(twin_hit.direct_starts)
+    hits = [SearchHit(minimum=minimum, direct_starts=d, coarse_starts=c)
+            for minimum, d, c in zip(minima, direct, coarse)]
     hits.sort(key=lambda hit: hit.minimum.energy_J)
     return hits
 

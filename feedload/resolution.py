@@ -19,6 +19,7 @@ solver options (:class:`feedload.options.SolverOptions`).
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
@@ -70,19 +71,29 @@ def rungs(n_from: int, n_to: int, step: float = DEFAULT_OPTIONS.resolution_step)
     return counts
 
 
-def _newton(problem, angle_rad, lam0, max_iterations):
+class Carried(NamedTuple):
+    """An equilibrium reached by Newton on a rung (or carried to the real resolution)."""
+
+    converged: bool     #: Newton converged (else wrench and joints are its last iterate)
+    wrench: np.ndarray  #: (6,) force [N] then moment [N m]
+    joints: np.ndarray  #: (n-1, 4) joint coordinates [rad] and [m]
+    iterations: int     #: Newton iterations spent [-]
+
+
+def _newton(problem, angle_rad, lam0, max_iterations) -> Carried:
     target_R, target_r = problem.targets([angle_rad])
     lam = np.empty(6)
     q = np.empty((problem.n_joints, 4))
     status, its = shooting.newton_one(problem.chain, np.ascontiguousarray(lam0, dtype=float),
                                       target_R[0], target_r[0], max_iterations, lam, q)
-    return status == shooting.CONVERGED, lam, q, its
+    return Carried(status == shooting.CONVERGED, lam, q, its)
 
 
-def carry(problem, twin_joints: int, angle_rad: float, lam, options=DEFAULT_OPTIONS):
+def carry(problem, twin_joints: int, angle_rad: float, lam,
+          options=DEFAULT_OPTIONS) -> Carried | None:
     """Carry a twin's equilibrium (its wrench ``lam``) to ``problem``'s resolution.
 
-    Returns (wrench (6,), joints (n-1, 4), Newton iterations) at the real resolution,
+    Returns the Carried equilibrium at the real resolution (``iterations``: all rungs'),
     or None when a rung cannot be reached (the branch does not persist under refinement).
     The result is not certified here.
     """
@@ -94,23 +105,25 @@ def carry(problem, twin_joints: int, angle_rad: float, lam, options=DEFAULT_OPTI
     for target in rungs(twin_joints, problem.n_joints, options.resolution_step):
         splits = 0
         while current < target:
-            ok, new_lam, q, its = _newton(coarse_twin(problem, target), angle_rad, lam,
-                                          iterations)
-            total += its
-            if ok:
-                lam, current = new_lam, target
+            rung = _newton(coarse_twin(problem, target), angle_rad, lam, iterations)
+            q = rung.joints
+            total += rung.iterations
+            if rung.converged:
+                lam, current = rung.wrench, target
                 break
             splits += 1
             mid = round(float(np.sqrt(current * target)))
             if splits > options.max_rung_splits or mid in (current, target):
                 return None
-            ok, new_lam, q, its = _newton(coarse_twin(problem, mid), angle_rad, lam,
-                                          iterations)
-            total += its
-            if not ok:
+            rung = _newton(coarse_twin(problem, mid), angle_rad, lam, iterations)
+            q = rung.joints
+            total += rung.iterations
+            if not rung.converged:
                 return None
-            lam, current = new_lam, mid
-    return (lam, q, total) if q is not None and current == problem.n_joints else None
+            lam, current = rung.wrench, mid
+    if q is None or current != problem.n_joints:
+        return None
+    return Carried(True, lam, q, total)
 
 
 #: what the search has been tested on (tests/test_search.py, tests/test_branches.py):
