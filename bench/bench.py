@@ -13,7 +13,7 @@ What is measured
 - feedload: ``solve_guide`` on each guide's angles as one call (per attitude = wall /
   number of angles), and ``solve_guide`` on one angle at a time (the single-point cost),
   with the solver's default 48 starts and with the 192 that ``feedload point`` uses.
-  Single-threaded (n_jobs=1), like the baselines. Numba kernels are loaded before timing.
+  Single-threaded (workers=1), like the baselines. Numba kernels are loaded before timing.
 - Ratios are per-attitude baseline time / per-attitude feedload time on the same points.
 - Every method starts from the straight guide (all joints 0) at every point.
 - Sweeps run the CLI in a subprocess under /usr/bin/time -v (wall, peak RSS); the 1 deg
@@ -207,7 +207,7 @@ def run_sweep(extra):
 
 
 def time_feedload(probs, repeats):
-    """Batch (one call per guide) and single-point timings of solve_guide, n_jobs=1."""
+    """Batch (one call per guide) and single-point timings of solve_guide, workers=1."""
     batch = {}
     for guide, angles in ANGLES.items():
         seconds, cpu, sols = median_time(lambda g=guide, a=angles: solve_guide(probs[g], a),
@@ -372,7 +372,7 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
     fs_cpu = single_per_att(single, POINTS_ALL, key="cpu")
     rows.append(("feedload batch: attitudes/s", fmt_rate(fb_all), "", "",
                  f"solve_guide, 1 call per guide ({len(ANGLES['lower'])} lower + "
-                 + f"{len(ANGLES['upper'])} upper angles), n_jobs=1, median of {repeats}; "
+                 + f"{len(ANGLES['upper'])} upper angles), workers=1, median of {repeats}; "
                  + f"lower {lower_att}/att, upper {upper_att}/att; CPU {fmt_time(fb_cpu)}/att"))
     rows.append(("feedload single point (48 starts): att/s", fmt_rate(fs_all), "", "",
                  f"solve_guide(problem, [angle]) per angle; {agree48}; "
@@ -615,7 +615,7 @@ def main():
   total {total:.0f} s; feedload numba warm-up in-process {cold:.2f} s (not in any timing)
 
 Method: every solver starts from the straight guide (all joints 0) and runs single-threaded;
-feedload with `solve_guide` (n_jobs=1). "batch" = one call per guide on all its angles,
+feedload with `solve_guide` (workers=1). "batch" = one call per guide on all its angles,
 per attitude = wall / number of angles; "single point" = one call per angle. Ratios are
 per-attitude times on the same points. Sweeps: CLI subprocess, default threads (every core).
 Scaling: helical test guide (bench.py `helical_guide`: length 2 m, quarter turn of radius

@@ -52,31 +52,31 @@ def _plan(variants, coarse, first=3.0):
     return plan
 
 
-def _study_wall(plan, backend, n_jobs, scheduler=None) -> float:
+def _study_wall(plan, backend, workers, scheduler=None) -> float:
     from feedload import study
     with tempfile.TemporaryDirectory() as directory:
         start = time.perf_counter()
-        study.run_study(plan, Path(directory) / "study", backend=backend, n_jobs=n_jobs,
+        study.run_study(plan, Path(directory) / "study", backend=backend, workers=workers,
                         scheduler=scheduler, unit="variant", summary_only=True)
         return time.perf_counter() - start
 
 
-def _cold_and_warm(backend, n_jobs, variants, coarse) -> tuple[float, float]:
+def _cold_and_warm(backend, workers, variants, coarse) -> tuple[float, float]:
     """Wall time of a first study (workers started by it) and of a second one on the same,
     already started workers (loky reuses its process pool; dask a LocalCluster kept for both)."""
-    plan, warm_up = _plan(variants, coarse), _plan(n_jobs, coarse, first=2.0)
+    plan, warm_up = _plan(variants, coarse), _plan(workers, coarse, first=2.0)
     if backend == "loky":
-        cold = _study_wall(plan, backend, n_jobs)
-        _study_wall(warm_up, backend, n_jobs)
-        return cold, _study_wall(plan, backend, n_jobs)
-    cold = _study_wall(plan, backend, n_jobs)  # run_study starts and stops a LocalCluster
+        cold = _study_wall(plan, backend, workers)
+        _study_wall(warm_up, backend, workers)
+        return cold, _study_wall(plan, backend, workers)
+    cold = _study_wall(plan, backend, workers)  # run_study starts and stops a LocalCluster
     import logging
 
     from dask.distributed import LocalCluster
-    with LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=None, silence_logs=logging.ERROR) as cluster:
-        _study_wall(warm_up, backend, n_jobs, cluster.scheduler_address)
-        warm = _study_wall(plan, backend, n_jobs, cluster.scheduler_address)
+        _study_wall(warm_up, backend, workers, cluster.scheduler_address)
+        warm = _study_wall(plan, backend, workers, cluster.scheduler_address)
     return cold, warm
 
 
@@ -94,10 +94,10 @@ def study_throughput(variants: int = 6, coarse: bool = False) -> list[dict]:
     else:
         log("dask.distributed not installed: no LocalCluster row (pip install 'feedload[dask]')")
     rows = []
-    for label, backend, n_jobs in setups:
+    for label, backend, workers in setups:
         log(f"{label}: {variants} sweeps, cold then warm ...")
-        cold, warm = _cold_and_warm(backend, n_jobs, variants, coarse)
-        rows.append({"setup": label, "workers": n_jobs, "variants": variants,
+        cold, warm = _cold_and_warm(backend, workers, variants, coarse)
+        rows.append({"setup": label, "workers": workers, "variants": variants,
                      "cold_s": cold, "warm_s": warm,
                      "sweeps_per_min": variants / warm * 60.0,
                      "sweeps_per_min_cold": variants / cold * 60.0})

@@ -10,13 +10,13 @@ Rows
 ----
 1. Dense sweep, per certified attitude: both example guides solved on the 1 deg and the
    0.1 deg grid (train -180..180, elevation -10..85; folds included, as a sweep does),
-   n_jobs=1, no cache. Marginal cost = extra time / extra attitudes (the issue's measure),
+   workers=1, no cache. Marginal cost = extra time / extra attitudes (the issue's measure),
    mean cost = time / attitudes at 0.1 deg. SLSQP with analytic derivatives
    (bench/baselines.py) on the 10 points of bench.py, which lie on that grid, zero start.
 2. ``feedload point --train 45 --elev 30`` cold and warm, and ``feedload --version``.
 3. The 1 deg example sweep (``feedload sweep configs/naval30.yaml``), cold and warm.
 4. Scaling: bench.py's helical guide at n = 25, 400, 1000 pieces, 41 angles (-20..20 deg,
-   1 deg), searched over that range, 48 starts, no folds, n_jobs=1: time per attitude and
+   1 deg), searched over that range, 48 starts, no folds, workers=1: time per attitude and
    how many attitudes were certified.
 5. A 9-variant study of chain.speed (3.0 ... 4.0 m/s) against one sweep, both cold.
 6. The stability test alone, O(n) against the dense reduced Hessian it replaced.
@@ -71,7 +71,7 @@ def median_cli(args, cache_dir, repeats=3):
 
 
 def guide_sweeps(step):
-    """Both example guides on a ``step`` [deg] grid, n_jobs=1, folds, no cache:
+    """Both example guides on a ``step`` [deg] grid, workers=1, folds, no cache:
     (wall [s], attitudes certified, attitudes)."""
     from feedload.config import GridAxis, load_config
     from feedload.equilibrium import solve_branches
@@ -83,7 +83,7 @@ def guide_sweeps(step):
     total, certified, count = 0.0, 0, 0
     for name, angles in grids.items():
         start = time.perf_counter()
-        branches = solve_branches(probs[name], angles, n_jobs=1,
+        branches = solve_branches(probs[name], angles, workers=1,
                                   search_range_deg=search_range(config, name))
         total += time.perf_counter() - start
         certified += sum(s.success for s in branches.solutions)
@@ -109,7 +109,7 @@ def scaling():
     for n in SCALING:
         problem = helical_guide(n)
         start = time.perf_counter()
-        branches = solve_branches(problem, SCALING_ANGLES, seeds=48, folds=False, n_jobs=1,
+        branches = solve_branches(problem, SCALING_ANGLES, seeds=48, folds=False, workers=1,
                                   search_range_deg=(-20.0, 20.0))
         seconds = time.perf_counter() - start
         ok = sum(s.success for s in branches.solutions)
@@ -215,7 +215,7 @@ def measure(startup_only=False) -> list[tuple]:
                      "both with an empty cache")))
     if startup_only:
         return rows
-    log("dense sweeps (1 and 0.1 deg, n_jobs=1)")
+    log("dense sweeps (1 and 0.1 deg, workers=1)")
     coarse, _, coarse_count = guide_sweeps(1.0)
     dense, certified, count = guide_sweeps(0.1)
     per_att = dense / count
@@ -227,7 +227,7 @@ def measure(startup_only=False) -> list[tuple]:
     rows.insert(0, ("dense sweep, marginal cost per certified attitude vs SLSQP analytic",
                     f"{slsqp / marginal:.0f}x ({slsqp * 1e3:.0f} ms / {marginal * 1e3:.2f} ms)",
                     ">= 1000x", status(slsqp / marginal >= 1000),
-                    (f"(t(0.1 deg) - t(1 deg)) / extra attitudes, both guides, n_jobs=1, folds, "
+                    (f"(t(0.1 deg) - t(1 deg)) / extra attitudes, both guides, workers=1, folds, "
                     f"no cache; SLSQP on {points} points of the grid, same run")))
     rows.insert(1, ("dense sweep, mean cost per certified attitude vs SLSQP analytic",
                     f"{slsqp / per_att:.0f}x ({slsqp * 1e3:.0f} ms / {per_att * 1e3:.2f} ms)",
@@ -249,7 +249,7 @@ def measure(startup_only=False) -> list[tuple]:
         rows.append((f"helix n={n}: time per attitude", f"{per * 1e3:.1f} ms",
                      "t(400) <= 20 t(25)" if n == 400 else "",
                      status(per <= 20 * base and ok == SCALING_ANGLES.size) if n == 400
-                     else "", note + "; 48 starts, 41 angles, n_jobs=1"))
+                     else "", note + "; 48 starts, 41 angles, workers=1"))
     return rows
 
 

@@ -41,7 +41,7 @@ FORMAT = "feedload-branches-2"
 SOLVER_SOURCES = ("equilibrium.py", "shooting.py", "stability.py", "descent.py",
                   "pieces.py", "resolution.py", "bounded.py", "options.py")
 #: options of solve_branches that do not change its result
-NOT_IN_KEY = ("n_jobs", "progress")
+NOT_IN_KEY = ("workers", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",
                    "start_r", "end_R", "end_r", "axis_point", "axis_direction")
 _SCALARS = ("angle_deg", "energy_J", "position_error_m", "rotation_error_rad",

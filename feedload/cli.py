@@ -374,13 +374,13 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
         if target is not None:
             check_writable(target, option)  # now, not after the solve
     with Progress("point", parts=2, quiet=quiet, log_json=log_json) as progress:
-        solved = solve_direction(config, train, elev, n_jobs=_jobs(jobs),
+        solved = solve_direction(config, train, elev, workers=_jobs(jobs),
                                  progress=progress.sweep())
         result = point_json(solve_point(config, train, elev, model=model, solved=solved))
         from .envelope import direction_reach, point_envelope
         from .mount import models_for
         result["envelope"] = point_envelope(
-            config, result, solved, direction_reach(config, train, elev, n_jobs=_jobs(jobs)),
+            config, result, solved, direction_reach(config, train, elev, workers=_jobs(jobs)),
             models_for(config, model))
     if as_json:  # the answer first: a file that then fails to write does not lose it
         click.echo(json.dumps(result, indent=2))
@@ -536,7 +536,7 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     from .sweepdir import SWEEP_FILES
     train = _range(train_range, "--train")
     elevation = _range(elev_range, "--elev")
-    n_jobs = _jobs(jobs)
+    workers = _jobs(jobs)
     config = _load(config_path)
     _check_model(config, model, config_path)
     _check_grid(config, train, elevation, model)
@@ -550,13 +550,13 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
                               resume=resume, overwrite=overwrite,
                               resumable=checkpoint.exists())
         result = _sweep_into(out, checkpoint, config, progress, resume, train=train,
-                             elevation=elevation, model=model, n_jobs=n_jobs)
+                             elevation=elevation, model=model, workers=workers)
     click.echo(_sweep_summary(result.summary, out))
     for name in _written(result.summary):
         progress.wrote(out / name)
     progress.result(result.summary)
     if with_plots:
-        _draw(out, (), n_jobs, report=True, quiet=quiet, log_json=log_json)
+        _draw(out, (), workers, report=True, quiet=quiet, log_json=log_json)
     if result.summary["failed_cells"]:
         sys.exit(1)
 
@@ -690,7 +690,7 @@ def _directions(ctx, param, values):
     return out
 
 
-def _draw(directory, at, n_jobs, report, quiet=False, log_json=False, limit=None):
+def _draw(directory, at, workers, report, quiet=False, log_json=False, limit=None):
     """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
 
     Exits 1 when a guide failed at a direction asked for with ``--at`` (each reason printed).
@@ -706,10 +706,10 @@ def _draw(directory, at, n_jobs, report, quiet=False, log_json=False, limit=None
             _warn_outside_grid(data.config, "--at:", [a[0] for a in at], [a[1] for a in at])
         with progress:
             if report:
-                written = write_report(directory, at=at, n_jobs=n_jobs, limit=limit,
+                written = write_report(directory, at=at, workers=workers, limit=limit,
                                        progress=progress.step, notes=notes)
             else:
-                written = make_plots(directory, at=at, n_jobs=n_jobs, data=data,
+                written = make_plots(directory, at=at, workers=workers, data=data,
                                      progress=progress.step, limit=limit, notes=notes)
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
@@ -860,7 +860,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     from .io import check_writable
     check_writable(output, "--output")  # now, not after the solve
     with Progress("path", parts=2, quiet=quiet, log_json=log_json) as progress:
-        table = run_path(config, points, model=model, n_jobs=_jobs(jobs),
+        table = run_path(config, points, model=model, workers=_jobs(jobs),
                          progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text), table="path")
@@ -991,7 +991,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
         with progress:
             outcome = studies.run_study(
                 plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
-                scheduler=scheduler, n_jobs=jobs if scheduler else _jobs(jobs), unit=unit,
+                scheduler=scheduler, workers=jobs if scheduler else _jobs(jobs), unit=unit,
                 summary_only=summary_only, resume=resume, overwrite=overwrite,
                 echo=None if quiet or log_json else progress.echo,
                 progress=lambda done, total: progress.step("variants", done, total))

@@ -538,7 +538,7 @@ def witness_slew(config, guides, worst, axes):
 # ----------------------------------------------------------------------------- one direction
 
 
-def direction_reach(config, train_deg, elevation_deg, n_jobs=1) -> dict:
+def direction_reach(config, train_deg, elevation_deg, workers=1) -> dict:
     """Reachable branches at one firing direction (for ``feedload point``).
 
     Each guide's branches and folds are solved over its grid range (the config's), with
@@ -559,7 +559,7 @@ def direction_reach(config, train_deg, elevation_deg, n_jobs=1) -> dict:
         assembly = getattr(config.assembly, axis_name)
         lo, hi = search_range(config, name)
         angles = np.unique(np.round([lo, hi, assembly, angle], 10))
-        found = cached_branches(probs[name], angles, n_jobs=n_jobs, folds=True,
+        found = cached_branches(probs[name], angles, workers=workers, folds=True,
                                 search_range_deg=(lo, hi), solver=solve_branches)
         reach = reachable_branches(found, angles, assembly)
         index = int(np.flatnonzero(angles == np.round(angle, 10))[0])

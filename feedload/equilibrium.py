@@ -16,7 +16,7 @@ The search for the lowest minimum at a set of angles has two parts:
    the distinct minima of all branches that reach it; the lowest is the answer.
 
 Each work item (one anchor's starts, one walk) is independent of how the items are
-shared out, so the result does not depend on ``n_jobs``. The knobs (``seeds``,
+shared out, so the result does not depend on ``workers``. The knobs (``seeds``,
 ``anchor_spacing_deg``, ...) are the fields of :class:`feedload.options.SolverOptions`.
 
 What the stages pass on is named: a :class:`Minimum` (found by :func:`_anchor_search`
@@ -313,7 +313,7 @@ class _Search(NamedTuple):
     nodes: _Nodes                #: minima per grid point, linked into branches
     ends: list                   #: WalkEnd of every walk that ended before its goal
     step: float                  #: largest joint step of a continuation step [rad]
-    n_jobs: int
+    workers: object     # int or map-like callable (see solve_branches)
     progress: object             #: callable(stage, done, total) or None
 
     def reporter(self, stage):
@@ -508,8 +508,14 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
                       int(out.end[1]), out.end_lam, out.end_q)
 
 
-def _run(tasks, n_jobs, report=None):
-    """Run independent tasks in joblib threads (the kernels release the GIL), in order.
+def _call(task):
+    return task()
+
+
+def _run(tasks, workers, report=None):
+    """Run independent tasks, in order: in joblib threads when ``workers`` is an int (the
+    kernels release the GIL), or through ``workers(function, tasks)`` when it is a map-like
+    callable, as scipy.optimize's ``workers``.
 
     ``report(done, total)`` is called as each task finishes (for a progress bar).
     """
@@ -527,11 +533,14 @@ def _run(tasks, n_jobs, report=None):
             return run
 
         tasks = [counted(task) for task in tasks]
-    if n_jobs == 1 or len(tasks) <= 1:
+    if callable(workers):
+        shooting.walk  # noqa: B018 - load the (lazy) kernels here, not racing in the workers
+        return list(workers(_call, tasks))
+    if workers == 1 or len(tasks) <= 1:
         return [task() for task in tasks]
     from joblib import Parallel, delayed  # here: a cache hit never needs joblib
     shooting.walk  # noqa: B018 - load the (lazy) kernels here, not racing in the workers
-    return Parallel(n_jobs=n_jobs, prefer="threads")(delayed(task)() for task in tasks)
+    return Parallel(n_jobs=workers, prefer="threads")(delayed(task)() for task in tasks)
 
 
 def anchor_angles(angles_deg, spacing_deg):
@@ -713,7 +722,7 @@ def _set_support(solution, counts, coarse_searched):
 
 
 def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions | None = None,
-                   n_jobs: int = 1, progress=None, folds: bool = True,
+                   workers: int = 1, progress=None, folds: bool = True,
                    search_range_deg=None, **changes) -> GuideBranches:
     """Every minimum a guide has at each angle, its branches and folds, and the lowest.
 
@@ -728,7 +737,11 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
         Guide angles [deg] (train for a guide that moves with train, else elevation).
     options : SolverOptions or mapping or None
         The solver's knobs (None: the defaults, :class:`feedload.options.SolverOptions`).
-    n_jobs : int
+    workers : int or map-like callable
+        Threads (-1: every core), or a callable ``workers(function, iterable)`` that maps
+        like the built-in ``map``, e.g. ``concurrent.futures.ThreadPoolExecutor().map``.
+        The work items are closures over the compiled kernels, so the map must run them in
+        this process (threads, not processes). The result does not depend on it.
         Threads; the result does not depend on it.
     progress : callable(stage, done, total) or None
         Called as each work item of a stage ('multi-start', 'continuation', 'folds',
@@ -767,7 +780,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
     grid_deg = np.unique(np.concatenate([requested, anchors]))
     anchor_index = np.searchsorted(grid_deg, anchors)
     search = _Search(problem, options, np.radians(grid_deg), requested, _Nodes(grid_deg.size),
-                     [], np.radians(options.max_joint_step_deg), n_jobs, progress)
+                     [], np.radians(options.max_joint_step_deg), workers, progress)
 
     searched = _multi_start(search, anchor_index)
     support, tasks = _seed_branches(search, anchor_index, searched)
@@ -791,7 +804,7 @@ def _multi_start(search: _Search, anchor_index) -> list[list[SearchHit]]:
     grid, options = search.grid, search.options
     start_wrenches = wrench_seeds(search.problem, options.seeds)
     return _run([(lambda a=a: _anchor_minima(search.problem, grid[a], start_wrenches, options))
-                 for a in anchor_index], search.n_jobs, search.reporter("multi-start"))
+                 for a in anchor_index], search.workers, search.reporter("multi-start"))
 
 
 def _seed_branches(search: _Search, anchor_index, searched):
@@ -827,7 +840,7 @@ def _continue(search: _Search, tasks, anchor_index=None, anchor_minima=None):
     while tasks:
         results = _run([(lambda t=t: _walk(problem, grid, t.begin, t.stop, t.start.wrench,
                                            t.start.joints, search.step, search.options))
-                        for t in tasks], search.n_jobs, search.reporter("continuation"))
+                        for t in tasks], search.workers, search.reporter("continuation"))
         arrivals = []
         for task, walked in zip(tasks, results):
             previous = nodes.node(task.begin, task.start)
@@ -872,7 +885,7 @@ def _follow_folds(search: _Search):
         missing = [fold for fold in fold_ends if fold.key not in landings]
         for fold, result in zip(missing, _run(
                 [(lambda f=fold: _landing(search, f)) for fold in missing],
-                search.n_jobs, search.reporter("folds"))):
+                search.workers, search.reporter("folds"))):
             landings[fold.key] = result
         for fold in fold_ends:
             _, minimum = landings[fold.key]
@@ -911,7 +924,7 @@ def _certify(search: _Search, lookup, branch_of, support, refused, stop_messages
     for chunk, result in zip(chunks, _run([
             (lambda c=c: [[_full_solution(problem, float(requested[a]), nodes.minima[i][k],
                                           branch_of[(i, k)]) for i, k in keyed[a]] for a in c])
-            for c in chunks], search.n_jobs, search.reporter("certificates"))):
+            for c in chunks], search.workers, search.reporter("certificates"))):
         certified.update(zip(chunk, result))
     solutions, all_minima = [], []
     for position, angle in enumerate(requested):

@@ -54,9 +54,9 @@ def search_range(config, name):
     return (axis.start, axis.stop)
 
 
-def solve_guide_at(config, name, angle_deg, n_jobs=1) -> GuideSolution:
+def solve_guide_at(config, name, angle_deg, workers=1) -> GuideSolution:
     """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg]."""
-    return solve_guide(problems(config)[name], [angle_deg], seeds=POINT_SEEDS, n_jobs=n_jobs,
+    return solve_guide(problems(config)[name], [angle_deg], seeds=POINT_SEEDS, workers=workers,
                        search_range_deg=search_range(config, name))[0]
 
 
@@ -306,7 +306,7 @@ def _failure_messages(ok, messages, shape):
     return out
 
 
-def solve_direction(config, train_deg, elevation_deg, n_jobs=1, progress=None) -> dict:
+def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
     """Both guides' lowest minima at one firing direction: name -> (problem, solution).
 
     Every minimum found is in ``solution.all_minima`` (lowest first). ``progress``:
@@ -327,7 +327,7 @@ def solve_direction(config, train_deg, elevation_deg, n_jobs=1, progress=None) -
             found = lookup(probs[name], grid, search_range_deg=search_range(config, name))
         if found is None:
             found, index = cached_branches(
-                probs[name], [angle], seeds=POINT_SEEDS, n_jobs=n_jobs, folds=False,
+                probs[name], [angle], seeds=POINT_SEEDS, workers=workers, folds=False,
                 progress=report, search_range_deg=search_range(config, name)), [0]
         solution = found.solutions[index[0]]
         solution.all_minima = found.minima[index[0]]
@@ -428,7 +428,7 @@ class PointResult:
     guides: dict
 
 
-def solve_point(config, train_deg, elevation_deg, model=None, n_jobs=1,
+def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
                 solved=None) -> PointResult:
     """Both guides solved for one firing direction, with loads and certificates.
 
@@ -437,7 +437,7 @@ def solve_point(config, train_deg, elevation_deg, model=None, n_jobs=1,
     config : feedload.config.Config
     train_deg, elevation_deg : float  Firing direction [deg]
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
-    n_jobs : int  Threads for the solve
+    workers : int  Threads for the solve
     solved : dict or None  The result of :func:`solve_direction`, when already at hand
 
     Returns
@@ -446,7 +446,7 @@ def solve_point(config, train_deg, elevation_deg, model=None, n_jobs=1,
     """
     chain = config.chain
     models = models_for(config, model)
-    solved = solved or solve_direction(config, train_deg, elevation_deg, n_jobs=n_jobs)
+    solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers)
     probs = {name: solved[name][0] for name in GUIDES}
     solutions = {name: solved[name][1] for name in GUIDES}
     paper = {name: guide_paper_loads(config, probs[name], solutions[name]) for name in GUIDES}
@@ -492,7 +492,7 @@ def solve_point(config, train_deg, elevation_deg, model=None, n_jobs=1,
         **totals)
 
 
-def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
+def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=1,
                        solved=None) -> dict:
     """The ``point --json`` document of :func:`solve_point` (same parameters).
 
@@ -505,4 +505,4 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, n_jobs=1,
     """
     from .io import point_json
     return point_json(solve_point(config, train_deg, elevation_deg, model=model,
-                                  n_jobs=n_jobs, solved=solved))
+                                  workers=workers, solved=solved))

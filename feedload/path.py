@@ -80,7 +80,7 @@ def slew(waypoints_train, waypoints_elevation, steps):
     return pd.DataFrame({"train_deg": points[:, 0], "elevation_deg": points[:, 1]})
 
 
-def follow(problem, angles_deg, n_jobs=1, search_range_deg=None, progress=None) -> GuideTrack:
+def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None) -> GuideTrack:
     """Follow one guide along ``angles_deg`` [deg], starting on the lowest minimum.
 
     Between consecutive points the current shape is continued; where its branch ends the
@@ -88,7 +88,7 @@ def follow(problem, angles_deg, n_jobs=1, search_range_deg=None, progress=None) 
     ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
     """
     angles = np.asarray(angles_deg, dtype=float)
-    first = cached_branches(problem, [angles[0]], seeds=POINT_SEEDS, n_jobs=n_jobs,
+    first = cached_branches(problem, [angles[0]], seeds=POINT_SEEDS, workers=workers,
                             folds=False, search_range_deg=search_range_deg,
                             progress=progress).solutions[0]
     count = angles.size
@@ -146,7 +146,7 @@ def _fail_rest(track, index):
     return track
 
 
-def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None, progress=None):
+def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None, progress=None):
     """Give each tracked shape the branch id of the sweep over the path's angle range.
 
     The branches are those of :func:`feedload.equilibrium.solve_branches` on a 1 deg grid
@@ -156,7 +156,7 @@ def label_branches(problem, angles_deg, track, n_jobs=1, search_range_deg=None, 
     angles = np.asarray(angles_deg, dtype=float)
     lo, hi = np.floor(angles.min()), np.ceil(angles.max())
     grid = np.arange(lo, hi + 0.5, 1.0)
-    branches = cached_branches(problem, grid, n_jobs=n_jobs, folds=False,
+    branches = cached_branches(problem, grid, workers=workers, folds=False,
                                search_range_deg=search_range_deg, progress=progress)
     for i, (angle, joints) in enumerate(zip(angles, track.joints)):
         if joints is None:
@@ -233,7 +233,7 @@ def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def run_path(config, points: pd.DataFrame, model=None, n_jobs=1, progress=None) -> pd.DataFrame:
+def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None) -> pd.DataFrame:
     """Loads along a path of (train_deg, elevation_deg) points, with history.
 
     Parameters
@@ -263,9 +263,9 @@ def run_path(config, points: pd.DataFrame, model=None, n_jobs=1, progress=None) 
                              out["elevation_deg"].to_numpy())
         report = None if progress is None else (
             lambda stage, done, total, n=name: progress(stage, done, total, f"{n} guide"))
-        track = follow(probs[name], angles, n_jobs=n_jobs,
+        track = follow(probs[name], angles, workers=workers,
                        search_range_deg=search_range(config, name), progress=report)
-        tracks[name] = label_branches(probs[name], angles, track, n_jobs=n_jobs,
+        tracks[name] = label_branches(probs[name], angles, track, workers=workers,
                                       search_range_deg=search_range(config, name),
                                       progress=report)
         out[f"{name}_branch"] = pd.array(track.branch_id, dtype="Int64")

@@ -849,11 +849,11 @@ def shapes_from_table(attitudes, config, train_deg, elevation_deg):
     return shapes
 
 
-def shapes_by_solving(config, train_deg, elevation_deg, n_jobs=1, solved=None):
+def shapes_by_solving(config, train_deg, elevation_deg, workers=1, solved=None):
     """Both guides' shapes at one direction, solved afresh (None for a failed guide)."""
     from .mount import solve_direction
     from .sweep import attitude_frame
-    solved = solved or solve_direction(config, train_deg, elevation_deg, n_jobs=n_jobs)
+    solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers)
     shapes = {}
     for name in GUIDES:
         problem, solution = solved[name]
@@ -1103,7 +1103,7 @@ def plot_point(config, train_deg, elevation_deg, solved, result, path) -> Path:
                          loads=result_loads(result))
 
 
-def attitude_of_sweep(data: SweepData, train_deg, elevation_deg, n_jobs=1):
+def attitude_of_sweep(data: SweepData, train_deg, elevation_deg, workers=1):
     """(shapes, loads) of one direction of a sweep (solved afresh if not in its tables)."""
     config = data.config
     if config is None:
@@ -1112,7 +1112,7 @@ def attitude_of_sweep(data: SweepData, train_deg, elevation_deg, n_jobs=1):
     loads = direction_loads(data, train_deg, elevation_deg)
     if any(shape is None for shape in shapes.values()):
         from .mount import evaluate_direction, solve_direction
-        solved = solve_direction(config, train_deg, elevation_deg, n_jobs=n_jobs)
+        solved = solve_direction(config, train_deg, elevation_deg, workers=workers)
         fresh = shapes_by_solving(config, train_deg, elevation_deg, solved=solved)
         shapes = {name: shapes[name] if shapes[name] is not None else fresh[name]
                   for name in GUIDES}
@@ -1143,14 +1143,14 @@ def shapes_curvature_max(config, shapes, train_deg) -> float:
     return max(tops)
 
 
-def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, n_jobs=1,
+def plot_attitude_of_sweep(data: SweepData, train_deg, elevation_deg, path, workers=1,
                            curvature_max=None, notes=None) -> Path:
     """Attitude picture of one direction of a sweep (solved afresh if not in its tables).
 
     ``notes``: a list that receives (train, elevation [deg], guide, reason) per guide that
     failed there.
     """
-    shapes, loads = attitude_of_sweep(data, train_deg, elevation_deg, n_jobs=n_jobs)
+    shapes, loads = attitude_of_sweep(data, train_deg, elevation_deg, workers=workers)
     _note_failures(notes, train_deg, elevation_deg, shapes, loads)
     return plot_attitude(data.config, train_deg, elevation_deg, shapes, path, loads=loads,
                          curvature_max=curvature_max, run_id=data.run_id)
@@ -1163,7 +1163,7 @@ def guide_plot_name(data: SweepData, name) -> str:
     return f"{name}_vs_{data.moves_with(name)}.png"
 
 
-def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
+def make_plots(directory, at=(), workers=1, data: SweepData | None = None,
                notes=None, progress=None, limit=None) -> list[Path]:
     """Draw every picture of the sweep in ``directory`` into ``directory/plots/``.
 
@@ -1174,7 +1174,7 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
     ----------
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures
-    n_jobs : int  Threads for a direction that must be solved afresh
+    workers : int  Threads for a direction that must be solved afresh
     notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
         failed in an attitude picture
     progress : callable(stage, done, total) or None  Called as each picture is drawn
@@ -1214,7 +1214,7 @@ def make_plots(directory, at=(), n_jobs=1, data: SweepData | None = None,
         drew("envelope")
     attitudes = []
     for train_deg, elevation_deg in directions:
-        attitudes.append(attitude_of_sweep(data, train_deg, elevation_deg, n_jobs=n_jobs))
+        attitudes.append(attitude_of_sweep(data, train_deg, elevation_deg, workers=workers))
         drew("attitudes")
     top = max([shapes_curvature_max(data.config, shapes, t)
                for (t, _), (shapes, _) in zip(directions, attitudes)] + [0.0])

@@ -485,7 +485,7 @@ def _attitude_scales(directory, data):
     return scales, directions
 
 
-def write_report(directory, at=(), n_jobs=1, limit=None, progress=None,
+def write_report(directory, at=(), workers=1, limit=None, progress=None,
                  notes=None) -> list[Path]:
     """Write ``directory/report.html``, drawing the pictures first when missing or stale.
 
@@ -493,7 +493,7 @@ def write_report(directory, at=(), n_jobs=1, limit=None, progress=None,
     ----------
     directory : path  Written by ``feedload sweep``
     at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
-    n_jobs : int  Threads for a direction that must be solved afresh
+    workers : int  Threads for a direction that must be solved afresh
     limit : float or None  Design limit of the total load [N]: pass or fail, and the cells
         above it
     progress : callable(stage, done, total) or None  Called as each picture is drawn
@@ -513,7 +513,7 @@ def write_report(directory, at=(), n_jobs=1, limit=None, progress=None,
         # pictures of several plot runs: redraw them all on one curvature scale
         at += [d for d in directions if d not in at]
     if at or limit is not None or not _fresh_plots(directory, data):
-        written = make_plots(directory, at=at, n_jobs=n_jobs, data=data, progress=progress,
+        written = make_plots(directory, at=at, workers=workers, data=data, progress=progress,
                              limit=limit, notes=notes)
     text = render_report(directory, data=data, limit=limit)
     return written + [write_text(text, directory / "report.html")]

@@ -576,7 +576,7 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
         from .sweep import run_metadata, run_sweep
         config = parse_config(text, source_path)
         result = run_sweep(config, train=train, elevation=elevation, model=model,
-                           n_jobs=n_jobs, with_attitudes=keep_maps)
+                           workers=n_jobs, with_attitudes=keep_maps)
         metrics = envelope(result)
         result.summary.update(run_metadata(
             config, train, elevation,
@@ -867,7 +867,7 @@ def _solve_shared_guides(plan, pending, workers, echo):
              "variants once")
     with workers.solver_context():
         for problem, angles, options in shared:
-            cached_branches(problem, angles, n_jobs=workers.n_jobs, **options)
+            cached_branches(problem, angles, workers=workers.n_jobs, **options)
 
 
 def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, unit="auto",

@@ -212,7 +212,7 @@ def attitude_frame(problem, solutions) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
-def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progress=None,
+def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progress=None,
               with_attitudes=True, with_folds=True, checkpoint=None,
               options=None) -> SweepResult:
     """Solve a mount over its train x elevation grid.
@@ -223,7 +223,9 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
     train, elevation : feedload.config.GridAxis or None
         Grid overrides [deg]; None takes the config's ``grid``.
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
-    n_jobs : int  Threads (-1: every core); results do not depend on it
+    workers : int or map-like callable  Threads (-1: every core), or a map like
+        ``ThreadPoolExecutor().map`` (see :func:`feedload.equilibrium.solve_branches`); results
+        do not depend on it
     progress : callable(guide, stage, done, total) or None  Called as solver work finishes
     with_attitudes : bool  Build the per-piece attitude table
     with_folds : bool  Locate the folds of every branch and where the guide lands
@@ -263,7 +265,7 @@ def run_sweep(config, train=None, elevation=None, model=None, n_jobs=-1, progres
             if branches[name] is not None and report is not None:
                 report("from the solve cache", 1, 1)  # a warm run still says where it is
             if branches[name] is None:
-                branches[name] = cached_branches(probs[name], angles, n_jobs=n_jobs,
+                branches[name] = cached_branches(probs[name], angles, workers=workers,
                                                  progress=report, folds=with_folds,
                                                  search_range_deg=searched,
                                                  solver=solve_branches, options=options)

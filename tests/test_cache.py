@@ -138,7 +138,7 @@ def test_bad_entries_are_recomputed_never_trusted(monkeypatch):
     assert cache.branches_key(moved, [30.0], **options) != key
     assert cache.branches_key(problem, [30.0], seeds=95, **options) != key
     assert cache.branches_key(renamed, [30.0], **options) == key
-    assert cache.branches_key(problem, [30.0], seeds=96, n_jobs=7, **options) == key
+    assert cache.branches_key(problem, [30.0], seeds=96, workers=7, **options) == key
 
 
 def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
@@ -148,7 +148,7 @@ def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
                               train=GridAxis(-40.0, 40.0, 20.0),
                               elevation=GridAxis(0.0, 30.0, 15.0))
     assert len(plan.valid) == 6
-    outcome = studies.run_study(plan, tmp_path / "study", unit="sweep", n_jobs=1)
+    outcome = studies.run_study(plan, tmp_path / "study", unit="sweep", workers=1)
     assert not outcome.errors and len(outcome.ran) == 6
     assert sorted(solved) == ["lower", "upper"]
 
@@ -156,14 +156,14 @@ def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
 def test_changed_guide_is_solved_again_the_other_reused(monkeypatch):
     solved = count_solves(monkeypatch)
     train, elevation = GridAxis(-40.0, 40.0, 20.0), GridAxis(0.0, 30.0, 15.0)
-    first = sweeps.run_sweep(make_config(), train=train, elevation=elevation, n_jobs=1)
+    first = sweeps.run_sweep(make_config(), train=train, elevation=elevation, workers=1)
     assert sorted(solved) == ["lower", "upper"]
     again = sweeps.run_sweep(make_config({"chain.speed": 4.0, "load_model": "capstan"}),
-                             train=train, elevation=elevation, n_jobs=1)
+                             train=train, elevation=elevation, workers=1)
     assert sorted(solved) == ["lower", "upper"]
     assert again.guides["lower"]["energy_J"].equals(first.guides["lower"]["energy_J"])
     stiffer = make_config({"guides.upper.stiffness.twist": 30.0})
-    sweeps.run_sweep(stiffer, train=train, elevation=elevation, n_jobs=1)
+    sweeps.run_sweep(stiffer, train=train, elevation=elevation, workers=1)
     assert sorted(solved) == ["lower", "upper", "upper"]
 
 

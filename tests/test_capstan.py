@@ -67,7 +67,7 @@ def test_sweep_capstan_tension_matches_model_by_hand():
     # precision sums of ~40 terms of size <= 1e3 N, so 1e-9 relative is round-off with room
     config = _config()
     result = run_sweep(config, train=GridAxis(-60, 60, 60), elevation=GridAxis(0, 80, 40),
-                       model="capstan", n_jobs=1)
+                       model="capstan", workers=1)
     chain = config.chain
     att = result.attitudes
     g = [0.0, 0.0, -9.80665]
@@ -93,7 +93,7 @@ def test_no_gravity_no_fixed_friction_needs_no_guide_force():
     # docs/model.md section 6: with g = 0 and F_f = 0 the tension stays rho v^2 (220.5 N here)
     config = _config(gravity=[0.0, 0.0, 0.0])
     result = run_sweep(config, train=GridAxis(0, 90, 45), elevation=GridAxis(0, 60, 30),
-                       model="capstan", n_jobs=1)
+                       model="capstan", workers=1)
     np.testing.assert_allclose(result.loadmap["tension_N"], 220.5, rtol=1e-12)
     assert not result.loadmap["slack"].any()
 
@@ -103,7 +103,7 @@ def test_tilted_gravity_turns_into_the_turret_frame():
     # hand march in the turret frame with R(train)^T g must agree
     config = _config(gravity=[2.0, 0.0, -9.80665])
     result = run_sweep(config, train=GridAxis(180, 180, 1), elevation=GridAxis(30, 30, 1),
-                       model="capstan", n_jobs=1)
+                       model="capstan", workers=1)
     att = result.attitudes
     chain = config.chain
     lower = att[att.guide == "lower"][["x_m", "y_m", "z_m"]].to_numpy().tolist()

@@ -72,7 +72,7 @@ STRIP = parse_config(STRIP_TEXT)
 
 @pytest.fixture(scope="module")
 def strip_result():
-    return run_sweep(STRIP, n_jobs=1)
+    return run_sweep(STRIP, workers=1)
 
 
 @pytest.fixture(scope="module")
@@ -219,7 +219,7 @@ def test_fold_outside_the_range_is_not_reachable():
     # reach A. The envelope is then B's load at every train angle, even where A is the
     # lowest minimum (below about 0 deg).
     config = parse_config(config_text(strip_changes(train=(-20, 40, 4))))
-    result = run_sweep(config, n_jobs=1)
+    result = run_sweep(config, workers=1)
     lower = result.summary["envelope"]["guides"]["lower"]
     assert len(lower["reachable_branches"]) == 1
     (b,) = lower["reachable_branches"]
@@ -265,7 +265,7 @@ def example_result():
     # assembled at train 30 deg, where the lowest minimum is unique (at 0 two branches tie)
     config = parse_config(config_text({"assembly": {"train": 30.0, "elevation": 0.0}}))
     return run_sweep(config, train=GridAxis(-180, 180, 10), elevation=GridAxis(-10, 80, 30),
-                     n_jobs=2)
+                     workers=2)
 
 
 def test_example_lowest_branch_never_folds_so_envelope_is_that_branch(example_result):
@@ -458,7 +458,7 @@ def test_capstan_envelope_marches_every_pair_and_its_witness_reaches_it(strip_re
     # every pair of reachable branches: at least the tension of any pair the path visits,
     # and equal to it at the witness's end (1e-9: the same minima, two code paths). With
     # --model both the map carries both envelopes, each equal to its single-model run.
-    capstan = run_sweep(STRIP, model="capstan", n_jobs=1)
+    capstan = run_sweep(STRIP, model="capstan", workers=1)
     worst = capstan.summary["envelope"]["models"]["capstan"]["max"]
     table = run_path(STRIP, capstan.witness, model="capstan")
     assert table["ok"].all()
@@ -468,7 +468,7 @@ def test_capstan_envelope_marches_every_pair_and_its_witness_reaches_it(strip_re
                     & np.isin(table["elevation_deg"], [20.0, 30.0, 40.0])]
     cells = list(zip(np.round(on_grid["train_deg"], 9), on_grid["elevation_deg"]))
     assert np.all(on_grid["tension_N"].to_numpy() <= envelope.loc[cells].to_numpy() * (1 + 1e-9))
-    both = run_sweep(STRIP, model="both", n_jobs=1)
+    both = run_sweep(STRIP, model="both", workers=1)
     np.testing.assert_allclose(both.loadmap["envelope_paper_total_load_N"],
                                strip_result.loadmap["envelope_total_load_N"], rtol=1e-12)
     np.testing.assert_allclose(both.loadmap["envelope_tension_N"],

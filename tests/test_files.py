@@ -428,7 +428,7 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeyp
     from feedload.config import parse_range
     config = parse_config(example_config_path().read_text())
     grid = {"train": parse_range("-10:10:10", "--train"),
-            "elevation": parse_range("0:10:10", "--elev"), "n_jobs": 1}
+            "elevation": parse_range("0:10:10", "--elev"), "workers": 1}
     store = io.Checkpoint(tmp_path)
     keys = {}
     real_save = store.save

@@ -512,18 +512,30 @@ def test_energy_converges_at_first_order_without_the_correction():
     assert errors[0] > errors[1] > errors[2], errors
 
 
-# ----------------------------------------------------------------------------- 8. n_jobs
+# ----------------------------------------------------------------------------- 8. workers
 
 
-def test_results_do_not_depend_on_n_jobs():
+def test_results_do_not_depend_on_workers():
+    """``workers`` as 1, 2 threads or a map-like callable (scipy.optimize's convention)."""
+    from concurrent.futures import ThreadPoolExecutor
     problem = EXAMPLE_PROBLEMS["lower"]
     angles = np.arange(-90.0, 101.0, 10.0)
     assert angles.size == 20
-    one = equilibrium.solve_guide(problem, angles, n_jobs=1)
-    two = equilibrium.solve_guide(problem, angles, n_jobs=2)
+    one = equilibrium.solve_guide(problem, angles, workers=1)
+    two = equilibrium.solve_guide(problem, angles, workers=2)
+    calls = []
+    with ThreadPoolExecutor(2) as pool:
+        def mapper(function, items):
+            items = list(items)
+            calls.append(len(items))
+            return pool.map(function, items)
+        mapped = equilibrium.solve_guide(problem, angles, workers=mapper)
+    assert calls and max(calls) > 1   # the map-like did the work
     # reference: every work item is independent of how items are shared out (the solver's
     # contract), so the arithmetic is the same: exact equality
-    for angle, a, b in zip(angles, one, two):
+    for angle, a, b, c in zip(angles, one, two, mapped):
+        np.testing.assert_array_equal(a.joints, c.joints)
+        assert a.energy_J == c.energy_J and a.minima_J == c.minima_J
         assert a.success and b.success
         # and they are solutions: the end pose holds (model section 4, 1e-9 m / rad)
         position_error, rotation_error = kinematics.end_pose_error(problem, a.joints,

@@ -86,7 +86,7 @@ def feedload_solution(config, guide, angle_deg):
 @functools.cache
 def reference_minima(config, guide, angle_deg):
     return multistart_minima(PROBLEMS[config][guide], np.radians(angle_deg), starts=STARTS,
-                             n_jobs=2)
+                             workers=2)
 
 
 def central_differences(f, x, h=1e-6):

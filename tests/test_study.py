@@ -374,7 +374,7 @@ def test_capstan_study_reports_both_models(base, tmp_path):
     row = pd.read_parquet(tmp_path / "out" / "study.parquet").iloc[0]
     reference = run_sweep(parse_config(config_text(SMALL_GRID)),
                           train=parse_range("-30:30:30", "t"),
-                          elevation=parse_range("0:60:30", "e"), model="both", n_jobs=1)
+                          elevation=parse_range("0:60:30", "e"), model="both", workers=1)
     loadmap = reference.loadmap
     assert row["paper_max_total_load_N"] == row["max_total_load_N"] == loadmap[
         "total_load_N"].max()

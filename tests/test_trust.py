@@ -137,7 +137,7 @@ def test_every_fold_releases_energy_at_one_angle(mount):
     # relative (round-off of a sum of ~100 terms). A walk that stalls without a snap is no
     # fold: it must say so and claim no landing and no release.
     problem, angles, searched = _fold_mounts()[mount]
-    found = solve_branches(problem, angles, search_range_deg=searched, n_jobs=2)
+    found = solve_branches(problem, angles, search_range_deg=searched, workers=2)
     real = [fold for fold in found.folds if not fold.stalled]
     if mount != "example-upper":
         assert real, "these mounts have folds (test_branches)"
