@@ -30,6 +30,16 @@ START_SPREAD = 0.5
 SLSQP_MAX_ITERATIONS = 500
 
 
+def free_coordinates(x, lo, hi) -> np.ndarray:
+    """Mask of the coordinates ``x`` that are off their stops ``lo``, ``hi`` (by more than
+    1e-9, relative to the stop); a coordinate without a stop (an infinite bound) is free."""
+    x, lo, hi = (np.asarray(a, dtype=float) for a in (x, lo, hi))
+    # the margin of a missing stop is 0, not 1e-9 * inf (-inf + inf would be NaN: not free)
+    margin_lo = np.where(np.isfinite(lo), 1e-9 * np.maximum(1.0, np.abs(lo)), 0.0)
+    margin_hi = np.where(np.isfinite(hi), 1e-9 * np.maximum(1.0, np.abs(hi)), 0.0)
+    return (x > lo + margin_lo) & (x < hi - margin_hi)
+
+
 def _kinematics(problem, x, target_R, target_r):
     """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N)."""
     q = np.ascontiguousarray(np.reshape(x, (-1, 4)))
@@ -127,7 +137,7 @@ def bounded_minimum(problem, angle_rad, x0):
     if trace <= 1.0 or np.abs(residual).max() > 1e-5:
         return None
     # the wrench that balances the free coordinates: J_free^T lam = k q_free
-    free = (x > lo + 1e-9 * np.maximum(1.0, np.abs(lo))) & (x < hi - 1e-9 * np.maximum(1.0, np.abs(hi)))
+    free = free_coordinates(x, lo, hi)
     if free.sum() < 6:
         return None
     lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]

@@ -250,3 +250,15 @@ def test_active_limits(limits):
     counts = compare(problem, states)
     assert len(counts) >= 0.7 * len(states)
     assert max(counts) >= 2 and 0 in counts
+
+
+def test_a_coordinate_without_a_stop_is_free_for_the_bounded_last_resort():
+    """Regression: the free mask once computed -inf + 1e-9 * inf = NaN for a coordinate
+    without a stop and so counted it as held, which starved the last resort's wrench fit."""
+    from feedload.bounded import free_coordinates
+    inf = np.inf
+    lo = np.array([-inf, -0.1, -0.1, -inf])
+    hi = np.array([inf, 0.1, inf, 0.2])
+    x = np.array([5.0, 0.1, -0.05, 0.2])     # free, at its upper stop, free, at its stop
+    with np.errstate(invalid="raise"):
+        np.testing.assert_array_equal(free_coordinates(x, lo, hi), [True, False, True, False])
