@@ -6,7 +6,7 @@
    warm-started from the last. Its end-pose residual shrinks like 1/weight and never
    reaches round-off: it is not a solution in the sense of docs/model.md section 4.
 2. ``slsqp_fd`` and 3. ``slsqp_analytic``: SLSQP on the constrained problem, from
-   :func:`feedload.reference.slsqp_minimum` (written and owned elsewhere; imported lazily
+   :func:`feedload.testing.reference.slsqp_minimum` (written and owned elsewhere; imported lazily
    so this module loads before it exists).
 
 No handicaps: the penalty objective uses a lean numpy forward kinematics (joint rotations
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from feedload.kinematics import rotation_vector, target_pose
+from feedload.testing.kinematics import rotation_vector, target_pose
 
 #: penalty weights [J/m^2 and J/rad^2], each BFGS stage warm-started from the previous
 PENALTY_WEIGHTS = tuple(10.0**e for e in range(2, 9))
@@ -134,14 +134,14 @@ def penalty_bfgs(problem, angle_rad, x0=None, weights=PENALTY_WEIGHTS, gtol=1e-8
 
 def _reference():
     try:
-        from feedload import reference
+        from feedload.testing import reference
     except ImportError as error:  # pragma: no cover - depends on another engineer's file
-        raise RuntimeError("feedload/reference.py (slsqp_minimum) is not available") from error
+        raise RuntimeError("feedload/testing/reference.py (slsqp_minimum) is not available") from error
     return reference
 
 
 def slsqp(problem, angle_rad, derivatives, x0=None) -> BaselineResult:
-    """:func:`feedload.reference.slsqp_minimum` from ``x0`` (None: its default start)."""
+    """:func:`feedload.testing.reference.slsqp_minimum` from ``x0`` (None: its default start)."""
     reference = _reference()
     start = time.perf_counter()
     result = reference.slsqp_minimum(problem, angle_rad, x0=x0, derivatives=derivatives)

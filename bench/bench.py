@@ -47,8 +47,8 @@ sys.path.insert(0, str(HERE))
 from baselines import penalty_bfgs, slsqp_analytic, slsqp_fd
 
 from feedload.config import load_config
-from feedload.equilibrium import GuideProblem, solve_guide
 from feedload.mount import POINT_SEEDS, problems
+from feedload.solver.equilibrium import GuideProblem, solve_guide
 
 CONFIG = ROOT / "configs" / "naval30.yaml"
 ANGLES = {"lower": [-150.0, -90.0, -30.0, 30.0, 90.0, 150.0],
@@ -162,7 +162,7 @@ def feedload_command():
 def startup_time(repeats=3):
     """Wall time [s] of a fresh interpreter importing what `feedload sweep` imports."""
     command = [sys.executable, "-c",
-               "import feedload.cli, feedload.sweep, feedload.io, feedload.shooting"]
+               "import feedload.cli, feedload.workflows.sweep, feedload.io, feedload.solver.kernels"]
     times = []
     for _ in range(repeats):
         start = time.perf_counter()

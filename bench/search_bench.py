@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from feedload.config import load_config
-from feedload.equilibrium import solve_branches
 from feedload.mount import problems
-from feedload.resolution import coarse_twin
+from feedload.solver.equilibrium import solve_branches
+from feedload.solver.resolution import coarse_twin
 
 HERE = Path(__file__).resolve().parent
 CONFIG = HERE.parent / "configs" / "naval30.yaml"

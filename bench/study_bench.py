@@ -9,7 +9,7 @@ What is measured
 - The example mount (configs/naval30.yaml) on its own 1 deg grid (361 x 96 cells; with
   ``--coarse`` a 2 deg grid), ``--vary chain.speed`` over ``variants`` values, paper model,
   ``--summary-only``, one variant per work unit.
-- Wall time of :func:`feedload.study.run_study` from the call to study.parquet. *Cold*: a
+- Wall time of :func:`feedload.workflows.study.run_study` from the call to study.parquet. *Cold*: a
   first study, which starts its workers (the loky process pool, 1 worker runs in-process;
   or a ``LocalCluster`` of single-threaded worker processes and its client), and every
   worker loads the numba kernels from the on-disk cache on its first variant. *Warm*: the
@@ -39,8 +39,8 @@ def log(message):
 
 
 def _plan(variants, coarse, first=3.0):
-    from feedload import study
     from feedload.config import load_config, parse_range
+    from feedload.workflows import study
     grid = {}
     if coarse:
         grid = {"train": parse_range("-180:180:2", "--train"),
@@ -53,7 +53,7 @@ def _plan(variants, coarse, first=3.0):
 
 
 def _study_wall(plan, backend, workers, scheduler=None) -> float:
-    from feedload import study
+    from feedload.workflows import study
     with tempfile.TemporaryDirectory() as directory:
         start = time.perf_counter()
         study.run_study(plan, Path(directory) / "study", backend=backend, workers=workers,

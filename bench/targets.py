@@ -74,8 +74,8 @@ def guide_sweeps(step):
     """Both example guides on a ``step`` [deg] grid, workers=1, folds, no cache:
     (wall [s], attitudes certified, attitudes)."""
     from feedload.config import GridAxis, load_config
-    from feedload.equilibrium import solve_branches
     from feedload.mount import problems, search_range
+    from feedload.solver.equilibrium import solve_branches
     config = load_config(CONFIG)
     probs = problems(config)
     grids = {"lower": GridAxis(-180.0, 180.0, step).values(),
@@ -104,7 +104,7 @@ def slsqp_per_attitude():
 
 def scaling():
     from bench import helical_guide
-    from feedload.equilibrium import solve_branches
+    from feedload.solver.equilibrium import solve_branches
     out = {}
     for n in SCALING:
         problem = helical_guide(n)
@@ -123,28 +123,28 @@ def certificate_cost():
     """Per-call time [s] of the O(n) stability test and of the dense one it replaced, on
     equilibria of the helical guide (the march balances a given wrench): {n: (O(n), dense)}."""
     from bench import helical_guide
-    from feedload import shooting, stability
+    from feedload.solver import kernels, stability
     out = {}
     for n in (25, 200, 1000):
         p = helical_guide(n)
         q = np.empty((p.n_joints, 4))
         lam = np.array([1.0, -2.0, 0.5, 0.3, -0.2, 0.1])
-        shooting.march(p.chain, lam, p.end_R, p.end_r, q, np.empty(6), np.empty((6, 6)), False)
+        kernels.march(p.chain, lam, p.end_R, p.end_r, q, np.empty(6), np.empty((6, 6)), False)
         frames, centres = np.empty((n, 3, 3)), np.empty((n, 3))
-        shooting.forward_kinematics(q, p.start_R, p.start_r, p.piece_length, frames, centres)
+        kernels.forward_kinematics(q, p.start_R, p.start_r, p.piece_length, frames, centres)
         N = q.size
         axes, pivots = np.empty((N, 3)), np.empty((N, 3))
         rot = np.empty(N, dtype=np.bool_)
-        shooting.joint_screws(q, frames, centres, axes, pivots, rot)
+        kernels.joint_screws(q, frames, centres, axes, pivots, rot)
         jac = np.empty((6, N))
-        shooting.pose_jacobian(axes, pivots, rot, centres[-1], jac)
+        kernels.pose_jacobian(axes, pivots, rot, centres[-1], jac)
         lam[3:] += np.cross(p.end_r - centres[-1], lam[:3])  # moment about the end reached
         k = np.tile(p.stiffness, p.n_joints)
         held = np.zeros(N, dtype=np.bool_)
         fast = _per_call(stability.reduced_inertia, jac, lam, k, held)
         dense = float("nan")
         if n <= 200:  # at n = 1000 one dense call takes about a minute
-            dense = _per_call(shooting.dense_stable, axes, pivots, rot, centres[-1], lam, k,
+            dense = _per_call(kernels.dense_stable, axes, pivots, rot, centres[-1], lam, k,
                               jac, held)
         out[n] = (fast, dense)
         log(f"  certificate n={n}: O(n) {fast * 1e6:.1f} us, dense {dense * 1e3:.2f} ms")
@@ -179,7 +179,7 @@ def render(rows):
 def measure(startup_only=False) -> list[tuple]:
     """Every target's row: (target, measured, goal, status, how); with ``startup_only``
     the command-line rows only."""
-    import feedload.shooting  # noqa: F401 - load (or compile) the numba kernels first
+    import feedload.solver.kernels  # noqa: F401 - load (or compile) the numba kernels first
     rows = []
     with tempfile.TemporaryDirectory(prefix="feedload-targets-") as tmp:
         tmp = Path(tmp)
@@ -237,7 +237,7 @@ def measure(startup_only=False) -> list[tuple]:
         versus = (f"dense {dense * 1e3:.2f} ms, {dense / fast:.0f}x" if np.isfinite(dense)
                   else "dense not run: O(n^3), about a minute")
         rows.append((f"stability test alone, n={n}", f"{fast * 1e6:.1f} us ({versus})", "", "",
-                     "stability.reduced_inertia vs shooting.dense_stable, same equilibrium"))
+                     "stability.reduced_inertia vs kernels.dense_stable, same equilibrium"))
     log("scaling")
     scaled = scaling()
     base = scaled[SCALING[0]][0]

@@ -22,15 +22,15 @@ _EXPORTS = {
     # loads of the mount
     "mount_loads": "mount", "MountLoads": "mount", "TensionResult": "loads",
     # the train x elevation sweep
-    "run_sweep": "sweep", "SweepResult": "sweep",
+    "run_sweep": "workflows.sweep", "SweepResult": "workflows.sweep",
     # a slew with history
-    "run_path": "path", "slew": "path",
+    "run_path": "workflows.slew", "slew": "workflows.slew",
     # parameter studies
-    "plan_study": "study", "run_study": "study",
+    "plan_study": "workflows.study", "run_study": "workflows.study",
     # the solver and its results
-    "solve_branches": "equilibrium", "GuideProblem": "equilibrium",
-    "GuideSolution": "equilibrium", "GuideBranches": "equilibrium", "Fold": "equilibrium",
-    "SolverOptions": "options",
+    "solve_branches": "solver.equilibrium", "GuideProblem": "solver.equilibrium",
+    "GuideSolution": "solver.equilibrium", "GuideBranches": "solver.equilibrium", "Fold": "solver.equilibrium",
+    "SolverOptions": "solver.options",
     # errors
     "FeedloadError": "errors",
 }
@@ -72,7 +72,7 @@ __version__ = _version()
 
 #: modules whose import is dear (numba's kernels, scipy): loaded on first attribute access,
 #: so that a command answered from the solve cache never imports numba or scipy
-_LAZY_SUBMODULES = ("stability", "shooting", "bounded")
+_LAZY_SUBMODULES = ("solver.stability", "solver.kernels", "solver.bounded")
 
 
 def _register_lazy(name):
@@ -87,7 +87,6 @@ def _register_lazy(name):
     module = importlib.util.module_from_spec(spec)
     sys.modules[fullname] = module
     loader.exec_module(module)  # defers the real import to the first attribute access
-    globals()[name] = module    # ``from . import shooting`` finds it without touching it
 
 
 for _name in _LAZY_SUBMODULES:

@@ -16,7 +16,7 @@ def main():
     """
     for variable in BLAS_THREAD_VARIABLES:
         os.environ.setdefault(variable, "1")
-    from .cli import main as cli
+    from feedload.cli import main as cli
     cli(prog_name="feedload")
 
 

@@ -30,7 +30,7 @@ class UsageProblem(FeedloadError):
 
 
 class SolverOptionError(FeedloadError):
-    """A solver option (:class:`feedload.options.SolverOptions`) that does not exist, or a
+    """A solver option (:class:`feedload.solver.options.SolverOptions`) that does not exist, or a
     value outside its range; exit 2, like a bad option."""
 
     exit_code = 2

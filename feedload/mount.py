@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import loads, pieces
-from .config import check_load_model
-from .equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
-from .status import Status, first_failure
+from feedload import loads
+from feedload.config import check_load_model
+from feedload.solver import pieces
+from feedload.solver.equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
+from feedload.status import Status, first_failure
 
 GUIDES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")
@@ -105,7 +106,7 @@ def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres
 
     Failed solutions get ``ok = False``, their status and message, and None for every number.
     """
-    from .io import guide_fields
+    from feedload.io import guide_fields
     friction, load = guide_paper_loads(config, problem, solution, centres, friction)
     return guide_fields(solution, friction, load)
 
@@ -310,9 +311,9 @@ def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) 
     """Both guides' lowest minima at one firing direction: name -> (problem, solution).
 
     Every minimum found is in ``solution.all_minima`` (lowest first). ``progress``:
-    callable(guide, stage, done, total) or None, as in :func:`feedload.sweep.run_sweep`.
+    callable(guide, stage, done, total) or None, as in :func:`feedload.workflows.sweep.run_sweep`.
     """
-    from .cache import cached_branches, lookup
+    from feedload.io.cache import cached_branches, lookup
     probs = problems(config)
     out = {}
     for name in GUIDES:
@@ -503,6 +504,6 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=1,
     ``total_load_N``, and ``lower`` / ``upper`` per-guide records; with the capstan model
     also ``tension_N`` and tension fields per guide. Loads are None when a guide failed.
     """
-    from .io import point_json
+    from feedload.io import point_json
     return point_json(solve_point(config, train_deg, elevation_deg, model=model,
                                   workers=workers, solved=solved))

@@ -14,9 +14,9 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from feedload.cli import main
+from feedload.cli.group import main
 from feedload.config import GridAxis, example_config_path, parse_config
-from feedload.sweep import run_sweep
+from feedload.workflows.sweep import run_sweep
 
 
 def _config(**changes):

@@ -15,7 +15,7 @@ from pathlib import Path
 from click.testing import CliRunner
 
 import feedload
-from feedload.cli import main
+from feedload.cli.group import main
 from feedload.config import example_config_path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -66,10 +66,10 @@ def test_public_api_loads_lazily():
     seen = run_python("""
 import json, sys
 import feedload
-first = [m for m in ("feedload.config", "feedload.sweep") if m in sys.modules]
+first = [m for m in ("feedload.config", "feedload.workflows.sweep") if m in sys.modules]
 config = feedload.load_config
 print(json.dumps({"first": first, "config": "feedload.config" in sys.modules,
-                  "sweep": "feedload.sweep" in sys.modules,
+                  "sweep": "feedload.workflows.sweep" in sys.modules,
                   "same": config is sys.modules["feedload.config"].load_config}))
 """)
     assert seen == {"first": [], "config": True, "sweep": False, "same": True}
@@ -84,7 +84,7 @@ def test_plots_leave_the_matplotlib_backend_alone(tmp_path):
 import json, sys
 import matplotlib
 matplotlib.use("svg")          # a user's choice, e.g. a notebook's inline backend
-import feedload.plots as plots
+import feedload.viz.plots as plots
 after_import = matplotlib.get_backend()
 written = plots.make_plots({str(out)!r})
 pyplot = sys.modules.get("matplotlib.pyplot")

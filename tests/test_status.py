@@ -24,8 +24,9 @@ import pandas as pd
 import pytest
 from conftest import make_config, pose
 
-from feedload import equilibrium, io, mount
-from feedload.options import SolverOptions
+from feedload import io, mount
+from feedload.solver import equilibrium
+from feedload.solver.options import SolverOptions
 from feedload.status import Status, status_of
 
 FAR_END = [-0.15, 0.25, 3.45]
@@ -117,7 +118,7 @@ def test_solved_point_is_ok_and_its_loads_add_up():
 
 
 @pytest.mark.parametrize(("message", "status"), [
-    # the solver's other reasons as it writes them (feedload/equilibrium.py, docs/cli.md),
+    # the solver's other reasons as it writes them (feedload/solver/equilibrium.py, docs/cli.md),
     # the ones no small geometry above makes
     ("no certified minimum found inside the limits, although a configuration inside them "
      "comes within 0.001 m, 0.002 rad of the end pose", Status.NO_EQUILIBRIUM),
@@ -133,7 +134,7 @@ def test_each_reason_of_the_solver_has_its_status(message, status):
 
 
 def test_a_sweep_status_counts_its_failed_cells(far_point):
-    from feedload.sweep import sweep_status
+    from feedload.workflows.sweep import sweep_status
 
     solutions = {name: [far_point.guides[name].solution] for name in ("lower", "upper")}
     everywhere = sweep_status(pd.DataFrame({"ok": [False, False]}), solutions)

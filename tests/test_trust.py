@@ -21,12 +21,12 @@ from click.testing import CliRunner
 from conftest import config_text, error_lines, no_traceback
 from test_branches import STRIP_TEXT, SWEEP_DEG
 
-from feedload import shooting
-from feedload.cli import COMPILE_NOTICE, main
+from feedload.cli.group import COMPILE_NOTICE, main
 from feedload.config import example_config_path, parse_config
-from feedload.equilibrium import FOLD_RESOLUTION_DEG, solve_branches
 from feedload.mount import problems, search_range
-from feedload.path import TrajectoryError, check_trajectory
+from feedload.solver import kernels
+from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, solve_branches
+from feedload.workflows.slew import TrajectoryError, check_trajectory
 
 EXAMPLE_PATH = str(example_config_path())
 EXAMPLE = parse_config(example_config_path().read_text())
@@ -149,11 +149,11 @@ def test_every_fold_releases_energy_at_one_angle(mount):
         assert fold.joints_after is not None, fold.message
         landing = np.radians(fold.angle_deg + fold.direction * FOLD_RESOLUTION_DEG)
         target_R, target_r = problem.targets([landing])
-        row = np.empty(shooting.CERT_SIZE)
+        row = np.empty(kernels.CERT_SIZE)
         # the end-pose errors depend on the joints only (the wrench enters stationarity)
-        shooting.certify_one(problem.chain, fold.joints_after, np.zeros(6), target_R[0],
+        kernels.certify_one(problem.chain, fold.joints_after, np.zeros(6), target_R[0],
                              target_r[0], row)
-        cert = shooting.Certificate.from_row(row)
+        cert = kernels.Certificate.from_row(row)
         assert cert.holds_pose(1e-9), (fold, cert)
         energy = 0.5 * float(np.sum(problem.stiffness * fold.joints_after**2))
         assert fold.energy_after_J == pytest.approx(energy, rel=1e-12)
@@ -334,13 +334,13 @@ def test_compile_notice_is_printed_once_on_a_real_compile(capsys):
     from numba import njit
     from numba.core import event
 
-    from feedload import cli
+    from feedload.cli import group as cli_group
 
     # the CLI's own listener (registered by earlier commands in this process) is set aside
-    registered = cli._NOTICE
+    registered = cli_group._NOTICE
     if registered is not None:
         event.unregister("numba:compile", registered)
-    listener = cli._compile_notice_listener()
+    listener = cli_group._compile_notice_listener()
     event.register("numba:compile", listener)
     try:
         _plus_one.__module__ = "not_feedload_probe"
@@ -372,7 +372,7 @@ def test_no_compile_notice_on_a_warm_cache():
 
 
 def test_jobs_above_the_cores_is_capped_with_a_notice(tmp_path):
-    from feedload.cli import available_cores
+    from feedload.cli.options import available_cores
     cores = available_cores()
     result = invoke("sweep", EXAMPLE_PATH, "--train", "0:10:10", "--elev", "0:10:10",
                     "--jobs", 10000, "-o", tmp_path / "o", "--quiet")

@@ -1,0 +1,84 @@
+"""``feedload plot``: pictures of a sweep directory."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from feedload.cli.common import warn_outside_grid, wrote
+from feedload.cli.group import main
+from feedload.cli.options import (
+    at_option,
+    cache_option,
+    dir_argument,
+    jobs_option,
+    limit_option,
+    log_json_option,
+    parse_jobs,
+    parse_limit,
+    quiet_option,
+)
+from feedload.cli.progress import Progress
+
+
+def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None):
+    """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
+
+    Exits 1 when a guide failed at a direction asked for with ``--at`` (each reason printed).
+    """
+    from feedload.viz.plots import make_plots, read_sweep
+    from feedload.viz.report import write_report
+    command = "report" if report else "plot"
+    progress = Progress(command, quiet=quiet, log_json=log_json)
+    notes = []
+    try:
+        data = read_sweep(directory)
+        if at and data.config is not None:
+            warn_outside_grid(data.config, "--at:", [a[0] for a in at], [a[1] for a in at])
+        with progress:
+            if report:
+                written = write_report(directory, at=at, workers=workers, limit=limit,
+                                       progress=progress.step, notes=notes)
+            else:
+                written = make_plots(directory, at=at, workers=workers, data=data,
+                                     progress=progress.step, limit=limit, notes=notes)
+    except FileNotFoundError as err:
+        raise click.UsageError(str(err)) from None
+    for path in written:
+        wrote(progress, path)
+    progress.result({"written": [str(p) for p in written]})
+    for train, elevation, guide, reason in notes:
+        click.echo(f"attitude at train {train:g} deg, elevation {elevation:g} deg: {guide} "
+                   f"guide failed: {reason}")
+    asked = {(float(t), float(e)) for t, e in at}
+    if any((train, elevation) in asked for train, elevation, _, _ in notes):
+        sys.exit(1)
+
+
+@main.command()
+@dir_argument
+@at_option
+@limit_option
+@jobs_option
+@cache_option
+@quiet_option
+@log_json_option
+def plot(directory, at, jobs, limit=None, quiet=False, log_json=False):
+    """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
+    study.parquet): DIR/study-max_total_load_N.png."""
+    limit = parse_limit(limit)
+    if (Path(directory) / "study.parquet").exists() and not at:
+        from feedload.workflows.study import StudyError, plot_study
+        progress = Progress("plot", quiet=quiet, log_json=log_json)
+        try:
+            written = plot_study(directory, limit=limit)
+        except StudyError as err:
+            raise click.UsageError(str(err)) from None
+        for path in written:
+            wrote(progress, path)
+        progress.result({"written": [str(p) for p in written]})
+        return
+    draw(Path(directory), at, parse_jobs(jobs), report=False, quiet=quiet, log_json=log_json,
+          limit=limit)

@@ -1,0 +1,208 @@
+"""``feedload point``: one firing direction."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from feedload import __version__
+from feedload.cli.common import (
+    check_model,
+    load_or_usage_error,
+    refuse_existing,
+    warn_outside_grid,
+    wrote,
+)
+from feedload.cli.group import main
+from feedload.cli.options import (
+    cache_option,
+    config_input,
+    jobs_option,
+    log_json_option,
+    model_option,
+    overwrite_option,
+    parse_jobs,
+    quiet_option,
+)
+from feedload.cli.progress import Progress
+
+
+@main.command()
+@config_input(required=False)
+@click.option("--train", type=float, required=True, metavar="DEG",
+              help="Train angle [deg], one number.")
+@click.option("--elev", type=float, required=True, metavar="DEG",
+              help="Elevation angle [deg], one number.")
+@model_option
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--attitude", type=click.Path(dir_okay=False), default=None,
+              metavar="FILE.parquet|FILE.csv",
+              help="Write both guides' attitudes, one row per piece (.parquet or .csv).")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as PNG.")
+@overwrite_option
+@jobs_option
+@cache_option
+@quiet_option
+@log_json_option
+def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, overwrite=False,
+          quiet=False, log_json=False):
+    """Solve and explain one firing direction (CONFIG: default the packaged example)."""
+    from feedload.io import point_json
+    from feedload.mount import solve_direction, solve_point
+    if not (np.isfinite(train) and np.isfinite(elev)):
+        raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
+    if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
+        raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
+    if plot_path is not None and Path(plot_path).suffix.lower() != ".png":
+        raise click.BadParameter("must end in .png", param_hint="--plot")
+    refuse_existing(attitude, "--attitude", overwrite)
+    refuse_existing(plot_path, "--plot", overwrite)
+    config = load_or_usage_error(config_path)
+    check_model(config, model, config_path)
+    warn_outside_grid(config, "--train/--elev:", [train], [elev])
+    from feedload.io import check_writable
+    for target, option in ((attitude, "--attitude"), (plot_path, "--plot")):
+        if target is not None:
+            check_writable(target, option)  # now, not after the solve
+    with Progress("point", parts=2, quiet=quiet, log_json=log_json) as progress:
+        solved = solve_direction(config, train, elev, workers=parse_jobs(jobs),
+                                 progress=progress.sweep())
+        result = point_json(solve_point(config, train, elev, model=model, solved=solved))
+        from feedload.mount import models_for
+        from feedload.workflows.envelope import direction_reach, point_envelope
+        result["envelope"] = point_envelope(
+            config, result, solved, direction_reach(config, train, elev, workers=parse_jobs(jobs)),
+            models_for(config, model))
+    if as_json:  # the answer first: a file that then fails to write does not lose it
+        click.echo(json.dumps(result, indent=2))
+    else:
+        click.echo(_point_report(config, result))
+    progress.result(result)
+    if attitude is not None:
+        _write_point_attitude(config, solved, result, attitude)
+        wrote(progress, attitude, err=as_json)
+    if plot_path is not None:
+        from feedload.viz.plots import plot_point
+        plot_point(config, train, elev, solved, result, plot_path)
+        wrote(progress, plot_path, err=as_json)
+    if not result["ok"]:
+        sys.exit(1)
+
+
+def _write_point_attitude(config, solved, result, path):
+    import pandas as pd
+
+    from feedload.io import file_metadata, write_table
+    from feedload.workflows.sweep import attitude_frame
+    frames = [attitude_frame(problem, [solution]) for problem, solution in solved.values()]
+    write_table(pd.concat(frames, ignore_index=True), path,
+                file_metadata(result["model"], config.source_text), table="attitudes")
+
+
+def _fmt(value, spec=".6g"):
+    if value is None:
+        return "-"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format(v, ".4g") for v in value) + "]"
+    return format(value, spec)
+
+
+def _tie(record):
+    """``record`` with a round-off energy gap (two equal minima, e.g. mirror images) as a tie."""
+    from feedload.mount import TIE_GAP_J
+    gap = record.get("energy_gap_J")
+    if gap is not None and gap < TIE_GAP_J:
+        return {**record, "energy_gap_J": "0 (tie)"}
+    return record
+
+
+def _point_report(config, result) -> str:
+    lower, upper = _tie(result["lower"]), _tie(result["upper"])
+    rows = [
+        ("angle [deg]", "angle_deg", ".3f"), ("energy [J]", "energy_J", ".6g"),
+        ("friction F2 [N]", "friction_N", ".6g"), ("load [N]", "load_N", ".6g"),
+        ("minima found", "n_minima", "d"), ("energy gap to next [J]", "energy_gap_J", ".4g"),
+        ("reaction force [N]", "reaction_force_N", ""),
+        ("reaction moment [N m]", "reaction_moment_Nm", ""),
+        ("largest joint angle [deg]", "max_joint_deg", ".4g"),
+        ("end position error [m]", "position_error_m", ".2e"),
+        ("end rotation error [rad]", "rotation_error_rad", ".2e"),
+        ("stationarity residual [-]", "stationarity_residual", ".2e"),
+        ("stable (minimum)", "stable", ""), ("converged", "converged", ""),
+        ("Newton iterations", "iterations", "d"),
+        ("search support (starts)", "search_support", "d"),
+        ("coarse and direct agree", "search_agree", ""),
+    ]
+    if "exit_tension_N" in lower:
+        rows += [("capstan entry tension [N]", "entry_tension_N", ".6g"),
+                 ("capstan exit tension [N]", "exit_tension_N", ".6g"),
+                 ("capstan tension rise [N]", "tension_rise_N", ".6g"),
+                 ("largest normal force [N]", "max_normal_force_N", ".4g"),
+                 ("slack belt", "slack", "")]
+    source = config.source_path or "packaged example"
+    heading = (f"feedload {__version__}: train {result['train_deg']:g} deg, elevation "
+               f"{result['elevation_deg']:g} deg; model {result['model']}; config {source}")
+    lines = [heading, "", f"{'':28s}{'lower guide':>30s}{'upper guide':>30s}"]
+    for label, key, spec in rows:
+        lines.append(f"{label:28s}{_fmt(lower.get(key), spec):>30s}{_fmt(upper.get(key), spec):>30s}")
+    for name, record in (("lower", lower), ("upper", upper)):
+        if len(record.get("branches", [])) > 1:
+            lines.append(f"{name} guide minima found (branch: energy, load): " + "; ".join(
+                f"{b['branch_id']}: {b['energy_J']:.5g} J, {b['load_N']:.5g} N"
+                + ("" if b.get("reachable", True) else " (unreachable)")
+                for b in record["branches"]))
+        if record["active_limits"]:
+            limits = ", ".join(f"joint {a['joint']} {a['coordinate']} ({a['reaction']:.3g})"
+                               for a in record["active_limits"])
+            lines.append(f"{name} guide active limits: {limits}")
+        if not record["ok"]:
+            lines.append(f"{name} guide FAILED: {record['message']}")
+        elif record.get("search_weak"):
+            lines.append(f"{name} guide WEAKLY SUPPORTED: few independent starts reached "
+                         "this minimum, or the coarse and direct searches disagree; a lower "
+                         "minimum may exist")
+    lines += ["", ("reaction: force and moment (about the end piece's centre) that the guide "
+                   "puts on its end fitting;"),
+              "  lower guide in the ship frame, upper in the turret frame.",
+              "", f"F0 = rho v^2        {result['F0_N']:12.4f} N",
+              f"F1 = F0 + F_f       {result['F1_N']:12.4f} N"]
+    if "paper_total_load_N" in result:
+        lines.append(f"total load (paper)  {result['paper_total_load_N']:12.4f} N  "
+                     "= lower load + upper load")
+    if "tension_N" in result:
+        lines.append(f"total load (capstan){result['tension_N']:12.4f} N  "
+                     "= belt tension at the automat" + ("  SLACK BELT" if result["slack"] else ""))
+    if not result["ok"]:
+        lines.append("total load          not available: a guide failed (see above)")
+    lines += _point_envelope_lines(result)
+    return "\n".join(lines)
+
+
+def _point_envelope_lines(result) -> list:
+    envelope = result.get("envelope")
+    if not envelope:
+        return []
+    assembly = envelope["assembly"]
+    lines = ["", (f"design envelope (from the assembly at train {assembly['train_deg']:g} deg, "
+                  f"elevation {assembly['elevation_deg']:g} deg; quasi-static snaps at folds):")]
+    for name in ("lower", "upper"):
+        minima = result[name].get("branches", [])
+        reachable = [f"{b['load_N']:.5g} N" for b in minima if b.get("reachable")]
+        lines.append(f"  {name} guide: {len(reachable)} of {len(minima)} minima here reachable"
+                     + (f" (loads {', '.join(reachable)})" if reachable else ""))
+    if envelope.get("paper_total_load_N") is not None:
+        lines.append(f"  worst reachable total (paper)   {envelope['paper_total_load_N']:12.4f} N")
+    if envelope.get("tension_N") is not None:
+        lines.append(f"  worst reachable total (capstan) {envelope['tension_N']:12.4f} N")
+    for note in envelope["notes"]:
+        lines.append(f"  note: {note}")
+    return lines

@@ -1,0 +1,244 @@
+"""A sweep's directory as one set of files: written as a whole, read back only when whole.
+
+``write_sweep`` writes ``loadmap.parquet lower.parquet upper.parquet attitudes.parquet
+branches.parquet summary.json`` (and any extra member a caller adds) with
+:func:`feedload.io.atomic_set`: a failed write leaves the complete earlier set, a finished
+one the complete new set. Every member carries the sweep's *run id* (Parquet: the
+``run_id`` of the ``feedload`` schema metadata; ``summary.json``: its ``run_id`` field),
+the digest of what the results depend on (feedload version, config text, grid, load model,
+options): equal ids mean the same inputs and so the same results. ``read_sweep`` reads the
+set back and refuses, in one line naming the files, a directory whose members disagree,
+and a member that does not parse.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from feedload import io
+from feedload.errors import UsageProblem
+
+GUIDES = ("lower", "upper")
+TABLES = ("loadmap", "lower", "upper", "attitudes", "branches")
+SUMMARY = "summary.json"
+#: member -> its table in feedload.io.schema (units, dtypes and docs of its columns)
+SCHEMA_TABLE = {"loadmap": "loadmap", "lower": "guide", "upper": "guide",
+                "attitudes": "attitudes", "branches": "branches"}
+#: the members of a sweep's set, in the order they are written
+SWEEP_FILES = tuple(f"{name}.parquet" for name in TABLES) + (SUMMARY,)
+#: files drawn from a sweep's set: deleted when a new set replaces it (they describe the
+#: old one); ``feedload plot`` and ``report`` draw them again
+DERIVED = ("report.html",)
+#: the slew to the worst envelope cell (feedload.workflows.envelope): a plain CSV that
+#: ``feedload path --trajectory`` reads, part of the set but without a run id
+WITNESS = "witness_slew.csv"
+
+
+class SweepDirError(UsageProblem):
+    """A directory that holds no complete, readable sweep (one line naming the file)."""
+
+
+def run_id(key: dict) -> str:
+    """The run id of a sweep made with ``key`` (see the module docstring)."""
+    return io.digest(key)[:16]
+
+
+def sweep_tables(result) -> dict:
+    """{name: table} of a :class:`feedload.workflows.sweep.SweepResult`, in :data:`TABLES` order."""
+    tables = {"loadmap": result.loadmap, **result.guides, "attitudes": result.attitudes}
+    if result.branches is not None:
+        tables["branches"] = result.branches
+    return tables
+
+
+def stage_sweep(staged, tables: dict, summary: dict, model: str, config_text: str,
+                identity: str) -> None:
+    """Write a sweep's ``tables`` and ``summary`` into ``staged`` (an open
+    :func:`feedload.io.atomic_set`), each carrying the run id ``identity``."""
+    meta = io.file_metadata(model, config_text, None, {"run_id": identity})
+    for name, frame in tables.items():
+        io.write_table(frame, staged.path(f"{name}.parquet"), meta, table=SCHEMA_TABLE[name])
+    io.write_json({**summary, "run_id": identity}, staged.path(SUMMARY))
+
+
+def write_sweep(directory, result, config_text, extra=None) -> Path:
+    """Write the set of a :class:`~feedload.workflows.sweep.SweepResult` into ``directory``,
+    replacing an earlier set as a whole.
+
+    Parameters
+    ----------
+    extra : dict or None  {name: callable(path)} further members written into the same
+        set after the sweep's own (e.g. a cache, a table of witnesses)
+
+    Raises
+    ------
+    feedload.errors.OutputError  When a write fails; ``directory`` then keeps its earlier set
+    """
+    model = "both" if len(result.models) > 1 else result.models[0]
+    directory = Path(directory)
+    with io.atomic_set(directory, replaces=SWEEP_FILES + (WITNESS,) + DERIVED) as staged:
+        stage_sweep(staged, sweep_tables(result), result.summary, model, config_text,
+                    result.run_id)
+        if getattr(result, "witness", None) is not None:
+            io.write_table(result.witness, staged.path(WITNESS), {}, table="witness")
+        for name, write in (extra or {}).items():
+            write(staged.path(name))
+    return directory
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+def _reason(err) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+
+
+def read_table(path) -> pd.DataFrame:
+    """A Parquet member, or :class:`SweepDirError` naming it."""
+    try:
+        return pd.read_parquet(path)
+    except (OSError, ValueError, pa.ArrowException) as err:
+        raise SweepDirError(f"{path} is not a readable Parquet file ({_reason(err)}); "
+                            "run the sweep again to write it") from None
+
+
+def table_metadata(path) -> dict:
+    """The ``feedload`` metadata of a Parquet member ({} when it has none), or
+    :class:`SweepDirError` when the file does not parse."""
+    try:
+        schema = pq.read_schema(path)
+    except (OSError, ValueError, pa.ArrowException) as err:
+        raise SweepDirError(f"{path} is not a readable Parquet file ({_reason(err)}); "
+                            "run the sweep again to write it") from None
+    raw = (schema.metadata or {}).get(io.METADATA_KEY)
+    if raw is None:
+        return {}
+    try:
+        meta = json.loads(raw)
+    except ValueError as err:
+        raise SweepDirError(f"{path} has damaged feedload metadata ({_reason(err)})") \
+            from None
+    return meta if isinstance(meta, dict) else {}
+
+
+def read_json(path) -> dict:
+    """A JSON member (an object), or :class:`SweepDirError` naming it."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise SweepDirError(f"{path} is not readable JSON ({_reason(err)}); run the "
+                            "sweep again to write it") from None
+    if not isinstance(data, dict):
+        raise SweepDirError(f"{path} is not a JSON object; run the sweep again to write it")
+    return data
+
+
+def check_run_ids(directory, ids: dict) -> str | None:
+    """The run id that every member in ``ids`` {file name: id or None} carries, or
+    :class:`SweepDirError` naming the files of each run when they differ."""
+    groups = {}
+    for name, identity in ids.items():
+        groups.setdefault(identity, []).append(name)
+    if len(groups) > 1:
+        parts = [f"{', '.join(names)} ({identity or 'no run id'})"
+                 for identity, names in groups.items()]
+        raise SweepDirError(f"{directory} holds files of different runs: "
+                            + " vs ".join(parts) + "; run the sweep again with --overwrite")
+    return next(iter(groups), None)
+
+
+def member_run_ids(directory, names=SWEEP_FILES) -> dict:
+    """{name: run id or None} of the set's members present in ``directory``."""
+    directory = Path(directory)
+    ids = {}
+    for name in names:
+        path = directory / name
+        if not path.is_file():
+            continue
+        if name.endswith(".parquet"):
+            ids[name] = table_metadata(path).get("run_id")
+        elif name.endswith(".json"):
+            ids[name] = read_json(path).get("run_id")
+    return ids
+
+
+@dataclass
+class SweepData:
+    """The files of one sweep directory, read once."""
+
+    directory: Path
+    loadmap: pd.DataFrame
+    guides: dict
+    summary: dict
+    metadata: dict
+    attitudes: pd.DataFrame | None = None
+    branches: pd.DataFrame | None = None
+    run_id: str | None = None
+    _config: object = field(default=None, repr=False)
+
+    @property
+    def model(self) -> str:
+        return self.metadata.get("load_model") or ",".join(self.summary.get("models", []))
+
+    @property
+    def models(self) -> tuple:
+        """The load models the sweep ran: ('paper',), ('capstan',) or ('paper', 'capstan')."""
+        if self.summary.get("models"):
+            return tuple(self.summary["models"])
+        model = self.metadata.get("load_model") or "paper"
+        return ("paper", "capstan") if model == "both" else (model,)
+
+    @property
+    def config(self):
+        """The sweep's config, re-parsed from the Parquet metadata (None if unavailable)."""
+        if self._config is None and self.metadata.get("config"):
+            from feedload.config import ConfigError, parse_config
+            try:
+                self._config = parse_config(self.metadata["config"])
+            except ConfigError:
+                self._config = None
+        return self._config
+
+    def moves_with(self, name) -> str:
+        """'train' or 'elevation': the angle guide ``name`` follows."""
+        config = self.config
+        if config is not None:
+            return config.guides[name].moves_with
+        return "train" if name == "lower" else "elevation"
+
+
+def read_sweep(directory) -> SweepData:
+    """Read the output of ``feedload sweep`` in ``directory``.
+
+    Raises
+    ------
+    SweepDirError
+        When ``loadmap.parquet`` or a guide table is missing, a member does not parse, or
+        the members carry different run ids.
+    """
+    directory = Path(directory)
+    io.finish_set(directory)  # a commit that a kill cut short
+    for name in ("loadmap",) + GUIDES:
+        if not (directory / f"{name}.parquet").is_file():
+            raise SweepDirError(f"{directory / (name + '.parquet')} not found: "
+                                "is this a directory written by `feedload sweep`?")
+    ids = member_run_ids(directory)
+    identity = check_run_ids(directory, ids)
+    metadata = table_metadata(directory / "loadmap.parquet")
+    summary_path = directory / SUMMARY
+    summary = read_json(summary_path) if summary_path.is_file() else {}
+    optional = {}
+    for name in ("attitudes", "branches"):
+        path = directory / f"{name}.parquet"
+        optional[name] = read_table(path) if path.is_file() else None
+    return SweepData(directory=directory, loadmap=read_table(directory / "loadmap.parquet"),
+                     guides={name: read_table(directory / f"{name}.parquet")
+                             for name in GUIDES},
+                     summary=summary, metadata=metadata, run_id=identity, **optional)

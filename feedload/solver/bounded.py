@@ -1,0 +1,150 @@
+"""Last resort for guides with joint stops: bounded solves in the joint coordinates.
+
+Newton on the end wrench (with the soft-to-hard homotopy of the stops) is the solver.
+Where it finds no minimum at an angle of a guide with limits, two bounded problems in
+the 4(n-1) joint coordinates, with analytic derivatives from the compiled kinematics,
+decide what is true:
+
+- :func:`closest_pose`: the smallest end-pose error reachable inside the limits
+  (bounded least squares, several starts). Only when it is clearly above the pose
+  tolerance is the angle refused as unreachable, with that error in the message.
+- :func:`bounded_minimum`: the energy minimum inside the limits (SLSQP with bounds),
+  warm-started from a neighbouring angle's solution or the closest pose, then polished by
+  Newton on the wrench so that the end pose holds to round-off, and certified.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares, minimize
+
+from feedload.solver import kernels
+
+#: an end-pose error (max of metres and radians) above this, with every start of the
+#: bounded least squares, is shown unreachable (1e3 times the 1e-9 pose tolerance)
+UNREACHABLE_ERROR = 1e-6
+#: starts of the bounded least squares: zero, the warm starts, then random ones
+CLOSEST_POSE_RANDOM_STARTS = 4
+#: standard deviation of the random start rotations, as a fraction of each limit [-]
+START_SPREAD = 0.5
+SLSQP_MAX_ITERATIONS = 500
+
+
+def free_coordinates(x, lo, hi) -> np.ndarray:
+    """Mask of the coordinates ``x`` that are off their stops ``lo``, ``hi`` (by more than
+    1e-9, relative to the stop); a coordinate without a stop (an infinite bound) is free."""
+    x, lo, hi = (np.asarray(a, dtype=float) for a in (x, lo, hi))
+    # the margin of a missing stop is 0, not 1e-9 * inf (-inf + inf would be NaN: not free)
+    margin_lo = np.where(np.isfinite(lo), 1e-9 * np.maximum(1.0, np.abs(lo)), 0.0)
+    margin_hi = np.where(np.isfinite(hi), 1e-9 * np.maximum(1.0, np.abs(hi)), 0.0)
+    return (x > lo + margin_lo) & (x < hi - margin_hi)
+
+
+def _kinematics(problem, x, target_R, target_r):
+    """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N)."""
+    q = np.ascontiguousarray(np.reshape(x, (-1, 4)))
+    n = problem.n_pieces
+    N = q.size
+    frames = np.empty((n, 3, 3))
+    centres = np.empty((n, 3))
+    kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
+                                frames, centres)
+    axes = np.empty((N, 3))
+    pivots = np.empty((N, 3))
+    is_rotation = np.empty(N, dtype=np.bool_)
+    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
+    jac = np.empty((6, N))
+    kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
+    A = target_R.T @ frames[-1]
+    skew = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
+    jac[3:] = 0.5 * (np.trace(A) * np.eye(3) - A) @ target_R.T @ jac[3:]
+    return np.concatenate([centres[-1] - target_r, skew]), jac, np.trace(A)
+
+
+def _bounds(problem):
+    return np.tile(problem.lower, problem.n_joints), np.tile(problem.upper, problem.n_joints)
+
+
+def pose_errors(problem, angle_rad, joints):
+    """End position error [m] and rotation error [rad] of ``joints`` at ``angle_rad``."""
+    target_R, target_r = problem.targets([angle_rad])
+    q = np.ascontiguousarray(np.reshape(joints, (-1, 4)), dtype=float)
+    frames = np.empty((problem.n_pieces, 3, 3))
+    centres = np.empty((problem.n_pieces, 3))
+    kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
+                                frames, centres)
+    rot = kernels.rotation_vector(np.ascontiguousarray(frames[-1] @ target_R[0].T))
+    return float(np.linalg.norm(centres[-1] - target_r[0])), float(np.linalg.norm(rot))
+
+
+def closest_pose(problem, angle_rad, warm_starts=(), seed=0):
+    """Smallest end-pose error reachable inside the joint limits.
+
+    Returns (position error [m], rotation error [rad], joints (n-1, 4)) of the best of
+    several bounded least-squares solves (position scaled by the guide's length).
+    """
+    target_R, target_r = problem.targets([angle_rad])
+    target_R, target_r = target_R[0], target_r[0]
+    lo, hi = _bounds(problem)
+    scale = np.array([1.0 / problem.length] * 3 + [1.0] * 3)
+    rng = np.random.default_rng(seed)
+    spread = np.where(np.isfinite(hi), START_SPREAD * np.minimum(hi, -lo), 0.1)
+    spread[3::4] = 0.0
+    starts = [np.zeros(lo.size)] + [np.ravel(w) for w in warm_starts]
+    starts += [rng.normal(0.0, 1.0, lo.size) * spread for _ in range(CLOSEST_POSE_RANDOM_STARTS)]
+    best = None
+    for x0 in starts:
+        x0 = np.clip(x0, lo, hi)
+
+        def fun(x):
+            return scale * _kinematics(problem, x, target_R, target_r)[0]
+
+        def jac(x):
+            return scale[:, None] * _kinematics(problem, x, target_R, target_r)[1]
+
+        result = least_squares(fun, x0, jac=jac, bounds=(lo, hi), xtol=1e-15, ftol=1e-15,
+                               gtol=1e-15, max_nfev=200)
+        errors = pose_errors(problem, angle_rad, result.x)
+        if best is None or max(errors) < max(best[:2]):
+            best = (errors[0], errors[1], result.x.reshape(-1, 4))
+        if max(best[:2]) <= 1e-12:
+            break
+    return best
+
+
+def bounded_minimum(problem, angle_rad, x0):
+    """Energy minimum inside the limits from ``x0`` (SLSQP, bounds, analytic derivatives),
+    polished by Newton on the wrench.
+
+    Returns (wrench (6,), joints (n-1, 4)) or None when it does not converge to a point
+    that Newton can polish onto the end pose.
+    """
+    target_R, target_r = problem.targets([angle_rad])
+    target_R, target_r = target_R[0], target_r[0]
+    k = np.tile(problem.stiffness, problem.n_joints)
+    lo, hi = _bounds(problem)
+    bounds = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None)
+              for a, b in zip(lo, hi)]
+    constraint = {"type": "eq",
+                  "fun": lambda x: _kinematics(problem, x, target_R, target_r)[0],
+                  "jac": lambda x: _kinematics(problem, x, target_R, target_r)[1]}
+    result = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), np.clip(np.ravel(x0), lo, hi),
+                      jac=lambda x: k * x, method="SLSQP", bounds=bounds,
+                      constraints=[constraint],
+                      options={"maxiter": SLSQP_MAX_ITERATIONS, "ftol": 1e-15})
+    x = np.clip(result.x, lo, hi)
+    residual, jac, trace = _kinematics(problem, x, target_R, target_r)
+    if trace <= 1.0 or np.abs(residual).max() > 1e-5:
+        return None
+    # the wrench that balances the free coordinates: J_free^T lam = k q_free
+    free = free_coordinates(x, lo, hi)
+    if free.sum() < 6:
+        return None
+    lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
+    lam0[3:] = target_R @ lam0[3:]  # the skew rows measure rotation in the target frame
+    lam = np.empty(6)
+    q = np.empty((problem.n_joints, 4))
+    status, _ = kernels.newton_one(problem.chain, lam0, target_R, target_r, 40, lam, q)
+    if status != kernels.CONVERGED or np.abs(q.ravel() - x).max() > 1e-4:
+        return None
+    return lam, q

@@ -1,0 +1,147 @@
+"""The solver's knobs, each with its default defined once (:class:`SolverOptions`).
+
+Library users pass a record to :func:`feedload.solver.equilibrium.solve_branches`::
+
+    from feedload.solver.options import SolverOptions
+    branches = solve_branches(problem, angles, options=SolverOptions(seeds=192))
+
+The options (as a plain dict, :meth:`SolverOptions.as_dict`) enter the solve-cache key and
+the sweep's checkpoint key, and a sweep records them in ``summary.json``
+(``solver_options``), so that results made with other options are never reused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from dataclasses import dataclass
+
+from feedload.errors import SolverOptionError
+
+__all__ = ["DEFAULT_OPTIONS", "SolverOptionError", "SolverOptions", "resolve"]
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Every knob of the search for the lowest minimum (docs/model.md section 4).
+
+    Attributes
+    ----------
+    seeds : int  Newton starts per anchor angle on the guide itself [-]
+    coarse_seeds : int  Newton starts per anchor on each coarse twin; 0 switches the
+        coarse-twin search off [-]
+    coarse_joints : tuple of int  Joint counts of the coarse twins searched, those at most
+        1 / ``resolution_step`` of the guide's (:mod:`feedload.solver.resolution`) [-]
+    resolution_step : float  Largest ratio of joint counts between two rungs of the
+        continuation in resolution [-]
+    max_rung_splits : int  A rung that Newton cannot reach is split in two at most this
+        many times [-]
+    anchor_spacing_deg : float  Spacing of the anchor lattice where the multi-start runs [deg]
+    max_joint_step_deg : float  Largest change of any joint rotation accepted in one
+        continuation step [deg]
+    anchor_iterations : int  Newton iterations per start at an anchor, and per rung of the
+        continuation in resolution [-]
+    walk_iterations : int  Newton iterations per continuation step [-]
+    walk_halvings : int  Halvings of a continuation step before the walk ends there [-]
+    fold_rounds : int  Rounds of fold location, landing and new walks from the landings [-]
+    certificate_chunks : int  Work items the final certificates are shared out in (does
+        not change the result) [-]
+    max_stalls : int  Stalls of a walk that one refinement of a walk's end steps over [-]
+    descent_iterations : int  Iterations of the energy descent from a fold [-]
+    descent_backtracks : int  Step halvings of one descent iteration's line search [-]
+    polish_iterations : int  Newton iterations that polish a descent's end [-]
+    """
+
+    seeds: int = 96
+    coarse_seeds: int = 192
+    coarse_joints: tuple = (6, 12, 24)
+    resolution_step: float = 1.5
+    max_rung_splits: int = 4
+    anchor_spacing_deg: float = 30.0
+    max_joint_step_deg: float = 3.0
+    anchor_iterations: int = 40
+    walk_iterations: int = 20
+    walk_halvings: int = 12
+    fold_rounds: int = 4
+    certificate_chunks: int = 16
+    max_stalls: int = 200
+    descent_iterations: int = 400
+    descent_backtracks: int = 40
+    polish_iterations: int = 30
+
+    def __post_init__(self):
+        for name in ("seeds", "anchor_iterations", "walk_iterations", "certificate_chunks",
+                     "descent_iterations", "descent_backtracks", "polish_iterations"):
+            _check_int(name, getattr(self, name), 1)
+        for name in ("coarse_seeds", "max_rung_splits", "walk_halvings", "fold_rounds",
+                     "max_stalls"):
+            _check_int(name, getattr(self, name), 0)
+        for name in ("anchor_spacing_deg", "max_joint_step_deg"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                    or not 0.0 < value <= 180.0:
+                raise SolverOptionError(f"solver option {name}: {value!r} is not a number in "
+                                        "(0, 180] [deg]")
+        step = self.resolution_step
+        if isinstance(step, bool) or not isinstance(step, numbers.Real) or not step > 1.0:
+            raise SolverOptionError(f"solver option resolution_step: {step!r} is not a number "
+                                    "above 1")
+        joints = self.coarse_joints
+        if not isinstance(joints, (tuple, list)) or any(
+                isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1
+                for n in joints):
+            raise SolverOptionError(f"solver option coarse_joints: {joints!r} is not a list of "
+                                    "positive integers")
+        object.__setattr__(self, "coarse_joints", tuple(joints))
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The option names, in their order of definition."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def from_dict(cls, mapping) -> SolverOptions:
+        """Options from a mapping of some names to values; the rest take their defaults.
+
+        Raises
+        ------
+        SolverOptionError  A key that is no option (the message names the known ones)
+        """
+        _refuse_unknown(mapping)
+        return cls(**dict(mapping))
+
+    def replace(self, **changes) -> SolverOptions:
+        """A copy with ``changes``; unknown names are refused (:class:`SolverOptionError`)."""
+        _refuse_unknown(changes)
+        return dataclasses.replace(self, **changes) if changes else self
+
+    def as_dict(self) -> dict:
+        """The options as a plain JSON-ready dict (tuples as lists)."""
+        return {name: list(value) if isinstance(value, tuple) else value
+                for name, value in dataclasses.asdict(self).items()}
+
+
+def _check_int(name, value, smallest):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < smallest:
+        raise SolverOptionError(f"solver option {name}: {value!r} is not an integer >= "
+                                f"{smallest}")
+
+
+def _refuse_unknown(mapping):
+    unknown = sorted(set(mapping) - set(SolverOptions.names()))
+    if unknown:
+        raise SolverOptionError(
+            f"unknown solver option{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(map(repr, unknown))}; known: {', '.join(SolverOptions.names())}")
+
+
+def resolve(options=None, **changes) -> SolverOptions:
+    """``options`` (None: the defaults) with ``changes`` applied, unknown names refused."""
+    if options is None:
+        options = DEFAULT_OPTIONS
+    elif not isinstance(options, SolverOptions):
+        options = SolverOptions.from_dict(options)
+    return options.replace(**changes)
+
+
+#: the defaults, shared (the record is frozen)
+DEFAULT_OPTIONS = SolverOptions()

@@ -1,0 +1,129 @@
+"""Where a guide shape puts its pieces: frames, centres, the pose Jacobian, joint forces.
+
+This is production's one kinematics (docs/model.md section 3): thin wrappers over the
+compiled kernels of :mod:`feedload.solver.kernels`, which the search itself uses, so that every
+output (loads, attitudes, reactions at the stops) is computed exactly as the solver saw the
+shape. The plain-numpy :mod:`feedload.testing.kinematics` is kept apart as the tests' independent
+check and is not used here.
+
+The solver stores each certified minimum's frames and centres on its
+:class:`~feedload.solver.equilibrium.GuideSolution` (and the solve cache keeps them), so that a run
+answered from the cache needs no compiled code: :func:`solution_shapes` reads them back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from feedload.solver import kernels
+
+
+def piece_frames(problem, joints):
+    """Frames and centres of the pieces of one or more guide shapes.
+
+    Parameters
+    ----------
+    problem : GuideProblem
+    joints : array_like (..., n-1, 4)
+        theta, psi, phi [rad] and dz [m] per joint.
+
+    Returns
+    -------
+    frames : ndarray (..., n, 3, 3)
+        Piece frames (columns: normal, binormal, direction) [-]
+    centres : ndarray (..., n, 3)
+        Piece centres [m]
+    """
+    joints = np.asarray(joints, dtype=float)
+    batch = joints.shape[:-2]
+    flat = np.ascontiguousarray(joints.reshape(-1, problem.n_joints, 4))
+    frames = np.empty((flat.shape[0], problem.n_pieces, 3, 3))
+    centres = np.empty((flat.shape[0], problem.n_pieces, 3))
+    for i, q in enumerate(flat):
+        kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
+                                    frames[i], centres[i])
+    return (frames.reshape(*batch, problem.n_pieces, 3, 3),
+            centres.reshape(*batch, problem.n_pieces, 3))
+
+
+def pose_jacobian(problem, joints) -> np.ndarray:
+    """Jacobian (6, 4(n-1)) of the end pose over the joint coordinates: rows end position
+    [m], then world-frame rotation [rad]; columns theta, psi, phi, dz per joint."""
+    q = np.ascontiguousarray(joints, dtype=float)
+    frames, centres = piece_frames(problem, q)
+    size = 4 * problem.n_joints
+    axes = np.empty((size, 3))
+    pivots = np.empty((size, 3))
+    is_rotation = np.empty(size, dtype=np.bool_)
+    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
+    jac = np.empty((6, size))
+    kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
+    return jac
+
+
+def generalised_forces(problem, joints, wrench) -> np.ndarray:
+    """J^T lambda (n-1, 4): what the end wrench does on each joint coordinate [N m] or [N]."""
+    forces = pose_jacobian(problem, joints).T @ np.asarray(wrench, dtype=float)
+    return forces.reshape(problem.n_joints, 4)
+
+
+def solution_shapes(problem, solutions):
+    """Frames (A, n, 3, 3) and centres (A, n, 3) [m] of solved GuideSolutions, in order.
+
+    Taken from the solutions where the solver (or the solve cache) stored them; computed
+    with the compiled kernels for those without.
+    """
+    frames = np.empty((len(solutions), problem.n_pieces, 3, 3))
+    centres = np.empty((len(solutions), problem.n_pieces, 3))
+    missing = []
+    for i, solution in enumerate(solutions):
+        if solution.frames is None or solution.centres is None:
+            missing.append(i)
+        else:
+            frames[i], centres[i] = solution.frames, solution.centres
+    if missing:
+        frames[missing], centres[missing] = piece_frames(
+            problem, np.stack([solutions[i].joints for i in missing]))
+    return frames, centres
+
+
+def solution_centres(problem, solutions) -> np.ndarray:
+    """Piece centres (A, n, 3) [m] of solved GuideSolutions (see :func:`solution_shapes`)."""
+    if all(s.centres is not None for s in solutions):
+        return np.stack([s.centres for s in solutions]) if solutions else \
+            np.empty((0, problem.n_pieces, 3))
+    return solution_shapes(problem, solutions)[1]
+
+
+def with_shapes(problem, branches):
+    """``branches`` with the frames and centres of every shape filled in, in place.
+
+    Every solution that has joints gets ``frames`` and ``centres``; every fold gets
+    ``centres_before`` (and ``centres_after`` when it landed). Returns ``branches``.
+    """
+    todo, seen = [], set()
+    for solution in [*branches.solutions, *(m for ms in branches.minima for m in ms)]:
+        if solution.joints is not None and solution.frames is None and id(solution) not in seen:
+            seen.add(id(solution))
+            todo.append(solution)
+    if todo:
+        frames, centres = piece_frames(problem, np.stack([s.joints for s in todo]))
+        for solution, f, c in zip(todo, frames, centres):
+            solution.frames, solution.centres = f, c
+    for fold in branches.folds:
+        if fold.centres_before is None:
+            fold.centres_before = piece_frames(problem, fold.joints_before)[1]
+        if fold.joints_after is not None and fold.centres_after is None:
+            fold.centres_after = piece_frames(problem, fold.joints_after)[1]
+    return branches
+
+
+def fold_centres(problem, fold):
+    """Piece centres [m] of a fold's shape before and after (None when it did not land)."""
+    before = fold.centres_before if fold.centres_before is not None \
+        else piece_frames(problem, fold.joints_before)[1]
+    after = None
+    if fold.joints_after is not None:
+        after = fold.centres_after if fold.centres_after is not None \
+            else piece_frames(problem, fold.joints_after)[1]
+    return before, after

@@ -1,0 +1,519 @@
+"""``report.html``: one self-contained file for a design review of a sweep.
+
+It holds the config, the summary (load extremes and where they occur, failed points,
+bistable ranges, folds), every picture of ``DIR/plots/`` embedded as base64 PNG, and tables
+of the per-guide results. It uses no network, no script and no external file: any browser
+opens it from disk.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from feedload import __version__
+from feedload.io import write_text
+from feedload.loadmap import MODEL_LABELS
+from feedload.viz.plots import (
+    CURVATURE_KEY,
+    GUIDES,
+    attitude_name,
+    guide_plot_name,
+    make_plots,
+    max_direction,
+    model_extremes,
+    png_run_id,
+    read_sweep,
+)
+
+#: most rows of a per-guide table shown in full; longer tables show every k-th row plus
+#: every failed angle and the extremes (the Parquet files hold them all)
+TABLE_ROWS = 400
+
+TABLE_COLUMNS = [
+    ("angle_deg", "angle [deg]", "{:g}"), ("ok", "ok", None),
+    ("load_N", "load [N]", "{:.4f}"), ("friction_N", "friction F2 [N]", "{:.4f}"),
+    ("energy_J", "energy [J]", "{:.5g}"), ("n_minima", "minima", "{:d}"),
+    ("energy_gap_J", "gap to next [J]", "{:.4g}"), ("max_joint_deg", "max joint [deg]", "{:.3g}"),
+    ("reaction_force_x_N", "F<sub>x</sub> [N]", "{:.2f}"),
+    ("reaction_force_y_N", "F<sub>y</sub> [N]", "{:.2f}"),
+    ("reaction_force_z_N", "F<sub>z</sub> [N]", "{:.2f}"),
+    ("reaction_moment_x_Nm", "M<sub>x</sub> [N m]", "{:.2f}"),
+    ("reaction_moment_y_Nm", "M<sub>y</sub> [N m]", "{:.2f}"),
+    ("reaction_moment_z_Nm", "M<sub>z</sub> [N m]", "{:.2f}"),
+    ("iterations", "Newton it.", "{:d}"), ("message", "message", None),
+]
+
+CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Helvetica, Arial, sans-serif;
+       margin: 0 auto; max-width: 1180px; padding: 1.2em 2em 3em; color: #1d1d1f; }
+h1 { font-size: 1.7em; margin-bottom: 0.2em; }
+h2 { border-bottom: 2px solid #21918c; padding-bottom: 0.15em; margin-top: 1.8em; }
+h3 { margin-top: 1.3em; }
+.meta { color: #555; margin-top: 0; }
+table { border-collapse: collapse; margin: 0.6em 0 1em; font-size: 0.88em; }
+th, td { border: 1px solid #d0d0d0; padding: 0.22em 0.55em; text-align: right; }
+th { background: #eef5f4; position: sticky; top: 0; }
+td.text, th.text { text-align: left; }
+tr.failed td { background: #fde0dc; }
+tr.extreme td { background: #fff4cc; }
+table.summary th { text-align: left; background: #f5f5f5; position: static; }
+table.summary td { text-align: left; }
+.scroll { max-height: 34em; overflow: auto; border: 1px solid #d0d0d0; display: inline-block; }
+.scroll table { margin: 0; }
+figure { margin: 1em 0 2em; }
+figure img { max-width: 100%; height: auto; border: 1px solid #e3e3e3; }
+figcaption { color: #444; font-size: 0.92em; margin-top: 0.3em; }
+pre { background: #f6f8fa; border: 1px solid #ddd; padding: 0.8em; overflow: auto;
+      font-size: 0.85em; }
+.bad { color: #b2182b; font-weight: bold; }
+.good { color: #1a7f37; font-weight: bold; }
+.note { color: #555; font-size: 0.9em; }
+"""
+
+
+def _e(value) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _png_data_uri(path) -> str:
+    return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
+
+
+def _cell(value, spec) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "<span class='bad'>no</span>"
+    if spec is None:
+        return _e(value)
+    try:
+        if spec == "{:d}":
+            return spec.format(int(value))
+        return spec.format(float(value))
+    except (TypeError, ValueError):
+        return _e(value)
+
+
+def _drawn_from(path, data) -> bool:
+    """True when the picture ``path`` exists and shows this sweep: it carries the sweep's
+    run id (files of a feedload without run ids: it is not older than the map)."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    if data.run_id is not None:
+        return png_run_id(path) == data.run_id
+    return path.stat().st_mtime >= (Path(data.directory) / "loadmap.parquet").stat().st_mtime
+
+
+def _fresh_plots(directory, data) -> bool:
+    """True when the standard pictures exist and were drawn from this sweep."""
+    plots = Path(directory) / "plots"
+    names = ["loadmap.png"] + [guide_plot_name(data, name) for name in GUIDES]
+    if "envelope_excess_N" in data.loadmap:
+        names.append("envelope.png")
+    extreme = max_direction(data)
+    if extreme is not None and data.config is not None:
+        names.append(attitude_name(extreme[0], extreme[1]))
+    return all(_drawn_from(plots / n, data) for n in names)
+
+
+def _summary_rows(data) -> list[tuple[str, str]]:
+    summary, loadmap = data.summary, data.loadmap
+    train = np.unique(loadmap["train_deg"].to_numpy(dtype=float))
+    elevation = np.unique(loadmap["elevation_deg"].to_numpy(dtype=float))
+
+    def axis_text(values):
+        if values.size == 1:
+            return f"{values[0]:g} deg (single angle)"
+        return (f"{values[0]:g} .. {values[-1]:g} deg, step {np.min(np.diff(values)):g} deg "
+                f"({values.size} angles)")
+
+    rows = [("config", _e(summary.get("config", "(not recorded: a sweep of an older "
+                                                "feedload)"))),
+            ("load model", _e(data.model or "?")),
+            ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),
+            ("train", axis_text(train)), ("elevation", axis_text(elevation))]
+    solves = summary.get("attitude_solves")
+    if solves:
+        rows.append(("attitude solves",
+                     f"{solves.get('lower')} lower + {solves.get('upper')} upper"))
+    if "wall_time_s" in summary:
+        rows.append(("wall time", f"{summary['wall_time_s']:.2f} s (solve and combine)"))
+    for model in data.models:
+        for key, word in (("max", "largest"), ("min", "smallest")):
+            extreme = model_extremes(data, model).get(key)
+            if extreme:
+                where = (f"at train {extreme['train_deg']:g} deg, "
+                         f"elevation {extreme['elevation_deg']:g} deg")
+                rows.append((f"{word} total load ({MODEL_LABELS[model]})",
+                             f"<b>{extreme['load_N']:.4f} N</b> {where}"))
+    for name in GUIDES:
+        frame = data.guides[name]
+        good = frame[frame["ok"].astype(bool)]
+        if len(good):
+            hi = good.loc[good["load_N"].idxmax()]
+            lo = good.loc[good["load_N"].idxmin()]
+            axis = data.moves_with(name)
+            span = (f"{lo['load_N']:.4f} N ({axis} {lo['angle_deg']:g} deg) .. "
+                    f"{hi['load_N']:.4f} N ({axis} {hi['angle_deg']:g} deg)")
+            rows.append((f"{name} guide load", span))
+        for column, label, unit in (("reaction_force", "end-fitting force", "N"),
+                                    ("reaction_moment", "end-fitting moment", "N m")):
+            suffix = "_Nm" if column == "reaction_moment" else "_N"
+            columns = [f"{column}_{a}{suffix}" for a in "xyz"]
+            if len(good) and all(c in good for c in columns):
+                size = np.linalg.norm(good[columns].to_numpy(dtype=float), axis=1)
+                at = good["angle_deg"].to_numpy(dtype=float)[int(np.argmax(size))]
+                rows.append((f"{name} guide largest {label}",
+                             f"{size.max():.2f} {unit} at {data.moves_with(name)} {at:g} deg"))
+    failed = int(summary.get("failed_cells", int((~loadmap["ok"].astype(bool)).sum())))
+    rows.append(("failed cells", f"<span class='{'bad' if failed else 'good'}'>{failed}</span>"))
+    bistable = summary.get("bistable_angles")
+    if bistable:
+        rows.append(("angles with more than one minimum",
+                     ", ".join(f"{name} {bistable.get(name, 0)} of "
+                               f"{len(data.guides[name])}" for name in GUIDES)))
+    ranges = summary.get("bistable_ranges")
+    if ranges is not None:
+        for name in GUIDES:
+            spans = ranges.get(name) or []
+            text = ", ".join(f"{a:g} .. {b:g}" for a, b in spans) or "none"
+            rows.append((f"{name} guide bistable ranges [deg]", _e(text)))
+    folds = summary.get("folds")
+    if folds is not None:
+        stalled = sum(bool(fold.get("stalled")) for fold in folds)
+        text = f"{len(folds) - stalled} (table below)" if len(folds) > stalled else "none"
+        if stalled:
+            text += f"; {stalled} continuation{'s' * (stalled != 1)} stalled (not folds)"
+        rows.append(("folds", text))
+    return rows
+
+
+#: cells above the design limit listed in full in the report (all are counted)
+LIMIT_ROWS = 50
+
+
+def _limit_section(data, limit) -> str:
+    """Pass or fail against the design limit [N], with the cells that exceed it."""
+    if limit is None:
+        return ""
+    loadmap = data.loadmap
+    ok = loadmap["ok"].astype(bool)
+    load = pd.to_numeric(loadmap["total_load_N"], errors="coerce")
+    above = loadmap[ok & (load > limit)].assign(limit_load=load).sort_values("limit_load",
+                                                                        ascending=False)
+    unknown = int((~ok).sum())
+    if len(above):
+        verdict = (f"<span class='bad'>FAIL</span>: {len(above)} of {len(loadmap)} cells "
+                   f"exceed {limit:g} N (largest {above['limit_load'].iloc[0]:.4f} N)")
+    elif unknown:
+        verdict = (f"<span class='bad'>NOT SHOWN</span>: no solved cell exceeds {limit:g} N, "
+                   f"but {unknown} cells failed and have no load")
+    else:
+        verdict = (f"<span class='good'>PASS</span>: every one of the {len(loadmap)} cells "
+                   f"is at most {limit:g} N (largest {load.max():.4f} N)")
+    rows = "".join(f"<tr><td>{r.train_deg:g}</td><td>{r.elevation_deg:g}</td>"
+                   f"<td>{r.limit_load:.4f}</td><td>{r.limit_load - limit:+.4f}</td></tr>"
+                   for r in above.head(LIMIT_ROWS).itertuples())
+    table = ("" if not len(above) else
+             "<div class='scroll'><table><tr><th>train [deg]</th><th>elevation [deg]</th>"
+             f"<th>total load [N]</th><th>over the limit [N]</th></tr>{rows}</table></div>"
+             + (f"<p class='note'>The {LIMIT_ROWS} largest of {len(above)} shown; "
+                "loadmap.parquet holds them all.</p>" if len(above) > LIMIT_ROWS else ""))
+    return (f"<h2>Design limit {limit:g} N</h2><p>{verdict}.</p>{table}")
+
+
+def _folds_table(folds) -> str:
+    if not folds:
+        return ""
+    head = ("<tr><th>#</th><th class='text'>guide</th><th>angle [deg]</th><th>branch</th>"
+            "<th>lands on branch</th><th>energy released [J]</th><th>load jump [N]</th>"
+            "<th class='text'>note</th></tr>")
+    body = []
+    for number, fold in enumerate(folds, start=1):
+        body.append("<tr>" + "".join([
+            f"<td>{number}</td>", f"<td class='text'>{_e(fold.get('guide', ''))}</td>",
+            f"<td>{_cell(fold.get('angle_deg'), '{:.3f}')}</td>",
+            f"<td>{_cell(fold.get('branch_id'), '{:d}')}</td>",
+            f"<td>{_cell(fold.get('lands_on_branch_id'), '{:d}')}</td>",
+            f"<td>{_cell(fold.get('energy_released_J'), '{:.4g}')}</td>",
+            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>",
+            f"<td class='text'>{_e(fold.get('message') or '')}</td>"]) + "</tr>")
+    return ("<h3>Folds</h3><p class='note'>Where a branch of minima ends as the angle moves on "
+            "and the guide jumps to another branch; the numbers mark them in the guide "
+            "pictures.</p>"
+            f"<div class='scroll'><table>{head}{''.join(body)}</table></div>")
+
+
+def _envelope_section(envelope) -> str:
+    """The design envelope: reachable branches per guide, the worst load, its witness."""
+    if not envelope:
+        return ""
+    assembly = envelope.get("assembly", {})
+    rows = []
+    for name, guide in (envelope.get("guides") or {}).items():
+        rows.append(
+            f"<tr><td class='text'>{_e(name)}</td>"
+            f"<td class='text'>{_e(', '.join(map(str, guide['start_branches'])) or '-')}</td>"
+            f"<td class='text'>{_e(', '.join(map(str, guide['reachable_branches'])) or '-')}</td>"
+            f"<td class='text'>"
+            f"{_e(', '.join(map(str, guide['unreachable_stable_branches'])) or 'none')}</td>"
+            "</tr>")
+    notes = [note for guide in (envelope.get("guides") or {}).values()
+             for note in guide.get("notes", []) + guide.get("assumed", [])]
+    parts = [
+        "<h3>Design envelope</h3>",
+        (f"<p>Assembled at train {assembly.get('train_deg', 0):g} deg, elevation "
+        f"{assembly.get('elevation_deg', 0):g} deg, each guide starts on its lowest minimum, "
+        "stays on its branch as the mount slews and snaps only at a fold, onto the branch "
+        "the energy descent finds. The branches this can reach are the only ones the guide "
+        f"can be on. Assumed: {_e(envelope.get('assumption', ''))}</p>"),
+        ("<table><tr><th class='text'>guide</th><th class='text'>assembled on branch</th>"
+        "<th class='text'>reachable branches</th><th class='text'>unreachable stable "
+        f"branches</th></tr>{''.join(rows)}</table>")]
+    for model, figures in (envelope.get("models") or {}).items():
+        worst = figures.get("max")
+        if not worst:
+            continue
+        text = (f"Worst load the feed mechanism can see ({_e(model)} model): "
+                f"<b>{worst['load_N']:.4f} N</b> at train {worst['train_deg']:g} deg, "
+                f"elevation {worst['elevation_deg']:g} deg, lower guide on branch "
+                f"{worst['lower_branch']}, upper guide on branch {worst['upper_branch']}")
+        if "lowest_branch_total_load_N" in worst:
+            text += (f"; the lowest-branch map shows {worst['lowest_branch_total_load_N']:.4f} N "
+                     "there")
+        text += "."
+        if "cells_above_lowest" in figures:
+            excess = figures.get("max_excess")
+            text += (f" The envelope lies above the lowest-branch map at "
+                     f"{figures['cells_above_lowest']} cells"
+                     + (f", by up to {excess['excess_N']:.4f} N (train {excess['train_deg']:g} "
+                        f"deg, elevation {excess['elevation_deg']:g} deg)" if excess else "")
+                     + f", and below it at {figures['cells_below_lowest']} cells, where the "
+                     "lowest minimum is a branch the guide cannot reach.")
+        parts.append(f"<p>{text}</p>")
+    route = envelope.get("witness_slew")
+    if route and route.get("guides"):
+        steps = []
+        for name, guide in route["guides"].items():
+            folds = "; ".join(f"fold at {f['angle_deg']:g} deg moving {f['moving']} from "
+                              f"branch {f['from_branch']} to {f['to_branch']}"
+                              for f in guide["folds"]) or "no fold"
+            steps.append(f"{_e(name)} guide ({_e(guide['axis'])}): waypoints "
+                         f"{_e(' → '.join(f'{w:g}' for w in guide['waypoints_deg']))} deg "
+                         f"({_e(folds)})" + (f". {_e(guide['note'])}" if guide.get("note")
+                                               else ""))
+        parts.append(
+            "<p><b>Witness slew</b> (<code>witness_slew.csv</code>, "
+            f"{route['points']} points; run it with <code>feedload path --trajectory "
+            "witness_slew.csv</code>): from the assembly, "
+            + "; then ".join(steps)
+            + f". It ends at train {route['train_deg']:g} deg, elevation "
+            f"{route['elevation_deg']:g} deg with {route['expected_total_load_N']:.4f} N.</p>")
+    elif route and route.get("note"):
+        parts.append(f"<p class='note'>{_e(route['note'])}</p>")
+    if notes:
+        parts.append("<ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    return "".join(parts)
+
+
+def _failed_list(summary) -> str:
+    points = summary.get("failed_points") or []
+    if not points:
+        return ""
+    items = "".join(f"<li>{_e(p.get('guide'))} guide at {p.get('angle_deg'):g} deg: "
+                    f"{_e(p.get('message'))}</li>" for p in points[:200])
+    more = (f"<li>... {len(points) - 200} more in summary.json</li>"
+            if len(points) > 200 else "")
+    return f"<h3>Failed points</h3><ul>{items}{more}</ul>"
+
+
+def _guide_table(data, name) -> str:
+    frame = data.guides[name].sort_values("angle_deg").reset_index(drop=True)
+    ok = frame["ok"].astype(bool).to_numpy()
+    extremes = set()
+    if ok.any():
+        loads = pd.to_numeric(frame["load_N"], errors="coerce")
+        extremes = {int(loads.idxmax()), int(loads.idxmin())}
+    shown = np.arange(len(frame))
+    note = f"all {len(frame)} angles"
+    if len(frame) > TABLE_ROWS:
+        stride = math.ceil(len(frame) / TABLE_ROWS)
+        keep = np.zeros(len(frame), dtype=bool)
+        keep[::stride] = True
+        keep[-1] = True
+        keep[~ok] = True
+        keep[list(extremes)] = True
+        shown = np.flatnonzero(keep)
+        note = (f"{shown.size} of {len(frame)} angles: every {stride}th, every failed angle "
+                f"and the extremes; {name}.parquet holds them all")
+    columns = [(c, label, spec) for c, label, spec in TABLE_COLUMNS if c in frame]
+    head = "".join(f"<th class='{'text' if c == 'message' else ''}'>{label}</th>"
+                   for c, label, _ in columns)
+    records = frame.to_dict("records")
+    body = []
+    from feedload.mount import TIE_GAP_J
+    for i in shown:
+        record = dict(records[i])
+        gap = record.get("energy_gap_J")
+        if gap is not None and np.isfinite(gap) and gap < TIE_GAP_J:
+            record["energy_gap_J"] = "0 (tie)"   # two minima of equal energy, round-off
+        css = "failed" if not ok[i] else ("extreme" if i in extremes else "")
+        cells = "".join(
+            f"<td class='{'text' if c == 'message' else ''}'>{_cell(record.get(c), spec)}</td>"
+            for c, _, spec in columns)
+        body.append(f"<tr class='{css}'>{cells}</tr>")
+    axis = data.moves_with(name)
+    return (f"<h3>{name.capitalize()} guide, against {axis}</h3>"
+            f"<p class='note'>{_e(note)}. Reaction: force and moment (about the end piece's "
+            "centre) that the guide puts on its end fitting, "
+            f"{'ship' if name == 'lower' else 'turret'} frame. Highlighted: largest and "
+            "smallest load; red: failed.</p>"
+            f"<div class='scroll'><table><tr>{head}</tr>{''.join(body)}</table></div>")
+
+
+def _figures(data, directory) -> str:
+    plots = Path(directory) / "plots"
+    captions = {
+        "loadmap.png": "Total load over the train x elevation grid: colour and labelled "
+                       "contour lines in N, the largest load starred, failed cells hatched"
+                       + ("; one panel per load model." if len(data.models) > 1 else "."),
+    }
+    for name in GUIDES:
+        captions[guide_plot_name(data, name)] = (
+            f"{name.capitalize()} guide: load and elastic energy of the reported (lowest) "
+            f"minimum against {data.moves_with(name)}, with every other minimum or branch the "
+            "sweep found, bistable ranges and folds where known.")
+    captions["envelope.png"] = (
+        "Design envelope minus the lowest-branch total: red where a branch the guides can "
+        "reach from the assembly loads the mechanism more than the lowest minimum, blue where "
+        "the lowest minimum is a branch they cannot reach; the worst reachable cell starred.")
+    order = list(captions)
+    attitudes = sorted(p.name for p in plots.glob("attitude_T*_E*.png")
+                       if _drawn_from(p, data))
+    extreme = max_direction(data)
+    first = attitude_name(extreme[0], extreme[1]) if extreme else None
+    if first in attitudes:
+        attitudes.remove(first)
+        attitudes.insert(0, first)
+    parts = []
+    for file_name in order + attitudes:
+        path = plots / file_name
+        if not _drawn_from(path, data):
+            continue
+        caption = captions.get(file_name)
+        if caption is None:
+            label = file_name[len("attitude_"):-len(".png")].replace("T", "train ", 1) \
+                .replace("_E", " deg, elevation ", 1) + " deg"
+            caption = (f"Attitude of both guides at {label} (ship frame, equal axis scales)"
+                       + (": the direction of the largest total load." if file_name == first
+                          else "."))
+        parts.append(f"<figure><img alt='{_e(file_name)}' src='{_png_data_uri(path)}'>"
+                     f"<figcaption>{_e(caption)}</figcaption></figure>")
+    return "".join(parts) or "<p>No pictures.</p>"
+
+
+def render_report(directory, data=None, limit=None) -> str:
+    """The report of the sweep in ``directory`` as HTML text (pictures must exist)."""
+    data = data or read_sweep(directory)
+    directory = Path(directory)
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    version = data.metadata.get("feedload_version", "?")
+    summary_rows = "".join(f"<tr><th>{_e(k)}</th><td>{v}</td></tr>"
+                           for k, v in _summary_rows(data))
+    config_text = data.metadata.get("config") or "(not recorded)"
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="feedload-run-id" content="{_e(data.run_id or '')}">
+<title>feedload report: {_e(directory.resolve().name)}</title>
+<style>{CSS}</style>
+</head>
+<body>
+<h1>Feed load design review</h1>
+<p class="meta">Sweep in <code>{_e(directory.resolve())}</code>; results by feedload
+{_e(version)}, load model <b>{_e(data.model or '?')}</b>; report written {_e(now)} by feedload
+{_e(__version__)}.</p>
+<h2>Summary</h2>
+<table class="summary">{summary_rows}</table>
+{_limit_section(data, limit)}
+{_failed_list(data.summary)}
+{_folds_table(data.summary.get("folds"))}
+{_envelope_section(data.summary.get("envelope"))}
+<h2>Pictures</h2>
+{_figures(data, directory)}
+<h2>Per-guide results</h2>
+{''.join(_guide_table(data, name) for name in GUIDES)}
+<h2>Config</h2>
+<p class="note">The mount config the sweep ran with, as recorded in its Parquet metadata.</p>
+<pre>{_e(config_text)}</pre>
+</body>
+</html>
+"""
+
+
+def attitude_scale(path):
+    """The curvature scale top [1/m] an attitude PNG was drawn with (None: not recorded)."""
+    from PIL import Image
+    with Image.open(path) as image:
+        value = image.info.get(CURVATURE_KEY)
+    return None if value is None else float(value)
+
+
+def _attitude_scales(directory, data):
+    """Scales and (train, elevation) [deg] of the attitude pictures the report would show."""
+    plots = Path(directory) / "plots"
+    scales, directions = [], []
+    for path in sorted(plots.glob("attitude_T*_E*.png")):
+        if not _drawn_from(path, data):
+            continue
+        try:
+            train, elevation = path.stem[len("attitude_T"):].split("_E")
+            directions.append((float(train), float(elevation)))
+        except ValueError:
+            continue
+        scales.append(attitude_scale(path))
+    return scales, directions
+
+
+def write_report(directory, at=(), workers=1, limit=None, progress=None,
+                 notes=None) -> list[Path]:
+    """Write ``directory/report.html``, drawing the pictures first when missing or stale.
+
+    Parameters
+    ----------
+    directory : path  Written by ``feedload sweep``
+    at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
+    workers : int  Threads for a direction that must be solved afresh
+    limit : float or None  Design limit of the total load [N]: pass or fail, and the cells
+        above it
+    progress : callable(stage, done, total) or None  Called as each picture is drawn
+    notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
+        failed in an attitude picture
+
+    Returns
+    -------
+    list of Path: the pictures drawn (none when they were fresh) and report.html
+    """
+    directory = Path(directory)
+    data = read_sweep(directory)
+    at = list(at)
+    written = []
+    scales, directions = _attitude_scales(directory, data)
+    if len(set(scales)) > 1 or None in scales:
+        # pictures of several plot runs: redraw them all on one curvature scale
+        at += [d for d in directions if d not in at]
+    if at or limit is not None or not _fresh_plots(directory, data):
+        written = make_plots(directory, at=at, workers=workers, data=data, progress=progress,
+                             limit=limit, notes=notes)
+    text = render_report(directory, data=data, limit=limit)
+    return written + [write_text(text, directory / "report.html")]

@@ -1,0 +1,637 @@
+"""Design envelope: the branches a guide can really be on, and the worst load it can see.
+
+A bistable guide stays on the branch its history put it on and snaps only where that
+branch ends (a fold). The rule, applied to the branches and folds of a sweep
+(:class:`feedload.solver.equilibrium.GuideBranches`):
+
+- at the assembly direction each guide is on its lowest minimum (when two minima tie to
+  ``TIE_RTOL`` both are taken as possible: either could be the one fitted);
+- on a branch the guide can move to every angle of that branch's existence within the
+  swept range (the mount's arc);
+- at a fold it lands on the branch the energy descent from the fold shape finds
+  (``Fold.lands_on_branch_id``). The snap is quasi-static: dynamic overshoot, which could
+  carry the guide over an energy barrier to another minimum, is outside this model;
+- the reachable branches are the closure of this rule.
+
+The angle axes do not wrap: a train range of -180..180 is an arc with stops at both ends
+(the lower guide would wind a further turn otherwise), just as ``feedload path`` moves.
+
+Where a fold's landing is unknown (the descent failed, or reached a minimum that no branch
+of the sweep holds) the envelope assumes, conservatively, that the guide may land on every
+branch present at the first swept angle past the fold, and says so (``complete`` False).
+
+The first part of this module works on GuideBranches only; :func:`sweep_envelope` adds the
+loads (paper: per-guide maxima summed; capstan: the tension marched for every combination
+of reachable branches) and the witness slew; :func:`direction_reach` solves the branch
+graph for ``feedload point``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from itertools import pairwise
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from feedload import loads
+from feedload.io.cache import cached_branches
+from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
+from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape, solve_branches
+from feedload.solver.pieces import solution_centres
+
+if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
+    import pandas as pd
+
+#: what the envelope assumes, in words (summary.json, report)
+ASSUMPTION = ("quasi-static snap: past a fold the guide lands where the energy descent from "
+              "the fold shape takes it; dynamic overshoot is outside this model. Angles do not "
+              "wrap: the swept range is the mount's arc, with stops at both ends.")
+
+#: two shapes are the same minimum when no joint coordinate differs by more than this
+MATCH_TOL = 1e-5
+
+#: loads that agree to this (relative) are equal: mirror twins, computed in round-off
+LOAD_TIE_RTOL = 1e-9
+
+
+# ----------------------------------------------------------------------------- branch graph
+
+
+@dataclass
+class GuideReach:
+    """Which branches of one guide are reachable from the assembly state, and how.
+
+    Attributes
+    ----------
+    angles_deg : ndarray  Swept angles [deg]
+    assembly_deg : float  Assembly angle [deg] (the config's)
+    start_index : int  Swept angle that stands for the assembly (nearest to it)
+    start_branches : list of int  Lowest minimum there; the first is the one the solver
+        reports (and ``feedload path`` starts on), the others tie with it
+    reachable : list of int  Branch ids, sorted
+    unreachable : list of int  Stable branches found in the sweep that are not reachable
+    witness : dict int -> list of Fold  For each reachable branch: the folds, in order,
+        that take the guide there from its start branch (empty: a start branch)
+    witness_start : dict int -> int  The start branch of each witness
+    present : dict int -> ndarray of bool  Where (per swept angle) each branch has a minimum
+    assumed : list of str  Folds whose landing is not known, and what was assumed
+    notes : list of str
+    sole_lowest : list of int or None  Per swept angle: the branch of the lowest minimum when
+        no other minimum ties with it (where a slew that starts there starts)
+    """
+
+    angles_deg: np.ndarray
+    assembly_deg: float
+    start_index: int | None
+    start_branches: list
+    reachable: list
+    unreachable: list
+    witness: dict
+    witness_start: dict
+    present: dict
+    assumed: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    sole_lowest: list = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        """Every fold met on the way has a known landing."""
+        return not self.assumed
+
+    def reachable_at(self, index) -> list:
+        """Reachable branch ids with a minimum at swept angle ``index``."""
+        return [b for b in self.reachable if self.present[b][index]]
+
+
+def branch_presence(branches, count) -> dict:
+    """Branch id -> bool array (count,): swept angles where the branch has a minimum."""
+    present = {}
+    for i, minima in enumerate(branches.minima):
+        for m in minima:
+            if m.branch_id is not None:
+                present.setdefault(int(m.branch_id), np.zeros(count, dtype=bool))[i] = True
+    return present
+
+
+def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
+    """The closure of the reach rule (module docstring) from the assembly angle.
+
+    Parameters
+    ----------
+    branches : feedload.solver.equilibrium.GuideBranches  Of a sweep with folds located
+    angles_deg : array_like  The swept angles [deg], in the order of ``branches.minima``
+    assembly_deg : float  Angle [deg] at which the guide is fitted
+    """
+    angles = np.asarray(angles_deg, dtype=float)
+    present = branch_presence(branches, angles.size)
+    notes = []
+    solved = [i for i, minima in enumerate(branches.minima) if minima]
+    if not solved:
+        return GuideReach(angles, float(assembly_deg), None, [], [], sorted(present), {}, {},
+                          present, notes=["no minimum at any swept angle"])
+    start = min(solved, key=lambda i: (abs(angles[i] - assembly_deg), i))
+    if not angles.min() <= assembly_deg <= angles.max():
+        notes.append(f"assembly angle {assembly_deg:g} deg lies outside the swept range "
+                     f"{angles.min():g}..{angles.max():g} deg: the guide is taken as fitted at "
+                     f"the nearest swept angle, {angles[start]:g} deg")
+    elif abs(angles[start] - assembly_deg) > 1e-9:
+        notes.append(f"assembly angle {assembly_deg:g} deg is not a swept angle with a "
+                     f"minimum: the guide is taken as fitted at {angles[start]:g} deg, the "
+                     "nearest one")
+    minima = branches.minima[start]
+    lowest = minima[0].energy_J
+    starts = [int(m.branch_id) for m in minima
+              if m.energy_J <= lowest * (1 + TIE_RTOL) + 1e-300 and m.branch_id is not None]
+    if len(starts) > 1:
+        notes.append(f"at the assembly angle branches {', '.join(map(str, starts))} tie for the "
+                     "lowest minimum: each is taken as a possible assembly state")
+    witness = {b: [] for b in starts}
+    witness_start = {b: b for b in starts}
+    assumed = []
+    queue = deque(starts)
+    while queue:
+        branch = queue.popleft()
+        for fold in branches.folds:
+            if fold.branch_id != branch:
+                continue
+            if fold.lands_on_branch_id is not None:
+                landings = [int(fold.lands_on_branch_id)]
+            else:
+                landings = _branches_past(fold, angles, present)
+                assumed.append(
+                    f"fold of branch {branch} at {fold.angle_deg:.3f} deg moving "
+                    f"{'up' if fold.direction > 0 else 'down'}: landing not known "
+                    f"({fold.message or 'no branch of the sweep holds it'}); assumed it may "
+                    "land on any branch present past it: "
+                    + (", ".join(map(str, landings)) or "none")
+                    + " (a minimum that no branch holds is not in the envelope)")
+            for landed in landings:
+                if landed not in witness:
+                    witness[landed] = witness[branch] + [fold]
+                    witness_start[landed] = witness_start[branch]
+                    queue.append(landed)
+    reachable = sorted(witness)
+    unreachable = sorted(set(present) - set(reachable))
+    sole = []
+    for minima in branches.minima:
+        unique = minima and minima[0].branch_id is not None and (
+            len(minima) == 1
+            or minima[1].energy_J > minima[0].energy_J * (1 + TIE_RTOL) + 1e-300)
+        sole.append(int(minima[0].branch_id) if unique else None)
+    return GuideReach(angles, float(assembly_deg), start, starts, reachable, unreachable,
+                      witness, witness_start, present, assumed, notes, sole)
+
+
+def preference(reach: GuideReach, branch) -> tuple:
+    """Sort key among branches of equal load: a witness from the branch ``feedload path``
+    starts on first, then the fewest folds, then the branch id."""
+    return (reach.witness_start[branch] != reach.start_branches[0],
+            len(reach.witness[branch]), branch)
+
+
+def _branches_past(fold, angles, present):
+    """Branches with a minimum at the first swept angle past ``fold`` in its direction."""
+    past = np.flatnonzero(angles * fold.direction > fold.angle_deg * fold.direction)
+    if not past.size:
+        return []
+    index = past[np.argmin(np.abs(angles[past] - fold.angle_deg))]
+    return sorted(b for b, where in present.items() if where[index] and b != fold.branch_id)
+
+
+def fold_step(fold) -> dict:
+    """One step of a witness, as summary.json lists it."""
+    return {"angle_deg": round(float(fold.angle_deg), 4),
+            "moving": "up" if fold.direction > 0 else "down",
+            "from_branch": int(fold.branch_id),
+            "to_branch": None if fold.lands_on_branch_id is None
+            else int(fold.lands_on_branch_id)}
+
+
+def reach_record(reach: GuideReach) -> dict:
+    """A guide's reachable branches for summary.json."""
+    return {
+        "assembly_angle_deg": reach.assembly_deg,
+        "start_angle_deg": (None if reach.start_index is None
+                            else float(reach.angles_deg[reach.start_index])),
+        "start_branches": reach.start_branches,
+        "reachable_branches": reach.reachable,
+        "unreachable_stable_branches": reach.unreachable,
+        "witness": {str(b): {"start_branch": reach.witness_start[b],
+                             "folds": [fold_step(f) for f in reach.witness[b]]}
+                    for b in reach.reachable},
+        "complete": reach.complete,
+        "assumed": reach.assumed,
+        "notes": reach.notes,
+    }
+
+
+# ----------------------------------------------------------------------------- loads
+
+
+@dataclass
+class GuideEnvelope:
+    """Per swept angle of one guide: the reachable minima, their shapes and paper loads."""
+
+    reach: GuideReach
+    centres: list      # per angle: list of (branch id, centres (n, 3), paper load [N])
+    max_load_N: np.ndarray
+    max_branch: list
+
+    @property
+    def ok(self) -> np.ndarray:
+        return np.isfinite(self.max_load_N)
+
+
+def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> GuideEnvelope:
+    """Reachable branches of one guide and, per angle, the largest paper load among them."""
+    reach = reachable_branches(branches, angles_deg, assembly_deg)
+    chain = config.chain
+    entry = guide_entry_load(config, problem.name)
+    per_angle, best, best_branch = [], np.full(len(branches.minima), np.nan), []
+    for i, minima in enumerate(branches.minima):
+        allowed = set(reach.reachable_at(i))
+        rows = []
+        for m in minima:
+            if m.branch_id is not None and int(m.branch_id) in allowed:
+                centres = solution_centres(problem, [m])[0]
+                load = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
+                                                  chain.friction, problem.piece_length)) + entry
+                rows.append((int(m.branch_id), centres, load))
+        per_angle.append(rows)
+        if rows:
+            top = max(r[2] for r in rows)
+            # equal loads (mirror twins): the branch whose witness is easiest to follow
+            tied = [r for r in rows if r[2] >= top - LOAD_TIE_RTOL * abs(top)]
+            chosen = min(tied, key=lambda r: preference(reach, r[0]))
+            best[i] = chosen[2]
+            best_branch.append(chosen[0])
+        else:
+            best_branch.append(None)
+    return GuideEnvelope(reach, per_angle, best, best_branch)
+
+
+@dataclass
+class Envelope:
+    """What a sweep adds for the envelope: per-guide columns, map columns, summary, witness."""
+
+    guides: dict           # name -> GuideEnvelope
+    guide_columns: dict    # name -> {column: values per swept angle}
+    cell_columns: dict     # column -> values per map cell (train-major, as loadmap)
+    summary: dict
+    witness: pd.DataFrame | None
+
+
+def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
+    """The design envelope of a sweep.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    probs : dict name -> GuideProblem
+    branches : dict name -> GuideBranches  The sweep's, with folds located
+    axes : dict {'train', 'elevation'} -> ndarray [deg]  The swept angles
+    models : tuple of 'paper' / 'capstan'  The first is the headline model
+    loadmap : DataFrame  The sweep's map (lowest-branch totals, ``ok``), train-major
+
+    Returns
+    -------
+    Envelope
+    """
+    import pandas as pd
+    assembly = config.assembly
+    moves = {name: config.guides[name].moves_with for name in GUIDES}
+    guides = {name: guide_envelope(config, probs[name], branches[name], axes[moves[name]],
+                                   getattr(assembly, moves[name])) for name in GUIDES}
+    guide_columns = {name: {
+        "reachable_max_load_N": g.max_load_N,
+        "reachable_max_branch": pd.array(g.max_branch, dtype="Int64"),
+        "reachable_branch_ids": [[b for b, _, _ in rows] for rows in g.centres],
+    } for name, g in guides.items()}
+    shape = (axes["train"].size, axes["elevation"].size)
+    pick = {name: ((slice(None), None) if moves[name] == "train" else (None, slice(None)))
+            for name in GUIDES}
+    cell_ok = np.ones(shape, dtype=bool)
+    for name in GUIDES:
+        cell_ok &= np.broadcast_to(guides[name].ok[pick[name]], shape)
+    cell_ok &= loadmap["ok"].to_numpy(dtype=bool).reshape(shape)
+    totals, pairs = {}, {}
+    if "paper" in models:
+        total = np.zeros(shape)
+        for name in GUIDES:
+            total = total + guides[name].max_load_N[pick[name]]
+        totals["paper"] = np.where(cell_ok, total, np.nan)
+        pairs["paper"] = tuple(np.broadcast_to(
+            np.array(guides[name].max_branch, dtype=object)[pick[name]], shape)
+            for name in GUIDES)
+    if "capstan" in models:
+        totals["capstan"], pairs["capstan"] = _capstan_envelope(config, guides, axes, shape,
+                                                                cell_ok)
+    headline = models[0]
+    lowest = loadmap["total_load_N"].to_numpy(dtype=float).reshape(shape)
+    cells = {"envelope_total_load_N": totals[headline].ravel()}
+    if len(models) > 1:
+        cells["envelope_paper_total_load_N"] = totals["paper"].ravel()
+        cells["envelope_tension_N"] = totals["capstan"].ravel()
+    cells["envelope_excess_N"] = (totals[headline] - lowest).ravel()
+    for k, name in enumerate(GUIDES):
+        cells[f"envelope_{name}_branch"] = pd.array(
+            [None if b is None else int(b) for b in pairs[headline][k].ravel()], dtype="Int64")
+    cells["envelope_ok"] = cell_ok.ravel()
+
+    summary = {"assumption": ASSUMPTION,
+               "assembly": {"train_deg": assembly.train, "elevation_deg": assembly.elevation},
+               "train_wraps": False,
+               "complete": all(g.reach.complete for g in guides.values()),
+               "guides": {name: reach_record(g.reach) for name, g in guides.items()},
+               "models": {}}
+    for model in models:
+        summary["models"][model] = _model_summary(
+            totals[model], lowest if model == headline else None, pairs[model], axes,
+            guides)
+    witness = None
+    worst = summary["models"][headline].get("max")
+    if worst is not None:
+        witness, route = witness_slew(config, guides, worst, axes)
+        summary["witness_slew"] = route
+    return Envelope(guides, guide_columns, cells, summary, witness)
+
+
+def _capstan_envelope(config, guides, axes, shape, cell_ok):
+    """Largest capstan tension at each cell over every pair of reachable branches (the
+    lower guide on train, the upper on elevation: config.check_load_model sees to it)."""
+    lower, upper = guides["lower"], guides["upper"]
+    widest = {name: max([len(r) for r in guides[name].centres] + [0]) for name in GUIDES}
+    best = np.full(shape, -np.inf)
+    best_pair = (np.full(shape, None, dtype=object), np.full(shape, None, dtype=object))
+    for k in range(widest["lower"]):
+        lower_c, lower_b, lower_has = _slot(lower, k)
+        if not lower_has.any():
+            continue
+        for p in range(widest["upper"]):
+            upper_c, upper_b, upper_has = _slot(upper, p)
+            if not upper_has.any():
+                continue
+            _, march = capstan_tensions(config, lower_c, upper_c, axes["train"])
+            tension = np.where(lower_has[:, None] & upper_has[None, :],
+                               np.asarray(march.exit_tension, dtype=float), -np.inf)
+            better = tension > best
+            best = np.where(better, tension, best)
+            best_pair[0][better] = np.broadcast_to(lower_b[:, None], shape)[better]
+            best_pair[1][better] = np.broadcast_to(upper_b[None, :], shape)[better]
+    best = np.where(cell_ok & np.isfinite(best), best, np.nan)
+    return best, best_pair
+
+
+def _slot(guide, k):
+    """The k-th reachable minimum per angle: centres (A, n, 3), branch ids, has-one mask."""
+    rows = guide.centres
+    template = next((r[0][1] for r in rows if r), None)
+    has = np.array([len(r) > k for r in rows])
+    centres = np.stack([r[k][1] if len(r) > k else np.zeros_like(template) for r in rows])
+    branch = np.array([r[k][0] if len(r) > k else None for r in rows], dtype=object)
+    return centres, branch, has
+
+
+def _worst_cell(total, pair, guides):
+    """(i, j) of the largest envelope load; among cells equal to round-off (a mirror pair)
+    the one whose branches' witnesses ``feedload path`` can follow, with the fewest folds."""
+    finite = np.isfinite(total)
+    top = float(np.max(total[finite]))
+    candidates = np.argwhere(finite & (total >= top - LOAD_TIE_RTOL * abs(top)))
+
+    def key(cell):
+        i, j = cell
+        keys = [preference(guides[name].reach, int(pair[k][i, j]))
+                for k, name in enumerate(GUIDES) if pair[k][i, j] is not None]
+        return (sum(k[0] for k in keys), sum(k[1] for k in keys), i, j)
+
+    return tuple(int(x) for x in min(candidates, key=key))
+
+
+def _model_summary(total, lowest, pair, axes, guides) -> dict:
+    """Largest envelope load, and where it exceeds the lowest-branch map (headline model)."""
+    out = {}
+    finite = np.isfinite(total)
+    if not finite.any():
+        return out
+    i, j = _worst_cell(total, pair, guides)
+    out["max"] = {"load_N": float(total[i, j]), "train_deg": float(axes["train"][i]),
+                  "elevation_deg": float(axes["elevation"][j]),
+                  "lower_branch": None if pair[0][i, j] is None else int(pair[0][i, j]),
+                  "upper_branch": None if pair[1][i, j] is None else int(pair[1][i, j])}
+    if lowest is not None:
+        out["max"]["lowest_branch_total_load_N"] = float(lowest[i, j])
+        excess = total - lowest
+        good = np.isfinite(excess)
+        # round-off: the same minimum's load computed twice agrees to far below 1e-9 N
+        above = good & (excess > 1e-9 * np.maximum(1.0, np.abs(lowest)))
+        below = good & (excess < -1e-9 * np.maximum(1.0, np.abs(lowest)))
+        out["cells_above_lowest"] = int(above.sum())
+        out["cells_below_lowest"] = int(below.sum())
+        if above.any():
+            a, b = np.unravel_index(int(np.argmax(np.where(above, excess, -np.inf))), total.shape)
+            out["max_excess"] = {"excess_N": float(excess[a, b]),
+                                 "train_deg": float(axes["train"][a]),
+                                 "elevation_deg": float(axes["elevation"][b]),
+                                 "envelope_load_N": float(total[a, b]),
+                                 "lowest_branch_load_N": float(lowest[a, b])}
+    return out
+
+
+# ----------------------------------------------------------------------------- witness
+
+
+def guide_route(reach: GuideReach, branch, target_deg) -> list:
+    """Waypoints [deg] of one guide's axis from the assembly to ``target_deg`` on ``branch``.
+
+    For each fold of the branch's witness the guide moves to the first swept angle past the
+    fold where the branch it lands on has a minimum (or just past the fold), then to the
+    target.
+    """
+    angles = reach.angles_deg
+    # where the envelope takes the guide as fitted (the assembly, or the swept angle nearest)
+    points = [float(angles[reach.start_index])]
+    start = reach.witness_start[branch]
+    if start != reach.start_branches[0]:
+        # a tied twin: feedload path takes the other one at the assembly, so the slew starts
+        # at the nearest angle where this one is the lowest, over which it exists throughout
+        for i in sorted(range(angles.size), key=lambda i: abs(angles[i] - points[0])):
+            between = (angles - angles[i]) * (angles - points[0]) <= 0
+            if reach.sole_lowest[i] == start and reach.present[start][between].all():
+                points = [float(angles[i])]
+                break
+    for fold in reach.witness[branch]:
+        landed = fold.lands_on_branch_id
+        past = np.flatnonzero(angles * fold.direction > fold.angle_deg * fold.direction)
+        choices = sorted(past, key=lambda i: abs(angles[i] - fold.angle_deg))
+        waypoint = fold.angle_deg + 2 * fold.direction * FOLD_RESOLUTION_DEG
+        if choices and (landed is None or reach.present.get(int(landed),
+                                                            np.zeros(1, bool))[choices[0]]):
+            waypoint = float(angles[choices[0]])
+        points.append(waypoint)
+    points.append(float(target_deg))
+    return points
+
+
+def _leg(a, b, step):
+    count = max(2, int(np.ceil(abs(b - a) / step - 1e-9)) + 1)
+    return np.linspace(a, b, count)
+
+
+def witness_slew(config, guides, worst, axes):
+    """The slew (train, elevation) from the assembly that puts both guides on the branches
+    of the largest envelope load, sampled at the sweep's steps: (DataFrame for
+    ``feedload path --trajectory``, its description for summary.json)."""
+    moves = {name: config.guides[name].moves_with for name in GUIDES}
+    target = {"train": worst["train_deg"], "elevation": worst["elevation_deg"]}
+    branch = {"lower": worst["lower_branch"], "upper": worst["upper_branch"]}
+    route = {"train_deg": worst["train_deg"], "elevation_deg": worst["elevation_deg"],
+             "expected_total_load_N": worst["load_N"], "branches": dict(branch)}
+    if moves["lower"] == moves["upper"]:
+        route["note"] = ("both guides move with the same angle: no witness slew (the envelope "
+                         "combines their maxima and is an upper bound)")
+        return None, route
+    steps = {}
+    for axis in ("train", "elevation"):
+        values = axes[axis]
+        steps[axis] = float(np.min(np.diff(values))) if values.size > 1 else 1.0
+    position = {"train": config.assembly.train, "elevation": config.assembly.elevation}
+    routes = {name: guide_route(guides[name].reach, branch[name], target[moves[name]])
+              for name in GUIDES}
+    for name in GUIDES:
+        position[moves[name]] = routes[name][0]
+    rows = [(position["train"], position["elevation"])]
+    waypoints = {}
+    for name in GUIDES:
+        reach = guides[name].reach
+        axis = moves[name]
+        points = routes[name]
+        waypoints[name] = {"axis": axis, "waypoints_deg": [round(p, 6) for p in points],
+                           "start_branch": reach.witness_start[branch[name]],
+                           "folds": [fold_step(f) for f in reach.witness[branch[name]]]}
+        if reach.witness_start[branch[name]] != reach.start_branches[0]:
+            twin = reach.witness_start[branch[name]]
+            waypoints[name]["note"] = (
+                f"starts on branch {twin}, which ties at the assembly with branch "
+                f"{reach.start_branches[0]} (the one feedload path takes there)"
+                + (f": the slew starts at {points[0]:g} deg, where branch {twin} is the "
+                   "lowest minimum and which it reaches from the assembly without a fold"
+                   if points[0] != reach.angles_deg[reach.start_index] else
+                   ": no angle was found where it is the lowest, so feedload path will not "
+                   "follow this witness"))
+        for a, b in pairwise(points):
+            for value in _leg(a, b, steps[axis])[1:]:
+                position[axis] = float(value)
+                rows.append((position["train"], position["elevation"]))
+    import pandas as pd
+    table = pd.DataFrame(rows, columns=["train_deg", "elevation_deg"])
+    travel = np.abs(np.diff(table.to_numpy(), axis=0)).max(axis=1)
+    # nominal slew rate 1 deg/s on the axis that moves
+    table.insert(0, "time_s", np.concatenate([[0.0], np.cumsum(travel)]))
+    route["guides"] = waypoints
+    route["points"] = len(table)
+    return table, route
+
+
+# ----------------------------------------------------------------------------- one direction
+
+
+def direction_reach(config, train_deg, elevation_deg, workers=1) -> dict:
+    """Reachable branches at one firing direction (for ``feedload point``).
+
+    Each guide's branches and folds are solved over its grid range (the config's), with
+    answers at the range's ends, the assembly angle and the direction's angle only: the
+    fold graph does not depend on the grid, since folds are located to
+    FOLD_RESOLUTION_DEG wherever they are.
+
+    Returns
+    -------
+    dict name -> {'angle_deg', 'reach' (GuideReach), 'minima' (list of GuideSolution at
+    the angle), 'complete'}
+    """
+    out = {}
+    probs = problems(config)
+    for name in GUIDES:
+        axis_name = config.guides[name].moves_with
+        angle = train_deg if axis_name == "train" else elevation_deg
+        assembly = getattr(config.assembly, axis_name)
+        lo, hi = search_range(config, name)
+        angles = np.unique(np.round([lo, hi, assembly, angle], 10))
+        found = cached_branches(probs[name], angles, workers=workers, folds=True,
+                                search_range_deg=(lo, hi), solver=solve_branches)
+        reach = reachable_branches(found, angles, assembly)
+        index = int(np.flatnonzero(angles == np.round(angle, 10))[0])
+        if not lo <= angle <= hi:
+            reach.notes.append(f"{axis_name} {angle:g} deg is outside the mount's arc "
+                               f"{lo:g}..{hi:g} deg")
+        out[name] = {"angle_deg": float(angle), "reach": reach,
+                     "minima": found.minima[index],
+                     "reachable": reach.reachable_at(index)}
+    return out
+
+
+def is_same_minimum(a, b) -> bool:
+    """Two joint arrays (n-1, 4) hold the same minimum (to MATCH_TOL)."""
+    return same_shape(np.asarray(a), np.asarray(b), MATCH_TOL)
+
+
+def point_envelope(config, result, solved, reach, models) -> dict:
+    """Mark the minima of a ``point`` result reachable or not and add the envelope there.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    result : dict  :func:`feedload.mount.evaluate_direction` (changed in place: each
+        ``branches`` entry gets ``reachable``, each guide ``reachable_max_load_N``)
+    solved : dict  :func:`feedload.mount.solve_direction`
+    reach : dict  :func:`direction_reach`
+    models : tuple of 'paper' / 'capstan'
+
+    Returns
+    -------
+    dict for ``result['envelope']``
+    """
+    chain = config.chain
+    rows = {}
+    for name in GUIDES:
+        problem = solved[name][0]
+        entry = guide_entry_load(config, name)
+        allowed = set(reach[name]["reachable"])
+        graph = [m for m in reach[name]["minima"]
+                 if m.branch_id is not None and int(m.branch_id) in allowed]
+        rows[name] = []
+        for m in graph:
+            centres = solution_centres(problem, [m])[0]
+            load = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
+                                              chain.friction, problem.piece_length)) + entry
+            rows[name].append((m, centres, load))
+        own = solved[name][1].all_minima or [solved[name][1]]
+        for record, minimum in zip(result[name].get("branches", []),
+                                   [m for m in own if m.success]):
+            record["reachable"] = any(is_same_minimum(minimum.joints, m.joints)
+                                      for m, _, _ in rows[name])
+        result[name]["reachable_max_load_N"] = max((r[2] for r in rows[name]), default=None)
+    out = {"assembly": {"train_deg": config.assembly.train,
+                        "elevation_deg": config.assembly.elevation},
+           "assumption": ASSUMPTION,
+           "complete": all(reach[name]["reach"].complete for name in GUIDES),
+           # branch numbers in these notes are those of the solve over the grid range
+           "notes": [f"{name} (branches numbered over the grid range): {note}"
+                     for name in GUIDES
+                     for note in reach[name]["reach"].notes + reach[name]["reach"].assumed]}
+    ok = all(rows[name] for name in GUIDES)
+    if ok and "paper" in models:
+        out["paper_total_load_N"] = sum(max(r[2] for r in rows[name]) for name in GUIDES)
+    if ok and "capstan" in models:
+        tension = -np.inf
+        for _, lower_c, _ in rows["lower"]:
+            for _, upper_c, _ in rows["upper"]:
+                _, march = capstan_tensions(config, lower_c[None], upper_c[None],
+                                            [result["train_deg"]])
+                tension = max(tension, float(np.ravel(march.exit_tension)[0]))
+        out["tension_N"] = tension
+    out["total_load_N"] = (None if not ok else out["paper_total_load_N"]
+                           if models[0] == "paper" else out["tension_N"])
+    return out

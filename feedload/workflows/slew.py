@@ -1,0 +1,304 @@
+"""Loads along a slew, history included: each guide stays on its branch until it folds.
+
+A guide with several stable shapes follows the one it is on as the mount moves. Where
+that branch ends (a fold) the guide snaps: it descends in energy to another minimum
+(:func:`feedload.solver.descent.descend`) and carries on from there. So the load at a direction
+depends on the way the mount came to it: out and back over a bistable range differ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from feedload.io.cache import cached_branches
+from feedload.mount import (
+    GUIDES,
+    POINT_SEEDS,
+    guide_angle,
+    guide_loads,
+    models_for,
+    mount_loads,
+    problems,
+    search_range,
+)
+from feedload.solver import pieces
+from feedload.solver.descent import descend
+from feedload.solver.equilibrium import (
+    FOLD_RESOLUTION_DEG,
+    SAME_MINIMUM_TOL,
+    _refine_walk_end,
+    _walk,
+    same_shape,
+)
+
+#: snaps allowed between two consecutive path points before the point is given up
+MAX_SNAPS_PER_STEP = 8
+
+
+@dataclass
+class GuideTrack:
+    """One guide along a path: per point its shape, branch and whether it snapped."""
+
+    joints: list
+    energy_J: np.ndarray
+    branch_id: list
+    snap: np.ndarray
+    ok: np.ndarray
+    message: list
+
+
+def slew(waypoints_train, waypoints_elevation, steps):
+    """Angles [deg] of a straight slew through waypoints, ``steps`` points per leg.
+
+    Parameters
+    ----------
+    waypoints_train, waypoints_elevation : sequence of float  Waypoints [deg]; a single
+        value holds that axis still. With several legs both need the same count (or one).
+    steps : int  Points per leg, both ends included (>= 2)
+    """
+    train = np.atleast_1d(np.asarray(waypoints_train, dtype=float))
+    elevation = np.atleast_1d(np.asarray(waypoints_elevation, dtype=float))
+    legs = max(train.size, elevation.size) - 1
+    if legs == 0:
+        return pd.DataFrame({"train_deg": train, "elevation_deg": elevation})
+    if train.size == 1:
+        train = np.repeat(train, legs + 1)
+    if elevation.size == 1:
+        elevation = np.repeat(elevation, legs + 1)
+    if train.size != elevation.size:
+        raise ValueError("train and elevation need the same number of waypoints (or one)")
+    fraction = np.linspace(0.0, 1.0, steps)
+    parts = []
+    for leg in range(legs):
+        part = np.column_stack([train[leg] + fraction * (train[leg + 1] - train[leg]),
+                                elevation[leg] + fraction * (elevation[leg + 1] - elevation[leg])])
+        parts.append(part if leg == 0 else part[1:])
+    points = np.vstack(parts)
+    return pd.DataFrame({"train_deg": points[:, 0], "elevation_deg": points[:, 1]})
+
+
+def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None) -> GuideTrack:
+    """Follow one guide along ``angles_deg`` [deg], starting on the lowest minimum.
+
+    Between consecutive points the current shape is continued; where its branch ends the
+    guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
+    ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
+    """
+    angles = np.asarray(angles_deg, dtype=float)
+    first = cached_branches(problem, [angles[0]], seeds=POINT_SEEDS, workers=workers,
+                            folds=False, search_range_deg=search_range_deg,
+                            progress=progress).solutions[0]
+    count = angles.size
+    track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
+                       branch_id=[None] * count, snap=np.zeros(count, bool),
+                       ok=np.zeros(count, bool), message=[""] * count)
+    if not first.success:
+        track.message = [first.message] * count
+        return track
+    lam, q = first.wrench.copy(), first.joints.copy()
+    track.joints[0], track.energy_J[0], track.ok[0] = q, first.energy_J, True
+    step = np.radians(3.0)
+    for i in range(1, count):
+        current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
+        for _ in range(MAX_SNAPS_PER_STEP + 1):
+            walked = _walk(problem, np.array([current, goal]), 0, 1, lam, q, step)
+            if walked.last == 1:
+                lam, q = walked.reached.wrench, walked.reached.joints
+                break
+            # finer steps, over stalls of Newton's small basin, as the sweep's folds are found
+            refined = _refine_walk_end(problem, walked.end_angle_rad, goal, walked.end_wrench,
+                                       walked.end_joints, step)
+            end_angle, end_q = refined.angle_rad, refined.joints
+            if refined.reached is not None:
+                lam, q = refined.reached.wrench, refined.reached.joints
+                break
+            if refined.stalled:
+                track.message[i] = (f"the continuation stalls at {np.degrees(end_angle):.3f} "
+                                    "deg (Newton on the end wrench fails there; no snap seen)")
+                break
+            # the branch ends at end_angle: snap to where descent leads
+            direction = 1.0 if goal > current else -1.0
+            past = end_angle + direction * np.radians(FOLD_RESOLUTION_DEG)
+            landing = descend(problem, past, end_q)
+            track.snap[i] = True
+            if not landing.success:
+                track.message[i] = f"snap at {np.degrees(end_angle):.3f} deg: {landing.message}"
+                break
+            current, lam, q = past, landing.wrench, landing.joints
+        else:
+            track.message[i] = "too many snaps between two path points"
+        if track.message[i]:
+            return _fail_rest(track, i)
+        track.joints[i], track.ok[i] = q, True
+        track.energy_J[i] = 0.5 * float(np.sum(problem.stiffness * q**2))
+        if progress is not None:
+            progress("following the path", i, count - 1)
+    return track
+
+
+def _fail_rest(track, index):
+    for j in range(index, len(track.ok)):
+        track.ok[j] = False
+        track.message[j] = track.message[index]
+    return track
+
+
+def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None, progress=None):
+    """Give each tracked shape the branch id of the sweep over the path's angle range.
+
+    The branches are those of :func:`feedload.solver.equilibrium.solve_branches` on a 1 deg grid
+    covering the path (searched over ``search_range_deg`` too); a shape is continued to
+    the nearest grid angle and matched there.
+    """
+    angles = np.asarray(angles_deg, dtype=float)
+    lo, hi = np.floor(angles.min()), np.ceil(angles.max())
+    grid = np.arange(lo, hi + 0.5, 1.0)
+    branches = cached_branches(problem, grid, workers=workers, folds=False,
+                               search_range_deg=search_range_deg, progress=progress)
+    for i, (angle, joints) in enumerate(zip(angles, track.joints)):
+        if joints is None:
+            continue
+        k = np.tile(problem.stiffness, problem.n_joints)
+        wrench = np.linalg.lstsq(pieces.pose_jacobian(problem, joints).T, k * joints.ravel(),
+                                 rcond=None)[0]
+        # continue the shape to the nearest grid angle (or, past a fold, the next nearest)
+        # and compare joint by joint with the minima there
+        for nearest in np.argsort(np.abs(grid - angle), kind="stable")[:2]:
+            target = np.radians([angle, grid[nearest]])
+            walked = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
+            if walked.last != 1:
+                continue
+            shape = walked.reached.joints
+            match = [m.branch_id for m in branches.minima[nearest]
+                     if same_shape(m.joints, shape, max(1e-5, 100 * SAME_MINIMUM_TOL))]
+            if match:
+                track.branch_id[i] = match[0]
+                break
+    return track
+
+
+#: columns of a trajectory table (``feedload path --trajectory``)
+TRAJECTORY_COLUMNS = ("time_s", "train_deg", "elevation_deg")
+
+
+class TrajectoryError(ValueError):
+    """A one-line problem with a trajectory table, naming the offending row."""
+
+
+def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
+    """The trajectory as floats, checked: every value a finite number, ``time_s`` >= 0 and
+    strictly increasing (no row is taken out of order or twice).
+
+    Rows are counted from 1 after the header, so row ``k`` is line ``k + 1`` of a CSV.
+
+    Raises
+    ------
+    TrajectoryError  naming the first offending row and column
+    """
+    missing = set(TRAJECTORY_COLUMNS) - set(table.columns)
+    if missing:
+        raise TrajectoryError(f"missing columns: {', '.join(sorted(missing))}")
+    if not len(table):
+        raise TrajectoryError("has no rows")
+    out = pd.DataFrame(index=table.index)
+    for column in TRAJECTORY_COLUMNS:
+        raw = table[column]
+        values = pd.to_numeric(raw, errors="coerce").astype(float)
+        bad = ~np.isfinite(values.to_numpy())
+        if bad.any():
+            row = int(np.argmax(bad))
+            shown = raw.iloc[row]
+            if pd.isna(shown) or (isinstance(shown, str) and not shown.strip()):
+                shown = "empty"
+            elif isinstance(shown, str):
+                shown = repr(shown)
+            raise TrajectoryError(f"row {row + 1} (line {row + 2}): {column} is {shown}; "
+                                  "every value must be a finite number")
+        out[column] = values.to_numpy()
+    time = out["time_s"].to_numpy()
+    if (time < 0).any():
+        row = int(np.argmax(time < 0))
+        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} is "
+                              "negative; times must be >= 0")
+    steps = np.diff(time)
+    if (steps <= 0).any():
+        row = int(np.argmax(steps <= 0)) + 1
+        what = "repeats" if steps[row - 1] == 0 else "comes before"
+        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} {what} "
+                              f"the previous row's {time[row - 1]:g}; time_s must increase "
+                              "from row to row")
+    return out.reset_index(drop=True)
+
+
+def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None) -> pd.DataFrame:
+    """Loads along a path of (train_deg, elevation_deg) points, with history.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    points : DataFrame with ``train_deg``, ``elevation_deg`` and optionally ``time_s``
+    model : {'paper', 'capstan', 'both'} or None
+    progress : callable(stage, done, total, part) or None  Called as work finishes; part
+        names the guide
+
+    Returns
+    -------
+    DataFrame: ``time_s`` (when given), both angles, per guide ``branch`` id, ``energy_J``,
+    ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
+    ``message``; with the capstan model also ``tension_N``.
+    """
+    models = models_for(config, model)
+    probs = problems(config)
+    out = pd.DataFrame()
+    if "time_s" in points:
+        out["time_s"] = points["time_s"].to_numpy(dtype=float)
+    out["train_deg"] = points["train_deg"].to_numpy(dtype=float)
+    out["elevation_deg"] = points["elevation_deg"].to_numpy(dtype=float)
+    tracks = {}
+    for name in GUIDES:
+        angles = guide_angle(config, name, out["train_deg"].to_numpy(),
+                             out["elevation_deg"].to_numpy())
+        report = None if progress is None else (
+            lambda stage, done, total, n=name: progress(stage, done, total, f"{n} guide"))
+        track = follow(probs[name], angles, workers=workers,
+                       search_range_deg=search_range(config, name), progress=report)
+        tracks[name] = label_branches(probs[name], angles, track, workers=workers,
+                                      search_range_deg=search_range(config, name),
+                                      progress=report)
+        out[f"{name}_branch"] = pd.array(track.branch_id, dtype="Int64")
+        out[f"{name}_energy_J"] = np.where(track.ok, track.energy_J, np.nan)
+        out[f"{name}_load_N"] = [float(guide_loads(config, probs[name], c)) if ok else np.nan
+                                 for c, ok in zip(_centres(probs[name], track), track.ok)]
+        out[f"{name}_snap"] = track.snap
+    ok = {name: tracks[name].ok for name in GUIDES}
+    centres = None
+    if "capstan" in models:
+        centres = {name: _centres(probs[name], tracks[name]) for name in GUIDES}
+    mount = mount_loads(config, models, out["train_deg"].to_numpy(), ok,
+                        load_N={name: out[f"{name}_load_N"].to_numpy(dtype=float)
+                                for name in GUIDES},
+                        centres=centres,
+                        messages={name: np.array(tracks[name].message, dtype=object)
+                                  for name in GUIDES})
+    out["snap"] = out["lower_snap"] | out["upper_snap"]
+    if "paper" in models:
+        out["paper_total_load_N"] = mount.paper_total_load_N
+    if "capstan" in models:
+        out["tension_N"] = mount.tension_N
+    out["total_load_N"] = mount.total_load_N
+    out["ok"] = mount.ok
+    out["message"] = ["" if mount.message is None else mount.message[i] for i in range(len(out))]
+    return out
+
+
+def _centres(problem, track):
+    """Piece centres (A, n, 3) [m] along a track; NaN where it has no shape."""
+    centres = np.full((len(track.joints), problem.n_pieces, 3), np.nan)
+    for i, (joints, good) in enumerate(zip(track.joints, track.ok)):
+        if good:
+            centres[i] = pieces.piece_frames(problem, joints)[1]
+    return centres
+

@@ -1,0 +1,477 @@
+"""The train x elevation sweep: N + M attitude solves combined into an N x M load map.
+
+The lower guide sees only train and the upper guide only elevation (docs/model.md section
+1), so each guide is solved once per angle of its own axis and the map cells combine
+them. With the capstan model the tension march runs once per cell, vectorised.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from feedload import __version__, loads
+from feedload.io import schema
+from feedload.io.cache import cached_branches, lookup
+from feedload.loadmap import load_extremes
+from feedload.mount import (
+    GUIDES,
+    MountLoads,
+    guide_entry_load,
+    guide_load,
+    guide_loads,
+    guide_record,
+    models_for,
+    mount_loads,
+    problems,
+    search_range,
+)
+from feedload.solver.equilibrium import (
+    COORDINATES,
+    Fold,
+    GuideBranches,
+    GuideSolution,
+    solve_branches,
+)
+from feedload.solver.options import resolve as resolve_options
+from feedload.solver.pieces import fold_centres, solution_centres, solution_shapes
+from feedload.status import Status
+from feedload.workflows.envelope import sweep_envelope
+
+#: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
+MAX_MAP_CELLS = 20_000_000
+
+
+def map_bytes(cells, models) -> float:
+    """Estimated peak memory [bytes] of a load map of ``cells`` cells: 8-byte columns (6,
+    and 6 more for the capstan model), each held about three times while the map is built
+    and written (the arrays, the table, the Parquet buffers)."""
+    columns = 6 + (6 if "capstan" in models else 0)
+    return float(cells) * 8 * columns * 3
+
+
+def grid_problem(train_count, elevation_count, models) -> str | None:
+    """Why a train x elevation grid is too big to sweep (cells and memory), or None."""
+    cells = int(train_count) * int(elevation_count)
+    if cells <= MAX_MAP_CELLS:
+        return None
+    return (f"{train_count} x {elevation_count} = {cells:.3g} cells need about "
+            f"{map_bytes(cells, models) / 2**30:.3g} GiB; the limit is {MAX_MAP_CELLS:,} "
+            f"cells (about {map_bytes(MAX_MAP_CELLS, models) / 2**30:.2g} GiB): take a "
+            "coarser step or a smaller range")
+
+
+@dataclass
+class SweepResult:
+    """Everything a sweep produces: its status, tables ready to write and a summary.
+
+    The columns of every table, with their units, are in :mod:`feedload.io.schema`
+    (docs/outputs.md).
+
+    Attributes
+    ----------
+    models : tuple of {'paper', 'capstan'}  The load models; the first is the headline
+    loadmap : DataFrame  One row per (train, elevation) cell: loads [N], ``ok``,
+        ``message``, ``status`` (schema table ``loadmap``)
+    guides : dict  'lower', 'upper' -> DataFrame, one row per angle of that guide: the
+        lowest minimum, its loads [N] and certificate (schema table ``guide``)
+    attitudes : DataFrame  One row per guide, angle and piece: centres [m], axes, joints
+        [deg], [m] (schema table ``attitudes``; empty without attitudes)
+    summary : dict  What ``summary.json`` holds (grid, wall time [s], extremes [N], failed
+        points, folds, bistable ranges, envelope)
+    branches : DataFrame  Every minimum at every angle, with its branch id
+    run_id : str  Digest of the inputs (:func:`feedload.io.sweepdir.run_id`)
+    witness : DataFrame or None  The slew [deg], [s] to the worst envelope cell
+    mount : MountLoads  The loads of every cell (:func:`feedload.mount.mount_loads`)
+    success : bool  Every cell solved
+    status : feedload.status.Status  OK; PARTIAL when some cells failed; when every cell
+        failed, the status of the first failed guide angle (lower first)
+    message : str  '' or how many cells failed and the first failed guide angle's reason
+    """
+
+    models: tuple
+    loadmap: pd.DataFrame
+    guides: dict
+    attitudes: pd.DataFrame
+    summary: dict
+    branches: pd.DataFrame = None
+    run_id: str = ""
+    witness: pd.DataFrame = None
+    mount: MountLoads = None
+    success: bool = True
+    status: Status = Status.OK
+    message: str = ""
+
+
+#: the types a checkpointed guide solve is made of (feedload.io.read_data builds no other)
+CHECKPOINT_TYPES = (GuideBranches, GuideSolution, Fold)
+
+
+def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> dict:
+    """What a sweep's results depend on: its run id is the digest of this."""
+    return {"feedload_version": __version__, "config": config.source_text,
+            "train": [float(a) for a in axes["train"]],
+            "elevation": [float(a) for a in axes["elevation"]],
+            "models": list(models), "folds": bool(with_folds),
+            "attitudes": bool(with_attitudes),
+            "solver_options": resolve_options(options).as_dict()}
+
+
+def _fits(branches, problem, angles) -> bool:
+    """A checkpointed solve has one solution per requested angle, shapes of this guide."""
+    try:
+        if not (len(branches.solutions) == len(branches.minima) == len(angles)):
+            return False
+        shape = (problem.n_joints, 4)
+        for solution, angle in zip(branches.solutions, angles):
+            if round(float(solution.angle_deg), 10) != round(float(angle), 10):
+                return False
+        everything = list(branches.solutions) + [m for ms in branches.minima for m in ms]
+        for item in everything:
+            if not (isinstance(item, GuideSolution) and _arrays_fit(item.joints, shape)
+                    and _arrays_fit(item.wrench, (6,)) and isinstance(item.success, bool)
+                    and isinstance(item.message, str) and isinstance(item.minima_J, list)
+                    and isinstance(item.active_limits, list) and _numbers(
+                        item.angle_deg, item.energy_J, item.position_error_m,
+                        item.rotation_error_rad, item.stationarity_residual,
+                        item.iterations, item.n_minima, *item.minima_J)):
+                return False
+        for fold in branches.folds:
+            if not (isinstance(fold, Fold) and _arrays_fit(fold.joints_before, shape, False)
+                    and _arrays_fit(fold.joints_after, shape) and _numbers(
+                        fold.angle_deg, fold.direction, fold.energy_before_J,
+                        fold.energy_after_J)):
+                return False
+    except (AttributeError, TypeError, ValueError):
+        return False
+    return True
+
+
+def _arrays_fit(value, shape, may_be_none=True) -> bool:
+    if value is None:
+        return may_be_none
+    return isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.shape == shape
+
+
+def _numbers(*values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
+    """Per-angle table of one guide (flattened ``point --json`` fields) and its centres."""
+    chain = config.chain
+    solved = [i for i, s in enumerate(solutions) if s.success]
+    centres = [None] * len(solutions)
+    friction = {}
+    if solved:
+        stacked = solution_centres(problem, [solutions[i] for i in solved])
+        values = loads.paper_friction(stacked, chain.linear_density, chain.speed,
+                                      chain.friction, problem.piece_length)
+        for k, i in enumerate(solved):
+            centres[i] = stacked[k]
+            friction[i] = float(values[k])
+    rows = []
+    for i, solution in enumerate(solutions):
+        record = guide_record(config, problem, solution, centres=centres[i],
+                              friction=friction.get(i))
+        for key, unit_key in (("reaction_force_N", "reaction_force_{}_N"),
+                              ("reaction_moment_Nm", "reaction_moment_{}_Nm")):
+            vector = record.pop(key) or [None, None, None]
+            for axis, value in zip("xyz", vector):
+                record[unit_key.format(axis)] = value
+        record["active_limits"] = json.dumps(record["active_limits"])
+        rows.append(record)
+    return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres
+
+
+def attitude_frame(problem, solutions) -> pd.DataFrame:
+    """Long per-piece table: centre, direction, normal and the joint before each piece.
+
+    Joint j sits between pieces j-1 and j; piece 0 (the start fitting) has no joint and
+    its joint columns are NaN.
+    """
+    solved = [s for s in solutions if s.success]
+    n = problem.n_pieces
+    if not solved:
+        return pd.DataFrame()
+    frames, centres = solution_shapes(problem, solved)
+    frames = frames.reshape(-1, 3, 3)
+    centres = centres.reshape(-1, 3)
+    no_joint = np.full((1, 4), np.nan)
+    joints = np.concatenate([np.vstack([no_joint, s.joints]) for s in solved])
+    columns = {
+        "guide": np.full(len(solved) * n, problem.name),
+        "angle_deg": np.repeat([s.angle_deg for s in solved], n),
+        "piece": np.tile(np.arange(n), len(solved)),
+        "x_m": centres[:, 0], "y_m": centres[:, 1], "z_m": centres[:, 2],
+    }
+    for k, axis in enumerate("xyz"):
+        columns[f"direction_{axis}"] = frames[:, k, 2]
+    for k, axis in enumerate("xyz"):
+        columns[f"normal_{axis}"] = frames[:, k, 0]
+    for c, name in enumerate(COORDINATES[:3]):
+        columns[f"{name}_deg"] = np.degrees(joints[:, c])
+    columns["dz_m"] = joints[:, 3]
+    return pd.DataFrame(columns)
+
+
+def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progress=None,
+              with_attitudes=True, with_folds=True, checkpoint=None,
+              options=None) -> SweepResult:
+    """Solve a mount over its train x elevation grid.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    train, elevation : feedload.config.GridAxis or None
+        Grid overrides [deg]; None takes the config's ``grid``.
+    model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
+    workers : int or map-like callable  Threads (-1: every core), or a map like
+        ``ThreadPoolExecutor().map`` (see :func:`feedload.solver.equilibrium.solve_branches`); results
+        do not depend on it
+    progress : callable(guide, stage, done, total) or None  Called as solver work finishes
+    with_attitudes : bool  Build the per-piece attitude table
+    with_folds : bool  Locate the folds of every branch and where the guide lands
+    checkpoint : feedload.io.Checkpoint or None  Where each guide's finished solve is kept
+        (and taken from, when a killed run left it)
+    options : feedload.solver.options.SolverOptions or None  The solver's knobs (None: the
+        defaults); they enter the solve-cache and checkpoint keys and the summary
+
+    Returns
+    -------
+    SweepResult
+    """
+    start_time = time.perf_counter()
+    options = resolve_options(options)
+    models = models_for(config, model)
+    axes = {"train": (train or config.grid.train).values(),
+            "elevation": (elevation or config.grid.elevation).values()}
+    probs = problems(config)
+    frames, centres, solutions, branches = {}, {}, {}, {}
+    for name in GUIDES:
+        angles = axes[config.guides[name].moves_with]
+        report = None if progress is None else (
+            lambda stage, done, total, n=name: progress(n, stage, done, total))
+        searched = search_range(config, name)
+        key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
+               "config": config.source_text, "feedload_version": __version__,
+               "search_range_deg": None if searched is None else [float(a) for a in searched],
+               "solver_options": options.as_dict()}
+        branches[name] = None if checkpoint is None else checkpoint.load(
+            name, key, types=CHECKPOINT_TYPES)
+        if branches[name] is not None and not _fits(branches[name], probs[name], angles):
+            branches[name] = None  # parses, but is not this guide's solve: recompute
+        if branches[name] is None:
+            # the solve cache's answer needs no checkpoint: a resumed run reads it again
+            branches[name] = lookup(probs[name], angles, folds=with_folds,
+                                    search_range_deg=searched, options=options)
+            if branches[name] is not None and report is not None:
+                report("from the solve cache", 1, 1)  # a warm run still says where it is
+            if branches[name] is None:
+                branches[name] = cached_branches(probs[name], angles, workers=workers,
+                                                 progress=report, folds=with_folds,
+                                                 search_range_deg=searched,
+                                                 solver=solve_branches, options=options)
+                if checkpoint is not None:
+                    checkpoint.save(name, key, branches[name])
+        solutions[name] = branches[name].solutions
+        frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
+
+    train_deg, elevation_deg = axes["train"], axes["elevation"]
+    # which row of each guide's table serves each map cell
+    pick = {name: (np.arange(train_deg.size)[:, None]
+                   if config.guides[name].moves_with == "train"
+                   else np.arange(elevation_deg.size)[None, :]) for name in GUIDES}
+    shape = (train_deg.size, elevation_deg.size)
+    ok = {name: frames[name]["ok"].to_numpy(dtype=bool)[pick[name]] for name in GUIDES}
+    nowhere = {name: np.full((problem.n_pieces, 3), np.nan) for name, problem in probs.items()}
+    mount = mount_loads(
+        config, models, train_deg[:, None], ok,
+        load_N={name: frames[name]["load_N"].to_numpy(dtype=float)[pick[name]]
+                for name in GUIDES},
+        centres=None if "capstan" not in models else {
+            name: np.stack([nowhere[name] if c is None else c for c in centres[name]])[pick[name]]
+            for name in GUIDES},
+        messages={name: frames[name]["message"].to_numpy(dtype=object)[pick[name]]
+                  for name in GUIDES}, shape=shape)
+    cells = {
+        "train_deg": np.repeat(train_deg, elevation_deg.size),
+        "elevation_deg": np.tile(elevation_deg, train_deg.size),
+    }
+    if "paper" in models:
+        for name in GUIDES:
+            cells[f"{name}_load_N"] = np.broadcast_to(
+                frames[name]["load_N"].to_numpy(dtype=float)[pick[name]], shape).ravel()
+        cells["total_load_N"] = mount.total_load_N.ravel()
+    if "capstan" in models:
+        cells["lower_exit_tension_N"] = mount.guides["lower"]["exit_tension_N"].ravel()
+        cells["lower_max_normal_force_N"] = mount.guides["lower"]["max_normal_force_N"].ravel()
+        cells["upper_tension_rise_N"] = mount.guides["upper"]["tension_rise_N"].ravel()
+        cells["upper_max_normal_force_N"] = mount.guides["upper"]["max_normal_force_N"].ravel()
+        cells["tension_N"] = mount.tension_N.ravel()
+        cells["slack"] = mount.slack.ravel()
+        cells["total_load_N"] = mount.total_load_N.ravel()
+    cells["ok"] = mount.ok.ravel()
+    cells["message"] = (mount.message.ravel() if mount.message is not None else
+                        pd.Categorical.from_codes(np.zeros(mount.ok.size, dtype=np.int8), [""]))
+    loadmap = pd.DataFrame(cells)
+    if loadmap["message"].dtype != "category":
+        loadmap["message"] = loadmap["message"].astype("category")
+    loadmap["status"] = pd.Categorical(cell_status(frames, pick, shape).ravel())
+    envelope = sweep_envelope(config, probs, branches, axes, models, loadmap) \
+        if with_folds else None
+    if envelope is not None:
+        for name in GUIDES:
+            for column, values in envelope.guide_columns[name].items():
+                frames[name][column] = values
+        for column, values in envelope.cell_columns.items():
+            loadmap[column] = values
+    attitudes = (pd.concat([attitude_frame(probs[name], solutions[name]) for name in GUIDES],
+                           ignore_index=True) if with_attitudes else pd.DataFrame())
+    branch_table = pd.concat([branch_frame(config, probs[name], branches[name])
+                              for name in GUIDES], ignore_index=True)
+    summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
+    summary["folds"] = [fold_record(config, probs[name], fold)
+                        for name in GUIDES for fold in branches[name].folds]
+    summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
+    summary["solver_options"] = options.as_dict()
+    if envelope is not None:
+        summary["envelope"] = envelope.summary
+    from feedload.io.sweepdir import run_id
+    return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
+                       summary=summary, branches=branch_table,
+                       run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes,
+                                             options)),
+                       witness=None if envelope is None else envelope.witness, mount=mount,
+                       **sweep_status(loadmap, solutions))
+
+
+def cell_status(frames, pick, shape) -> np.ndarray:
+    """Per cell the status text (feedload.status.Status values): 'ok', or the lower
+    guide's status where it failed, else the upper's."""
+    out = np.full(shape, Status.OK.value, dtype=object)
+    for name in reversed(GUIDES):  # the lower guide's reason wins, as in the messages
+        status = frames[name]["status"].to_numpy(dtype=object)[pick[name]]
+        out = np.where(status != Status.OK.value, np.broadcast_to(status, shape), out)
+    return out
+
+
+def sweep_status(loadmap, solutions) -> dict:
+    """``success``, ``status`` and ``message`` of a sweep (see :class:`SweepResult`)."""
+    failed_cells = int((~loadmap["ok"]).sum())
+    if not failed_cells:
+        return {"success": True, "status": Status.OK, "message": ""}
+    guide, first = next((name, s) for name in GUIDES for s in solutions[name]
+                        if not s.success)
+    status = first.status if failed_cells == len(loadmap) else Status.PARTIAL
+    return {"success": False, "status": status,
+            "message": f"{failed_cells} of {len(loadmap)} cells failed; first: {guide} "
+                       f"at {first.angle_deg:g} deg: {first.message}"}
+
+
+def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
+    """The solve :func:`run_sweep` asks of each guide: name -> (problem, angles [deg],
+    solver options); what its cache key is made of (see feedload.io.cache)."""
+    probs = problems(config)
+    axes = {"train": (train or config.grid.train).values(),
+            "elevation": (elevation or config.grid.elevation).values()}
+    return {name: (probs[name], axes[config.guides[name].moves_with],
+                   {"folds": with_folds, "search_range_deg": search_range(config, name)})
+            for name in GUIDES}
+
+
+def branch_frame(config, problem, branches) -> pd.DataFrame:
+    """Every minimum at every angle: guide, branch id, energy, friction, load, certificate."""
+    everything = [(rank, m) for minima in branches.minima for rank, m in enumerate(minima)]
+    if not everything:
+        return pd.DataFrame()
+    load = guide_loads(config, problem, solution_centres(problem, [m for _, m in everything]))
+    entry = guide_entry_load(config, problem.name)
+    return pd.DataFrame({
+        "guide": problem.name,
+        "branch_id": [int(m.branch_id) for _, m in everything],
+        "angle_deg": [m.angle_deg for _, m in everything],
+        "energy_J": [m.energy_J for _, m in everything],
+        "friction_N": load - entry, "load_N": load,
+        "lowest": [rank == 0 for rank, _ in everything],
+        "stable": [bool(m.stable) for _, m in everything],
+        "converged": [bool(m.converged) for _, m in everything],
+        "iterations": [int(m.iterations) for _, m in everything],
+        "constraint_residual": [m.constraint_residual for _, m in everything],
+        "position_error_m": [m.position_error_m for _, m in everything],
+        "rotation_error_rad": [m.rotation_error_rad for _, m in everything],
+        "stationarity_residual": [m.stationarity_residual for _, m in everything],
+        "max_joint_deg": [m.max_joint_deg for _, m in everything],
+    })
+
+
+def fold_record(config, problem, fold) -> dict:
+    """A fold as the summary lists it: where, which branch ends, where it lands, the jump."""
+    centres_before, centres_after = fold_centres(problem, fold)
+    before = guide_load(config, problem, centres_before)
+    after = None if centres_after is None else guide_load(config, problem, centres_after)
+    return {
+        "guide": problem.name, "angle_deg": round(fold.angle_deg, 4),
+        "moving": "up" if fold.direction > 0 else "down",
+        "branch_id": fold.branch_id, "lands_on_branch_id": fold.lands_on_branch_id,
+        "energy_released_J": None if after is None else fold.energy_released_J,
+        "load_before_N": before, "load_after_N": after,
+        "load_jump_N": None if after is None else after - before,
+        "message": fold.message, "stalled": bool(getattr(fold, "stalled", False)),
+    }
+
+
+def summarise(loadmap, frames, wall_time_s, models) -> dict:
+    """Grid size, wall time, load extremes and where they occur, failed points."""
+    good = loadmap[loadmap["ok"]]
+    summary = {
+        "models": list(models),
+        "grid": {"train": int(loadmap["train_deg"].nunique()),
+                 "elevation": int(loadmap["elevation_deg"].nunique()),
+                 "cells": len(loadmap)},
+        "attitude_solves": {name: len(frames[name]) for name in GUIDES},
+        "wall_time_s": round(float(wall_time_s), 3),
+        "failed_cells": int((~loadmap["ok"]).sum()),
+        "failed_points": [
+            {"guide": name, "angle_deg": float(row.angle_deg), "message": row.message}
+            for name in GUIDES for row in frames[name][~frames[name]["ok"]].itertuples()],
+    }
+    if len(good):
+        # the headline is the first model's; every model's extremes are in load_extremes
+        summary["load_extremes"] = {model: load_extremes(loadmap, model) for model in models}
+        for key, value in summary["load_extremes"][models[0]].items():
+            summary[f"{key}_total_load"] = value
+    summary["bistable_angles"] = {
+        name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
+    summary["weakly_supported_angles"] = {
+        name: [float(a) for a in frames[name].loc[
+            frames[name]["search_weak"].fillna(False).astype(bool), "angle_deg"]]
+        if "search_weak" in frames[name] else [] for name in GUIDES}
+    return summary
+
+
+def run_metadata(config, train=None, elevation=None, config_name=None) -> dict:
+    """What a sweep's summary.json says about the run itself.
+
+    Returns ``feedload_version``, ``created_utc`` (ISO 8601), ``config`` (its path, or
+    ``config_name``) and ``grid_deg``: per axis ``start``, ``stop``, ``step`` [deg] and
+    ``count``. ``train``, ``elevation``: the grid overrides (None: the config's grid).
+    """
+    import datetime
+
+    from feedload import __version__
+    axes = (("train", train or config.grid.train),
+            ("elevation", elevation or config.grid.elevation))
+    return {
+        "feedload_version": __version__,
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"),
+        "config": config_name or (str(config.source_path) if config.source_path
+                                  else "packaged example"),
+        "grid_deg": {name: {"start": axis.start, "stop": axis.stop, "step": axis.step,
+                            "count": axis.count} for name, axis in axes},
+    }
