@@ -87,6 +87,10 @@ def _register_lazy(name):
     module = importlib.util.module_from_spec(spec)
     sys.modules[fullname] = module
     loader.exec_module(module)  # defers the real import to the first attribute access
+    # ``from feedload.solver import kernels`` must find it as an attribute: the import
+    # system's own lookup would read the module's __spec__ and so load it
+    parent, _, leaf = fullname.rpartition(".")
+    setattr(importlib.import_module(parent), leaf, module)
 
 
 for _name in _LAZY_SUBMODULES:

@@ -20,6 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from feedload.geometry import as_centres, circle_curvature, dot3, norm3, unit3
+
 #: Default gravity vector [m/s^2], ship frame, z up (model section 6).
 STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
 
@@ -66,41 +68,6 @@ def entry_force(linear_density, speed, fixed_guide_force=0.0):
     """
     # F1 = F0 + F_f  (model section 5)
     return momentum_flux(linear_density, speed) + np.asarray(fixed_guide_force, dtype=float)
-
-
-def circle_curvature(centres):
-    """Curvature of the circle through every three consecutive piece centres (model section 5).
-
-    For interior centre i = 1 ... n-2, with ``a = c[i-1] - c[i]`` and ``b = c[i+1] - c[i]``,
-
-        kappa_i = 1 / r_i = 2 |a x b| / (|a| |b| |a - b|)
-
-    which is exactly 0 for collinear centres and needs no division by a small radius.
-
-    Parameters
-    ----------
-    centres : array_like, shape (..., n, 3)
-        Piece centres r_0 ... r_{n-1} [m].
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., n-2)
-        Curvature kappa_i = 1/r_i [1/m]; empty along the last axis when n < 3.
-
-    Notes
-    -----
-    When two of the three centres coincide the circle is undefined; the curvature is then
-    returned as 0 (no warning, no NaN). A solved guide never has coinciding centres, so a
-    caller that may pass such shapes must check for them itself.
-    """
-    centres = _as_centres(centres)
-    centre = centres[..., 1:-1, :]
-    before = centres[..., :-2, :] - centre  # a = c_{i-1} - c_i
-    after = centres[..., 2:, :] - centre  # b = c_{i+1} - c_i
-    twice_area = _norm(np.cross(before, after))  # |a x b|
-    sides = _norm(before) * _norm(after) * _norm(before - after)  # |a| |b| |a - b|
-    # kappa_i = 2 |a x b| / (|a| |b| |a - b|); 0 when two centres coincide
-    return np.divide(2.0 * twice_area, sides, out=np.zeros_like(sides), where=sides > 0)
 
 
 def paper_friction(centres, linear_density, speed, friction, piece_length):
@@ -261,7 +228,7 @@ def tension_march(centres, entry_tension, linear_density, speed, friction,
     tension may go negative; the march carries on with model section 6's formula and ``slack`` says
     so.
     """
-    centres = _as_centres(centres)
+    centres = as_centres(centres)
     if centres.shape[-2] < 2:
         raise ValueError(f"a guide needs at least 2 centres, got {centres.shape[-2]}")
     gravity = np.asarray(gravity, dtype=float)
@@ -314,23 +281,23 @@ def _march(centres, gravity, entry_tension, linear_density, speed, friction,
     tension = np.broadcast_to(entry_tension, exit_tension.shape).copy()  # T = T_in
     min_tension[...] = tension
 
-    next_tangent, next_length = _unit(centres[..., 1, :] - centres[..., 0, :])  # t_1, L_1
+    next_tangent, next_length = unit3(centres[..., 1, :] - centres[..., 0, :])  # t_1, L_1
     for k in range(1, n):
         tangent, length = next_tangent, next_length  # t_k, L_k
-        tension -= linear_density * length * _dot(gravity, tangent)  # T -= rho L_k (g . t_k)
+        tension -= linear_density * length * dot3(gravity, tangent)  # T -= rho L_k (g . t_k)
         np.minimum(min_tension, tension, out=min_tension)
         if k > n - 2:
             break  # centre n-1 is the guide's end, not an interior centre
-        next_tangent, next_length = _unit(centres[..., k + 1, :] - centres[..., k, :])
+        next_tangent, next_length = unit3(centres[..., k + 1, :] - centres[..., k, :])
         # d_k = angle(t_k, t_{k+1}) = atan2(|t_k x t_{k+1}|, t_k . t_{k+1})
-        turning = np.arctan2(_norm(np.cross(tangent, next_tangent)), _dot(tangent, next_tangent))
-        inward, _ = _unit(next_tangent - tangent)  # n_k = unit(t_{k+1} - t_k)
-        mean_tangent, _ = _unit(tangent + next_tangent)  # m_k = unit(t_k + t_{k+1})
+        turning = np.arctan2(norm3(np.cross(tangent, next_tangent)), dot3(tangent, next_tangent))
+        inward, _ = unit3(next_tangent - tangent)  # n_k = unit(t_{k+1} - t_k)
+        mean_tangent, _ = unit3(tangent + next_tangent)  # m_k = unit(t_k + t_{k+1})
         half_span = 0.5 * (length + next_length)  # s_k = (L_k + L_{k+1}) / 2
         # N_k = (rho v^2 - T) d_k n_k - rho s_k (g - (g . m_k) m_k), one component at a time
         bend = (momentum - tension) * turning  # (rho v^2 - T) d_k
         piece_mass = linear_density * half_span  # rho s_k
-        gravity_along = _dot(gravity, mean_tangent)  # g . m_k
+        gravity_along = dot3(gravity, mean_tangent)  # g . m_k
         magnitude = 0.0
         for axis in range(3):
             gravity_across = gravity[..., axis] - gravity_along * mean_tangent[..., axis]
@@ -348,29 +315,3 @@ def _block_rows(array, core_ndim, batch_ndim, block):
     if batch_ndim == 0 or array.ndim - core_ndim < batch_ndim or array.shape[0] == 1:
         return array  # no first batch axis of its own: the same for every row
     return array[block]
-
-
-def _as_centres(centres):
-    """Centres as a float array of shape (..., n, 3), or ValueError."""
-    centres = np.asarray(centres, dtype=float)
-    if centres.ndim < 2 or centres.shape[-1] != 3:
-        raise ValueError(f"centres must have shape (..., n, 3), got {centres.shape}")
-    return centres
-
-
-def _dot(a, b):
-    """Dot product over the last axis (length 3), broadcasting the leading ones."""
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
-
-
-def _norm(vectors):
-    """Euclidean norm over the last axis."""
-    return np.sqrt(_dot(vectors, vectors))
-
-
-def _unit(vectors):
-    """Unit vectors and norms over the last axis; the zero vector stays zero."""
-    norm = _norm(vectors)
-    unit = np.divide(vectors, norm[..., None], out=np.zeros(np.shape(vectors)),
-                     where=norm[..., None] > 0)
-    return unit, norm

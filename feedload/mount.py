@@ -16,6 +16,7 @@ import numpy as np
 
 from feedload import loads
 from feedload.config import check_load_model
+from feedload.geometry import axis_rotation
 from feedload.solver import pieces
 from feedload.solver.equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
 from feedload.status import Status, first_failure
@@ -66,15 +67,6 @@ def models_for(config, model=None):
     model = model or config.load_model
     check_load_model(config, model)
     return LOAD_MODELS if model == "both" else (model,)
-
-
-def axis_rotation(direction, angle):
-    """Rotation matrix (3, 3) by ``angle`` [rad] about the unit vector ``direction``
-    (right-hand rule; Rodrigues' formula)."""
-    a = np.asarray(direction, dtype=float)
-    a = a / np.linalg.norm(a)
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
 
 
 def turret_gravity(config, train_deg):

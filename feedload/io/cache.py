@@ -37,9 +37,10 @@ from feedload.solver.options import resolve as resolve_options
 
 #: layout of the arrays; bump when branches_to_arrays changes
 FORMAT = "feedload-branches-2"
-#: solver modules whose source goes into every key
-SOLVER_SOURCES = ("equilibrium.py", "kernels.py", "stability.py", "descent.py",
-                  "pieces.py", "resolution.py", "bounded.py", "options.py")
+#: the solver's modules (paths under feedload/) whose source goes into every key
+SOLVER_SOURCES = tuple(f"solver/{name}.py" for name in (
+    "equilibrium", "kernels", "stability", "descent", "pieces", "resolution", "bounded",
+    "options")) + ("geometry.py",)
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("workers", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",
@@ -80,7 +81,7 @@ def _exact(value):
 def solver_digest() -> str:
     """SHA-256 of the solver's source files (a changed solver makes new keys)."""
     digest = hashlib.sha256()
-    here = Path(__file__).resolve().parent.parent / "solver"
+    here = Path(__file__).resolve().parent.parent
     for name in SOLVER_SOURCES:
         digest.update(name.encode())
         digest.update((here / name).read_bytes())

@@ -1111,7 +1111,7 @@ def _tie_break(problem, minima):
     equally likely to take, report the one that loads the mechanism most."""
     if len(minima) < 2 or minima[1].energy_J > minima[0].energy_J * (1 + TIE_RTOL) + 1e-300:
         return minima
-    from feedload.loads import circle_curvature
+    from feedload.geometry import circle_curvature
     tied = [m for m in minima if m.energy_J <= minima[0].energy_J * (1 + TIE_RTOL) + 1e-300]
     frames = np.empty((problem.n_pieces, 3, 3))
     centres = np.empty((problem.n_pieces, 3))

@@ -188,7 +188,7 @@ def slsqp_minimum(problem, angle_rad, x0=None, *, derivatives="analytic", maxite
 
 
 def multistart_minima(problem, angle_rad, starts=17, seed=0, derivatives="analytic",
-                      orientation="quaternion", n_jobs=1) -> list[ReferenceResult]:
+                      orientation="quaternion", workers=1) -> list[ReferenceResult]:
     """Distinct successful SLSQP results from ``starts`` starts, lowest energy first.
 
     The first start is the straight guide (all joints zero); the others draw joint rotations
@@ -204,7 +204,7 @@ def multistart_minima(problem, angle_rad, starts=17, seed=0, derivatives="analyt
     starts : int  Number of starts, the zero start included
     seed : int  Seed of the random starts
     derivatives, orientation : str  As in :func:`slsqp_minimum`
-    n_jobs : int  Worker processes (joblib); the result does not depend on it. Workers
+    workers : int  Worker processes (joblib); the result does not depend on it. Workers
         run single-threaded BLAS, which SLSQP's small dense algebra is faster with.
 
     Returns
@@ -214,7 +214,7 @@ def multistart_minima(problem, angle_rad, starts=17, seed=0, derivatives="analyt
     rng = np.random.default_rng(seed)
     x0 = np.zeros((max(starts, 1), problem.n_joints, 4))
     x0[1:, :, :3] = rng.normal(0.0, START_SPREAD_RAD, (x0.shape[0] - 1, problem.n_joints, 3))
-    runs = Parallel(n_jobs=n_jobs)(
+    runs = Parallel(n_jobs=workers)(
         delayed(slsqp_minimum)(problem, angle_rad, x, derivatives=derivatives,
                                orientation=orientation) for x in x0)
     kept = []

@@ -828,7 +828,7 @@ def _draw_folds(ax_load, ax_energy, folds, branches, angle, load, energy):
 
 
 def _rotation(axis, angle_deg):
-    from feedload.mount import axis_rotation
+    from feedload.geometry import axis_rotation
     return axis_rotation(axis.direction, np.radians(angle_deg))
 
 
@@ -882,7 +882,7 @@ def ship_frame_shape(config, name, shape, train_deg):
 
 def piece_curvature(centres) -> np.ndarray:
     """Curvature 1/r [1/m] per piece: the circle through its neighbours; 0 at both ends."""
-    from feedload.loads import circle_curvature
+    from feedload.geometry import circle_curvature
     inner = circle_curvature(centres) if len(centres) >= 3 else np.zeros(0)
     return np.concatenate([[0.0], inner, [0.0]])[: len(centres)]
 

@@ -568,7 +568,7 @@ def envelope(result) -> dict:
 
 
 def solve_variant(variant_id, text, source_path=None, train=None, elevation=None, model=None,
-                  keep_maps=True, n_jobs=1) -> dict:
+                  keep_maps=True, workers=1) -> dict:
     """Run one variant's sweep (in a worker) and return its metrics, and its tables if
     ``keep_maps``. An exception comes back as ``{'variant_id', 'error'}``, not raised."""
     start = time.perf_counter()
@@ -576,7 +576,7 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
         from feedload.workflows.sweep import run_metadata, run_sweep
         config = parse_config(text, source_path)
         result = run_sweep(config, train=train, elevation=elevation, model=model,
-                           workers=n_jobs, with_attitudes=keep_maps)
+                           workers=workers, with_attitudes=keep_maps)
         metrics = envelope(result)
         result.summary.update(run_metadata(
             config, train, elevation,
@@ -846,7 +846,7 @@ def values_text(values: dict) -> str:
                     for k, v in values.items())
 
 
-def _solve_shared_guides(plan, pending, workers, echo):
+def _solve_shared_guides(plan, pending, pool, echo):
     """Solve once, into the solve cache, every guide that two or more pending variants share
     (a study of chain.*, gravity or load_model shares them all); the variants then read it."""
     from feedload.io.cache import branches_key, cached_branches, enabled
@@ -865,12 +865,12 @@ def _solve_shared_guides(plan, pending, workers, echo):
     if shared:
         echo(f"solving {len(shared)} guide{'s' * (len(shared) != 1)} shared by several "
              "variants once")
-    with workers.solver_context():
+    with pool.solver_context():
         for problem, angles, options in shared:
-            cached_branches(problem, angles, workers=workers.n_jobs, **options)
+            cached_branches(problem, angles, workers=pool.n_jobs, **options)
 
 
-def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, unit="auto",
+def run_study(plan: Plan, out, *, backend="loky", scheduler=None, workers=None, unit="auto",
               summary_only=False, resume=False, overwrite=False, echo=None,
               progress=None) -> StudyOutcome:
     """Run every valid variant of ``plan`` not yet finished in ``out`` and write the study.
@@ -881,8 +881,8 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
     out : path  Output directory
     backend : {'loky', 'dask'}
     scheduler : str or None  dask scheduler address; None starts a LocalCluster of
-        ``n_jobs`` single-threaded worker processes
-    n_jobs : int or None  Workers (None or -1: every local core; with a scheduler, every
+        ``workers`` single-threaded worker processes
+    workers : int or None  Workers (None or -1: every local core; with a scheduler, every
         worker thread of the cluster)
     unit : {'auto', 'variant', 'sweep'}  Work unit: one variant per task, or one sweep at a
         time with its solver work spread over the workers; 'auto' takes 'variant' when at
@@ -904,14 +904,14 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, n_jobs=None, u
         raise StudyError("no valid variant to run")
     from feedload.io.outdir import check_not_a_file, claim
     out = check_not_a_file(out)
-    workers = Workers(backend, scheduler, n_jobs)   # checks options before touching files
+    pool = Workers(backend, scheduler, workers)   # checks options before touching files
     check_output(out, plan, resume=resume, overwrite=overwrite, summary_only=summary_only)
     with claim(out, notify=echo):  # one study at a time in ``out``
-        return _run_study(plan, out, workers, unit=unit, summary_only=summary_only,
+        return _run_study(plan, out, pool, unit=unit, summary_only=summary_only,
                           resume=resume, overwrite=overwrite, echo=echo, progress=progress)
 
 
-def _run_study(plan, out, workers, *, unit, summary_only, resume, overwrite, echo,
+def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
                progress=None):
     done = check_output(out, plan, resume=resume, overwrite=overwrite,
                         summary_only=summary_only)
@@ -942,26 +942,26 @@ def _run_study(plan, out, workers, *, unit, summary_only, resume, overwrite, ech
     if not pending:
         start_output(out, plan, overwrite=overwrite, summary_only=summary_only)
     else:
-        with workers:  # connect first: a cluster that is not there leaves no files
+        with pool:  # connect first: a cluster that is not there leaves no files
             start_output(out, plan, overwrite=overwrite, summary_only=summary_only)
-            outcome.workers = workers.describe()
+            outcome.workers = pool.describe()
             chosen = unit if unit != "auto" else (
-                "variant" if len(pending) >= workers.n_jobs else "sweep")
+                "variant" if len(pending) >= pool.n_jobs else "sweep")
             outcome.unit = chosen
             echo(f"running {len(pending)} variant{'s' * (len(pending) != 1)} on "
                  f"{outcome.workers}, one {chosen} per work unit")
             common = {"source_path": plan.config.source_path, "train": plan.train,
                       "elevation": plan.elevation, "model": plan.model,
                       "keep_maps": not summary_only}
-            _solve_shared_guides(plan, pending, workers, echo)
+            _solve_shared_guides(plan, pending, pool, echo)
             if chosen == "variant":
-                calls = [((v.id, v.text), {**common, "n_jobs": 1}) for v in pending]
-                for result in workers.imap(solve_variant, calls):
+                calls = [((v.id, v.text), {**common, "workers": 1}) for v in pending]
+                for result in pool.imap(solve_variant, calls):
                     finish(result)
             else:
-                with workers.solver_context():
+                with pool.solver_context():
                     for v in pending:
-                        finish(solve_variant(v.id, v.text, n_jobs=workers.n_jobs, **common))
+                        finish(solve_variant(v.id, v.text, workers=pool.n_jobs, **common))
     outcome.table = study_table(plan, rows)
     if len(outcome.table):
         outcome.path = write_study_table(out, plan, outcome.table)
