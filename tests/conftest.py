@@ -126,3 +126,26 @@ def solve_cache(request, tmp_path_factory, monkeypatch):
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "0")  # "0": on; restored after the test
     if request.node.get_closest_marker("cold_cache") is not None:
         monkeypatch.setenv("FEEDLOAD_CACHE_DIR", str(tmp_path_factory.mktemp("solve-cache")))
+
+
+# ----------------------------------------------------------------------------- the strip
+# A buckled strip (tests/solver/test_branches.py, tests/test_trust.py): a straight guide of
+# 13 pieces whose end is pushed in by 10 %, so that it has two mirror-image minima that fold
+# as the end turns about the y axis.
+N_PIECES, PIECE = 13, 0.08
+LENGTH = (N_PIECES - 1) * PIECE                 # straight length L = 0.96 m
+END = [0.0, 0.0, 0.9 * LENGTH]                  # 10 % end shortening: buckled
+STRIP_CHANGES = {
+    "guides.lower.moves_with": "train",
+    "guides.lower.pieces": N_PIECES,
+    "guides.lower.piece_length": PIECE,
+    "guides.lower.stiffness": {"bend_x": 300.0, "bend_y": 30.0, "twist": 300.0,
+                               "axial": 5.0e5},
+    "guides.lower.start": pose([0, 0, 0], [0, 0, 1], [1, 0, 0]),
+    "guides.lower.end": pose(END, [0, 0, 1], [1, 0, 0]),
+    "mount.train_axis": {"point": END, "direction": [0.0, 1.0, 0.0]},
+    # the config's train grid is the search range of `feedload path` (mount.search_range)
+    "grid.train": {"start": -40, "stop": 40, "step": 1},
+}
+STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
+SWEEP_DEG = np.arange(-40.0, 41.0, 1.0)

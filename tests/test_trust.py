@@ -18,8 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
-from conftest import config_text, error_lines, no_traceback
-from test_branches import STRIP_TEXT, SWEEP_DEG
+from conftest import STRIP_TEXT, SWEEP_DEG, config_text, error_lines, no_traceback
 
 from feedload.cli.group import COMPILE_NOTICE, main
 from feedload.config import example_config_path, parse_config

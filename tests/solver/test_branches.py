@@ -25,7 +25,11 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
-from conftest import config_text, make_config, pose
+from conftest import (
+    STRIP_TEXT,
+    SWEEP_DEG,
+    make_config,
+)
 
 from feedload.cli.group import main
 from feedload.config import parse_config
@@ -36,23 +40,6 @@ from feedload.testing.kinematics import forward_kinematics
 from feedload.testing.reference import slsqp_minimum
 from feedload.workflows.slew import run_path, slew
 
-N_PIECES, PIECE = 13, 0.08
-LENGTH = (N_PIECES - 1) * PIECE                 # straight length L = 0.96 m
-END = [0.0, 0.0, 0.9 * LENGTH]                  # 10 % end shortening: buckled
-STRIP_CHANGES = {
-    "guides.lower.moves_with": "train",
-    "guides.lower.pieces": N_PIECES,
-    "guides.lower.piece_length": PIECE,
-    "guides.lower.stiffness": {"bend_x": 300.0, "bend_y": 30.0, "twist": 300.0,
-                               "axial": 5.0e5},
-    "guides.lower.start": pose([0, 0, 0], [0, 0, 1], [1, 0, 0]),
-    "guides.lower.end": pose(END, [0, 0, 1], [1, 0, 0]),
-    "mount.train_axis": {"point": END, "direction": [0.0, 1.0, 0.0]},
-    # the config's train grid is the search range of `feedload path` (mount.search_range)
-    "grid.train": {"start": -40, "stop": 40, "step": 1},
-}
-STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
-SWEEP_DEG = np.arange(-40.0, 41.0, 1.0)
 # x -> -x mirror of a joint row (theta, psi, phi, dz): Ry(theta) -> Ry(-theta),
 # Rx(psi) -> Rx(psi), Rz(phi) -> Rz(-phi) under conjugation by diag(-1, 1, 1)
 STRIP_MIRROR = np.array([-1.0, 1.0, -1.0, 1.0])
