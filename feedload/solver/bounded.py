@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares, minimize
 
-from feedload.solver import kernels
+from feedload.solver import kernels, pieces
 
 #: an end-pose error (max of metres and radians) above this, with every start of the
 #: bounded least squares, is shown unreachable (1e3 times the 1e-9 pose tolerance)
@@ -42,19 +42,7 @@ def free_coordinates(x, lo, hi) -> np.ndarray:
 
 def _kinematics(problem, x, target_R, target_r):
     """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N)."""
-    q = np.ascontiguousarray(np.reshape(x, (-1, 4)))
-    n = problem.n_pieces
-    N = q.size
-    frames = np.empty((n, 3, 3))
-    centres = np.empty((n, 3))
-    kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
-                                frames, centres)
-    axes = np.empty((N, 3))
-    pivots = np.empty((N, 3))
-    is_rotation = np.empty(N, dtype=np.bool_)
-    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
-    jac = np.empty((6, N))
-    kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
+    frames, centres, *_, jac = pieces.chain_screws(problem, np.reshape(x, (-1, 4)))
     A = target_R.T @ frames[-1]
     skew = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
     jac[3:] = 0.5 * (np.trace(A) * np.eye(3) - A) @ target_R.T @ jac[3:]
@@ -68,11 +56,7 @@ def _bounds(problem):
 def pose_errors(problem, angle_rad, joints):
     """End position error [m] and rotation error [rad] of ``joints`` at ``angle_rad``."""
     target_R, target_r = problem.targets([angle_rad])
-    q = np.ascontiguousarray(np.reshape(joints, (-1, 4)), dtype=float)
-    frames = np.empty((problem.n_pieces, 3, 3))
-    centres = np.empty((problem.n_pieces, 3))
-    kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
-                                frames, centres)
+    frames, centres = pieces.piece_frames(problem, np.reshape(joints, (-1, 4)))
     rot = kernels.rotation_vector(np.ascontiguousarray(frames[-1] @ target_R[0].T))
     return float(np.linalg.norm(centres[-1] - target_r[0])), float(np.linalg.norm(rot))
 

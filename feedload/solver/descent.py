@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from feedload.solver import kernels
+from feedload.solver import kernels, pieces
 from feedload.solver.options import DEFAULT_OPTIONS
 
 
@@ -44,18 +44,7 @@ class DescentResult:
 
 def _state(problem, q, target_R, target_r):
     """Constraint residual (6,), Jacobian (6, N) and the screws of the chain at ``q``."""
-    n = problem.n_pieces
-    N = 4 * problem.n_joints
-    frames = np.empty((n, 3, 3))
-    centres = np.empty((n, 3))
-    kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
-                                frames, centres)
-    axes = np.empty((N, 3))
-    pivots = np.empty((N, 3))
-    is_rotation = np.empty(N, dtype=np.bool_)
-    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
-    jac = np.empty((6, N))
-    kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
+    frames, centres, axes, pivots, is_rotation, jac = pieces.chain_screws(problem, q)
     residual = np.concatenate([centres[-1] - target_r,
                                kernels.rotation_vector(frames[-1] @ target_R.T)])
     return residual, jac, (axes, pivots, is_rotation, centres[-1].copy())

@@ -1113,13 +1113,9 @@ def _tie_break(problem, minima):
         return minima
     from feedload.geometry import circle_curvature
     tied = [m for m in minima if m.energy_J <= minima[0].energy_J * (1 + TIE_RTOL) + 1e-300]
-    frames = np.empty((problem.n_pieces, 3, 3))
-    centres = np.empty((problem.n_pieces, 3))
 
     def curvature(m):
-        kernels.forward_kinematics(m.joints, problem.start_R, problem.start_r,
-                                    problem.piece_length, frames, centres)
-        return float(np.sum(circle_curvature(centres)))
+        return float(np.sum(circle_curvature(pieces.piece_frames(problem, m.joints)[1])))
 
     tied.sort(key=curvature, reverse=True)
     return tied + minima[len(tied):]

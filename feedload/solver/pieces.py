@@ -46,8 +46,10 @@ def piece_frames(problem, joints):
             centres.reshape(*batch, problem.n_pieces, 3))
 
 
-def pose_jacobian(problem, joints) -> np.ndarray:
-    """Jacobian (6, 4(n-1)) of the end pose over the joint coordinates: rows end position
+def chain_screws(problem, joints):
+    """The kinematics the search differentiates: frames (n, 3, 3) and centres (n, 3) [m] of
+    one shape (n-1, 4), every coordinate's world axis (N, 3) and pivot (N, 3) [m] with
+    ``is_rotation`` (N,), and the end pose's Jacobian (6, N), N = 4(n-1): rows end position
     [m], then world-frame rotation [rad]; columns theta, psi, phi, dz per joint."""
     q = np.ascontiguousarray(joints, dtype=float)
     frames, centres = piece_frames(problem, q)
@@ -58,7 +60,12 @@ def pose_jacobian(problem, joints) -> np.ndarray:
     kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
     jac = np.empty((6, size))
     kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
-    return jac
+    return frames, centres, axes, pivots, is_rotation, jac
+
+
+def pose_jacobian(problem, joints) -> np.ndarray:
+    """Jacobian (6, 4(n-1)) of the end pose over the joint coordinates (:func:`chain_screws`)."""
+    return chain_screws(problem, joints)[-1]
 
 
 def generalised_forces(problem, joints, wrench) -> np.ndarray:
