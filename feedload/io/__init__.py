@@ -89,10 +89,10 @@ def write_table(frame: pd.DataFrame, path, metadata: dict, table: str | None = N
             import pyarrow as pa
             import pyarrow.parquet as pq
             meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
-            table = pa.Table.from_pandas(frame, preserve_index=False)
-            schema_meta = dict(table.schema.metadata or {})
+            arrow = pa.Table.from_pandas(frame, preserve_index=False)
+            schema_meta = dict(arrow.schema.metadata or {})
             schema_meta[METADATA_KEY] = json.dumps(meta).encode()
-            pq.write_table(table.replace_schema_metadata(schema_meta), temporary)
+            pq.write_table(arrow.replace_schema_metadata(schema_meta), temporary)
     return path
 
 
@@ -113,7 +113,6 @@ def read_metadata(path) -> dict:
     import pyarrow.parquet as pq
     schema = pq.read_schema(path)
     return json.loads((schema.metadata or {})[METADATA_KEY])
-
 
 
 def digest(data) -> str:
