@@ -474,7 +474,7 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
                      f"max RSS from {s['tool']}"))
 
     rows.append(("CLI start-up: python + feedload imports", f"{sweeps['startup']:.2f} s", "", "",
-                 "fresh interpreter importing feedload.cli/sweep/io/shooting, median of 3; "
+                 "fresh interpreter importing feedload.cli, workflows.sweep, io and solver.kernels, median of 3; "
                  + "part of every sweep's wall time"))
 
     # scaling; the energy converges with n (discretisations differ by < 3%), so an energy
