@@ -135,17 +135,25 @@ def solve_cache(request, tmp_path_factory, monkeypatch):
 N_PIECES, PIECE = 13, 0.08
 LENGTH = (N_PIECES - 1) * PIECE                 # straight length L = 0.96 m
 END = [0.0, 0.0, 0.9 * LENGTH]                  # 10 % end shortening: buckled
-STRIP_CHANGES = {
-    "guides.lower.moves_with": "train",
-    "guides.lower.pieces": N_PIECES,
-    "guides.lower.piece_length": PIECE,
-    "guides.lower.stiffness": {"bend_x": 300.0, "bend_y": 30.0, "twist": 300.0,
-                               "axial": 5.0e5},
-    "guides.lower.start": pose([0, 0, 0], [0, 0, 1], [1, 0, 0]),
-    "guides.lower.end": pose(END, [0, 0, 1], [1, 0, 0]),
-    "mount.train_axis": {"point": END, "direction": [0.0, 1.0, 0.0]},
-    # the config's train grid is the search range of `feedload path` (mount.search_range)
-    "grid.train": {"start": -40, "stop": 40, "step": 1},
-}
+
+
+def strip_changes(end, train=(-40, 40, 1)) -> dict:
+    """Config changes of a strip whose end sits at ``end`` [m] and turns about the y axis
+    through it as the train angle (grid ``train``: start, stop, step [deg]) moves."""
+    return {
+        "guides.lower.moves_with": "train",
+        "guides.lower.pieces": N_PIECES,
+        "guides.lower.piece_length": PIECE,
+        "guides.lower.stiffness": {"bend_x": 300.0, "bend_y": 30.0, "twist": 300.0,
+                                   "axial": 5.0e5},
+        "guides.lower.start": pose([0, 0, 0], [0, 0, 1], [1, 0, 0]),
+        "guides.lower.end": pose(end, [0, 0, 1], [1, 0, 0]),
+        "mount.train_axis": {"point": end, "direction": [0.0, 1.0, 0.0]},
+        # the config's train grid is the search range of `feedload path` (mount.search_range)
+        "grid.train": dict(zip(("start", "stop", "step"), train)),
+    }
+
+
+STRIP_CHANGES = strip_changes(END)
 STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
 SWEEP_DEG = np.arange(-40.0, 41.0, 1.0)

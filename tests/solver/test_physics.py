@@ -26,7 +26,7 @@ from conftest import make_config, pose
 from scipy.linalg import null_space
 
 from feedload import loads, mount
-from feedload.solver import equilibrium, kernels
+from feedload.solver import equilibrium, kernels, pieces
 from feedload.testing import kinematics
 
 EXAMPLE = make_config()
@@ -244,19 +244,8 @@ def test_numpy_pose_jacobian_matches_finite_differences():
 
 
 def numba_kinematics(problem, q):
-    n = problem.n_pieces
-    N = 4 * problem.n_joints
-    frames = np.empty((n, 3, 3))
-    centres = np.empty((n, 3))
-    kernels.forward_kinematics(q, problem.start_R, problem.start_r, problem.piece_length,
-                                frames, centres)
-    axes = np.empty((N, 3))
-    pivots = np.empty((N, 3))
-    is_rotation = np.empty(N, dtype=np.bool_)
-    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
-    jac = np.empty((6, N))
-    kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
-    return frames, centres, axes, pivots, is_rotation, jac
+    """The compiled kinematics as production calls it: frames, centres, screws, Jacobian."""
+    return pieces.chain_screws(problem, q)
 
 
 def test_compiled_kinematics_agree_with_numpy():

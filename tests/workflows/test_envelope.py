@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
-from conftest import config_text, error_lines, no_traceback, pose
+from conftest import LENGTH, config_text, error_lines, no_traceback, strip_changes
 from PIL import Image
 
 from feedload.cli.group import main
@@ -45,28 +45,15 @@ from feedload.workflows.envelope import guide_route, reachable_branches
 from feedload.workflows.slew import follow, run_path, slew
 from feedload.workflows.sweep import run_sweep
 
-N_PIECES, PIECE = 13, 0.08
-LENGTH = (N_PIECES - 1) * PIECE
+
+def asymmetric_strip(offset_x=0.03, train=(-40, 40, 2), assembly_train=36.0):
+    """The buckled strip with its end moved off the axis by ``offset_x`` [m]."""
+    return {**strip_changes([offset_x, 0.0, 0.9 * LENGTH], train),
+            "grid.elevation": {"start": 20, "stop": 40, "step": 10},
+            "assembly": {"train": assembly_train, "elevation": 30.0}}
 
 
-def strip_changes(offset_x=0.03, train=(-40, 40, 2), assembly_train=36.0):
-    end = [offset_x, 0.0, 0.9 * LENGTH]
-    return {
-        "guides.lower.moves_with": "train",
-        "guides.lower.pieces": N_PIECES,
-        "guides.lower.piece_length": PIECE,
-        "guides.lower.stiffness": {"bend_x": 300.0, "bend_y": 30.0, "twist": 300.0,
-                                   "axial": 5.0e5},
-        "guides.lower.start": pose([0, 0, 0], [0, 0, 1], [1, 0, 0]),
-        "guides.lower.end": pose(end, [0, 0, 1], [1, 0, 0]),
-        "mount.train_axis": {"point": end, "direction": [0.0, 1.0, 0.0]},
-        "grid.train": dict(zip(("start", "stop", "step"), train)),
-        "grid.elevation": {"start": 20, "stop": 40, "step": 10},
-        "assembly": {"train": assembly_train, "elevation": 30.0},
-    }
-
-
-STRIP_TEXT = config_text(strip_changes())
+STRIP_TEXT = config_text(asymmetric_strip())
 STRIP = parse_config(STRIP_TEXT)
 
 
@@ -218,7 +205,7 @@ def test_fold_outside_the_range_is_not_reachable():
     # -27.6 deg lies outside the mount's arc: fitted at +36 deg on B the guide can never
     # reach A. The envelope is then B's load at every train angle, even where A is the
     # lowest minimum (below about 0 deg).
-    config = parse_config(config_text(strip_changes(train=(-20, 40, 4))))
+    config = parse_config(config_text(asymmetric_strip(train=(-20, 40, 4))))
     result = run_sweep(config, workers=1)
     lower = result.summary["envelope"]["guides"]["lower"]
     assert len(lower["reachable_branches"]) == 1
@@ -236,7 +223,7 @@ def test_a_tie_at_the_assembly_starts_on_both_twins():
     # Reference: the symmetric strip (end on the axis, offset 0) is mirror-symmetric at 0
     # deg: its two bows tie there to round-off (test_branches.py), so either could be the
     # one fitted; both are start branches. Fitted at -36 deg only one bow exists.
-    problem = problems(parse_config(config_text(strip_changes(offset_x=0.0))))["lower"]
+    problem = problems(parse_config(config_text(asymmetric_strip(offset_x=0.0))))["lower"]
     angles = np.arange(-40.0, 41.0, 8.0)
     found = solve_branches(problem, angles, folds=True)
     tied = reachable_branches(found, angles, 0.0)
