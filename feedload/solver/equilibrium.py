@@ -376,7 +376,7 @@ def _certificates(problem, q, lam, index, target_R, target_r):
     are ``target_R[index]``, ``target_r[index]``."""
     rows = np.empty((index.size, kernels.CERT_SIZE))
     kernels.certify_batch(problem.chain, q, lam, index, target_R, target_r, rows)
-    return [kernels.Certificate.from_row(row) for row in rows]
+    return kernels.Certificate.from_rows(rows)
 
 
 def _certificate(problem, angle, lam, q):
@@ -406,7 +406,7 @@ def _anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
     unique, hits = [], []
     for b in np.flatnonzero(status == kernels.CONVERGED):
         for k, u in enumerate(unique):
-            if same_shape(q[b], q[u]):
+            if kernels.same_shape(q[b], q[u], SAME_MINIMUM_TOL):
                 hits[k] += 1
                 break
         else:
@@ -445,7 +445,7 @@ def _anchor_minima(problem, angle, seeds, options) -> list[SearchHit]:
 
     def known(q, hits):
         for k, minimum in enumerate(minima):
-            if same_shape(q, minimum.joints):
+            if kernels.same_shape(q, minimum.joints, SAME_MINIMUM_TOL):
                 coarse[k] += hits
                 return True
         return False
@@ -486,6 +486,9 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
           options=None) -> WalkResult:
     """One continuation walk from ``angles_rad[begin]`` towards ``angles_rad[stop]``."""
     options = DEFAULT_OPTIONS if options is None else options
+    first = min(begin, stop)  # the kernel gets the walk's part of the grid only
+    angles_rad = angles_rad[first:max(begin, stop) + 1]
+    begin, stop = begin - first, stop - first
     W = angles_rad.size
     out = kernels.WalkOutput(
         lam=np.zeros((W, 6)), q=np.zeros((W, problem.n_joints, 4)),
@@ -499,12 +502,10 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
     order = np.flatnonzero(out.valid)
     if stop < begin:
         order = order[::-1]  # in walk order
-    minima = []
-    for i in order:
-        cert = kernels.Certificate.from_row(out.cert[i])
-        minima.append(Minimum(cert.energy_J, out.lam[i].copy(), out.q[i].copy(), cert,
-                              int(out.iterations[i])))
-    return WalkResult(last, [int(i) for i in order], minima, float(out.end[0]),
+    minima = [Minimum(cert.energy_J, out.lam[i].copy(), out.q[i].copy(), cert, iterations)
+              for i, cert, iterations in zip(order, kernels.Certificate.from_rows(
+                  out.cert[order]), out.iterations[order].tolist())]
+    return WalkResult(last + first, (order + first).tolist(), minima, float(out.end[0]),
                       int(out.end[1]), out.end_lam, out.end_q)
 
 
@@ -673,7 +674,7 @@ class _Nodes:
     def node(self, index, minimum: Minimum):
         """The node (grid index, number) of ``minimum``, added when it is new there."""
         for k, other in enumerate(self.minima[index]):
-            if same_shape(minimum.joints, other.joints):
+            if kernels.same_shape(minimum.joints, other.joints, SAME_MINIMUM_TOL):
                 return (index, k)
         self.minima[index].append(minimum)
         key = (index, len(self.minima[index]) - 1)
@@ -858,7 +859,8 @@ def _continue(search: _Search, tasks, anchor_index=None, anchor_minima=None):
         tasks = []
         for stop, direction, minimum in arrivals:
             own = anchor_minima[int(np.searchsorted(anchor_index, stop))]
-            if any(same_shape(minimum.joints, other.joints) for other in own):
+            if any(kernels.same_shape(minimum.joints, other.joints, SAME_MINIMUM_TOL)
+                   for other in own):
                 continue  # the anchor's own search has this branch and walks it on
             position = int(np.searchsorted(anchor_index, stop)) + direction
             if 0 <= position < len(anchor_index):
@@ -922,8 +924,7 @@ def _certify(search: _Search, lookup, branch_of, support, refused, stop_messages
                             max(1, min(len(requested), search.options.certificate_chunks)))
     certified = {}
     for chunk, result in zip(chunks, _run([
-            (lambda c=c: [[_full_solution(problem, float(requested[a]), nodes.minima[i][k],
-                                          branch_of[(i, k)]) for i, k in keyed[a]] for a in c])
+            (lambda c=c: _certified_chunk(problem, requested, c, keyed, nodes, branch_of))
             for c in chunks], search.workers, search.reporter("certificates"))):
         certified.update(zip(chunk, result))
     solutions, all_minima = [], []
@@ -941,6 +942,25 @@ def _certify(search: _Search, lookup, branch_of, support, refused, stop_messages
             message=refused.get(angle) or _no_minimum_message(
                 problem, search.options.seeds, angle, stop_messages.get(angle))))
     return solutions, all_minima
+
+
+def _certified_chunk(problem, requested, chunk, keyed, nodes, branch_of):
+    """The GuideSolutions of the minima ``keyed[a]`` at the requested angles ``a`` of
+    ``chunk``: their certificates in one batch."""
+    items = [(position, i, k) for position, a in enumerate(chunk) for i, k in keyed[a]]
+    out = [[] for _ in chunk]
+    if not items:
+        return out
+    target_R, target_r = problem.targets(np.radians(requested[chunk]))
+    minima = [nodes.minima[i][k] for _, i, k in items]
+    certificates = _certificates(problem, np.array([m.joints for m in minima]),
+                                 np.array([m.wrench for m in minima]),
+                                 np.array([position for position, _, _ in items]),
+                                 target_R, target_r)
+    for (position, i, k), minimum, cert in zip(items, minima, certificates):
+        out[position].append(_full_solution(problem, float(requested[chunk[position]]),
+                                            minimum, branch_of[(i, k)], cert))
+    return out
 
 
 def _fold_records(search: _Search, branch_of, landings, refined) -> list[Fold]:
@@ -1073,10 +1093,11 @@ def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
     return f"no stable minimum found ({seeds} starts per anchor and continuation)"
 
 
-def _full_solution(problem, angle_deg, minimum: Minimum, branch_id) -> GuideSolution:
-    """A minimum with its full certificate recomputed (continuation points carry part)."""
+def _full_solution(problem, angle_deg, minimum: Minimum, branch_id,
+                   cert: kernels.Certificate) -> GuideSolution:
+    """A minimum with its full certificate ``cert``, recomputed at ``angle_deg`` [deg] by
+    :func:`_certified_chunk` (continuation points carry only part of one)."""
     lam, q = minimum.wrench, minimum.joints
-    cert = _certificate(problem, np.radians(angle_deg), lam, q)
     pos_err, rot_err = cert.position_error_m, cert.rotation_error_rad
     stable = cert.is_minimum
     holds = cert.holds_pose(CERTIFIED_POSE_TOL)

@@ -87,6 +87,14 @@ class Certificate(NamedTuple):
                    bool(row[CERT_STABLE] > 0.5), int(row[CERT_ACTIVE_LIMITS]),
                    bool(row[CERT_DUAL_FEASIBLE] > 0.5), float(row[CERT_LARGEST_REACTION]))
 
+    @classmethod
+    def from_rows(cls, rows) -> list:
+        """:meth:`from_row` of every row of ``rows`` (B, CERT_SIZE)."""
+        return [cls(row[CERT_ENERGY], row[CERT_POSITION_ERROR], row[CERT_ROTATION_ERROR],
+                    row[CERT_STATIONARITY], row[CERT_STABLE] > 0.5, int(row[CERT_ACTIVE_LIMITS]),
+                    row[CERT_DUAL_FEASIBLE] > 0.5, row[CERT_LARGEST_REACTION])
+                for row in np.asarray(rows, dtype=float).tolist()]
+
     @property
     def is_minimum(self) -> bool:
         """Stable with dual-feasible stops: a local minimum inside the limits."""
@@ -477,6 +485,18 @@ def _det_sign(A):
 
 
 @njit(cache=True, nogil=True)
+def same_shape(q_a, q_b, tolerance):
+    """Whether two joint arrays (n-1, 4) are one shape: no coordinate differs by more than
+    ``tolerance`` [rad] or [m] (NaN differs). The solver's hot loops compare thousands of
+    shapes; :func:`feedload.solver.equilibrium.same_shape` is the same test in numpy."""
+    for j in range(q_a.shape[0]):
+        for k in range(q_a.shape[1]):
+            if not abs(q_a[j, k] - q_b[j, k]) <= tolerance:
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _merit(residual, length_scale):
     acc = 0.0
     for i in range(3):
@@ -500,11 +520,22 @@ def newton_one(chain, lam0, target_R, target_r, max_iterations, lam, q):
     (:func:`newton_stops`). Writes the solution wrench to ``lam`` and its joint
     coordinates to ``q``. Returns (status, iterations).
     """
-    status, iterations = newton_soft(chain, lam0, target_R, target_r, max_iterations, lam, q,
-                                     0.0)
+    return newton_one_at(chain, lam0, target_R, target_r, max_iterations, lam, q,
+                         np.empty(6), np.empty((6, 6)))
+
+
+@njit(cache=True, nogil=True)
+def newton_one_at(chain, lam0, target_R, target_r, max_iterations, lam, q, residual,
+                  jacobian):
+    """:func:`newton_one`, also writing the end-pose ``residual`` (6,) and its Jacobian
+    (6, 6) d residual / d lam at the returned ``lam`` (hard stops), as :func:`march` gives
+    them there."""
+    status, iterations = newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam,
+                                        q, 0.0, residual, jacobian)
     if status == CONVERGED or not _has_limits(chain.lower, chain.upper):
         return status, iterations
-    status2, more = newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q)
+    status2, more = newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q,
+                                 residual, jacobian)
     return status2, iterations + more
 
 
@@ -523,13 +554,15 @@ SOFTNESS_LADDER = (0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-
 
 
 @njit(cache=True, nogil=True)
-def newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q):
+def newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q, residual,
+                 jacobian):
     """Newton across changes of the active set of the joint stops, by homotopy.
 
     Solves the guide with rounded stops (a smooth problem, every coordinate strictly
     inside its limits) for decreasing roundness, each level started from the previous
     level's wrench, then with the hard stops. A level that fails is skipped (the next,
-    harder one starts from the last success). Returns (status, iterations).
+    harder one starts from the last success). ``residual`` and ``jacobian`` receive those
+    of the returned ``lam`` (see :func:`newton_one_at`). Returns (status, iterations).
     """
     current = lam0.copy()
     trial = np.empty(6)
@@ -545,7 +578,8 @@ def newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q):
             solved = True
         elif not solved:
             return status, total  # not even the smooth problem is solved from this start
-    status, its = newton_soft(chain, current, target_R, target_r, max_iterations, lam, q, 0.0)
+    status, its = newton_soft_at(chain, current, target_R, target_r, max_iterations, lam, q,
+                                 0.0, residual, jacobian)
     return status, total + its
 
 
@@ -557,8 +591,20 @@ def newton_soft(chain, lam0, target_R, target_r, max_iterations, lam, q, softnes
     Writes the solution wrench to ``lam`` and its joint coordinates to ``q``.
     Returns (status, iterations).
     """
-    residual = np.empty(6)
-    jacobian = np.empty((6, 6))
+    return newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, softness,
+                          np.empty(6), np.empty((6, 6)))
+
+
+@njit(cache=True, nogil=True)
+def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, softness,
+                   residual, jacobian):
+    """:func:`newton_soft`, also writing the end-pose ``residual`` and its Jacobian at the
+    returned ``lam`` (see :func:`newton_one_at`).
+
+    A backtracking trial is marched without the Jacobian, and the accepted one again with
+    it: a rejected trial's Jacobian is never used, and each march gives the same numbers
+    with or without it.
+    """
     trial_res = np.empty(6)
     trial_jac = np.empty((6, 6))
     trial_q = np.empty_like(q)
@@ -578,14 +624,17 @@ def newton_soft(chain, lam0, target_R, target_r, max_iterations, lam, q, softnes
             return SINGULAR, iteration
         alpha = 1.0
         accepted = False
-        for _ in range(MAX_BACKTRACKS):
+        for backtrack in range(MAX_BACKTRACKS):
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
-            march_soft(chain, trial, target_R, target_r, trial_q, trial_res, trial_jac, True,
-                       softness)
+            march_soft(chain, trial, target_R, target_r, trial_q, trial_res, trial_jac,
+                       backtrack == 0, softness)
             trial_merit = _merit(trial_res, chain.length_scale)
             if trial_merit < (1.0 - 1e-4 * alpha) * merit:
                 accepted = True
+                if backtrack > 0:
+                    march_soft(chain, trial, target_R, target_r, trial_q, trial_res,
+                               trial_jac, True, softness)
                 break
             alpha *= 0.5
         if not accepted:
@@ -964,6 +1013,8 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
     trial_q = np.empty((n_joints, 4))
     target_R = np.empty((3, 3))
     target_r = np.empty(3)
+    trial_residual = np.empty(6)
+    trial_jacobian = np.empty((6, 6))
     last = begin
     out_end[0] = cur_angle
     out_end[1] = WALK_DONE
@@ -993,8 +1044,9 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
                     pred[k] = lam[k] + (lam[k] - prev_lam[k]) * ratio
             else:
                 pred[:] = lam
-            status, its = newton_one(chain, pred, target_R, target_r,
-                                     settings.max_iterations, trial_lam, trial_q)
+            status, its = newton_one_at(chain, pred, target_R, target_r,
+                                        settings.max_iterations, trial_lam, trial_q,
+                                        trial_residual, trial_jacobian)
             iterations += its
             ok = status == CONVERGED
             if ok:
@@ -1008,6 +1060,8 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
                 have_prev = True
                 lam[:] = trial_lam
                 q[:, :] = trial_q
+                residual[:] = trial_residual
+                jacobian[:, :] = trial_jacobian
                 cur_angle = trial_angle
                 if cur_angle == goal:
                     break
@@ -1020,7 +1074,7 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
                     end_lam[:] = lam
                     end_q[:, :] = q
                     return last
-        march(chain, lam, target_R, target_r, trial_q, residual, jacobian, True)
+        # Newton's last march was at (lam, goal): its residual and Jacobian are this point's
         new_sign = _det_sign(jacobian)
         if new_sign == 0 or new_sign != sign:
             certify_one(chain, q, lam, target_R, target_r, full)
