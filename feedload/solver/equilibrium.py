@@ -837,13 +837,13 @@ def _continue(search: _Search, tasks, anchor_index=None, anchor_minima=None):
     walk that arrives at an anchor where that search did not find its branch walks on to
     the next anchor, and so on until no walk arrives with a new branch.
     """
-    problem, grid, nodes = search.problem, search.grid, search.nodes
+    grid, nodes = search.grid, search.nodes
     while tasks:
-        results = _run([(lambda t=t: _walk(problem, grid, t.begin, t.stop, t.start.wrench,
-                                           t.start.joints, search.step, search.options))
-                        for t in tasks], search.workers, search.reporter("continuation"))
+        results = _walks(search, tasks)
         arrivals = []
         for task, walked in zip(tasks, results):
+            if walked is None:
+                continue  # it would only have retraced an ascending walk
             previous = nodes.node(task.begin, task.start)
             for i, minimum in zip(walked.indices, walked.minima):
                 key = nodes.node(i, minimum)
@@ -865,6 +865,38 @@ def _continue(search: _Search, tasks, anchor_index=None, anchor_minima=None):
             position = int(np.searchsorted(anchor_index, stop)) + direction
             if 0 <= position < len(anchor_index):
                 tasks.append(WalkTask(stop, anchor_index[position], minimum))
+
+
+def _walks(search: _Search, tasks) -> list:
+    """The WalkResult of every task, or None for a walk left out as a retrace.
+
+    Ascending walks go first. A descending walk that starts from the minimum at which an
+    ascending walk over the same stretch arrived would follow that branch back over the
+    same points (continuation from a minimum is unique while the branch stays stable), so
+    it is left out: between two anchors that both found a branch, the branch is walked
+    once, not twice.
+    """
+    problem, grid = search.problem, search.grid
+
+    def run(indices):
+        return _run([(lambda t=tasks[k]: _walk(problem, grid, t.begin, t.stop, t.start.wrench,
+                                               t.start.joints, search.step, search.options))
+                     for k in indices], search.workers, search.reporter("continuation"))
+
+    results = [None] * len(tasks)
+    ascending = [k for k, t in enumerate(tasks) if t.stop > t.begin]
+    arrived = {}
+    for k, walked in zip(ascending, run(ascending)):
+        results[k] = walked
+        task = tasks[k]
+        if walked.last == task.stop and walked.reason == kernels.WALK_DONE and walked.minima:
+            arrived.setdefault((task.stop, task.begin), []).append(walked.reached.joints)
+    descending = [k for k, t in enumerate(tasks) if t.stop <= t.begin and not any(
+        kernels.same_shape(t.start.joints, joints, SAME_MINIMUM_TOL)
+        for joints in arrived.get((t.begin, t.stop), ()))]
+    for k, walked in zip(descending, run(descending)):
+        results[k] = walked
+    return results
 
 
 def _follow_folds(search: _Search):
