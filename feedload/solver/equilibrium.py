@@ -985,13 +985,14 @@ def _certified_chunk(problem, requested, chunk, keyed, nodes, branch_of):
         return out
     target_R, target_r = problem.targets(np.radians(requested[chunk]))
     minima = [nodes.minima[i][k] for _, i, k in items]
-    certificates = _certificates(problem, np.array([m.joints for m in minima]),
-                                 np.array([m.wrench for m in minima]),
+    joints = np.array([m.joints for m in minima])
+    certificates = _certificates(problem, joints, np.array([m.wrench for m in minima]),
                                  np.array([position for position, _, _ in items]),
                                  target_R, target_r)
-    for (position, i, k), minimum, cert in zip(items, minima, certificates):
+    slides = np.abs(joints[:, :, 3]).max(axis=1).tolist()
+    for (position, i, k), minimum, cert, slide in zip(items, minima, certificates, slides):
         out[position].append(_full_solution(problem, float(requested[chunk[position]]),
-                                            minimum, branch_of[(i, k)], cert))
+                                            minimum, branch_of[(i, k)], cert, slide))
     return out
 
 
@@ -1126,9 +1127,10 @@ def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
 
 
 def _full_solution(problem, angle_deg, minimum: Minimum, branch_id,
-                   cert: kernels.Certificate) -> GuideSolution:
+                   cert: kernels.Certificate, largest_slide_m: float) -> GuideSolution:
     """A minimum with its full certificate ``cert``, recomputed at ``angle_deg`` [deg] by
-    :func:`_certified_chunk` (continuation points carry only part of one)."""
+    :func:`_certified_chunk` (continuation points carry only part of one);
+    ``largest_slide_m``: its largest |dz| [m]."""
     lam, q = minimum.wrench, minimum.joints
     pos_err, rot_err = cert.position_error_m, cert.rotation_error_rad
     stable = cert.is_minimum
@@ -1137,8 +1139,8 @@ def _full_solution(problem, angle_deg, minimum: Minimum, branch_id,
     physical = True
     if not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3]):
         # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
-        worst = int(np.argmax(np.abs(q[:, 3])))
-        if abs(q[worst, 3]) > UNLIMITED_SLIDE_FRACTION * problem.piece_length:
+        if largest_slide_m > UNLIMITED_SLIDE_FRACTION * problem.piece_length:
+            worst = int(np.argmax(np.abs(q[:, 3])))
             physical = False
             message = (f"unphysical: joint {worst + 1} slides {q[worst, 3]:.4g} m, more than "
                        f"{UNLIMITED_SLIDE_FRACTION:.0%} of the piece length (no axial limit)")

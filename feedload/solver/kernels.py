@@ -679,6 +679,14 @@ def forward_kinematics(q, start_R, start_r, piece_length, frames, centres):
 
 
 @njit(cache=True, nogil=True)
+def forward_kinematics_batch(q, start_R, start_r, piece_length, frames, centres):
+    """:func:`forward_kinematics` of every shape of ``q`` (B, n-1, 4) into ``frames``
+    (B, n, 3, 3) and ``centres`` (B, n, 3)."""
+    for b in range(q.shape[0]):
+        forward_kinematics(q[b], start_R, start_r, piece_length, frames[b], centres[b])
+
+
+@njit(cache=True, nogil=True)
 def joint_screws(q, frames, centres, axes, pivots, is_rotation):
     """Axis (world) and pivot of every coordinate, in chain order.
 
