@@ -483,8 +483,9 @@ def _distinct(found):
 
 
 def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
-          options=None) -> WalkResult:
-    """One continuation walk from ``angles_rad[begin]`` towards ``angles_rad[stop]``."""
+          options=None, last_only=False) -> WalkResult:
+    """One continuation walk from ``angles_rad[begin]`` towards ``angles_rad[stop]``;
+    ``last_only``: keep only the last point reached in ``indices`` and ``minima``."""
     options = DEFAULT_OPTIONS if options is None else options
     first = min(begin, stop)  # the kernel gets the walk's part of the grid only
     angles_rad = angles_rad[first:max(begin, stop) + 1]
@@ -502,6 +503,8 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
     order = np.flatnonzero(out.valid)
     if stop < begin:
         order = order[::-1]  # in walk order
+    if last_only:
+        order = order[-1:]
     minima = [Minimum(cert.energy_J, out.lam[i].copy(), out.q[i].copy(), cert, iterations)
               for i, cert, iterations in zip(order, kernels.Certificate.from_rows(
                   out.cert[order]), out.iterations[order].tolist())]
@@ -1256,7 +1259,8 @@ def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> Refine
     direction = 1.0 if stop > start else -1.0
     for _ in range(options.max_stalls):
         fine = _fine_grid(start, stop)
-        walked = _walk(problem, fine, 0, fine.size - 1, lam, q, step, options)
+        walked = _walk(problem, fine, 0, fine.size - 1, lam, q, step, options,
+                       last_only=True)
         end = (walked.end_angle_rad, walked.end_wrench, walked.end_joints)
         if walked.last == fine.size - 1 and walked.reason == kernels.WALK_DONE \
                 and walked.minima:
@@ -1297,7 +1301,7 @@ def _landing(search: _Search, fold: FoldEnd):
         return landing, None
     path = _fine_grid(past, search.grid[fold.beyond])
     walked = _walk(problem, path, 0, path.size - 1, landing.wrench, landing.joints,
-                   search.step, options)
+                   search.step, options, last_only=True)
     return landing, (walked.reached if walked.last == path.size - 1 else None)
 
 
