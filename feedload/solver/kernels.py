@@ -49,6 +49,8 @@ WALK_UNSTABLE = 2
 
 # step halvings in one Newton line search before the start is given up as stalled
 MAX_BACKTRACKS = 10
+#: angles closer than this [rad] are one angle to the walk (a sum of halved steps)
+ANGLE_ROUND_OFF = 1e-12
 
 # slots of the certificate row that certify_one writes (CERT_SIZE floats); the kernels
 # write them by these names and Python code reads them through Certificate
@@ -990,11 +992,43 @@ def target_pose(chain, angle, target_R, target_r):
 
 
 @njit(cache=True, nogil=True)
+def _branch_tangent(chain, lam, jacobian, target_r, tangent):
+    """d lam / d angle [N/rad, N m/rad] along a branch, at the equilibrium ``lam`` whose
+    end-pose Jacobian d residual / d lam is ``jacobian`` and whose target centre is
+    ``target_r``.
+
+    Turning the target by d angle about the axis (a, p) moves it by v = a x (r - p) and
+    turns it by a; lam's moment is about the target, so the joints' moments move as if M
+    moved by v x F. The wrench undoes both: J t = (v, a) - J (0, v x F), i.e.
+    t = J^-1 (v, a) - (0, v x F). False when J is singular (at a fold): the walk then
+    extrapolates without it.
+    """
+    a = chain.axis_direction
+    arm = np.empty(3)
+    for i in range(3):
+        arm[i] = target_r[i] - chain.axis_point[i]
+    rhs = np.empty(6)
+    v = np.empty(3)
+    _cross(a, arm, v)
+    for i in range(3):
+        rhs[i] = v[i]
+        rhs[3 + i] = a[i]
+    if not _solve(jacobian, rhs, tangent):
+        return False
+    shift = np.empty(3)
+    _cross(v, lam[0:3], shift)
+    for i in range(3):
+        tangent[3 + i] -= shift[i]
+    return True
+
+
+@njit(cache=True, nogil=True)
 def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
     """Follow one equilibrium branch of ``chain`` by continuation from ``angles[begin]`` to
     ``angles[stop]`` (``angles`` [rad]), from the equilibrium ``lam_start``, ``q_start``.
 
-    Each grid step is tried whole, with a secant predictor, and halved when Newton fails
+    Each grid step is tried whole, from a predictor (the branch's tangent, bent through the
+    previous point: third order in the step), and halved when Newton fails
     or a joint coordinate moves by more than ``settings.max_joint_step``. The walk ends
     where the step cannot be made in ``settings.max_halvings`` halvings (a fold, or a
     branch that stops existing) or where the branch turns unstable. Newton gets
@@ -1033,8 +1067,10 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
     residual = np.empty(6)
     jacobian = np.empty((6, 6))
     full = np.empty(CERT_SIZE)
+    tangent = np.empty(6)
     target_pose(chain, angles[begin], target_R, target_r)
     march(chain, lam, target_R, target_r, trial_q, residual, jacobian, True)
+    have_tangent = _branch_tangent(chain, lam, jacobian, target_r, tangent)
     sign = _det_sign(jacobian)
     for i in range(begin + direction, stop + direction, direction):
         goal = angles[i]
@@ -1043,11 +1079,22 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
         iterations = 0
         while True:
             trial_angle = cur_angle + sub
-            if (sub > 0 and trial_angle > goal) or (sub < 0 and trial_angle < goal):
-                trial_angle = goal
+            if (sub > 0 and trial_angle > goal) or (sub < 0 and trial_angle < goal) or \
+                    abs(goal - trial_angle) <= ANGLE_ROUND_OFF:
+                trial_angle = goal  # halved steps add up to the goal only to round-off
             target_pose(chain, trial_angle, target_R, target_r)
-            if have_prev and cur_angle != prev_angle:
-                ratio = (trial_angle - cur_angle) / (cur_angle - prev_angle)
+            h = trial_angle - cur_angle
+            if have_tangent:
+                # the branch's tangent here, bent to pass through the previous point
+                for k in range(6):
+                    pred[k] = lam[k] + tangent[k] * h
+                back = prev_angle - cur_angle
+                if have_prev and abs(back) > ANGLE_ROUND_OFF:
+                    for k in range(6):
+                        bend = (prev_lam[k] - lam[k] - tangent[k] * back) / (back * back)
+                        pred[k] += bend * h * h
+            elif have_prev and cur_angle != prev_angle:
+                ratio = h / (cur_angle - prev_angle)
                 for k in range(6):
                     pred[k] = lam[k] + (lam[k] - prev_lam[k]) * ratio
             else:
@@ -1070,6 +1117,7 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
                 q[:, :] = trial_q
                 residual[:] = trial_residual
                 jacobian[:, :] = trial_jacobian
+                have_tangent = _branch_tangent(chain, lam, jacobian, target_r, tangent)
                 cur_angle = trial_angle
                 if cur_angle == goal:
                     break
