@@ -11,6 +11,7 @@ Plain library API (the CLI calls these):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,7 +19,8 @@ from feedload import loads
 from feedload.config import check_load_model
 from feedload.geometry import axis_rotation
 from feedload.solver import pieces
-from feedload.solver.equilibrium import GuideProblem, GuideSolution, guide_problem, solve_guide
+from feedload.solver.equilibrium import (GuideBranches, GuideProblem, GuideSolution,
+                                        guide_problem, solve_guide)
 from feedload.status import Status, first_failure
 
 GUIDES = ("lower", "upper")
@@ -299,11 +301,36 @@ def _failure_messages(ok, messages, shape):
     return out
 
 
-def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
-    """Both guides' lowest minima at one firing direction: name -> (problem, solution).
+class GuideDirection(NamedTuple):
+    """One guide solved for one firing direction (:func:`solve_guides`)."""
 
-    Every minimum found is in ``solution.all_minima`` (lowest first). ``progress``:
-    callable(guide, stage, done, total) or None, as in :func:`feedload.workflows.sweep.run_sweep`.
+    problem: GuideProblem      #: what was solved
+    solution: GuideSolution    #: the lowest minimum at the direction, ``all_minima`` filled
+    branches: GuideBranches    #: the solve it came from: branches and folds over the range
+    angles_deg: np.ndarray     #: the angles of ``branches.solutions`` [deg]
+    index: int                 #: where the direction's angle is in ``angles_deg``
+
+
+def direction_angles(config, name, angle_deg) -> np.ndarray:
+    """The angles [deg] a direction's solve answers at: the ends of the guide's grid range,
+    its assembly angle and the direction's own angle. The branches and folds do not depend
+    on them (every minimum found in the range is followed to each, and folds are located to
+    FOLD_RESOLUTION_DEG wherever they are); they are the points the envelope needs."""
+    lo, hi = search_range(config, name)
+    assembly = getattr(config.assembly, config.guides[name].moves_with)
+    return np.unique(np.round([lo, hi, assembly, float(angle_deg)], 10))
+
+
+def solve_guides(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
+    """Both guides at one firing direction: name -> :class:`GuideDirection`.
+
+    One solve per guide serves the direction's minima and the reach from the assembly
+    (:func:`feedload.workflows.envelope.direction_reach`): a sweep's solve of the config's
+    grid when the solve cache has it and the direction and the assembly lie on that grid
+    (a ``point`` after a sweep gives the sweep's answer), else a solve over the grid range
+    answering at :func:`direction_angles` (cached as well). ``progress``:
+    callable(guide, stage, done, total) or None, as in
+    :func:`feedload.workflows.sweep.run_sweep`.
     """
     from feedload.io.cache import cached_branches, lookup
     probs = problems(config)
@@ -311,21 +338,33 @@ def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) 
     for name in GUIDES:
         report = None if progress is None else (
             lambda stage, done, total, n=name: progress(n, stage, done, total))
-        angle = guide_angle(config, name, train_deg, elevation_deg)
-        # a sweep of the config's grid solved this guide already: take its answer
-        grid = (config.grid.train if config.guides[name].moves_with == "train"
-                else config.grid.elevation).values()
-        found, index = None, np.flatnonzero(np.round(grid, 10) == round(float(angle), 10))
-        if index.size:
+        moves_with = config.guides[name].moves_with
+        angle = round(float(guide_angle(config, name, train_deg, elevation_deg)), 10)
+        assembly = round(float(getattr(config.assembly, moves_with)), 10)
+        grid = np.round(getattr(config.grid, moves_with).values(), 10)
+        found = None
+        if angle in grid and assembly in grid:
             found = lookup(probs[name], grid, search_range_deg=search_range(config, name))
+            angles = grid
         if found is None:
-            found, index = cached_branches(
-                probs[name], [angle], seeds=POINT_SEEDS, workers=workers, folds=False,
-                progress=report, search_range_deg=search_range(config, name)), [0]
-        solution = found.solutions[index[0]]
-        solution.all_minima = found.minima[index[0]]
-        out[name] = (probs[name], solution)
+            angles = direction_angles(config, name, angle)
+            found = cached_branches(probs[name], angles, workers=workers, progress=report,
+                                    search_range_deg=search_range(config, name))
+        index = int(np.flatnonzero(angles == angle)[0])
+        solution = found.solutions[index]
+        solution.all_minima = found.minima[index]
+        out[name] = GuideDirection(probs[name], solution, found, angles, index)
     return out
+
+
+def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
+    """Both guides' lowest minima at one firing direction: name -> (problem, solution).
+
+    Every minimum found is in ``solution.all_minima`` (lowest first). The solve is
+    :func:`solve_guides`'s; ``progress`` as there.
+    """
+    return {name: (guide.problem, guide.solution) for name, guide in
+            solve_guides(config, train_deg, elevation_deg, workers, progress).items()}
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
           quiet=False, log_json=False):
     """Solve and explain one firing direction (CONFIG: default the packaged example)."""
     from feedload.io import point_json
-    from feedload.mount import solve_direction, solve_point
+    from feedload.mount import solve_guides, solve_point
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
@@ -70,13 +70,14 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
         if target is not None:
             check_writable(target, option)  # now, not after the solve
     with Progress("point", parts=2, quiet=quiet, log_json=log_json) as progress:
-        solved = solve_direction(config, train, elev, workers=parse_jobs(jobs),
-                                 progress=progress.sweep())
+        guides = solve_guides(config, train, elev, workers=parse_jobs(jobs),
+                              progress=progress.sweep())
+        solved = {name: (guide.problem, guide.solution) for name, guide in guides.items()}
         result = point_json(solve_point(config, train, elev, model=model, solved=solved))
         from feedload.mount import models_for
         from feedload.workflows.envelope import direction_reach, point_envelope
         result["envelope"] = point_envelope(
-            config, result, solved, direction_reach(config, train, elev, workers=parse_jobs(jobs)),
+            config, result, solved, direction_reach(config, train, elev, guides=guides),
             models_for(config, model))
     if as_json:  # the answer first: a file that then fails to write does not lose it
         click.echo(json.dumps(result, indent=2))

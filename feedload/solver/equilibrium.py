@@ -1235,10 +1235,27 @@ def _fold_ends(search: _Search, branch_of, continued=None, refined=None) -> list
     return found
 
 
+#: a walk on from a fold or a stall takes FOLD_RESOLUTION_DEG steps over this span [deg],
+#: then steps of at most FINE_WALK_STEP_DEG (a sweep's 1 deg grid, halved where needed)
+FINE_WALK_SPAN_DEG = 1.0
+FINE_WALK_STEP_DEG = 1.0
+
+
 def _fine_grid(start, stop):
-    """Angles [rad] from ``start`` to ``stop``, both included, FOLD_RESOLUTION_DEG apart."""
-    count = int(np.ceil(abs(np.degrees(stop - start)) / FOLD_RESOLUTION_DEG)) + 1
-    return np.linspace(start, stop, max(count, 2))
+    """Angles [rad] from ``start`` to ``stop``, both included: FOLD_RESOLUTION_DEG apart
+    over the first FINE_WALK_SPAN_DEG, then at most FINE_WALK_STEP_DEG apart (on a sparse
+    grid the next grid angle can be tens of degrees away; a walk halves its steps where it
+    needs to, and a stall there is refined on a fine grid again)."""
+    span = abs(np.degrees(stop - start))
+    near = min(span, FINE_WALK_SPAN_DEG)
+    count = int(np.ceil(near / FOLD_RESOLUTION_DEG)) + 1
+    direction = 1.0 if stop >= start else -1.0
+    if span <= FINE_WALK_SPAN_DEG:
+        return np.linspace(start, stop, max(count, 2))
+    middle = start + direction * np.radians(near)
+    rest = int(np.ceil((span - near) / FINE_WALK_STEP_DEG)) + 1
+    return np.concatenate([np.linspace(start, middle, max(count, 2)),
+                           np.linspace(middle, stop, max(rest, 2))[1:]])
 
 
 def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> RefinedEnd:

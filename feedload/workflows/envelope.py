@@ -22,8 +22,8 @@ branch present at the first swept angle past the fold, and says so (``complete``
 
 The first part of this module works on GuideBranches only; :func:`sweep_envelope` adds the
 loads (paper: per-guide maxima summed; capstan: the tension marched for every combination
-of reachable branches) and the witness slew; :func:`direction_reach` solves the branch
-graph for ``feedload point``.
+of reachable branches) and the witness slew; :func:`direction_reach` reads the branch
+graph of ``feedload point``'s solve.
 """
 
 from __future__ import annotations
@@ -36,9 +36,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from feedload import loads
-from feedload.io.cache import cached_branches
-from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, problems, search_range
-from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape, solve_branches
+from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range, solve_guides
+from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import solution_centres
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
@@ -538,37 +537,33 @@ def witness_slew(config, guides, worst, axes):
 # ----------------------------------------------------------------------------- one direction
 
 
-def direction_reach(config, train_deg, elevation_deg, workers=1) -> dict:
+def direction_reach(config, train_deg, elevation_deg, workers=1, guides=None) -> dict:
     """Reachable branches at one firing direction (for ``feedload point``).
 
-    Each guide's branches and folds are solved over its grid range (the config's), with
-    answers at the range's ends, the assembly angle and the direction's angle only: the
-    fold graph does not depend on the grid, since folds are located to
-    FOLD_RESOLUTION_DEG wherever they are.
+    Each guide's branches and folds come from :func:`feedload.mount.solve_guides` (pass
+    its result as ``guides`` when at hand; else it is called): the solve that gave the
+    direction's minima, so the branch numbers are the same.
 
     Returns
     -------
     dict name -> {'angle_deg', 'reach' (GuideReach), 'minima' (list of GuideSolution at
-    the angle), 'complete'}
+    the angle), 'reachable'}
     """
+    guides = guides or solve_guides(config, train_deg, elevation_deg, workers=workers)
     out = {}
-    probs = problems(config)
     for name in GUIDES:
         axis_name = config.guides[name].moves_with
         angle = train_deg if axis_name == "train" else elevation_deg
         assembly = getattr(config.assembly, axis_name)
         lo, hi = search_range(config, name)
-        angles = np.unique(np.round([lo, hi, assembly, angle], 10))
-        found = cached_branches(probs[name], angles, workers=workers, folds=True,
-                                search_range_deg=(lo, hi), solver=solve_branches)
-        reach = reachable_branches(found, angles, assembly)
-        index = int(np.flatnonzero(angles == np.round(angle, 10))[0])
+        guide = guides[name]
+        reach = reachable_branches(guide.branches, guide.angles_deg, assembly)
         if not lo <= angle <= hi:
             reach.notes.append(f"{axis_name} {angle:g} deg is outside the mount's arc "
                                f"{lo:g}..{hi:g} deg")
         out[name] = {"angle_deg": float(angle), "reach": reach,
-                     "minima": found.minima[index],
-                     "reachable": reach.reachable_at(index)}
+                     "minima": guide.branches.minima[guide.index],
+                     "reachable": reach.reachable_at(guide.index)}
     return out
 
 
@@ -617,8 +612,7 @@ def point_envelope(config, result, solved, reach, models) -> dict:
                         "elevation_deg": config.assembly.elevation},
            "assumption": ASSUMPTION,
            "complete": all(reach[name]["reach"].complete for name in GUIDES),
-           # branch numbers in these notes are those of the solve over the grid range
-           "notes": [f"{name} (branches numbered over the grid range): {note}"
+           "notes": [f"{name}: {note}"
                      for name in GUIDES
                      for note in reach[name]["reach"].notes + reach[name]["reach"].assumed]}
     ok = all(rows[name] for name in GUIDES)
