@@ -668,17 +668,32 @@ FOLD_RESOLUTION_DEG = 0.005
 
 
 class _Nodes:
-    """Distinct minima per grid point and the continuation links between them."""
+    """Distinct minima per grid point and the continuation links between them.
 
-    def __init__(self, size):
+    ``stiffness_sum``: the sum of every coordinate's stiffness, K. Two shapes within
+    SAME_MINIMUM_TOL of each other have energies within 0.5 tol (S_a + S_b), S = sum k |q|
+    <= sqrt(2 K E) (Cauchy-Schwarz): minima whose energies differ by more are told apart
+    without comparing their joints.
+    """
+
+    def __init__(self, size, stiffness_sum):
         self.minima = [[] for _ in range(size)]   # Minimum per grid point
+        self.roots = [[] for _ in range(size)]    # sqrt(E) of each, for the energy test
         self.parent = {}
+        self.slack = 0.5 * SAME_MINIMUM_TOL * float(np.sqrt(2.0 * stiffness_sum))
 
     def node(self, index, minimum: Minimum):
         """The node (grid index, number) of ``minimum``, added when it is new there."""
-        for k, other in enumerate(self.minima[index]):
+        energy = minimum.energy_J
+        root = float(np.sqrt(max(energy, 0.0)))
+        slack, margin = self.slack, 1e-12 * abs(energy)
+        for k, (other, other_root) in enumerate(zip(self.minima[index], self.roots[index])):
+            if abs(energy - other.energy_J) > slack * (root + other_root) + margin \
+                    + 1e-12 * abs(other.energy_J):
+                continue  # energies too far apart for the joints to be within the tolerance
             if kernels.same_shape(minimum.joints, other.joints, SAME_MINIMUM_TOL):
                 return (index, k)
+        self.roots[index].append(root)
         self.minima[index].append(minimum)
         key = (index, len(self.minima[index]) - 1)
         self.parent[key] = key
@@ -783,7 +798,8 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
     anchors = anchor_angles(span, options.anchor_spacing_deg)
     grid_deg = np.unique(np.concatenate([requested, anchors]))
     anchor_index = np.searchsorted(grid_deg, anchors)
-    search = _Search(problem, options, np.radians(grid_deg), requested, _Nodes(grid_deg.size),
+    search = _Search(problem, options, np.radians(grid_deg), requested,
+                     _Nodes(grid_deg.size, problem.n_joints * float(np.sum(problem.stiffness))),
                      [], np.radians(options.max_joint_step_deg), workers, progress)
 
     searched = _multi_start(search, anchor_index)
