@@ -523,21 +523,23 @@ def newton_one(chain, lam0, target_R, target_r, max_iterations, lam, q):
     coordinates to ``q``. Returns (status, iterations).
     """
     return newton_one_at(chain, lam0, target_R, target_r, max_iterations, lam, q,
-                         np.empty(6), np.empty((6, 6)))
+                         np.empty(6), np.empty((6, 6)), False)
 
 
 @njit(cache=True, nogil=True)
 def newton_one_at(chain, lam0, target_R, target_r, max_iterations, lam, q, residual,
-                  jacobian):
+                  jacobian, lazy):
     """:func:`newton_one`, also writing the end-pose ``residual`` (6,) and its Jacobian
     (6, 6) d residual / d lam at the returned ``lam`` (hard stops), as :func:`march` gives
-    them there."""
+    them there; with ``lazy``, the Jacobian of the last iterate but one when the last
+    step converged (that step's march then skips it: a continuation step from a good
+    predictor converges in one step, and the two Jacobians differ by round-off)."""
     status, iterations = newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam,
-                                        q, 0.0, residual, jacobian)
+                                        q, 0.0, residual, jacobian, lazy)
     if status == CONVERGED or not _has_limits(chain.lower, chain.upper):
         return status, iterations
     status2, more = newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q,
-                                 residual, jacobian)
+                                 residual, jacobian, lazy)
     return status2, iterations + more
 
 
@@ -557,14 +559,15 @@ SOFTNESS_LADDER = (0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-
 
 @njit(cache=True, nogil=True)
 def newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q, residual,
-                 jacobian):
+                 jacobian, lazy):
     """Newton across changes of the active set of the joint stops, by homotopy.
 
     Solves the guide with rounded stops (a smooth problem, every coordinate strictly
     inside its limits) for decreasing roundness, each level started from the previous
     level's wrench, then with the hard stops. A level that fails is skipped (the next,
     harder one starts from the last success). ``residual`` and ``jacobian`` receive those
-    of the returned ``lam`` (see :func:`newton_one_at`). Returns (status, iterations).
+    of the returned ``lam`` (see :func:`newton_one_at`, also for ``lazy``). Returns
+    (status, iterations).
     """
     current = lam0.copy()
     trial = np.empty(6)
@@ -581,7 +584,7 @@ def newton_stops(chain, lam0, target_R, target_r, max_iterations, lam, q, residu
         elif not solved:
             return status, total  # not even the smooth problem is solved from this start
     status, its = newton_soft_at(chain, current, target_R, target_r, max_iterations, lam, q,
-                                 0.0, residual, jacobian)
+                                 0.0, residual, jacobian, lazy)
     return status, total + its
 
 
@@ -594,14 +597,14 @@ def newton_soft(chain, lam0, target_R, target_r, max_iterations, lam, q, softnes
     Returns (status, iterations).
     """
     return newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, softness,
-                          np.empty(6), np.empty((6, 6)))
+                          np.empty(6), np.empty((6, 6)), False)
 
 
 @njit(cache=True, nogil=True)
 def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, softness,
-                   residual, jacobian):
+                   residual, jacobian, lazy):
     """:func:`newton_soft`, also writing the end-pose ``residual`` and its Jacobian at the
-    returned ``lam`` (see :func:`newton_one_at`).
+    returned ``lam`` (see :func:`newton_one_at`, also for ``lazy``).
 
     A backtracking trial is marched without the Jacobian, and the accepted one again with
     it: a rejected trial's Jacobian is never used, and each march gives the same numbers
@@ -626,17 +629,22 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
             return SINGULAR, iteration
         alpha = 1.0
         accepted = False
+        have_jacobian = False
         for backtrack in range(MAX_BACKTRACKS):
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
+            have_jacobian = backtrack == 0 and not lazy
             march_soft(chain, trial, target_R, target_r, trial_q, trial_res, trial_jac,
-                       backtrack == 0, softness)
+                       have_jacobian, softness)
             trial_merit = _merit(trial_res, chain.length_scale)
             if trial_merit < (1.0 - 1e-4 * alpha) * merit:
                 accepted = True
-                if backtrack > 0:
+                trial_pos, trial_rot = _pose_errors(trial_res)
+                converged = trial_pos <= POSE_TOL and trial_rot <= POSE_TOL
+                if not have_jacobian and not (lazy and converged):
                     march_soft(chain, trial, target_R, target_r, trial_q, trial_res,
                                trial_jac, True, softness)
+                    have_jacobian = True
                 break
             alpha *= 0.5
         if not accepted:
@@ -647,7 +655,8 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
         lam[:] = trial
         q[:, :] = trial_q
         residual[:] = trial_res
-        jacobian[:, :] = trial_jac
+        if have_jacobian:
+            jacobian[:, :] = trial_jac
         merit = trial_merit
     return MAX_ITERATIONS, max_iterations
 
@@ -1101,7 +1110,7 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
                 pred[:] = lam
             status, its = newton_one_at(chain, pred, target_R, target_r,
                                         settings.max_iterations, trial_lam, trial_q,
-                                        trial_residual, trial_jacobian)
+                                        trial_residual, trial_jacobian, True)
             iterations += its
             ok = status == CONVERGED
             if ok:
@@ -1130,7 +1139,7 @@ def walk(chain, settings, lam_start, q_start, angles, begin, stop, out):
                     end_lam[:] = lam
                     end_q[:, :] = q
                     return last
-        # Newton's last march was at (lam, goal): its residual and Jacobian are this point's
+        # Newton's residual is this point's, its (lazy) Jacobian this point's to round-off
         new_sign = _det_sign(jacobian)
         if new_sign == 0 or new_sign != sign:
             certify_one(chain, q, lam, target_R, target_r, full)
