@@ -47,7 +47,6 @@ def count_solves(monkeypatch):
 
     monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
     monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
-    monkeypatch.setattr("feedload.workflows.envelope.solve_branches", counting)  # point's reach graph
     return solved
 
 
@@ -199,8 +198,8 @@ def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
 
 def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
     """A point on the sweep's grid reads the sweep's branch set (the same minimum and branch
-    id as the sweep's table at that angle); what it adds, the reach graph over the arc's ends
-    and the assembly angle, is solved once and then kept too."""
+    id as the sweep's table at that angle), which also gives its reach from the assembly
+    (on the grid too): it solves nothing. Off the grid it solves (and keeps) its own."""
     text = config_text({"grid.train": {"start": -40, "stop": 40, "step": 20},
                         "grid.elevation": {"start": 0, "stop": 30, "step": 15}})
     path = tmp_path / "mount.yaml"
@@ -211,15 +210,15 @@ def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
     args = ["point", "--config", path, "--train", 20, "--elev", 15, "--json"]
     point = invoke(*args)
     assert point.exit_code == 0, point.output
-    # at most one reach solve per guide (upper's reach angles 0, 15, 30 are the sweep's own)
     first = list(solved)
-    assert len(first) == len(set(first)) and "upper" not in first
+    assert first == []
     again = invoke(*args)
     assert again.output == point.output and solved == first  # the second point solves nothing
     record = json.loads(point.output)
     import pandas as pd
     lower = pd.read_parquet(tmp_path / "out" / "lower.parquet").set_index("angle_deg")
     assert record["lower"]["energy_J"] == lower.loc[20.0, "energy_J"]
+    assert record["lower"]["branch_id"] == lower.loc[20.0, "branch_id"]
     # off the grid, a point solves (and keeps) its own: the lower guide only
     invoke("point", "--config", path, "--train", 25, "--elev", 15, "--json")
     assert set(solved[len(first):]) == {"lower"}
