@@ -92,7 +92,12 @@ def write_table(frame: pd.DataFrame, path, metadata: dict, table: str | None = N
             arrow = pa.Table.from_pandas(frame, preserve_index=False)
             schema_meta = dict(arrow.schema.metadata or {})
             schema_meta[METADATA_KEY] = json.dumps(meta).encode()
-            pq.write_table(arrow.replace_schema_metadata(schema_meta), temporary)
+            # dictionary encoding only where values repeat (text): on float columns it
+            # costs more than half the write time and makes the file larger
+            text = [f.name for f in arrow.schema
+                    if not (pa.types.is_floating(f.type) or pa.types.is_integer(f.type))]
+            pq.write_table(arrow.replace_schema_metadata(schema_meta), temporary,
+                           use_dictionary=text)
     return path
 
 
