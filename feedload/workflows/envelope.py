@@ -248,17 +248,20 @@ def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> Guide
     reach = reachable_branches(branches, angles_deg, assembly_deg)
     chain = config.chain
     entry = guide_entry_load(config, problem.name)
-    per_angle, best, best_branch = [], np.full(len(branches.minima), np.nan), []
+    best, best_branch = np.full(len(branches.minima), np.nan), []
+    candidates = []  # (angle index, reachable minimum)
     for i, minima in enumerate(branches.minima):
         allowed = set(reach.reachable_at(i))
-        rows = []
-        for m in minima:
-            if m.branch_id is not None and int(m.branch_id) in allowed:
-                centres = solution_centres(problem, [m])[0]
-                load = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
-                                                  chain.friction, problem.piece_length)) + entry
-                rows.append((int(m.branch_id), centres, load))
-        per_angle.append(rows)
+        candidates += [(i, m) for m in minima
+                       if m.branch_id is not None and int(m.branch_id) in allowed]
+    per_angle = [[] for _ in branches.minima]
+    if candidates:  # every load in one call
+        centres = solution_centres(problem, [m for _, m in candidates])
+        friction = loads.paper_friction(centres, chain.linear_density, chain.speed,
+                                        chain.friction, problem.piece_length)
+        for (i, m), c, f in zip(candidates, centres, friction.tolist()):
+            per_angle[i].append((int(m.branch_id), c, f + entry))
+    for i, rows in enumerate(per_angle):
         if rows:
             top = max(r[2] for r in rows)
             # equal loads (mirror twins): the branch whose witness is easiest to follow

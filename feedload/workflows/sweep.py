@@ -391,6 +391,9 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
         return pd.DataFrame()
     load = guide_loads(config, problem, solution_centres(problem, [m for _, m in everything]))
     entry = guide_entry_load(config, problem.name)
+    # GuideSolution.max_joint_deg, for every minimum in one call
+    largest = np.degrees(np.abs(np.stack([m.joints for _, m in everything])[:, :, :3])
+                         .max(axis=(1, 2)))
     return pd.DataFrame({
         "guide": problem.name,
         "branch_id": [int(m.branch_id) for _, m in everything],
@@ -405,7 +408,7 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
         "position_error_m": [m.position_error_m for _, m in everything],
         "rotation_error_rad": [m.rotation_error_rad for _, m in everything],
         "stationarity_residual": [m.stationarity_residual for _, m in everything],
-        "max_joint_deg": [m.max_joint_deg for _, m in everything],
+        "max_joint_deg": largest,
     })
 
 
