@@ -313,6 +313,45 @@ def _checksum(arrays) -> str:
 # ------------------------------------------------------------------------------ store
 
 
+#: entries read and checked in this process, by path: (file signature, arrays), kept only
+#: after :func:`remember_entries` (a study's worker reads the same guides for every variant)
+_VERIFIED: dict = {}
+_VERIFIED_MAX = 8
+_REMEMBER = [False]
+
+
+def remember_entries() -> None:
+    """Keep the entries this process reads (checked once, while their files are unchanged).
+
+    For a study's workers, which read the guides their parent solved once for every
+    variant, and nothing rewrites them meanwhile. Elsewhere every read is checked."""
+    _REMEMBER[0] = True
+
+
+def _read_entry(path: Path, key: str) -> dict | None:
+    """The arrays of the entry at ``path`` with its key and checksum checked (None: no
+    entry). Raises ValueError (or the reader's error) for a bad entry. After
+    :func:`remember_entries`, an entry already checked is not read again while its file is
+    unchanged (same size, modification time and inode)."""
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return None
+    signature = (stat.st_size, stat.st_mtime_ns, stat.st_ino, key)
+    known = _VERIFIED.get(path) if _REMEMBER[0] else None
+    if known is not None and known[0] == signature:
+        return {name: array.copy() for name, array in known[1].items()}
+    with np.load(path, allow_pickle=False) as stored:
+        arrays = {name: stored[name] for name in stored.files}
+    if str(arrays.pop("key")) != key or str(arrays.pop("checksum")) != _checksum(arrays):
+        raise ValueError("key or checksum does not match")
+    if _REMEMBER[0]:
+        if len(_VERIFIED) >= _VERIFIED_MAX:
+            _VERIFIED.pop(next(iter(_VERIFIED)))
+        _VERIFIED[path] = (signature, {name: array.copy() for name, array in arrays.items()})
+    return arrays
+
+
 class BranchCache:
     """Branch sets on disk, one ``<key>.npz`` per solve, in ``directory``/branches."""
 
@@ -327,13 +366,10 @@ class BranchCache:
 
         A bad entry (unreadable, wrong key, checksum, format or shape) is removed."""
         path = self.path(key)
-        if not path.is_file():
-            return None
         try:
-            with np.load(path, allow_pickle=False) as stored:
-                arrays = {name: stored[name] for name in stored.files}
-            if str(arrays.pop("key")) != key or str(arrays.pop("checksum")) != _checksum(arrays):
-                raise ValueError("key or checksum does not match")
+            arrays = _read_entry(path, key)
+            if arrays is None:
+                return None
             branches = branches_from_arrays(arrays)
             angles = requested_angles(angles_deg)
             got = np.array([s.angle_deg for s in branches.solutions])

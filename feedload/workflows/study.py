@@ -567,13 +567,21 @@ def envelope(result) -> dict:
 # ----------------------------------------------------------------------------- one variant
 
 
+def _import_variant_modules() -> None:
+    """What a worker needs to run a variant, imported (the study's workers start with it)."""
+    import feedload.io.sweepdir  # noqa: F401
+    import feedload.workflows.sweep  # noqa: F401
+
+
 def solve_variant(variant_id, text, source_path=None, train=None, elevation=None, model=None,
                   keep_maps=True, workers=1) -> dict:
     """Run one variant's sweep (in a worker) and return its metrics, and its tables if
     ``keep_maps``. An exception comes back as ``{'variant_id', 'error'}``, not raised."""
     start = time.perf_counter()
     try:
+        from feedload.io.cache import remember_entries
         from feedload.workflows.sweep import run_metadata, run_sweep
+        remember_entries()  # the variants of a study share guides: check each entry once
         config = parse_config(text, source_path)
         result = run_sweep(config, train=train, elevation=elevation, model=model,
                            workers=workers, with_attitudes=keep_maps)
@@ -810,6 +818,24 @@ class Workers:
         else:
             yield
 
+    def start_workers(self):
+        """Start the local worker processes now, in the background: they import what a
+        variant needs while the parent solves the shared guides. Returns a thread to join
+        before the first :meth:`imap` (None for dask, whose workers are up already)."""
+        if self.backend != "loky" or self.n_jobs < 2:
+            return None
+        import threading
+
+        from joblib import Parallel, delayed
+
+        def boot():
+            Parallel(n_jobs=self.n_jobs, backend="loky")(
+                delayed(_import_variant_modules)() for _ in range(self.n_jobs))
+
+        thread = threading.Thread(target=boot, name="feedload-study-workers", daemon=True)
+        thread.start()
+        return thread
+
     def imap(self, function, calls):
         """``function(*args, **kwargs)`` for each ``(args, kwargs)``, results as they finish."""
         import joblib
@@ -953,7 +979,10 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
             common = {"source_path": plan.config.source_path, "train": plan.train,
                       "elevation": plan.elevation, "model": plan.model,
                       "keep_maps": not summary_only}
+            booting = pool.start_workers() if chosen == "variant" else None
             _solve_shared_guides(plan, pending, pool, echo)
+            if booting is not None:
+                booting.join()
             if chosen == "variant":
                 calls = [((v.id, v.text), {**common, "workers": 1}) for v in pending]
                 for result in pool.imap(solve_variant, calls):
