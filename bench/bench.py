@@ -16,8 +16,9 @@ What is measured
   Single-threaded (workers=1), like the baselines. Numba kernels are loaded before timing.
 - Ratios are per-attitude baseline time / per-attitude feedload time on the same points.
 - Every method starts from the straight guide (all joints 0) at every point.
-- Sweeps run the CLI in a subprocess under /usr/bin/time -v (wall, peak RSS); the 1 deg
-  sweep runs first (numba cache as found) and again (warm).
+- Sweeps run the CLI in a subprocess under /usr/bin/time -v (wall, peak RSS), with a solve
+  cache of their own (FEEDLOAD_CACHE_DIR, empty at the start); the 1 deg sweep runs first
+  (numba cache as found, no solves cached) and again (its solves read back).
 - Scaling: a helical test guide of fixed length 2 m, n = 10 ... 200 pieces, stiffness
   k = EI/l, 12 angles each.
 """
@@ -516,7 +517,10 @@ def main():
     stamp_before = library_stamp()
     log(f"machine: {info['nproc']} cpu, {info['cpu']}; load {load_before[0]:.2f}")
 
-    # sweeps first, so that the first one sees the numba cache as the repository left it
+    # sweeps first, so that the first one sees the numba cache as the repository left it;
+    # their solve cache is this run's own, so that "first run" solves
+    solve_cache = tempfile.mkdtemp(prefix="feedload-bench-cache-")
+    os.environ["FEEDLOAD_CACHE_DIR"] = solve_cache
     sweeps = {}
     log("sweep 1 deg (first run)")
     sweeps["1a"] = run_sweep([])
@@ -562,6 +566,7 @@ def main():
     rows.insert(3, ("feedload first call in this process", fmt_time(cold), "", "",
                     "numba kernels loaded from cache, or compiled if the source changed; "
                     + "in no other figure"))
+    shutil.rmtree(solve_cache, ignore_errors=True)
     changed = changed_files(stamp_before, library_stamp())
     total = time.perf_counter() - bench_start
     rows.append(("benchmark total wall time", f"{total:.0f} s", "< 600 s", status(total < 600),

@@ -18,7 +18,8 @@ Rows
 4. Scaling: bench.py's helical guide at n = 25, 400, 1000 pieces, 41 angles (-20..20 deg,
    1 deg), searched over that range, 48 starts, no folds, workers=1: time per attitude and
    how many attitudes were certified.
-5. A 9-variant study of chain.speed (3.0 ... 4.0 m/s) against one sweep, both cold.
+5. A 9-variant study of chain.speed (3.0 ... 4.0 m/s) against one sweep, both cold
+   (medians of 3 runs, alternated).
 6. The stability test alone, O(n) against the dense reduced Hessian it replaced.
 
 ``python bench/targets.py --startup`` measures rows 2, 3 and 5 only (the command-line
@@ -204,15 +205,22 @@ def measure(startup_only=False) -> list[tuple]:
                      "with start-up; every core")))
         rows.append(("1 deg example sweep, warm cache", f"{sweep_warm:.2f} s", "< 2 s",
                      status(sweep_warm < 2.0), "the same sweep again (solves read back)"))
-        one, _ = cli(sweep, tmp / "one")
-        study, rc = cli(["study", CONFIG, "--vary", "chain.speed=3.0:4.0:0.125", "-o",
-                         tmp / "study", "--quiet"], tmp / "study-cache")
-        log(f"study {study:.2f} s vs one sweep {one:.2f} s")
+        # alternated, each with an empty cache, median of 3 (one run varies by 20 %)
+        ones, studies, rc = [], [], 0
+        for i in range(3):
+            ones.append(cli(sweep, tmp / f"one{i}")[0])
+            wall, code = cli(["study", CONFIG, "--vary", "chain.speed=3.0:4.0:0.125", "-o",
+                              tmp / f"study{i}", "--quiet"], tmp / f"study-cache{i}")
+            studies.append(wall)
+            rc = rc or code
+        one, study = statistics.median(ones), statistics.median(studies)
+        log(f"study {study:.2f} s vs one sweep {one:.2f} s (medians of 3: "
+            f"{', '.join(f'{x:.2f}' for x in studies)} / {', '.join(f'{x:.2f}' for x in ones)})")
         rows.append(("9-variant chain.speed study / one sweep", (f"{study / one:.2f}x "
                      f"({study:.2f} s / {one:.2f} s)"), "<= 1.3x",
                      status(rc == 0 and study <= 1.3 * one),
                      ("feedload study --vary chain.speed=3.0:4.0:0.125 vs feedload sweep, "
-                     "both with an empty cache")))
+                     "both with an empty cache, medians of 3 alternated runs")))
     if startup_only:
         return rows
     log("dense sweeps (1 and 0.1 deg, workers=1)")
