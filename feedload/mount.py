@@ -19,8 +19,13 @@ from feedload import loads
 from feedload.config import check_load_model
 from feedload.geometry import axis_rotation
 from feedload.solver import pieces
-from feedload.solver.equilibrium import (GuideBranches, GuideProblem, GuideSolution,
-                                        guide_problem, solve_guide)
+from feedload.solver.equilibrium import (
+    GuideBranches,
+    GuideProblem,
+    GuideSolution,
+    guide_problem,
+    solve_guide,
+)
 from feedload.status import Status, first_failure
 
 GUIDES = ("lower", "upper")

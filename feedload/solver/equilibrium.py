@@ -856,7 +856,7 @@ def _continue(search: _Search, tasks, anchor_index=None, anchor_minima=None):
     walk that arrives at an anchor where that search did not find its branch walks on to
     the next anchor, and so on until no walk arrives with a new branch.
     """
-    grid, nodes = search.grid, search.nodes
+    nodes = search.nodes
     while tasks:
         results = _walks(search, tasks)
         arrivals = []
