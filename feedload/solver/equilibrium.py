@@ -686,11 +686,12 @@ class _Nodes:
         """The node (grid index, number) of ``minimum``, added when it is new there."""
         energy = minimum.energy_J
         root = float(np.sqrt(max(energy, 0.0)))
-        slack, margin = self.slack, 1e-12 * abs(energy)
         for k, (other, other_root) in enumerate(zip(self.minima[index], self.roots[index])):
-            if abs(energy - other.energy_J) > slack * (root + other_root) + margin \
-                    + 1e-12 * abs(other.energy_J):
-                continue  # energies too far apart for the joints to be within the tolerance
+            # energies too far apart for the joints to be within the tolerance (the 1e-12
+            # relative is the energies' own round-off)
+            if abs(energy - other.energy_J) > self.slack * (root + other_root) \
+                    + 1e-12 * (abs(energy) + abs(other.energy_J)):
+                continue
             if kernels.same_shape(minimum.joints, other.joints, SAME_MINIMUM_TOL):
                 return (index, k)
         self.roots[index].append(root)
