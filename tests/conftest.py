@@ -157,3 +157,19 @@ def strip_changes(end, train=(-40, 40, 1)) -> dict:
 STRIP_CHANGES = strip_changes(END)
 STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
 SWEEP_DEG = np.arange(-40.0, 41.0, 1.0)
+
+
+def count_solves(monkeypatch) -> list:
+    """Record the guide of every real solve (a solve cache's or a checkpoint's miss): the
+    list fills as the workflows call the solver."""
+    from feedload.solver import equilibrium
+    solved = []
+    real = equilibrium.solve_branches
+
+    def counting(problem, *args, **kwargs):
+        solved.append(problem.name)
+        return real(problem, *args, **kwargs)
+
+    monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
+    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
+    return solved

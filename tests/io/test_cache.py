@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import config_text, make_config
+from conftest import config_text, count_solves, make_config
 
 from feedload.cli.group import main
 from feedload.config import GridAxis, example_config_path
@@ -34,20 +34,6 @@ TABLES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parque
 
 def invoke(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def count_solves(monkeypatch):
-    """Record the guide of every real solve (the cache's misses)."""
-    solved = []
-    real = equilibrium.solve_branches
-
-    def counting(problem, *args, **kwargs):
-        solved.append(problem.name)
-        return real(problem, *args, **kwargs)
-
-    monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
-    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
-    return solved
 
 
 def same(a, b):

@@ -34,7 +34,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from conftest import error_lines, no_traceback
+from conftest import count_solves, error_lines, no_traceback
 
 from feedload import io
 from feedload.cli.group import main
@@ -131,18 +131,6 @@ def fill(disk, leave):
             size -= handle.write(b"\0" * min(size, 1 << 20))
 
 
-def counting_solves(monkeypatch):
-    solved = []
-    real = equilibrium.solve_branches
-
-    def counting(problem, *args, **kwargs):
-        solved.append(problem.name)
-        return real(problem, *args, **kwargs)
-
-    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
-    return solved
-
-
 def fail_on_table(monkeypatch, number, error=ENOSPC):
     """Make the ``number``-th table write fail with ``error`` after half a file."""
     real = io.write_table
@@ -230,7 +218,7 @@ def test_a_write_that_fails_part_way_keeps_the_old_set_and_resume_finishes(
     assert drawn.exit_code == 0, drawn.output         # the old set is whole and readable
 
     monkeypatch.undo()
-    solved = counting_solves(monkeypatch)
+    solved = count_solves(monkeypatch)
     resumed = sweep(out, *NEW_GRID, "--resume")
     assert resumed.exit_code == 0, resumed.output
     assert solved == []                               # every solve came from the checkpoint
@@ -416,7 +404,7 @@ def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references
     (checkpoint / "lower.pkl").write_bytes(pickle.dumps(Payload(marker)))
     crafted_npz(checkpoint / "upper.npz", marker)
     (checkpoint / "lower.npz").write_bytes(b"PK\x03\x04 not really a zip")
-    solved = counting_solves(monkeypatch)
+    solved = count_solves(monkeypatch)
     result = sweep(out, *NEW_GRID, "--resume")
     assert result.exit_code == 0, result.output
     assert not marker.exists()
@@ -442,7 +430,7 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeyp
     monkeypatch.setattr(store, "save", recording)
     first = run_sweep(config, checkpoint=store, **grid)
     assert sorted(p.name for p in store.directory.glob("*.npz")) == ["lower.npz", "upper.npz"]
-    solved = counting_solves(monkeypatch)
+    solved = count_solves(monkeypatch)
     again = run_sweep(config, checkpoint=store, **grid)
     assert solved == []                                     # both taken from the store
     for name in ("loadmap", "branches", "attitudes"):
