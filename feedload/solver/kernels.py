@@ -185,32 +185,44 @@ def _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf):
 @njit(cache=True, nogil=True)
 def rotation_vector(R):
     """Rotation vector (axis * angle) [rad] of a rotation matrix, robust near 0 and pi."""
-    v = np.empty(3)
-    v[0] = 0.5 * (R[2, 1] - R[1, 2])
-    v[1] = 0.5 * (R[0, 2] - R[2, 0])
-    v[2] = 0.5 * (R[1, 0] - R[0, 1])
+    out = np.empty(3)
+    _rotation_vector_to(R, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _rotation_vector_to(R, out):
+    """:func:`rotation_vector` of ``R``, written to ``out`` (3,)."""
+    v0 = 0.5 * (R[2, 1] - R[1, 2])
+    v1 = 0.5 * (R[0, 2] - R[2, 0])
+    v2 = 0.5 * (R[1, 0] - R[0, 1])
     cos_angle = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    sin_angle = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    sin_angle = np.sqrt(v0 ** 2 + v1 ** 2 + v2 ** 2)
     angle = np.arctan2(sin_angle, cos_angle)
     if cos_angle > 0.0 or sin_angle > 1e-4:
-        if sin_angle < 1e-300:
-            return v
-        return v * (angle / sin_angle)
+        scale = 1.0 if sin_angle < 1e-300 else angle / sin_angle
+        out[0] = v0 * scale
+        out[1] = v1 * scale
+        out[2] = v2 * scale
+        return
     # near pi the skew part vanishes: take the axis from the symmetric part
-    axis = np.empty(3)
+    axis = out
     for i in range(3):
         axis[i] = np.sqrt(max(0.5 * (R[i, i] + 1.0) / max(1.0 - cos_angle, 1e-300), 0.0))
     k = np.argmax(axis)
     for i in range(3):
         if i != k:
             axis[i] = np.copysign(axis[i], R[i, k] + R[k, i])
-    if v[0] * axis[0] + v[1] * axis[1] + v[2] * axis[2] < 0.0:
-        axis = -axis
+    if v0 * axis[0] + v1 * axis[1] + v2 * axis[2] < 0.0:
+        for i in range(3):
+            axis[i] = -axis[i]
     norm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
     if not norm > 0.0:  # not a rotation (non-finite input): let the caller see NaN
         axis[:] = np.nan
-        return axis
-    return axis * (angle / norm)
+        return
+    scale = angle / norm
+    for i in range(3):
+        axis[i] = axis[i] * scale
 
 
 @njit(cache=True, nogil=True)
@@ -264,15 +276,21 @@ def _clip(value, lo, hi, softness):
     return hi - _softplus(hi - value, width), _sigmoid((hi - value) / width)
 
 
+#: floats of scratch one march works in (:func:`march_soft`): dR, dR_next (6, 3, 3),
+#: dr (6, 3), nine 3 x 3 matrices and eleven 3-vectors
+MARCH_SCRATCH_SIZE = 2 * 54 + 18 + 9 * 9 + 11 * 3
+
+
 @njit(cache=True, nogil=True)
 def march(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian):
     """:func:`march_soft` with hard stops."""
-    march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian, 0.0)
+    march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian, 0.0,
+               np.empty(MARCH_SCRATCH_SIZE))
 
 
 @njit(cache=True, nogil=True)
 def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacobian,
-               softness):
+               softness, scratch):
     """Joint coordinates that balance the end wrench ``lam``; end-pose residual.
 
     Parameters
@@ -284,6 +302,8 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
     residual : (6,) output: end position error [m], end rotation vector error [rad]
     jacobian : (6, 6) output d residual / d lam (when ``with_jacobian``)
     softness : 0 for hard joint stops, > 0 for rounded ones (see :func:`_clip`)
+    scratch : (MARCH_SCRATCH_SIZE,) work space, overwritten (a caller that marches many
+        times allocates it once: the march itself is a few microseconds)
     """
     n_joints = q.shape[0]
     lower = chain.lower
@@ -291,29 +311,20 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
     piece_length = chain.piece_length
     F = lam[0:3]
     M = lam[3:6]
-    R = chain.start_R.copy()
-    r = chain.start_r.copy()
-    dR = np.zeros((6, 3, 3))
-    dr = np.zeros((6, 3))
-    dR_next = np.empty((6, 3, 3))
-    Q = np.empty((3, 3))
-    Qt = np.empty((3, 3))
-    Qp = np.empty((3, 3))
-    Qf = np.empty((3, 3))
-    R_next = np.empty((3, 3))
-    arm = np.empty(3)
-    Mj = np.empty(3)
-    m = np.empty(3)
-    tmp = np.empty(3)
-    dMj = np.empty(3)
-    dm = np.empty(3)
-    u = np.empty(3)
-    t = np.empty(3)
-    du = np.empty(3)
-    dt = np.empty(3)
-    dQ = np.empty((3, 3))
-    T1 = np.empty((3, 3))
-    T2 = np.empty((3, 3))
+    dR = scratch[0:54].reshape((6, 3, 3))
+    dR_next = scratch[54:108].reshape((6, 3, 3))
+    dr = scratch[108:126].reshape((6, 3))
+    matrices = scratch[126:207].reshape((9, 3, 3))
+    vectors = scratch[207:240].reshape((11, 3))
+    R, Q, Qt, Qp, Qf = matrices[0], matrices[1], matrices[2], matrices[3], matrices[4]
+    R_next, dQ, T1, T2 = matrices[5], matrices[6], matrices[7], matrices[8]
+    arm, Mj, m, tmp, dMj = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
+    dm, u, t, du, dt, r = (vectors[5], vectors[6], vectors[7], vectors[8], vectors[9],
+                           vectors[10])
+    R[:, :] = chain.start_R
+    r[:] = chain.start_r
+    dR[:, :, :] = 0.0
+    dr[:, :] = 0.0
     stiffness = chain.stiffness
     ky, kx, kz, kd = stiffness[0], stiffness[1], stiffness[2], stiffness[3]
     for j in range(n_joints):
@@ -395,7 +406,7 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
     for a in range(3):
         for b in range(3):
             T1[a, b] = R[a, 0] * target_R[b, 0] + R[a, 1] * target_R[b, 1] + R[a, 2] * target_R[b, 2]
-    residual[3:6] = rotation_vector(T1)  # R_end R_target^T, world frame
+    _rotation_vector_to(T1, residual[3:6])  # R_end R_target^T, world frame
     if with_jacobian:
         for p in range(6):
             for i in range(3):
@@ -615,8 +626,9 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
     trial_q = np.empty_like(q)
     step = np.empty(6)
     trial = np.empty(6)
+    scratch = np.empty(MARCH_SCRATCH_SIZE)
     lam[:] = lam0
-    march_soft(chain, lam, target_R, target_r, q, residual, jacobian, True, softness)
+    march_soft(chain, lam, target_R, target_r, q, residual, jacobian, True, softness, scratch)
     merit = _merit(residual, chain.length_scale)
     for iteration in range(max_iterations + 1):
         pos, rot = _pose_errors(residual)
@@ -635,7 +647,7 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
                 trial[i] = lam[i] + alpha * step[i]
             have_jacobian = backtrack == 0 and not lazy
             march_soft(chain, trial, target_R, target_r, trial_q, trial_res, trial_jac,
-                       have_jacobian, softness)
+                       have_jacobian, softness, scratch)
             trial_merit = _merit(trial_res, chain.length_scale)
             if trial_merit < (1.0 - 1e-4 * alpha) * merit:
                 accepted = True
@@ -643,7 +655,7 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
                 converged = trial_pos <= POSE_TOL and trial_rot <= POSE_TOL
                 if not have_jacobian and not (lazy and converged):
                     march_soft(chain, trial, target_R, target_r, trial_q, trial_res,
-                               trial_jac, True, softness)
+                               trial_jac, True, softness, scratch)
                     have_jacobian = True
                 break
             alpha *= 0.5
