@@ -160,9 +160,13 @@ def _matmul(A, B, out):
 @njit(cache=True, nogil=True)
 def _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf):
     """Q = Ry(theta) Rx(psi) Rz(phi) (docs/model.md section 3) and its three partials."""
-    c, s = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    cf, sf = np.cos(phi), np.sin(phi)
+    _joint_rotation_cs(np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi), np.cos(phi),
+                       np.sin(phi), Q, Qt, Qp, Qf)
+
+
+@njit(cache=True, nogil=True)
+def _joint_rotation_cs(c, s, cp, sp, cf, sf, Q, Qt, Qp, Qf):
+    """:func:`_joint_rotation` from the cosines and sines of theta, psi and phi."""
     # rows of Ry Rx, d(Ry)/dtheta Rx and Ry d(Rx)/dpsi; Rz then mixes columns 0 and 1
     A = ((c, s * sp, s * cp), (0.0, cp, -sp), (-s, c * sp, c * cp))
     At = ((-s, c * sp, c * cp), (0.0, 0.0, 0.0), (-c, -s * sp, -s * cp))
@@ -234,18 +238,13 @@ def _cross(a, b, out):
 
 @njit(cache=True, nogil=True)
 def _softplus(u, width):
-    """width * log(1 + exp(u / width)), without overflow."""
+    """width * log(1 + exp(u / width)), without overflow, and its slope, the sigmoid of
+    u / width (one exp serves both)."""
     if u > 0.0:
-        return u + width * np.log1p(np.exp(-u / width))
-    return width * np.log1p(np.exp(u / width))
-
-
-@njit(cache=True, nogil=True)
-def _sigmoid(u):
-    if u >= 0.0:
-        return 1.0 / (1.0 + np.exp(-u))
-    e = np.exp(u)
-    return e / (1.0 + e)
+        e = np.exp(-u / width)
+        return u + width * np.log1p(e), 1.0 / (1.0 + e)
+    e = np.exp(u / width)
+    return width * np.log1p(e), e / (1.0 + e)
 
 
 @njit(cache=True, nogil=True)
@@ -267,13 +266,16 @@ def _clip(value, lo, hi, softness):
         return value, 1.0
     if lo_ok and hi_ok:
         width = softness * (hi - lo)
-        return (lo + _softplus(value - lo, width) - _softplus(value - hi, width),
-                _sigmoid((value - lo) / width) - _sigmoid((value - hi) / width))
+        above_lo, slope_lo = _softplus(value - lo, width)
+        above_hi, slope_hi = _softplus(value - hi, width)
+        return lo + above_lo - above_hi, slope_lo - slope_hi
     if lo_ok:
         width = softness * max(abs(lo), 1e-12)
-        return lo + _softplus(value - lo, width), _sigmoid((value - lo) / width)
+        above_lo, slope_lo = _softplus(value - lo, width)
+        return lo + above_lo, slope_lo
     width = softness * max(abs(hi), 1e-12)
-    return hi - _softplus(hi - value, width), _sigmoid((hi - value) / width)
+    below_hi, slope_hi = _softplus(hi - value, width)
+    return hi - below_hi, slope_hi
 
 
 #: floats of scratch one march works in (:func:`march_soft`): dR, dR_next (6, 3, 3),
@@ -350,7 +352,7 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
             t[i] = R[i, 0] * u[0] + R[i, 1] * u[1] + R[i, 2] * u[2]
         dz, g_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) / kd, lower[3], upper[3],
                         softness)
-        _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf)
+        _joint_rotation_cs(c, s, cp, sp, np.cos(phi), np.sin(phi), Q, Qt, Qp, Qf)
         if with_jacobian:
             for p in range(6):
                 # d M_j = dM - dr x F + arm x dF
