@@ -33,6 +33,7 @@ when the smallest end-pose error inside the limits is shown above tolerance.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -351,6 +352,7 @@ class RefinedEnd(NamedTuple):
     joints: np.ndarray        #: (n-1, 4) joints there [rad] and [m]
     reached: Minimum | None   #: the minimum at the goal: the branch goes on, no fold
     stalled: bool             #: ended without a snap or a loss of stability
+    snap: object = None       #: the DescentResult past a snap, where the guide lands
 
 
 class FoldEnd(NamedTuple):
@@ -364,11 +366,15 @@ class FoldEnd(NamedTuple):
     beyond: int             #: grid index of the first grid angle past the fold [-]
     node: tuple             #: node (grid index, minimum number) the branch ends at
     stalled: bool           #: no snap seen: the continuation stalls (not followed on)
+    snap: object = None     #: the descent past it, when the fine walk made it (RefinedEnd)
 
     @property
     def key(self) -> tuple:
-        """What identifies a fold between the rounds of :func:`_follow_folds`."""
-        return (self.branch_id, self.direction, round(self.angle_deg, 6))
+        """What identifies a fold between the rounds of :func:`_follow_folds` and in
+        :func:`_fold_records`: the node its branch ends at, not the branch's number (the
+        numbers change as rounds link branches, and a fold keyed by one was descended
+        from again)."""
+        return (self.node, self.direction, round(self.angle_deg, 6))
 
 
 def _certificates(problem, q, lam, index, target_R, target_r):
@@ -1248,7 +1254,7 @@ def _fold_ends(search: _Search, branch_of, continued=None, refined=None) -> list
                and abs(f.angle_deg - angle_deg) < 1e-3 for f in found):
             continue
         found.append(FoldEnd(angle_deg, branch, end.direction, fine.wrench, fine.joints,
-                             beyond, end.node, fine.stalled))
+                             beyond, end.node, fine.stalled, fine.snap))
     return found
 
 
@@ -1275,6 +1281,13 @@ def _fine_grid(start, stop):
                            np.linspace(middle, stop, max(rest, 2))[1:]])
 
 
+def _past_fold(angle_deg, direction):
+    """The angle [rad] FOLD_RESOLUTION_DEG past a walk's end at ``angle_deg`` [deg], where
+    the guide is descended from (:func:`_refine_walk_end` and :func:`_landing` alike, so
+    that a landing can reuse the refinement's descent)."""
+    return float(np.radians(angle_deg + direction * FOLD_RESOLUTION_DEG))
+
+
 def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> RefinedEnd:
     """Walk on from a walk's end at ``start`` to ``stop`` [rad] on the fine sub-grid.
 
@@ -1299,14 +1312,14 @@ def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> Refine
         if walked.last == fine.size - 1 and walked.reason == kernels.WALK_DONE \
                 and walked.minima:
             return RefinedEnd(*end, walked.reached, False)
-        past = walked.end_angle_rad + direction * np.radians(FOLD_RESOLUTION_DEG)
+        past = _past_fold(float(np.degrees(walked.end_angle_rad)), direction)
         if walked.reason != kernels.WALK_FOLD or (past - stop) * direction >= 0:
             return RefinedEnd(*end, None, False)
         onward = descend(problem, past, walked.end_joints, options=options)
         if not onward.success:
             return RefinedEnd(*end, None, True)
         if not same_shape(onward.joints, walked.end_joints, step):
-            return RefinedEnd(*end, None, False)   # a snap: a fold
+            return RefinedEnd(*end, None, False, onward)   # a snap: a fold
         start, lam, q = past, onward.wrench, onward.joints
     return RefinedEnd(*end, None, True)
 
@@ -1322,8 +1335,11 @@ def _landing(search: _Search, fold: FoldEnd):
 
     problem, options = search.problem, search.options
     angle_deg = fold.angle_deg
-    past = np.radians(angle_deg + fold.direction * FOLD_RESOLUTION_DEG)
-    landing = descend(problem, past, fold.joints, options=options)
+    past = _past_fold(angle_deg, fold.direction)
+    if fold.snap is not None:
+        landing = dataclasses.replace(fold.snap)  # the refinement made this very descent
+    else:
+        landing = descend(problem, past, fold.joints, options=options)
     if fold.stalled:
         landing.success = False
         landing.message = (f"not a fold: the continuation stalls at {angle_deg:.3f} deg "
