@@ -827,11 +827,53 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
 
 def _multi_start(search: _Search, anchor_index) -> list[list[SearchHit]]:
     """Stage 1: the multi-start search (direct and coarse twins) at every anchor, one work
-    item per anchor. Returns the SearchHits per anchor, lowest energy first."""
-    grid, options = search.grid, search.options
-    start_wrenches = wrench_seeds(search.problem, options.seeds)
-    return _run([(lambda a=a: _anchor_minima(search.problem, grid[a], start_wrenches, options))
-                 for a in anchor_index], search.workers, search.reporter("multi-start"))
+    item per anchor. Returns the SearchHits per anchor, lowest energy first.
+
+    The end turns about the guide's axis, so anchors a whole turn apart (a range of 360 deg
+    and more: -180 and 180, -210 and 150) have one end pose and one set of minima: the
+    search runs at the first of them, and the others re-converge its minima at their own
+    angle (:func:`_turned_hits`).
+    """
+    grid, options, problem = search.grid, search.options, search.problem
+    start_wrenches = wrench_seeds(problem, options.seeds)
+    turn = np.round(np.mod(np.round(np.degrees(grid[anchor_index]), 6), 360.0), 6)
+    first = {}
+    for position, attitude in enumerate(turn):
+        first.setdefault(attitude, position)
+    searched = sorted(first.values())
+    found = dict(zip(searched, _run(
+        [(lambda a=anchor_index[p]: _anchor_minima(problem, grid[a], start_wrenches, options))
+         for p in searched], search.workers, search.reporter("multi-start"))))
+    out = []
+    for position, a in enumerate(anchor_index):
+        source = first[turn[position]]
+        hits = found[source] if source == position else _turned_hits(
+            problem, grid[a], found[source], options)
+        if hits is None:  # a minimum did not re-converge there: search this anchor too
+            hits = _anchor_minima(problem, grid[a], start_wrenches, options)
+        out.append(hits)
+    return out
+
+
+def _turned_hits(problem, angle, hits, options) -> list[SearchHit] | None:
+    """The SearchHits of an anchor a whole turn from ``angle`` [rad], re-converged at
+    ``angle`` by Newton from each minimum's wrench (the end pose is the same to
+    round-off), with the same start counts; None when one does not re-converge to a
+    certified minimum of the same shape."""
+    target_R, target_r = problem.targets([angle])
+    moved = []
+    for hit in hits:
+        lam = np.empty(6)
+        q = np.empty((problem.n_joints, 4))
+        status, _ = kernels.newton_one(problem.chain, hit.minimum.wrench, target_R[0],
+                                       target_r[0], options.anchor_iterations, lam, q)
+        minimum = None if status != kernels.CONVERGED else _certified_minimum(
+            problem, angle, lam, q, hit.minimum.iterations)
+        if minimum is None or not kernels.same_shape(q, hit.minimum.joints,
+                                                     SAME_MINIMUM_TOL):
+            return None
+        moved.append(hit._replace(minimum=minimum))
+    return moved
 
 
 def _seed_branches(search: _Search, anchor_index, searched):
