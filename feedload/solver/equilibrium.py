@@ -1260,14 +1260,16 @@ def _fold_ends(search: _Search, branch_of, continued=None, refined=None) -> list
     walk can stall where Newton's basin is small although the branch goes on. Such an end is
     no fold; when ``continued`` is a list it receives (node, grid index past the end,
     direction, Minimum there) to link. ``refined``: a dict that keeps each end's
-    RefinedEnd between calls (it costs a fine walk, and a descent per stall).
+    RefinedEnd between calls (it costs a fine walk, and a descent per stall); the ends
+    not refined yet are refined as independent work items (``search.workers``).
 
     Returns a FoldEnd per fold; its ``stalled``: the walk could not be carried on, but no
     snap was seen either (the branch may go on; it is not followed further).
     """
     problem, grid, nodes = search.problem, search.grid, search.nodes
     lo, hi = float(search.requested.min()), float(search.requested.max())
-    found = []
+    refined = {} if refined is None else refined
+    candidates = []
     for end in search.ends:
         branch = branch_of[end.node]
         beyond = end.last + end.direction
@@ -1276,14 +1278,18 @@ def _fold_ends(search: _Search, branch_of, continued=None, refined=None) -> list
         # a branch that goes on past this point (reached from the other side) has no fold
         if any(branch_of[(beyond, k)] == branch for k in range(len(nodes.minima[beyond]))):
             continue
-        start = grid[end.last] if end.reason == kernels.WALK_UNSTABLE else end.angle_rad
-        key = (end.last, end.direction, float(end.angle_rad), end.node)
-        if refined is None or key not in refined:
-            result = _refine_walk_end(problem, start, grid[beyond], end.wrench, end.joints,
-                                      search.step, search.options)
-            if refined is None:
-                refined = {}
-            refined[key] = result
+        candidates.append((end, branch, beyond, (end.last, end.direction,
+                                                 float(end.angle_rad), end.node)))
+    missing = list({key: (end, beyond, key) for end, _, beyond, key in candidates
+                    if key not in refined}.values())
+    for (_, _, key), result in zip(missing, _run(
+            [(lambda e=end, b=beyond: _refine_walk_end(
+                problem, grid[e.last] if e.reason == kernels.WALK_UNSTABLE else e.angle_rad,
+                grid[b], e.wrench, e.joints, search.step, search.options))
+             for end, beyond, _ in missing], search.workers, search.reporter("folds"))):
+        refined[key] = result
+    found = []
+    for end, branch, beyond, key in candidates:
         fine = refined[key]
         if fine.reached is not None:
             if continued is not None:
