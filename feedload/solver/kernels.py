@@ -621,7 +621,8 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
 
     A backtracking trial is marched without the Jacobian, and the accepted one again with
     it: a rejected trial's Jacobian is never used, and each march gives the same numbers
-    with or without it.
+    with or without it. The full step is marched with it only while full steps are
+    accepted (from a poor start most are refused, and the Jacobian costs 2 to 3 marches).
     """
     trial_res = np.empty(6)
     trial_jac = np.empty((6, 6))
@@ -632,6 +633,9 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
     lam[:] = lam0
     march_soft(chain, lam, target_R, target_r, q, residual, jacobian, True, softness, scratch)
     merit = _merit(residual, chain.length_scale)
+    # march the full step with the Jacobian only while full steps are being taken: far
+    # from a solution most are refused, and a refused trial's Jacobian is thrown away
+    speculate = True
     for iteration in range(max_iterations + 1):
         pos, rot = _pose_errors(residual)
         if pos <= POSE_TOL and rot <= POSE_TOL:
@@ -647,7 +651,7 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
         for backtrack in range(MAX_BACKTRACKS):
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
-            have_jacobian = backtrack == 0 and not lazy
+            have_jacobian = backtrack == 0 and speculate and not lazy
             march_soft(chain, trial, target_R, target_r, trial_q, trial_res, trial_jac,
                        have_jacobian, softness, scratch)
             trial_merit = _merit(trial_res, chain.length_scale)
@@ -659,6 +663,7 @@ def newton_soft_at(chain, lam0, target_R, target_r, max_iterations, lam, q, soft
                     march_soft(chain, trial, target_R, target_r, trial_q, trial_res,
                                trial_jac, True, softness, scratch)
                     have_jacobian = True
+                speculate = backtrack == 0
                 break
             alpha *= 0.5
         if not accepted:
