@@ -26,7 +26,7 @@ from conftest import example_data, make_config
 from scipy.optimize import least_squares, minimize
 
 from feedload.mount import problems
-from feedload.solver import bounded, resolution
+from feedload.solver import bounded, equilibrium, resolution
 from feedload.solver.equilibrium import WEAK_SUPPORT, solve_branches, solve_guide
 from feedload.solver.options import SolverOptions
 from feedload.testing.kinematics import forward_kinematics
@@ -257,6 +257,41 @@ def test_search_support_low_when_few_starts_reach_the_lowest():
     assert direct_only.energy_J == pytest.approx(full.energy_J, rel=1e-12)
     assert direct_only.search_support < WEAK_SUPPORT and direct_only.search_weak
     assert full.search_support >= WEAK_SUPPORT and full.search_agree
+
+
+def test_anchors_a_whole_turn_apart_share_one_search(monkeypatch):
+    # the end turns about the guide's axis, so -180 and 180 deg are one end pose with one
+    # set of minima: the minima re-converged from the search at -180 deg must be those a
+    # search of its own finds at 180 deg, reached by as many starts (the support is
+    # unchanged), and a 360 deg range must search each attitude once
+    problem = problems(make_config())["lower"]
+    options = SolverOptions()
+    seeds = equilibrium.wrench_seeds(problem, options.seeds)
+    own = equilibrium._anchor_minima(problem, np.pi, seeds, options)
+    shared = equilibrium._turned_hits(
+        problem, np.pi, equilibrium._anchor_minima(problem, -np.pi, seeds, options), options)
+    assert shared is not None and len(shared) == len(own) >= 2
+    for hit in own:
+        twin = [other for other in shared
+                if equilibrium.same_shape(other.minimum.joints, hit.minimum.joints)]
+        assert len(twin) == 1
+        assert twin[0].minimum.energy_J == pytest.approx(hit.minimum.energy_J, rel=1e-12)
+        assert (twin[0].direct_starts, twin[0].coarse_starts) == (hit.direct_starts,
+                                                                  hit.coarse_starts)
+
+    searched = []
+    original = equilibrium._anchor_minima
+
+    def counted(problem, angle, seeds, options):
+        searched.append(round(float(np.degrees(angle)), 6))
+        return original(problem, angle, seeds, options)
+
+    monkeypatch.setattr(equilibrium, "_anchor_minima", counted)
+    upper = problems(make_config())["upper"]
+    solve_branches(upper, [0.0], search_range_deg=(-180.0, 180.0), folds=False)
+    # anchors -210, -180, ..., 210: 15 angles, 12 attitudes, each searched at the first
+    # anchor that has it (150, 180 and 210 deg re-converge -210, -180 and -150 deg)
+    assert sorted(searched) == [float(a) for a in range(-210, 121, 30)]
 
 
 def test_rungs_reach_the_piece_count_in_bounded_steps():
