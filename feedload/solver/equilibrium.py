@@ -684,7 +684,7 @@ class _Nodes:
 
     def __init__(self, size, stiffness_sum):
         self.minima = [[] for _ in range(size)]   # Minimum per grid point
-        self.roots = [[] for _ in range(size)]    # sqrt(E) of each, for the energy test
+        self.energies = [[] for _ in range(size)]  # (E, sqrt(E)) of each, for the energy test
         self.parent = {}
         self.slack = 0.5 * SAME_MINIMUM_TOL * float(np.sqrt(2.0 * stiffness_sum))
 
@@ -692,17 +692,19 @@ class _Nodes:
         """The node (grid index, number) of ``minimum``, added when it is new there."""
         energy = minimum.energy_J
         root = float(np.sqrt(max(energy, 0.0)))
-        for k, (other, other_root) in enumerate(zip(self.minima[index], self.roots[index])):
+        slack, joints = self.slack, minimum.joints
+        minima = self.minima[index]
+        for k, (other_energy, other_root) in enumerate(self.energies[index]):
             # energies too far apart for the joints to be within the tolerance (the 1e-12
             # relative is the energies' own round-off)
-            if abs(energy - other.energy_J) > self.slack * (root + other_root) \
-                    + 1e-12 * (abs(energy) + abs(other.energy_J)):
+            if abs(energy - other_energy) > slack * (root + other_root) \
+                    + 1e-12 * (abs(energy) + abs(other_energy)):
                 continue
-            if kernels.same_shape(minimum.joints, other.joints, SAME_MINIMUM_TOL):
+            if kernels.same_shape(joints, minima[k].joints, SAME_MINIMUM_TOL):
                 return (index, k)
-        self.roots[index].append(root)
-        self.minima[index].append(minimum)
-        key = (index, len(self.minima[index]) - 1)
+        self.energies[index].append((energy, root))
+        minima.append(minimum)
+        key = (index, len(minima) - 1)
         self.parent[key] = key
         return key
 
@@ -719,14 +721,13 @@ class _Nodes:
 
     def branch_ids(self):
         """Branch id per node: components ordered by first grid index, then energy."""
-        roots = {}
+        roots, first = {}, {}
         for key in sorted(self.parent):
-            root = self.find(key)
-            if root not in roots:
-                roots[root] = (key[0], self.minima[key[0]][key[1]].energy_J)
-        order = sorted(roots, key=lambda r: roots[r])
-        number = {root: i for i, root in enumerate(order)}
-        return {key: number[self.find(key)] for key in self.parent}
+            root = roots[key] = self.find(key)
+            if root not in first:
+                first[root] = (key[0], self.minima[key[0]][key[1]].energy_J)
+        number = {root: i for i, root in enumerate(sorted(first, key=first.get))}
+        return {key: number[roots[key]] for key in self.parent}
 
 
 def solve_guide(problem: GuideProblem, angles_deg, **options) -> list[GuideSolution]:
