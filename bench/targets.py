@@ -45,6 +45,9 @@ sys.path.insert(0, str(HERE))
 CONFIG = ROOT / "configs" / "naval30.yaml"
 SCALING = (25, 400, 1000)
 SCALING_ANGLES = np.arange(-20.0, 20.5, 1.0)
+#: the marginal cost is a difference of two timings, each drifting with the machine: the
+#: median of this many alternated (1 deg, 0.1 deg) pairs
+DENSE_REPEATS = 3
 
 
 def log(message):
@@ -223,12 +226,19 @@ def measure(startup_only=False) -> list[tuple]:
                      "both with an empty cache, medians of 3 alternated runs")))
     if startup_only:
         return rows
-    log("dense sweeps (1 and 0.1 deg, workers=1)")
-    coarse, _, coarse_count = guide_sweeps(1.0)
-    dense, certified, count = guide_sweeps(0.1)
-    per_att = dense / count
-    marginal = (dense - coarse) / (count - coarse_count)
-    log(f"  {per_att * 1e3:.3f} ms/att, marginal {marginal * 1e3:.3f} ms/att, "
+    log(f"dense sweeps (1 and 0.1 deg, workers=1; a sweep first to load the kernels, then "
+        f"{DENSE_REPEATS} alternated pairs)")
+    guide_sweeps(1.0)  # the first solve of a process loads the kernels: not in t(1 deg)
+    marginals, means = [], []
+    for _ in range(DENSE_REPEATS):
+        coarse, _, coarse_count = guide_sweeps(1.0)
+        dense, certified, count = guide_sweeps(0.1)
+        means.append(dense / count)
+        marginals.append((dense - coarse) / (count - coarse_count))
+        log(f"  t(1 deg) {coarse:.2f} s, t(0.1 deg) {dense:.2f} s: marginal "
+            f"{marginals[-1] * 1e3:.3f} ms/att")
+    per_att, marginal = statistics.median(means), statistics.median(marginals)
+    log(f"  medians: {per_att * 1e3:.3f} ms/att, marginal {marginal * 1e3:.3f} ms/att, "
         f"certified {certified}/{count}")
     log("SLSQP analytic")
     slsqp, points = slsqp_per_attitude()
@@ -236,10 +246,11 @@ def measure(startup_only=False) -> list[tuple]:
                     f"{slsqp / marginal:.0f}x ({slsqp * 1e3:.0f} ms / {marginal * 1e3:.2f} ms)",
                     ">= 1000x", status(slsqp / marginal >= 1000),
                     (f"(t(0.1 deg) - t(1 deg)) / extra attitudes, both guides, workers=1, folds, "
-                    f"no cache; SLSQP on {points} points of the grid, same run")))
+                    f"no cache, kernels loaded, median of {DENSE_REPEATS} pairs; SLSQP on "
+                    f"{points} points of the grid, same run")))
     rows.insert(1, ("dense sweep, mean cost per certified attitude vs SLSQP analytic",
                     f"{slsqp / per_att:.0f}x ({slsqp * 1e3:.0f} ms / {per_att * 1e3:.2f} ms)",
-                    "", "", f"t(0.1 deg) / {count} attitudes ({certified} certified)"))
+                    "", "", f"t(0.1 deg) / {count} attitudes ({certified} certified), median"))
     log("certificate alone")
     for n, (fast, dense) in certificate_cost().items():
         versus = (f"dense {dense * 1e3:.2f} ms, {dense / fast:.0f}x" if np.isfinite(dense)
