@@ -313,42 +313,40 @@ def _checksum(arrays) -> str:
 # ------------------------------------------------------------------------------ store
 
 
-#: entries read and checked in this process, by path: (file signature, arrays), kept only
-#: after :func:`remember_entries` (a study's worker reads the same guides for every variant)
+#: branch sets read and checked in this process, by path: (file signature, GuideBranches),
+#: kept only after :func:`remember_entries` (a study's worker reads the same guides for
+#: every variant)
 _VERIFIED: dict = {}
 _VERIFIED_MAX = 8
 _REMEMBER = [False]
 
 
 def remember_entries() -> None:
-    """Keep the entries this process reads (checked once, while their files are unchanged).
+    """Keep the branch sets this process reads (checked once, while their files are
+    unchanged), and hand out the same GuideBranches for every later read.
 
     For a study's workers, which read the guides their parent solved once for every
-    variant, and nothing rewrites them meanwhile. Elsewhere every read is checked."""
+    variant, and nothing rewrites them meanwhile; a variant's sweep only reads the branch
+    sets (:func:`feedload.workflows.sweep.run_sweep` changes nothing in them). Elsewhere
+    every read is checked and built afresh."""
     _REMEMBER[0] = True
+
+
+def _signature(path: Path, key: str):
+    """What tells a remembered entry's file unchanged (FileNotFoundError: no entry)."""
+    stat = path.stat()
+    return (stat.st_size, stat.st_mtime_ns, stat.st_ino, key)
 
 
 def _read_entry(path: Path, key: str) -> dict | None:
     """The arrays of the entry at ``path`` with its key and checksum checked (None: no
-    entry). Raises ValueError (or the reader's error) for a bad entry. After
-    :func:`remember_entries`, an entry already checked is not read again while its file is
-    unchanged (same size, modification time and inode)."""
-    try:
-        stat = path.stat()
-    except FileNotFoundError:
+    entry). Raises ValueError (or the reader's error) for a bad entry."""
+    if not path.is_file():
         return None
-    signature = (stat.st_size, stat.st_mtime_ns, stat.st_ino, key)
-    known = _VERIFIED.get(path) if _REMEMBER[0] else None
-    if known is not None and known[0] == signature:
-        return {name: array.copy() for name, array in known[1].items()}
     with np.load(path, allow_pickle=False) as stored:
         arrays = {name: stored[name] for name in stored.files}
     if str(arrays.pop("key")) != key or str(arrays.pop("checksum")) != _checksum(arrays):
         raise ValueError("key or checksum does not match")
-    if _REMEMBER[0]:
-        if len(_VERIFIED) >= _VERIFIED_MAX:
-            _VERIFIED.pop(next(iter(_VERIFIED)))
-        _VERIFIED[path] = (signature, {name: array.copy() for name, array in arrays.items()})
     return arrays
 
 
@@ -367,16 +365,29 @@ class BranchCache:
         A bad entry (unreadable, wrong key, checksum, format or shape) is removed."""
         path = self.path(key)
         try:
-            arrays = _read_entry(path, key)
-            if arrays is None:
-                return None
-            branches = branches_from_arrays(arrays)
+            signature = _signature(path, key)
+        except FileNotFoundError:
+            return None
+        known = _VERIFIED.get(path) if _REMEMBER[0] else None
+        try:
+            if known is not None and known[0] == signature:
+                branches = known[1]
+            else:
+                arrays = _read_entry(path, key)
+                if arrays is None:
+                    return None
+                if arrays["solution_joints"].shape[1:] != (problem.n_joints, 4):
+                    raise ValueError("entry does not fit the problem")
+                branches = branches_from_arrays(arrays)
             angles = requested_angles(angles_deg)
             got = np.array([s.angle_deg for s in branches.solutions])
             if got.shape != angles.shape or np.any(got != angles) or \
-                    len(branches.minima) != angles.size or \
-                    arrays["solution_joints"].shape[1:] != (problem.n_joints, 4):
+                    len(branches.minima) != angles.size:
                 raise ValueError("entry does not fit the problem")
+            if _REMEMBER[0] and known is None:
+                if len(_VERIFIED) >= _VERIFIED_MAX:
+                    _VERIFIED.pop(next(iter(_VERIFIED)))
+                _VERIFIED[path] = (signature, branches)
             return branches
         except (OSError, ValueError, KeyError, IndexError, TypeError, EOFError,
                 zipfile.BadZipFile):
