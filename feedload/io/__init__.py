@@ -296,7 +296,7 @@ def _encode(value, buffers, objects):
     if isinstance(value, (int, float)):
         return value
     if isinstance(value, np.ndarray):
-        if value.dtype.kind not in "biuf":
+        if value.dtype.kind not in "biufU":  # numbers and fixed-width text: data only
             raise DataError(f"cannot store an array of dtype {value.dtype}")
         return {"array": buffers.add(value)}
     if isinstance(value, (list, tuple)):
@@ -356,8 +356,8 @@ def _decode(node, arrays, types, objects):
 
 
 def write_data(value, path, header=None) -> Path:
-    """Store ``value`` (numbers, text, lists, tuples, dicts, numeric arrays and dataclasses
-    of them) at ``path`` as data only, atomically: an ``.npz`` holding one JSON document
+    """Store ``value`` (numbers, text, lists, tuples, dicts, numeric and text arrays and
+    dataclasses of them) at ``path`` as data only, atomically: an ``.npz`` holding one JSON document
     and one flat buffer per array dtype. No pickle; :func:`read_data` builds only the
     dataclass types it is given."""
     buffers = _Buffers()

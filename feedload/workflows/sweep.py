@@ -16,7 +16,7 @@ import pandas as pd
 
 from feedload import __version__, loads
 from feedload.io import schema
-from feedload.io.cache import cached_branches, lookup
+from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
 from feedload.loadmap import load_extremes
 from feedload.mount import (
     GUIDES,
@@ -107,8 +107,6 @@ class SweepResult:
     message: str = ""
 
 
-#: the types a checkpointed guide solve is made of (feedload.io.read_data builds no other)
-CHECKPOINT_TYPES = (GuideBranches, GuideSolution, Fold)
 
 
 def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> dict:
@@ -119,6 +117,21 @@ def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> d
             "models": list(models), "folds": bool(with_folds),
             "attitudes": bool(with_attitudes),
             "solver_options": resolve_options(options).as_dict()}
+
+
+def _checkpointed(stored, problem, angles) -> GuideBranches | None:
+    """The guide solve in a checkpoint piece, or None when it is not this guide's.
+
+    A piece holds the solve cache's arrays of the branch set
+    (:func:`feedload.io.cache.branches_to_arrays`: numbers and text only, and written in a
+    few milliseconds where the objects themselves took 0.4 s a guide)."""
+    if not isinstance(stored, dict):
+        return None
+    try:
+        branches = branches_from_arrays(stored)
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError):
+        return None
+    return branches if _fits(branches, problem, angles) else None
 
 
 def _fits(branches, problem, angles) -> bool:
@@ -261,10 +274,8 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                "config": config.source_text, "feedload_version": __version__,
                "search_range_deg": None if searched is None else [float(a) for a in searched],
                "solver_options": options.as_dict()}
-        branches[name] = None if checkpoint is None else checkpoint.load(
-            name, key, types=CHECKPOINT_TYPES)
-        if branches[name] is not None and not _fits(branches[name], probs[name], angles):
-            branches[name] = None  # parses, but is not this guide's solve: recompute
+        branches[name] = None if checkpoint is None else _checkpointed(
+            checkpoint.load(name, key), probs[name], angles)
         if branches[name] is None:
             # the solve cache's answer needs no checkpoint: a resumed run reads it again
             branches[name] = lookup(probs[name], angles, folds=with_folds,
@@ -277,7 +288,8 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                                                  search_range_deg=searched,
                                                  solver=solve_branches, options=options)
                 if checkpoint is not None:
-                    checkpoint.save(name, key, branches[name])
+                    checkpoint.save(name, key,
+                                    branches_to_arrays(branches[name], probs[name].n_joints))
         solutions[name] = branches[name].solutions
         frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
 

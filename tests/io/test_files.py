@@ -42,7 +42,7 @@ from feedload.config import example_config_path, parse_config
 from feedload.io import outdir, sweepdir
 from feedload.solver import equilibrium
 from feedload.viz.plots import png_run_id
-from feedload.workflows.sweep import CHECKPOINT_TYPES, run_sweep
+from feedload.workflows.sweep import run_sweep
 
 EXAMPLE = str(example_config_path())
 OLD_GRID = ("--train", "-20:20:20", "--elev", "0:20:20")   # 3 x 2 cells
@@ -438,9 +438,8 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeyp
                                       check_exact=True)
     assert again.summary["folds"] == first.summary["folds"]
     # the upper piece under its right key, but not this guide's shapes: solved again
-    piece = store.load("upper", keys["upper"], types=CHECKPOINT_TYPES)
-    for solution in piece.solutions:
-        solution.joints = solution.joints[:-1]
+    piece = store.load("upper", keys["upper"])
+    piece["solution_joints"] = piece["solution_joints"][:, :-1]
     real_save("upper", keys["upper"], piece)
     run_sweep(config, checkpoint=store, **grid)
     assert solved == ["upper"]
@@ -452,10 +451,11 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeyp
 
 
 def test_data_documents_build_only_the_types_they_are_given(tmp_path):
+    types = (equilibrium.GuideBranches, equilibrium.GuideSolution, equilibrium.Fold)
     value = equilibrium.Fold(1.5, 1, 0, None, 2.0, 1.0, np.arange(8.0).reshape(2, 4), None)
     path = io.write_data([value, (1, "theta", 2.5), {"a": float("nan")}], tmp_path / "d.npz",
                          header={"key": 1})
-    header, back = io.read_data(path, CHECKPOINT_TYPES)
+    header, back = io.read_data(path, types)
     assert header == {"key": 1} and back[0].angle_deg == 1.5 and back[1] == (1, "theta", 2.5)
     np.testing.assert_array_equal(back[0].joints_before, value.joints_before)
     with pytest.raises(io.DataError, match="not allowed"):
@@ -467,7 +467,7 @@ def test_data_documents_build_only_the_types_they_are_given(tmp_path):
         np.savez(handle, document=np.frombuffer(document.encode(), np.uint8),
                  kinds=np.frombuffer(b"{}", np.uint8))
     with pytest.raises(io.DataError):
-        io.read_data(tmp_path / "evil.npz", CHECKPOINT_TYPES)
+        io.read_data(tmp_path / "evil.npz", types)
 
 
 # ============================================================== 11. write errors as one line
