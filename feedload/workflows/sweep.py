@@ -107,8 +107,6 @@ class SweepResult:
     message: str = ""
 
 
-
-
 def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> dict:
     """What a sweep's results depend on: its run id is the digest of this."""
     return {"feedload_version": __version__, "config": config.source_text,
