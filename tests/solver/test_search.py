@@ -259,12 +259,15 @@ def test_search_support_low_when_few_starts_reach_the_lowest():
     assert full.search_support >= WEAK_SUPPORT and full.search_agree
 
 
-def test_anchors_a_whole_turn_apart_share_one_search(monkeypatch):
+@pytest.mark.parametrize("mount", ["example", "asymmetric"])
+def test_anchors_a_whole_turn_apart_share_one_search(monkeypatch, mount):
     # the end turns about the guide's axis, so -180 and 180 deg are one end pose with one
     # set of minima: the minima re-converged from the search at -180 deg must be those a
     # search of its own finds at 180 deg, reached by as many starts (the support is
-    # unchanged), and a 360 deg range must search each attitude once
-    problem = problems(make_config())["lower"]
+    # unchanged), and a 360 deg range must search each attitude once; on the example and
+    # on the asymmetric twisted mount
+    problem = problems(make_config())["lower"] if mount == "example" else \
+        _refined(ASYMMETRIC, "lower", 25)
     options = SolverOptions()
     seeds = equilibrium.wrench_seeds(problem, options.seeds)
     own = equilibrium._anchor_minima(problem, np.pi, seeds, options)
