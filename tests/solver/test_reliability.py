@@ -38,7 +38,15 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import config_text, error_lines, example_data, make_config, no_traceback, pose
+from conftest import (
+    config_text,
+    count_solves,
+    error_lines,
+    example_data,
+    make_config,
+    no_traceback,
+    pose,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -869,14 +877,7 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
     assert "lower" in finished
 
     # resume in this process, counting which guides are solved again
-    solved = []
-    real = equilibrium.solve_branches
-
-    def counting(problem, *args, **kwargs):
-        solved.append(problem.name)
-        return real(problem, *args, **kwargs)
-
-    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
+    solved = count_solves(monkeypatch)
     result = invoke("sweep", EXAMPLE_PATH, "-o", killed, *KILL_GRID, "--jobs", 2, "--quiet",
                     "--resume")
     assert result.exit_code == 0, result.output
@@ -885,7 +886,6 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
     assert not (killed / ".feedload-checkpoint").exists()  # cleared when done
     assert not [p for p in killed.iterdir() if p.name.endswith(".part")]
 
-    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", real)
     reference = tmp_path / "reference"
     result = invoke("sweep", EXAMPLE_PATH, "-o", reference, *KILL_GRID, "--jobs", 2,
                     "--quiet")
