@@ -158,32 +158,24 @@ def _matmul(A, B, out):
 
 
 @njit(cache=True, nogil=True)
-def _joint_rotation(theta, psi, phi, Q, Qt, Qp, Qf):
-    """Q = Ry(theta) Rx(psi) Rz(phi) (docs/model.md section 3) and its three partials."""
+def _joint_rotation(theta, psi, phi, Q):
+    """Q = Ry(theta) Rx(psi) Rz(phi) (docs/model.md section 3), written to ``Q`` (3, 3)."""
     _joint_rotation_cs(np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi), np.cos(phi),
-                       np.sin(phi), Q, Qt, Qp, Qf)
+                       np.sin(phi), Q)
 
 
 @njit(cache=True, nogil=True)
-def _joint_rotation_cs(c, s, cp, sp, cf, sf, Q, Qt, Qp, Qf):
+def _joint_rotation_cs(c, s, cp, sp, cf, sf, Q):
     """:func:`_joint_rotation` from the cosines and sines of theta, psi and phi."""
-    # rows of Ry Rx, d(Ry)/dtheta Rx and Ry d(Rx)/dpsi; Rz then mixes columns 0 and 1
-    A = ((c, s * sp, s * cp), (0.0, cp, -sp), (-s, c * sp, c * cp))
-    At = ((-s, c * sp, c * cp), (0.0, 0.0, 0.0), (-c, -s * sp, -s * cp))
-    Ap = ((0.0, s * cp, -s * sp), (0.0, -sp, -cp), (0.0, c * cp, -c * sp))
-    for i in range(3):
-        Q[i, 0] = A[i][0] * cf + A[i][1] * sf
-        Q[i, 1] = -A[i][0] * sf + A[i][1] * cf
-        Q[i, 2] = A[i][2]
-        Qt[i, 0] = At[i][0] * cf + At[i][1] * sf
-        Qt[i, 1] = -At[i][0] * sf + At[i][1] * cf
-        Qt[i, 2] = At[i][2]
-        Qp[i, 0] = Ap[i][0] * cf + Ap[i][1] * sf
-        Qp[i, 1] = -Ap[i][0] * sf + Ap[i][1] * cf
-        Qp[i, 2] = Ap[i][2]
-        Qf[i, 0] = -A[i][0] * sf + A[i][1] * cf
-        Qf[i, 1] = -A[i][0] * cf - A[i][1] * sf
-        Qf[i, 2] = 0.0
+    Q[0, 0] = c * cf + s * sp * sf
+    Q[0, 1] = -c * sf + s * sp * cf
+    Q[0, 2] = s * cp
+    Q[1, 0] = cp * sf
+    Q[1, 1] = cp * cf
+    Q[1, 2] = -sp
+    Q[2, 0] = -s * cf + c * sp * sf
+    Q[2, 1] = s * sf + c * sp * cf
+    Q[2, 2] = c * cp
 
 
 @njit(cache=True, nogil=True)
@@ -256,9 +248,9 @@ def _clip(value, lo, hi, softness):
     free) with a softplus: the law of a smooth, convex stop energy whose coordinate stays
     strictly inside [lo, hi] and tends to the hard law as ``softness`` goes to 0.
     """
-    lo_ok = np.isfinite(lo)
-    hi_ok = np.isfinite(hi)
-    if softness <= 0.0 or not (lo_ok or hi_ok):
+    lo_ok = softness > 0.0 and np.isfinite(lo)
+    hi_ok = softness > 0.0 and np.isfinite(hi)
+    if not (lo_ok or hi_ok):
         if value < lo:
             return lo, 0.0
         if value > hi:
@@ -278,9 +270,10 @@ def _clip(value, lo, hi, softness):
     return hi - below_hi, slope_hi
 
 
-#: floats of scratch one march works in (:func:`march_soft`): dR, dR_next (6, 3, 3),
-#: dr (6, 3), nine 3 x 3 matrices and eleven 3-vectors
-MARCH_SCRATCH_SIZE = 2 * 54 + 18 + 9 * 9 + 11 * 3
+#: floats of scratch one march works in (:func:`march_soft`): the Jacobian's angular
+#: velocities and position derivatives (6, 3) each, four 3 x 3 matrices and fourteen
+#: 3-vectors
+MARCH_SCRATCH_SIZE = 2 * 18 + 4 * 9 + 14 * 3
 
 
 @njit(cache=True, nogil=True)
@@ -306,6 +299,12 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
     softness : 0 for hard joint stops, > 0 for rounded ones (see :func:`_clip`)
     scratch : (MARCH_SCRATCH_SIZE,) work space, overwritten (a caller that marches many
         times allocates it once: the march itself is a few microseconds)
+
+    The Jacobian is marched in forward mode, one column per wrench component: the
+    derivative of each frame as its world angular velocity w (dR = [w]x R) and of each
+    centre as a vector. A joint Q = Ry(theta) Rx(psi) Rz(phi) turns about e_y, Ry e_x
+    and the twist axis u = Ry Rx e_z of its parent frame, so w gains R (e_y dtheta +
+    Ry e_x dpsi + u dphi) across it: three vectors a column instead of two 3 x 3 products.
     """
     n_joints = q.shape[0]
     lower = chain.lower
@@ -313,22 +312,23 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
     piece_length = chain.piece_length
     F = lam[0:3]
     M = lam[3:6]
-    dR = scratch[0:54].reshape((6, 3, 3))
-    dR_next = scratch[54:108].reshape((6, 3, 3))
-    dr = scratch[108:126].reshape((6, 3))
-    matrices = scratch[126:207].reshape((9, 3, 3))
-    vectors = scratch[207:240].reshape((11, 3))
-    R, Q, Qt, Qp, Qf = matrices[0], matrices[1], matrices[2], matrices[3], matrices[4]
-    R_next, dQ, T1, T2 = matrices[5], matrices[6], matrices[7], matrices[8]
+    w = scratch[0:18].reshape((6, 3))
+    dr = scratch[18:36].reshape((6, 3))
+    matrices = scratch[36:72].reshape((4, 3, 3))
+    vectors = scratch[72:114].reshape((14, 3))
+    R, Q, R_next, T1 = matrices[0], matrices[1], matrices[2], matrices[3]
     arm, Mj, m, tmp, dMj = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
     dm, u, t, du, dt, r = (vectors[5], vectors[6], vectors[7], vectors[8], vectors[9],
                            vectors[10])
+    v, omega, turn = vectors[11], vectors[12], vectors[13]
     R[:, :] = chain.start_R
     r[:] = chain.start_r
-    dR[:, :, :] = 0.0
+    w[:, :] = 0.0
     dr[:, :] = 0.0
     stiffness = chain.stiffness
-    ky, kx, kz, kd = stiffness[0], stiffness[1], stiffness[2], stiffness[3]
+    # compliances: a multiply is cheaper than a divide in the loop below
+    cy, cx, cz, cd = (1.0 / stiffness[0], 1.0 / stiffness[1], 1.0 / stiffness[2],
+                      1.0 / stiffness[3])
     for j in range(n_joints):
         # moment of the end wrench about this joint's pivot r_{j-1}
         for i in range(3):
@@ -339,20 +339,19 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
         for i in range(3):  # m = R_{j-1}^T M_j
             m[i] = R[0, i] * Mj[0] + R[1, i] * Mj[1] + R[2, i] * Mj[2]
         # spring laws, clipped to the box D: theta about y, psi about Ry x, phi about z_j
-        theta, g_t = _clip(m[1] / ky, lower[0], upper[0], softness)
+        theta, g_t = _clip(m[1] * cy, lower[0], upper[0], softness)
         c, s = np.cos(theta), np.sin(theta)
-        psi, g_p = _clip((c * m[0] - s * m[2]) / kx, lower[1], upper[1], softness)
+        psi, g_p = _clip((c * m[0] - s * m[2]) * cx, lower[1], upper[1], softness)
         cp, sp = np.cos(psi), np.sin(psi)
         u[0] = s * cp
         u[1] = -sp
         u[2] = c * cp
-        phi, g_f = _clip((u[0] * m[0] + u[1] * m[1] + u[2] * m[2]) / kz, lower[2],
+        phi, g_f = _clip((u[0] * m[0] + u[1] * m[1] + u[2] * m[2]) * cz, lower[2],
                          upper[2], softness)
         for i in range(3):
             t[i] = R[i, 0] * u[0] + R[i, 1] * u[1] + R[i, 2] * u[2]
-        dz, g_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) / kd, lower[3], upper[3],
+        dz, g_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) * cd, lower[3], upper[3],
                         softness)
-        _joint_rotation_cs(c, s, cp, sp, np.cos(phi), np.sin(phi), Q, Qt, Qp, Qf)
         if with_jacobian:
             for p in range(6):
                 # d M_j = dM - dr x F + arm x dF
@@ -367,34 +366,37 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
                 else:
                     dF_p = -1
                     dMj[p - 3] += 1.0
+                # dm = dR^T M_j + R^T dM_j = R^T (dM_j - w x M_j)
+                _cross(w[p], Mj, tmp)
                 for i in range(3):
-                    dm[i] = (dR[p, 0, i] * Mj[0] + dR[p, 1, i] * Mj[1] + dR[p, 2, i] * Mj[2]
-                             + R[0, i] * dMj[0] + R[1, i] * dMj[1] + R[2, i] * dMj[2])
-                dth = g_t * dm[1] / ky
-                dps = g_p * (c * dm[0] - s * dm[2] - (s * m[0] + c * m[2]) * dth) / kx
+                    v[i] = dMj[i] - tmp[i]
+                for i in range(3):
+                    dm[i] = R[0, i] * v[0] + R[1, i] * v[1] + R[2, i] * v[2]
+                dth = g_t * dm[1] * cy
+                dps = g_p * (c * dm[0] - s * dm[2] - (s * m[0] + c * m[2]) * dth) * cx
                 du[0] = c * cp * dth - s * sp * dps
                 du[1] = -cp * dps
                 du[2] = -s * cp * dth - c * sp * dps
                 dph = g_f * (u[0] * dm[0] + u[1] * dm[1] + u[2] * dm[2]
-                             + du[0] * m[0] + du[1] * m[1] + du[2] * m[2]) / kz
+                             + du[0] * m[0] + du[1] * m[1] + du[2] * m[2]) * cz
+                # dt = dR u + R du = w x t + R du
+                _cross(w[p], t, tmp)
                 for i in range(3):
-                    dt[i] = (dR[p, i, 0] * u[0] + dR[p, i, 1] * u[1] + dR[p, i, 2] * u[2]
-                             + R[i, 0] * du[0] + R[i, 1] * du[1] + R[i, 2] * du[2])
+                    dt[i] = tmp[i] + R[i, 0] * du[0] + R[i, 1] * du[1] + R[i, 2] * du[2]
                 ddz = dt[0] * F[0] + dt[1] * F[1] + dt[2] * F[2]
                 if dF_p >= 0:
                     ddz += t[dF_p]
-                ddz = g_d * ddz / kd
-                for a in range(3):
-                    for b in range(3):
-                        dQ[a, b] = Qt[a, b] * dth + Qp[a, b] * dps + Qf[a, b] * dph
-                _matmul(dR[p], Q, T1)
-                _matmul(R, dQ, T2)
-                for a in range(3):
-                    for b in range(3):
-                        dR_next[p, a, b] = T1[a, b] + T2[a, b]
+                ddz = g_d * ddz * cd
+                # the joint's angular velocity in its parent frame, then in the world
+                omega[0] = c * dps + u[0] * dph
+                omega[1] = dth + u[1] * dph
+                omega[2] = -s * dps + u[2] * dph
                 for i in range(3):
+                    turn[i] = R[i, 0] * omega[0] + R[i, 1] * omega[1] + R[i, 2] * omega[2]
+                for i in range(3):
+                    w[p, i] += turn[i]
                     dr[p, i] += dt[i] * (piece_length + dz) + t[i] * ddz
-            dR[:, :, :] = dR_next
+        _joint_rotation_cs(c, s, cp, sp, np.cos(phi), np.sin(phi), Q)
         _matmul(R, Q, R_next)
         R[:, :] = R_next
         for i in range(3):
@@ -413,13 +415,7 @@ def march_soft(chain, lam, target_R, target_r, q, residual, jacobian, with_jacob
         for p in range(6):
             for i in range(3):
                 jacobian[i, p] = dr[p, i]
-            # world angular velocity: vee(dR R^T)
-            for a in range(3):
-                for b in range(3):
-                    T2[a, b] = dR[p, a, 0] * R[b, 0] + dR[p, a, 1] * R[b, 1] + dR[p, a, 2] * R[b, 2]
-            jacobian[3, p] = 0.5 * (T2[2, 1] - T2[1, 2])
-            jacobian[4, p] = 0.5 * (T2[0, 2] - T2[2, 0])
-            jacobian[5, p] = 0.5 * (T2[1, 0] - T2[0, 1])
+                jacobian[3 + i, p] = w[p, i]  # vee(dR R^T) = w
 
 
 #: a pivot must exceed this fraction of the matrix's largest entry (else: singular)
@@ -696,13 +692,10 @@ def newton_batch(chain, lam0, target_index, target_R, target_r, max_iterations, 
 def forward_kinematics(q, start_R, start_r, piece_length, frames, centres):
     """Frames (n, 3, 3) and centres (n, 3) [m] of all pieces (docs/model.md section 3)."""
     Q = np.empty((3, 3))
-    Qt = np.empty((3, 3))
-    Qp = np.empty((3, 3))
-    Qf = np.empty((3, 3))
     frames[0] = start_R
     centres[0] = start_r
     for j in range(q.shape[0]):
-        _joint_rotation(q[j, 0], q[j, 1], q[j, 2], Q, Qt, Qp, Qf)
+        _joint_rotation(q[j, 0], q[j, 1], q[j, 2], Q)
         _matmul(frames[j], Q, frames[j + 1])
         for i in range(3):
             centres[j + 1, i] = centres[j, i] + frames[j + 1, i, 2] * (piece_length + q[j, 3])
