@@ -12,8 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from feedload.solver import kernels, pieces
+from feedload.solver import kernels
 from feedload.solver.options import DEFAULT_OPTIONS
 
 
@@ -42,23 +43,22 @@ class DescentResult:
     start_energy_J: float = float("nan")
 
 
-def _state(problem, q, target_R, target_r):
-    """Constraint residual (6,), Jacobian (6, N) and the screws of the chain at ``q``."""
-    frames, centres, axes, pivots, is_rotation, jac = pieces.chain_screws(problem, q)
-    residual = np.concatenate([centres[-1] - target_r,
-                               kernels.rotation_vector(frames[-1] @ target_R.T)])
-    return residual, jac, (axes, pivots, is_rotation, centres[-1].copy())
+#: machine epsilon; lstsq's rcond is EPS times the larger dimension, as numpy's default
+EPS = float(np.finfo(np.float64).eps)
 
-
-def _project(problem, q, target_R, target_r, iterations=20):
-    """Nearest shape (Gauss-Newton, minimum-norm steps) that holds the end pose, or None."""
-    for _ in range(iterations):
-        residual, jac, _ = _state(problem, q, target_R, target_r)
-        if np.abs(residual).max() <= 1e-13:
-            return q
-        q = q - np.linalg.lstsq(jac, residual, rcond=None)[0].reshape(q.shape)
-    residual, _, _ = _state(problem, q, target_R, target_r)
-    return q if np.abs(residual).max() <= 1e-11 else None
+#: how :func:`_descend` ended, and the message of each failure
+DESCENT_DONE = 0
+DESCENT_NOT_ON_POSE = 1
+DESCENT_NOT_POLISHED = 2
+DESCENT_NOT_A_MINIMUM = 3
+DESCENT_NOT_CONVERGED = 4
+MESSAGES = {
+    DESCENT_DONE: "",
+    DESCENT_NOT_ON_POSE: "the start shape cannot be brought onto the end pose",
+    DESCENT_NOT_POLISHED: "descent ended but Newton could not polish it",
+    DESCENT_NOT_A_MINIMUM: "descent ended on a point that is not a minimum",
+    DESCENT_NOT_CONVERGED: "descent did not converge",
+}
 
 
 def descend(problem, angle_rad, joints, options=None) -> DescentResult:
@@ -77,7 +77,15 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
         ``descent_backtracks`` and ``polish_iterations`` (None: the defaults)
     """
     options = DEFAULT_OPTIONS if options is None else options
-    result = _descend(problem, angle_rad, joints, options)
+    target_R, target_r = problem.targets([angle_rad])
+    start = np.array(joints, dtype=float).reshape(-1, 4)
+    q = np.empty_like(start)
+    lam = np.empty(6)
+    status, energy, iterations, start_energy = _descend(
+        problem.chain, target_R[0], target_r[0], start, options.descent_iterations,
+        options.descent_backtracks, options.polish_iterations, q, lam)
+    result = DescentResult(status == DESCENT_DONE, q, lam, float(energy), int(iterations),
+                           MESSAGES[status], float(start_energy))
     if result.success and result.energy_J > result.start_energy_J + 1e-12 * max(
             1.0, abs(result.start_energy_J)):
         # the polish is Newton on the wrench: it must not climb to another equilibrium
@@ -87,82 +95,151 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
     return result
 
 
-def _descend(problem, angle_rad, joints, options):
-    max_iterations = options.descent_iterations
-    target_R, target_r = problem.targets([angle_rad])
-    target_R, target_r = target_R[0], target_r[0]
-    k = np.tile(problem.stiffness, problem.n_joints).reshape(-1, 4)
-    N = k.size
-    q = _project(problem, np.array(joints, dtype=float).reshape(-1, 4), target_R, target_r)
-    if q is None:
-        return DescentResult(False, np.asarray(joints), np.zeros(6), float("nan"), 0,
-                             "the start shape cannot be brought onto the end pose")
-    energy = start_energy = 0.5 * float(np.sum(k * q**2))
+@njit(cache=True, nogil=True)
+def _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual, target_R,
+            target_r):
+    """The chain's screws and pose Jacobian (6, N) at ``q``, and its end-pose residual."""
+    n = q.shape[0] + 1
+    kernels.forward_kinematics(q, chain.start_R, chain.start_r, chain.piece_length, frames,
+                               centres)
+    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
+    kernels.pose_jacobian(axes, pivots, is_rotation, centres[n - 1], jac)
+    for i in range(3):
+        residual[i] = centres[n - 1, i] - target_r[i]
+    turn = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            turn[a, b] = (frames[n - 1, a, 0] * target_R[b, 0]
+                          + frames[n - 1, a, 1] * target_R[b, 1]
+                          + frames[n - 1, a, 2] * target_R[b, 2])
+    kernels._rotation_vector_to(turn, residual[3:6])
+
+
+@njit(cache=True, nogil=True)
+def _project(chain, q, target_R, target_r, work, iterations=20):
+    """Nearest shape to ``q`` (Gauss-Newton, minimum-norm steps) that holds the end pose,
+    written over ``q``; False when there is none within ``iterations``."""
+    frames, centres, axes, pivots, is_rotation, jac, residual = work
+    rcond = EPS * max(jac.shape[0], jac.shape[1])
+    for _ in range(iterations):
+        _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual,
+                target_R, target_r)
+        if np.abs(residual).max() <= 1e-13:
+            return True
+        step = np.linalg.lstsq(jac, residual, rcond)[0]
+        for c in range(step.shape[0]):
+            q[c // 4, c % 4] -= step[c]
+    _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual, target_R,
+            target_r)
+    return np.abs(residual).max() <= 1e-11
+
+
+@njit(cache=True, nogil=True)
+def _energy(k, q):
+    total = 0.0
+    for j in range(q.shape[0]):
+        for c in range(4):
+            total += k[c] * q[j, c] ** 2
+    return 0.5 * total
+
+
+@njit(cache=True, nogil=True)
+def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
+             polish_iterations, q_out, lam_out):
+    """:func:`descend` compiled: writes the shape and wrench where it ended to ``q_out``
+    and ``lam_out``; returns (DESCENT_* status, energy [J], iterations, start energy [J])."""
+    n_joints = start.shape[0]
+    N = 4 * n_joints
+    work = (np.empty((n_joints + 1, 3, 3)), np.empty((n_joints + 1, 3)), np.empty((N, 3)),
+            np.empty((N, 3)), np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
+    frames, centres, axes, pivots, is_rotation, jac, residual = work
+    k = chain.stiffness
+    k_diag = np.empty(N)
+    for c in range(N):
+        k_diag[c] = k[c % 4]
+    rcond = EPS * N
+    q = start.copy()
+    lam_out[:] = 0.0
+    if not _project(chain, q, target_R, target_r, work):
+        q_out[:, :] = start
+        return DESCENT_NOT_ON_POSE, np.nan, 0, np.nan
+    energy = start_energy = _energy(k, q)
     lam = np.zeros(6)
+    grad = np.empty(N)
+    hess = np.empty((N, N))
+    trial = np.empty_like(q)
     for iteration in range(max_iterations):
-        _, jac, screws = _state(problem, q, target_R, target_r)
-        grad = (k * q).ravel()
-        lam = np.linalg.lstsq(jac.T, grad, rcond=None)[0]
-        hess = np.empty((N, N))
-        kernels.lagrangian_hessian(*screws, lam, k.ravel(), hess)
+        _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual,
+                target_R, target_r)
+        for c in range(N):
+            grad[c] = k_diag[c] * q[c // 4, c % 4]
+        lam[:] = np.linalg.lstsq(np.ascontiguousarray(jac.T), grad, rcond)[0]
+        kernels.lagrangian_hessian(axes, pivots, is_rotation, centres[n_joints], lam, k_diag,
+                                   hess)
         hess = 0.5 * (hess + hess.T)
         Z = kernels.null_space_basis(jac)
-        reduced = Z.T @ hess @ Z
+        reduced = (Z.T @ hess) @ Z
         reduced = 0.5 * (reduced + reduced.T)
         reduced_grad = Z.T @ grad
-        scale = max(np.abs(reduced).sum(axis=1).max(), 1e-12)  # Gershgorin bound
+        size = reduced.shape[0]
+        scale = 1e-12
+        for r in range(size):
+            scale = max(scale, np.abs(reduced[r]).sum())
         if kernels._cholesky_is_pd(reduced):
             # in a convex basin: Newton on the end wrench finishes it quadratically
-            finished = _finish(problem, angle_rad, q, lam, iteration, options)
-            if finished.success:
-                finished.start_energy_J = start_energy
-                return finished
-            tangent = -np.linalg.solve(reduced + 1e-8 * scale * np.eye(len(reduced)),
-                                       reduced_grad)
+            status, energy_done = _finish(chain, target_R, target_r, q, lam, polish_iterations,
+                                          q_out, lam_out)
+            if status == DESCENT_DONE:
+                return status, energy_done, iteration, start_energy
+            tangent = -np.linalg.solve(reduced + 1e-8 * scale * np.eye(size), reduced_grad)
         else:
-            eigenvalues, vectors = np.linalg.eigh(reduced)
-            lowest, along = eigenvalues[0], vectors[:, 0]
-            shift = 1e-4 * scale - lowest
-            tangent = -np.linalg.solve(reduced + shift * np.eye(len(reduced)), reduced_grad)
+            values, vectors = np.linalg.eigh(reduced)
+            lowest = values[0]
+            along = vectors[:, 0].copy()
+            tangent = -np.linalg.solve(reduced + (1e-4 * scale - lowest) * np.eye(size),
+                                       reduced_grad)
             if lowest < 0:
                 # negative curvature: move along it too, downhill
                 if along @ reduced_grad > 0:
                     along = -along
                 tangent = tangent + 0.1 * along / max(np.abs(Z @ along).max(), 1e-300)
-        step = (Z @ tangent).reshape(q.shape)
+        step = Z @ tangent
         alpha = 1.0
         accepted = False
-        for _ in range(options.descent_backtracks):
-            trial = _project(problem, q + alpha * step, target_R, target_r)
-            if trial is not None:
-                trial_energy = 0.5 * float(np.sum(k * trial**2))
+        trial_energy = energy
+        for _ in range(max_backtracks):
+            for c in range(N):
+                trial[c // 4, c % 4] = q[c // 4, c % 4] + alpha * step[c]
+            if _project(chain, trial, target_R, target_r, work):
+                trial_energy = _energy(k, trial)
                 if trial_energy < energy:
                     accepted = True
                     break
             alpha *= 0.5
         if not accepted:
-            finished = _finish(problem, angle_rad, q, lam, iteration, options)
-            finished.start_energy_J = start_energy
-            return finished
-        q, energy = trial, trial_energy
-    return DescentResult(False, q, lam, energy, max_iterations, "descent did not converge",
-                         start_energy)
+            status, energy_done = _finish(chain, target_R, target_r, q, lam, polish_iterations,
+                                          q_out, lam_out)
+            return status, energy_done, iteration, start_energy
+        q[:, :] = trial
+        energy = trial_energy
+    q_out[:, :] = q
+    lam_out[:] = lam
+    return DESCENT_NOT_CONVERGED, energy, max_iterations, start_energy
 
 
-def _finish(problem, angle_rad, q, lam, iterations, options) -> DescentResult:
-    """Polish into an exact equilibrium with Newton on the wrench, then certify."""
-    target_R, target_r = problem.targets([angle_rad])
-    wrench = np.empty(6)
-    joints = np.empty_like(q)
-    status, _ = kernels.newton_one(problem.chain, lam, target_R[0], target_r[0],
-                                    options.polish_iterations, wrench, joints)
-    if status != kernels.CONVERGED or np.abs(joints - q).max() > 1e-2:
-        return DescentResult(False, q, lam, float("nan"), iterations,
-                             "descent ended but Newton could not polish it")
+@njit(cache=True, nogil=True)
+def _finish(chain, target_R, target_r, q, lam, polish_iterations, q_out, lam_out):
+    """Polish into an exact equilibrium with Newton on the wrench, then certify: (DESCENT_*
+    status, energy [J]); ``q_out``, ``lam_out`` get the polished shape (or ``q``, ``lam``
+    when the polish fails)."""
+    status, _ = kernels.newton_one(chain, lam, target_R, target_r, polish_iterations, lam_out,
+                                   q_out)
+    if status != kernels.CONVERGED or np.abs(q_out - q).max() > 1e-2:
+        q_out[:, :] = q
+        lam_out[:] = lam
+        return DESCENT_NOT_POLISHED, np.nan
     row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(problem.chain, joints, wrench, target_R[0], target_r[0], row)
-    cert = kernels.Certificate.from_row(row)
-    if not cert.stable:
-        return DescentResult(False, joints, wrench, cert.energy_J, iterations,
-                             "descent ended on a point that is not a minimum")
-    return DescentResult(True, joints, wrench, cert.energy_J, iterations, "")
+    kernels.certify_one(chain, q_out, lam_out, target_R, target_r, row)
+    if row[kernels.CERT_STABLE] < 0.5:
+        return DESCENT_NOT_A_MINIMUM, row[kernels.CERT_ENERGY]
+    return DESCENT_DONE, row[kernels.CERT_ENERGY]
