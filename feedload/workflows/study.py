@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import functools
 import hashlib
 import itertools
 import json
@@ -312,14 +311,16 @@ def parse_vary(text: str, data: dict, sampling: bool = False) -> Vary:
 
 @dataclass
 class Variant:
-    """One point of the study: ``values`` {field: value}, its config ``text`` (YAML) and
-    ``reason`` (why it is skipped; None for a valid variant)."""
+    """One point of the study: ``values`` {field: value}, its config ``text`` (YAML),
+    ``reason`` (why it is skipped; None for a valid variant) and ``config``, the text
+    parsed (a Config; None when it does not parse)."""
 
     index: int
     id: str
     values: dict
     text: str
     reason: str | None = None
+    config: object = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -399,13 +400,6 @@ def _draw(varies, sample, seed) -> list[tuple]:
     return points
 
 
-@functools.lru_cache(maxsize=64)
-def _parsed(text, source_path):
-    """:func:`parse_config`, once per variant text in this process (a Config is frozen):
-    the plan and the shared-guide pass read the same variants."""
-    return parse_config(text, source_path)
-
-
 def _reach_key(data, train, elevation) -> str:
     """What a variant's reach check depends on: guides, mount axes and the angles."""
     axes = [None if a is None else [a.start, a.stop, a.step] for a in (train, elevation)]
@@ -475,9 +469,9 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         for path, value in values.items():
             set_field(variant_data, path, value)
         text = yaml.safe_dump(variant_data, sort_keys=False)
-        reason = None
+        reason = variant_config = None
         try:
-            variant_config = _parsed(text, config.source_path)
+            variant_config = parse_config(text, config.source_path)
             check_load_model(variant_config, model)
         except ConfigError as err:
             reason = str(err)
@@ -486,7 +480,8 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
             if key not in reach:
                 reach[key] = _reach_problem(variant_config, train, elevation)
             reason = reach[key]
-        variants.append(Variant(index, variant_id(index, values, width), values, text, reason))
+        variants.append(Variant(index, variant_id(index, values, width), values, text, reason,
+                                variant_config))
     return Plan(config=config, varies=varies, variants=variants, train=train,
                 elevation=elevation, model=model, sample=sample, seed=seed, design=design)
 
@@ -574,15 +569,17 @@ def _import_variant_modules() -> None:
 
 
 def solve_variant(variant_id, text, source_path=None, train=None, elevation=None, model=None,
-                  keep_maps=True, workers=1) -> dict:
+                  keep_maps=True, workers=1, config=None) -> dict:
     """Run one variant's sweep (in a worker) and return its metrics, and its tables if
-    ``keep_maps``. An exception comes back as ``{'variant_id', 'error'}``, not raised."""
+    ``keep_maps``. ``config``: ``text`` parsed, when the caller has it (else it is parsed
+    here). An exception comes back as ``{'variant_id', 'error'}``, not raised."""
     start = time.perf_counter()
     try:
         from feedload.io.cache import remember_entries
         from feedload.workflows.sweep import run_metadata, run_sweep
         remember_entries()  # the variants of a study share guides: check each entry once
-        config = parse_config(text, source_path)
+        if config is None:
+            config = parse_config(text, source_path)
         result = run_sweep(config, train=train, elevation=elevation, model=model,
                            workers=workers, with_attitudes=keep_maps)
         metrics = envelope(result)
@@ -881,7 +878,7 @@ def _solve_shared_guides(plan, pending, pool, echo):
         return
     calls, users = {}, {}
     for variant in pending:
-        config = _parsed(variant.text, plan.config.source_path)
+        config = variant.config or parse_config(variant.text, plan.config.source_path)
         for problem, angles, options in guide_solves(config, plan.train,
                                                      plan.elevation).values():
             key = branches_key(problem, angles, **options)
@@ -984,13 +981,15 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
             if booting is not None:
                 booting.join()
             if chosen == "variant":
-                calls = [((v.id, v.text), {**common, "workers": 1}) for v in pending]
+                calls = [((v.id, v.text), {**common, "workers": 1, "config": v.config})
+                         for v in pending]
                 for result in pool.imap(solve_variant, calls):
                     finish(result)
             else:
                 with pool.solver_context():
                     for v in pending:
-                        finish(solve_variant(v.id, v.text, workers=pool.n_jobs, **common))
+                        finish(solve_variant(v.id, v.text, workers=pool.n_jobs,
+                                             config=v.config, **common))
     outcome.table = study_table(plan, rows)
     if len(outcome.table):
         outcome.path = write_study_table(out, plan, outcome.table)
