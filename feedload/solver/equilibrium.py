@@ -379,10 +379,14 @@ class FoldEnd(NamedTuple):
 
 def _certificates(problem, q, lam, index, target_R, target_r):
     """Certificates (Certificate per row) of equilibria (B, n-1, 4), (B, 6) whose targets
-    are ``target_R[index]``, ``target_r[index]``."""
+    are ``target_R[index]``, ``target_r[index]``, and the piece frames (B, n, 3, 3) and
+    centres (B, n, 3) [m] computed on the way."""
     rows = np.empty((index.size, kernels.CERT_SIZE))
-    kernels.certify_batch(problem.chain, q, lam, index, target_R, target_r, rows)
-    return kernels.Certificate.from_rows(rows)
+    frames = np.empty((index.size, problem.n_pieces, 3, 3))
+    centres = np.empty((index.size, problem.n_pieces, 3))
+    kernels.certify_batch(problem.chain, q, lam, index, target_R, target_r, rows, frames,
+                          centres)
+    return kernels.Certificate.from_rows(rows), frames, centres
 
 
 def _certificate(problem, angle, lam, q):
@@ -419,8 +423,8 @@ def _anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
             unique.append(b)
             hits.append(1)
     unique = np.array(unique, dtype=np.int64)
-    certificates = _certificates(problem, q[unique], lam[unique], index[unique], target_R,
-                                 target_r)
+    certificates, _, _ = _certificates(problem, q[unique], lam[unique], index[unique],
+                                       target_R, target_r)
     found = [SearchHit(minimum=Minimum(cert.energy_J, lam[b].copy(), q[b].copy(), cert,
                                        int(iterations[b])),
                        direct_starts=hits[k], coarse_starts=0)
@@ -1055,13 +1059,16 @@ def _certified_chunk(problem, requested, chunk, keyed, nodes, branch_of):
     target_R, target_r = problem.targets(np.radians(requested[chunk]))
     minima = [nodes.minima[i][k] for _, i, k in items]
     joints = np.array([m.joints for m in minima])
-    certificates = _certificates(problem, joints, np.array([m.wrench for m in minima]),
-                                 np.array([position for position, _, _ in items]),
-                                 target_R, target_r)
+    certificates, frames, centres = _certificates(
+        problem, joints, np.array([m.wrench for m in minima]),
+        np.array([position for position, _, _ in items]), target_R, target_r)
     slides = np.abs(joints[:, :, 3]).max(axis=1).tolist()
-    for (position, i, k), minimum, cert, slide in zip(items, minima, certificates, slides):
-        out[position].append(_full_solution(problem, float(requested[chunk[position]]),
-                                            minimum, branch_of[(i, k)], cert, slide))
+    for (position, i, k), minimum, cert, slide, f, c in zip(items, minima, certificates,
+                                                            slides, frames, centres):
+        solution = _full_solution(problem, float(requested[chunk[position]]), minimum,
+                                  branch_of[(i, k)], cert, slide)
+        solution.frames, solution.centres = f, c  # as pieces.piece_frames computes them
+        out[position].append(solution)
     return out
 
 

@@ -919,11 +919,18 @@ def certify_one(chain, q, lam, target_R, target_r, out):
     ``out`` (CERT_SIZE,): the slots CERT_ENERGY ... CERT_LARGEST_REACTION (read them with
     :class:`Certificate`).
     """
+    n = q.shape[0] + 1
+    certify_shape(chain, q, lam, target_R, target_r, out, np.empty((n, 3, 3)),
+                  np.empty((n, 3)))
+
+
+@njit(cache=True, nogil=True)
+def certify_shape(chain, q, lam, target_R, target_r, out, frames, centres):
+    """:func:`certify_one`, also keeping the piece frames (n, 3, 3) and centres (n, 3) [m]
+    it computes (:func:`forward_kinematics`) in ``frames`` and ``centres``."""
     n_joints = q.shape[0]
     n = n_joints + 1
     N = 4 * n_joints
-    frames = np.empty((n, 3, 3))
-    centres = np.empty((n, 3))
     forward_kinematics(q, chain.start_R, chain.start_r, chain.piece_length, frames, centres)
     end_r = centres[n - 1]
     pos = 0.0
@@ -993,11 +1000,14 @@ def certify_one(chain, q, lam, target_R, target_r, out):
 
 
 @njit(cache=True, nogil=True)
-def certify_batch(chain, q, lam, target_index, target_R, target_r, out):
-    """:func:`certify_one` for every row of ``q``; row i's target is ``target_index[i]``."""
+def certify_batch(chain, q, lam, target_index, target_R, target_r, out, frames, centres):
+    """:func:`certify_shape` for every row of ``q`` (B, n-1, 4), into ``out``
+    (B, CERT_SIZE), ``frames`` (B, n, 3, 3) and ``centres`` (B, n, 3); row i's target is
+    ``target_index[i]``."""
     for b in range(q.shape[0]):
         k = target_index[b]
-        certify_one(chain, q[b], lam[b], target_R[k], target_r[k], out[b])
+        certify_shape(chain, q[b], lam[b], target_R[k], target_r[k], out[b], frames[b],
+                      centres[b])
 
 
 @njit(cache=True, nogil=True)
