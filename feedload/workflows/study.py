@@ -869,13 +869,21 @@ def values_text(values: dict) -> str:
                     for k, v in values.items())
 
 
-def _solve_shared_guides(plan, pending, pool, echo):
-    """Solve once, into the solve cache, every guide that two or more pending variants share
-    (a study of chain.*, gravity or load_model shares them all); the variants then read it."""
-    from feedload.io.cache import branches_key, cached_branches, enabled
+#: a study of at most this many pending variants whose guides are all shared runs them in
+#: its own process (unit 'auto', local workers): each is then a cache read and its loads,
+#: about 0.15 s, and starting worker processes costs more. Measured on 2 cores with the
+#: example: 9 variants 7.0 s in process against 8.0 s on 2 workers; at 17 they were even.
+SMALL_SHARED_STUDY = 12
+
+
+def _shared_guides(plan, pending) -> tuple[list, bool]:
+    """The guide solves ((problem, angles, options)) that two or more pending variants share
+    (a study of chain.*, gravity or load_model shares them all), and whether every guide of
+    every pending variant is among them. ([], False) without the solve cache."""
+    from feedload.io.cache import branches_key, enabled
     from feedload.workflows.sweep import guide_solves
     if not enabled() or len(pending) < 2:
-        return
+        return [], False
     calls, users = {}, {}
     for variant in pending:
         config = variant.config or parse_config(variant.text, plan.config.source_path)
@@ -885,12 +893,29 @@ def _solve_shared_guides(plan, pending, pool, echo):
             calls[key] = (problem, angles, options)
             users[key] = users.get(key, 0) + 1
     shared = [calls[key] for key in calls if users[key] > 1]
+    return shared, len(shared) == len(calls)
+
+
+def _solve_shared_guides(shared, pool, echo):
+    """Solve once, into the solve cache, the ``shared`` guides (:func:`_shared_guides`); the
+    variants then read them."""
+    from feedload.io.cache import cached_branches
     if shared:
         echo(f"solving {len(shared)} guide{'s' * (len(shared) != 1)} shared by several "
              "variants once")
     with pool.solver_context():
         for problem, angles, options in shared:
             cached_branches(problem, angles, workers=pool.n_jobs, **options)
+
+
+def _auto_unit(pending, pool, all_shared) -> str:
+    """The work unit 'auto' takes: 'sweep' (one variant at a time, in this process, its
+    solver work on the workers) for a small study of shared guides on local workers
+    (SMALL_SHARED_STUDY) or when fewer variants are pending than there are workers, else
+    'variant'."""
+    if pool.backend == "loky" and all_shared and len(pending) <= SMALL_SHARED_STUDY:
+        return "sweep"
+    return "variant" if len(pending) >= pool.n_jobs else "sweep"
 
 
 def run_study(plan: Plan, out, *, backend="loky", scheduler=None, workers=None, unit="auto",
@@ -968,8 +993,8 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
         with pool:  # connect first: a cluster that is not there leaves no files
             start_output(out, plan, overwrite=overwrite, summary_only=summary_only)
             outcome.workers = pool.describe()
-            chosen = unit if unit != "auto" else (
-                "variant" if len(pending) >= pool.n_jobs else "sweep")
+            shared, all_shared = _shared_guides(plan, pending)
+            chosen = unit if unit != "auto" else _auto_unit(pending, pool, all_shared)
             outcome.unit = chosen
             echo(f"running {len(pending)} variant{'s' * (len(pending) != 1)} on "
                  f"{outcome.workers}, one {chosen} per work unit")
@@ -977,7 +1002,7 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
                       "elevation": plan.elevation, "model": plan.model,
                       "keep_maps": not summary_only}
             booting = pool.start_workers() if chosen == "variant" else None
-            _solve_shared_guides(plan, pending, pool, echo)
+            _solve_shared_guides(shared, pool, echo)
             if booting is not None:
                 booting.join()
             if chosen == "variant":

@@ -71,7 +71,8 @@ def base(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def study_2x3(tmp_path_factory, base):
-    """The 2 x 3 study of the example mount on two loky workers: (directory, output)."""
+    """The 2 x 3 study of the example mount with two jobs: (directory, output). Its guides
+    are shared, so 'auto' runs the 6 variants in process (SMALL_SHARED_STUDY)."""
     out = tmp_path_factory.mktemp("study") / "loky"
     result = ok(invoke("study", base, *VARY, *GRID, "--jobs", 2, "-o", out))
     return out, result.output
@@ -165,6 +166,20 @@ def test_unit_sweep_and_job_count_give_identical_rows(base, study_2x3, tmp_path,
         ok(invoke("study", base, *VARY, *GRID, *extra, "--summary-only", "-o", target))
         pd.testing.assert_frame_equal(without_wall_time(target / "study.parquet"), reference)
         assert not list((target / "variants" / reference["variant_id"][0]).glob("*.parquet"))
+
+
+def test_a_small_study_of_shared_guides_runs_in_process_as_the_workers_would(
+        base, study_2x3, tmp_path):
+    """'auto' runs a small chain-only study's variants one at a time in this process (each
+    is a cache read and its loads); on two loky workers they give the same rows."""
+    out, output = study_2x3
+    assert "solving 2 guides shared by several variants once" in output
+    assert "one sweep per work unit" in output
+    result = ok(invoke("study", base, *VARY, *GRID, "--jobs", 2, "--unit", "variant",
+                       "--summary-only", "-o", tmp_path / "workers"))
+    assert "loky, 2 local workers, one variant per work unit" in result.output
+    pd.testing.assert_frame_equal(without_wall_time(tmp_path / "workers" / "study.parquet"),
+                                  without_wall_time(out / "study.parquet"))
 
 
 def test_dask_local_cluster_gives_identical_study(base, study_2x3, tmp_path, monkeypatch):
