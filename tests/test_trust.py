@@ -371,7 +371,7 @@ def test_no_compile_notice_on_a_warm_cache():
 
 
 def test_jobs_above_the_cores_is_capped_with_a_notice(tmp_path):
-    from feedload.cli.options import available_cores
+    from feedload.solver.options import available_cores
     cores = available_cores()
     result = invoke("sweep", EXAMPLE_PATH, "--train", "0:10:10", "--elev", "0:10:10",
                     "--jobs", 10000, "-o", tmp_path / "o", "--quiet")

@@ -11,18 +11,10 @@ from feedload.config import (
     ConfigError,
     parse_range,
 )
+from feedload.solver.options import available_cores
 
 JOBS_HELP = ("Workers: threads that share the solver's work (default or -1: every core this "
              "process may use; more is capped to it, with a notice). Results do not depend on it.")
-
-
-def available_cores() -> int:
-    """Cores this process may run on (its CPU affinity where the OS has one)."""
-    import os
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except AttributeError:  # no affinity on this OS
-        return os.cpu_count() or 1
 
 
 def parse_grid_range(value, option):

@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 
 from feedload.solver import bounded, kernels, pieces, resolution
-from feedload.solver.options import DEFAULT_OPTIONS, SolverOptions
+from feedload.solver.options import DEFAULT_OPTIONS, SolverOptions, thread_count
 from feedload.solver.options import resolve as resolve_options
 
 # two minima are the same when no joint coordinate differs by more than this [rad] or [m]
@@ -527,9 +527,12 @@ def _call(task):
 
 
 def _run(tasks, workers, report=None):
-    """Run independent tasks, in order: in joblib threads when ``workers`` is an int (the
-    kernels release the GIL), or through ``workers(function, tasks)`` when it is a map-like
+    """Run independent tasks, in order: in threads when ``workers`` is an int (the kernels
+    release the GIL), or through ``workers(function, tasks)`` when it is a map-like
     callable, as scipy.optimize's ``workers``.
+
+    The threads are a ``concurrent.futures`` pool: a joblib ``Parallel`` call costs about
+    12 ms to set up, and a point makes some 30 of these calls.
 
     ``report(done, total)`` is called as each task finishes (for a progress bar).
     """
@@ -552,9 +555,13 @@ def _run(tasks, workers, report=None):
         return list(workers(_call, tasks))
     if workers == 1 or len(tasks) <= 1:
         return [task() for task in tasks]
-    from joblib import Parallel, delayed  # here: a cache hit never needs joblib
+    threads = min(thread_count(workers), len(tasks))
+    if threads == 1:
+        return [task() for task in tasks]
+    from concurrent.futures import ThreadPoolExecutor
     kernels.walk  # noqa: B018 - load the (lazy) kernels here, not racing in the workers
-    return Parallel(n_jobs=workers, prefer="threads")(delayed(task)() for task in tasks)
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        return list(pool.map(_call, tasks))
 
 
 def anchor_angles(angles_deg, spacing_deg):

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import os
 from dataclasses import dataclass
 
 from feedload.errors import SolverOptionError
 
-__all__ = ["DEFAULT_OPTIONS", "SolverOptionError", "SolverOptions", "resolve"]
+__all__ = ["DEFAULT_OPTIONS", "SolverOptionError", "SolverOptions", "available_cores", "resolve",
+           "thread_count"]
 
 @dataclass(frozen=True)
 class SolverOptions:
@@ -145,3 +147,17 @@ def resolve(options=None, **changes) -> SolverOptions:
 
 #: the defaults, shared (the record is frozen)
 DEFAULT_OPTIONS = SolverOptions()
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # no affinity on this OS
+        return os.cpu_count() or 1
+
+
+def thread_count(workers: int) -> int:
+    """Threads for ``workers`` as joblib counts them: n, or -1 every core, -2 all but
+    one, and so on (at least 1)."""
+    return workers if workers > 0 else max(1, available_cores() + 1 + workers)

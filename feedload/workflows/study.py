@@ -805,15 +805,20 @@ class Workers:
         where = self.scheduler or "a LocalCluster"
         return f"dask on {where}, {self.n_jobs} worker thread{'s' * (self.n_jobs != 1)}"
 
-    @contextlib.contextmanager
-    def solver_context(self):
-        """Where a sweep's own work items go: dask tasks, or local threads for loky."""
-        if self.backend == "dask":
+    def solver_workers(self):
+        """What a sweep's own work items run on, as its ``workers``: for loky the job
+        count (local threads), for dask a map over the cluster's tasks."""
+        if self.backend != "dask":
+            return self.n_jobs
+        n_jobs = self.n_jobs
+
+        def on_cluster(function, items):
             import joblib
+            from joblib import Parallel, delayed
             with joblib.parallel_config(backend="dask"):
-                yield
-        else:
-            yield
+                return Parallel(n_jobs=n_jobs)(delayed(function)(item) for item in items)
+
+        return on_cluster
 
     def start_workers(self):
         """Start the local worker processes now, in the background: they import what a
@@ -903,9 +908,8 @@ def _solve_shared_guides(shared, pool, echo):
     if shared:
         echo(f"solving {len(shared)} guide{'s' * (len(shared) != 1)} shared by several "
              "variants once")
-    with pool.solver_context():
-        for problem, angles, options in shared:
-            cached_branches(problem, angles, workers=pool.n_jobs, **options)
+    for problem, angles, options in shared:
+        cached_branches(problem, angles, workers=pool.solver_workers(), **options)
 
 
 def _auto_unit(pending, pool, all_shared) -> str:
@@ -1011,10 +1015,9 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
                 for result in pool.imap(solve_variant, calls):
                     finish(result)
             else:
-                with pool.solver_context():
-                    for v in pending:
-                        finish(solve_variant(v.id, v.text, workers=pool.n_jobs,
-                                             config=v.config, **common))
+                for v in pending:
+                    finish(solve_variant(v.id, v.text, workers=pool.solver_workers(),
+                                         config=v.config, **common))
     outcome.table = study_table(plan, rows)
     if len(outcome.table):
         outcome.path = write_study_table(out, plan, outcome.table)
