@@ -182,7 +182,7 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
         reduced = 0.5 * (reduced + reduced.T)
         reduced_grad = Z.T @ grad
         size = reduced.shape[0]
-        scale = 1e-12
+        scale = 1e-12  # Gershgorin bound of the reduced Hessian's spectrum
         for r in range(size):
             scale = max(scale, np.abs(reduced[r]).sum())
         if kernels._cholesky_is_pd(reduced):

@@ -159,5 +159,7 @@ def available_cores() -> int:
 
 def thread_count(workers: int) -> int:
     """Threads for ``workers`` as joblib counts them: n, or -1 every core, -2 all but
-    one, and so on (at least 1)."""
+    one, and so on (at least 1). 0 is refused (ValueError), as joblib refuses it."""
+    if workers == 0:
+        raise ValueError("workers: 0 threads; give n >= 1, or -1 for every core")
     return workers if workers > 0 else max(1, available_cores() + 1 + workers)

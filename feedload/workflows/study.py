@@ -891,7 +891,8 @@ def _shared_guides(plan, pending) -> tuple[list, bool]:
         return [], False
     calls, users = {}, {}
     for variant in pending:
-        config = variant.config or parse_config(variant.text, plan.config.source_path)
+        config = variant.config if variant.config is not None else parse_config(
+            variant.text, plan.config.source_path)
         for problem, angles, options in guide_solves(config, plan.train,
                                                      plan.elevation).values():
             key = branches_key(problem, angles, **options)

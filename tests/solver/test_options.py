@@ -98,3 +98,16 @@ def test_the_solver_uses_the_options_it_is_given():
     anchors = anchor_angles([20.0, *searched], 15.0)
     assert 1 <= solution.search_support <= 4 * anchors.size
     assert solution.search_agree is False     # the twins were searched with no starts
+
+
+def test_thread_counts_follow_joblib_and_refuse_zero():
+    """workers=n is n threads, -1 every core this process may use, -2 all but one (at least
+    one); 0 threads is an error, not a silent default."""
+    from feedload.solver.options import available_cores, thread_count
+    cores = available_cores()
+    assert thread_count(3) == 3
+    assert thread_count(-1) == cores
+    assert thread_count(-2) == max(1, cores - 1)
+    assert thread_count(-10_000) == 1
+    with pytest.raises(ValueError, match="workers"):
+        thread_count(0)
