@@ -20,8 +20,15 @@ def main():
     for variable in BLAS_THREAD_VARIABLES:
         os.environ.setdefault(variable, "1")
     from feedload.cli import main as cli
+    cli(prog_name="feedload")
+
+
+def run():
+    """The ``feedload`` command and ``python -m feedload``: :func:`main`, then the quick
+    exit (:func:`_exit`). A program that calls :func:`main` itself gets its SystemExit
+    as usual."""
     try:
-        cli(prog_name="feedload")
+        main()
     except SystemExit as stop:
         _exit(stop)
         raise
@@ -49,4 +56,4 @@ def _exit(stop: SystemExit) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run()
