@@ -72,7 +72,7 @@ __version__ = _version()
 
 #: modules whose import is dear (numba's kernels, scipy): loaded on first attribute access,
 #: so that a command answered from the solve cache never imports numba or scipy
-_LAZY_SUBMODULES = ("solver.stability", "solver.kernels", "solver.bounded")
+_LAZY_SUBMODULES = ("solver.stability", "solver.kernels", "solver.descent", "solver.bounded")
 
 
 def _register_lazy(name):

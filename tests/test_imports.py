@@ -119,3 +119,14 @@ print(json.dumps({{"code": code, "total": json.loads(out.getvalue())["total_load
     assert warm["total"] == cold["total"]  # the same answer, read back exactly
     assert "numba" in cold["heavy"]        # the cold run did solve
     assert warm["heavy"] == []
+
+
+def test_the_workflows_import_without_the_compiled_solver():
+    # the kernels, the stability test and the descent are numba code: a workflow module
+    # (the path command's slew, the sweep) loads them on first use, not when imported
+    seen = run_python("""
+import json, sys
+import feedload.workflows.slew, feedload.workflows.sweep, feedload.solver.equilibrium
+print(json.dumps({"heavy": [m for m in ("numba",) if m in sys.modules]}))
+""")
+    assert seen["heavy"] == []

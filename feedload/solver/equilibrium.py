@@ -41,7 +41,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from feedload.solver import bounded, kernels, pieces, resolution
+from feedload.solver import bounded, descent, kernels, pieces, resolution
 from feedload.solver.options import DEFAULT_OPTIONS, SolverOptions, thread_count
 from feedload.solver.options import resolve as resolve_options
 
@@ -551,7 +551,7 @@ def _run(tasks, workers, report=None):
 
         tasks = [counted(task) for task in tasks]
     if callable(workers):
-        kernels.walk  # noqa: B018 - load the (lazy) kernels here, not racing in the workers
+        kernels.walk, descent.descend  # noqa: B018 - lazy modules: load them before the threads
         return list(workers(_call, tasks))
     if workers == 1 or len(tasks) <= 1:
         return [task() for task in tasks]
@@ -559,7 +559,7 @@ def _run(tasks, workers, report=None):
     if threads == 1:
         return [task() for task in tasks]
     from concurrent.futures import ThreadPoolExecutor
-    kernels.walk  # noqa: B018 - load the (lazy) kernels here, not racing in the workers
+    kernels.walk, descent.descend  # noqa: B018 - lazy modules: load them before the threads
     with ThreadPoolExecutor(max_workers=threads) as pool:
         return list(pool.map(_call, tasks))
 
@@ -1363,8 +1363,6 @@ def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> Refine
     and the end was no fold; ``stalled`` that the walk ended without a snap or a loss of
     stability (the descent past it failed, or ``options.max_stalls`` were stepped over).
     """
-    from feedload.solver.descent import descend
-
     options = DEFAULT_OPTIONS if options is None else options
     direction = 1.0 if stop > start else -1.0
     for _ in range(options.max_stalls):
@@ -1378,7 +1376,7 @@ def _refine_walk_end(problem, start, stop, lam, q, step, options=None) -> Refine
         past = _past_fold(float(np.degrees(walked.end_angle_rad)), direction)
         if walked.reason != kernels.WALK_FOLD or (past - stop) * direction >= 0:
             return RefinedEnd(*end, None, False)
-        onward = descend(problem, past, walked.end_joints, options=options)
+        onward = descent.descend(problem, past, walked.end_joints, options=options)
         if not onward.success:
             return RefinedEnd(*end, None, True)
         if not same_shape(onward.joints, walked.end_joints, step):
@@ -1394,15 +1392,13 @@ def _landing(search: _Search, fold: FoldEnd):
     The descent starts from the fold shape carried onto the end pose at the landing angle,
     so that ``start_energy_J`` and ``energy_J`` are energies at one angle.
     """
-    from feedload.solver.descent import descend
-
     problem, options = search.problem, search.options
     angle_deg = fold.angle_deg
     past = _past_fold(angle_deg, fold.direction)
     if fold.snap is not None:
         landing = dataclasses.replace(fold.snap)  # the refinement made this very descent
     else:
-        landing = descend(problem, past, fold.joints, options=options)
+        landing = descent.descend(problem, past, fold.joints, options=options)
     if fold.stalled:
         landing.success = False
         landing.message = (f"not a fold: the continuation stalls at {angle_deg:.3f} deg "

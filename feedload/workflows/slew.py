@@ -24,8 +24,7 @@ from feedload.mount import (
     problems,
     search_range,
 )
-from feedload.solver import pieces
-from feedload.solver.descent import descend
+from feedload.solver import descent, pieces  # descent is compiled: loaded on first use
 from feedload.solver.equilibrium import (
     FOLD_RESOLUTION_DEG,
     SAME_MINIMUM_TOL,
@@ -122,7 +121,7 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
             # the branch ends at end_angle: snap to where descent leads
             direction = 1.0 if goal > current else -1.0
             past = end_angle + direction * np.radians(FOLD_RESOLUTION_DEG)
-            landing = descend(problem, past, end_q)
+            landing = descent.descend(problem, past, end_q)
             track.snap[i] = True
             if not landing.success:
                 track.message[i] = f"snap at {np.degrees(end_angle):.3f} deg: {landing.message}"
