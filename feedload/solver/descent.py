@@ -96,41 +96,21 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 
 
 @njit(cache=True, nogil=True)
-def _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual, target_R,
-            target_r):
-    """The chain's screws and pose Jacobian (6, N) at ``q``, and its end-pose residual."""
-    n = q.shape[0] + 1
-    kernels.forward_kinematics(q, chain.start_R, chain.start_r, chain.piece_length, frames,
-                               centres)
-    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
-    kernels.pose_jacobian(axes, pivots, is_rotation, centres[n - 1], jac)
-    for i in range(3):
-        residual[i] = centres[n - 1, i] - target_r[i]
-    turn = np.empty((3, 3))
-    for a in range(3):
-        for b in range(3):
-            turn[a, b] = (frames[n - 1, a, 0] * target_R[b, 0]
-                          + frames[n - 1, a, 1] * target_R[b, 1]
-                          + frames[n - 1, a, 2] * target_R[b, 2])
-    kernels._rotation_vector_to(turn, residual[3:6])
-
-
-@njit(cache=True, nogil=True)
 def _project(chain, q, target_R, target_r, work, iterations=20):
     """Nearest shape to ``q`` (Gauss-Newton, minimum-norm steps) that holds the end pose,
     written over ``q``; False when there is none within ``iterations``."""
     frames, centres, axes, pivots, is_rotation, jac, residual = work
     rcond = EPS * max(jac.shape[0], jac.shape[1])
     for _ in range(iterations):
-        _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual,
-                target_R, target_r)
+        kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
+                             is_rotation, jac, residual)
         if np.abs(residual).max() <= 1e-13:
             return True
         step = np.linalg.lstsq(jac, residual, rcond)[0]
         for c in range(step.shape[0]):
             q[c // 4, c % 4] -= step[c]
-    _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual, target_R,
-            target_r)
+    kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
+                         is_rotation, jac, residual)
     return np.abs(residual).max() <= 1e-11
 
 
@@ -169,8 +149,8 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
     hess = np.empty((N, N))
     trial = np.empty_like(q)
     for iteration in range(max_iterations):
-        _screws(chain, q, frames, centres, axes, pivots, is_rotation, jac, residual,
-                target_R, target_r)
+        kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
+                             is_rotation, jac, residual)
         for c in range(N):
             grad[c] = k_diag[c] * q[c // 4, c % 4]
         lam[:] = np.linalg.lstsq(np.ascontiguousarray(jac.T), grad, rcond)[0]

@@ -913,6 +913,29 @@ def dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
 
 
 @njit(cache=True, nogil=True)
+def shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots, is_rotation, jac,
+                 residual):
+    """Everything the certificate and the descent differentiate at the shape ``q``
+    (n-1, 4), into the arrays given: the piece frames (n, 3, 3) and centres (n, 3) [m],
+    every coordinate's world axis and pivot (N, 3) with ``is_rotation`` (N,), the end
+    pose's Jacobian (6, N), and the end-pose ``residual`` (6,): position [m], then the
+    rotation vector of R_end R_target^T [rad]."""
+    n = q.shape[0] + 1
+    forward_kinematics(q, chain.start_R, chain.start_r, chain.piece_length, frames, centres)
+    joint_screws(q, frames, centres, axes, pivots, is_rotation)
+    pose_jacobian(axes, pivots, is_rotation, centres[n - 1], jac)
+    for i in range(3):
+        residual[i] = centres[n - 1, i] - target_r[i]
+    turn = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            turn[a, b] = (frames[n - 1, a, 0] * target_R[b, 0]
+                          + frames[n - 1, a, 1] * target_R[b, 1]
+                          + frames[n - 1, a, 2] * target_R[b, 2])
+    _rotation_vector_to(turn, residual[3:6])
+
+
+@njit(cache=True, nogil=True)
 def certify_one(chain, q, lam, target_R, target_r, out):
     """Certificate of one solution, recomputed from its joint coordinates.
 
@@ -931,23 +954,16 @@ def certify_shape(chain, q, lam, target_R, target_r, out, frames, centres):
     n_joints = q.shape[0]
     n = n_joints + 1
     N = 4 * n_joints
-    forward_kinematics(q, chain.start_R, chain.start_r, chain.piece_length, frames, centres)
-    end_r = centres[n - 1]
-    pos = 0.0
-    for i in range(3):
-        pos += (end_r[i] - target_r[i]) ** 2
-    T = np.empty((3, 3))
-    for a in range(3):
-        for b in range(3):
-            T[a, b] = (frames[n - 1, a, 0] * target_R[b, 0] + frames[n - 1, a, 1] * target_R[b, 1]
-                       + frames[n - 1, a, 2] * target_R[b, 2])
-    rv = rotation_vector(T)
     axes = np.empty((N, 3))
     pivots = np.empty((N, 3))
     is_rotation = np.empty(N, dtype=np.bool_)
-    joint_screws(q, frames, centres, axes, pivots, is_rotation)
     jac = np.empty((6, N))
-    pose_jacobian(axes, pivots, is_rotation, end_r, jac)
+    residual = np.empty(6)
+    shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots, is_rotation, jac,
+                 residual)
+    end_r = centres[n - 1]
+    pos = residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2
+    rv = residual[3:6]
     k_diag = np.empty(N)
     energy = 0.0
     active = np.zeros(N, dtype=np.bool_)
