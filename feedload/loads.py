@@ -94,11 +94,25 @@ def paper_friction(centres, linear_density, speed, friction, piece_length):
     numpy.ndarray, shape (...)
         F2 [N]. Three collinear centres contribute 0.
     """
-    curvature_sum = circle_curvature(centres).sum(axis=-1)  # sum_i 1/r_i
+    return curvature_friction(circle_curvature(centres).sum(axis=-1), linear_density, speed,
+                              friction, piece_length)
+
+
+def curvature_friction(curvature_sum, linear_density, speed, friction, piece_length):
+    """:func:`paper_friction` from the guide's summed curvature ``sum_i 1/r_i`` [1/m]
+    (shape ``...``), which depends on its shape only: the shape's part computed once
+    serves every belt (the study of a ``chain.*`` field, the loads of every branch).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        F2 [N].
+    """
     piece_mass = np.asarray(linear_density, dtype=float) * np.asarray(piece_length, dtype=float)
     friction = np.asarray(friction, dtype=float)
     # F2 = f * sum_i (rho l) v^2 / r_i  (model section 5; rho l v^2 is the same for every piece)
-    return friction * piece_mass * np.asarray(speed, dtype=float) ** 2 * curvature_sum
+    return friction * piece_mass * np.asarray(speed, dtype=float) ** 2 * np.asarray(
+        curvature_sum, dtype=float)
 
 
 def paper_loads(lower_friction, upper_friction, linear_density, speed, fixed_guide_force=0.0):

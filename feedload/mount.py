@@ -98,18 +98,6 @@ def guide_entry_load(config, name) -> float:
     return float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force))
 
 
-def guide_record(config, problem: GuideProblem, solution: GuideSolution, centres=None,
-                 friction=None) -> dict:
-    """Per-guide result fields (the keys of ``point --json``), paper friction included:
-    :func:`feedload.io.guide_fields` of the solution and its paper loads.
-
-    Failed solutions get ``ok = False``, their status and message, and None for every number.
-    """
-    from feedload.io import guide_fields
-    friction, load = guide_paper_loads(config, problem, solution, centres, friction)
-    return guide_fields(solution, friction, load)
-
-
 def guide_paper_loads(config, problem: GuideProblem, solution: GuideSolution, centres=None,
                       friction=None):
     """(friction F2, load) [N] of a solved guide in the paper model (docs/model.md section
@@ -168,6 +156,17 @@ def guide_loads(config, problem, centres):
     load = loads.paper_friction(centres, chain.linear_density, chain.speed, chain.friction,
                                 problem.piece_length)
     return np.asarray(load + guide_entry_load(config, problem.name)).reshape(centres.shape[:-2])
+
+
+def solution_loads(config, problem, solutions) -> np.ndarray:
+    """Paper-model load [N] (A,) of solved GuideSolutions, as :func:`guide_loads` of their
+    centres, from each shape's summed curvature (:func:`feedload.solver.pieces.curvature_sums`,
+    kept on the solution)."""
+    chain = config.chain
+    friction = loads.curvature_friction(pieces.curvature_sums(problem, solutions),
+                                        chain.linear_density, chain.speed, chain.friction,
+                                        problem.piece_length)
+    return friction + guide_entry_load(config, problem.name)
 
 
 def guide_load(config, problem, centres) -> float:

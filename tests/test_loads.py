@@ -13,6 +13,7 @@ from feedload import loads
 from feedload.loads import (
     TensionResult,
     circle_curvature,
+    curvature_friction,
     entry_force,
     momentum_flux,
     paper_friction,
@@ -99,6 +100,19 @@ def test_paper_friction_on_a_circular_arc():
     expected = FRICTION * RHO * PIECE * SPEED**2 * (n - 2) / radius
     assert paper_friction(centres, RHO, SPEED, FRICTION, PIECE) == pytest.approx(expected,
                                                                                   rel=1e-12)
+
+
+def test_friction_from_the_summed_curvature_is_the_centres_friction():
+    # Reference: the same arc, its curvature sum (n - 2) / R known by hand. The split form
+    # (shape part once, belt part per study variant) must be the same arithmetic: equal
+    # to the last bit, not to a tolerance, or a study would differ from its own sweeps.
+    radius, n = 0.6, 12
+    centres = arc_centres(radius, 0.1 * np.arange(n), centre=(0.2, 0.0, 1.8))
+    summed = circle_curvature(centres).sum()
+    assert summed == pytest.approx((n - 2) / radius, rel=1e-12)
+    for speed in (SPEED, 2.5 * SPEED):
+        assert curvature_friction(summed, RHO, speed, FRICTION, PIECE) == paper_friction(
+            centres, RHO, speed, FRICTION, PIECE)
 
 
 def test_curvature_is_vectorised_over_batch_dimensions():

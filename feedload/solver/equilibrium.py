@@ -177,6 +177,8 @@ class GuideSolution:
     frames : ndarray (n, 3, 3) or None  Piece frames of the shape [-], as the solver's
         kinematics computes them (:func:`feedload.solver.pieces.piece_frames`)
     centres : ndarray (n, 3) or None  Piece centres [m], likewise
+    curvature_sum : float or None  Summed curvature sum_i 1/r_i [1/m] of the centres, once
+        computed (:func:`feedload.solver.pieces.curvature_sums`)
     """
 
     angle_deg: float
@@ -202,6 +204,7 @@ class GuideSolution:
     all_minima: list = field(default_factory=list, repr=False)
     frames: np.ndarray | None = field(default=None, repr=False)
     centres: np.ndarray | None = field(default=None, repr=False)
+    curvature_sum: float | None = field(default=None, repr=False)
 
     @property
     def status(self):

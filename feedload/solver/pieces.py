@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from feedload.geometry import circle_curvature
 from feedload.solver import kernels
 
 
@@ -100,6 +101,22 @@ def solution_centres(problem, solutions) -> np.ndarray:
         return np.stack([s.centres for s in solutions]) if solutions else \
             np.empty((0, problem.n_pieces, 3))
     return solution_shapes(problem, solutions)[1]
+
+
+def curvature_sums(problem, solutions) -> np.ndarray:
+    """Summed curvature sum_i 1/r_i [1/m] of each solved GuideSolution's centres
+    (:func:`feedload.geometry.circle_curvature`), shape (A,).
+
+    Kept on each solution (``curvature_sum``): a shape's paper load is this times belt
+    constants (:func:`feedload.loads.curvature_friction`), so the variants of a study that
+    share a guide, and every table of a sweep, compute it once per shape.
+    """
+    missing = [s for s in solutions if s.curvature_sum is None]
+    if missing:
+        sums = circle_curvature(solution_centres(problem, missing)).sum(axis=-1)
+        for solution, value in zip(missing, sums.tolist()):
+            solution.curvature_sum = value
+    return np.array([s.curvature_sum for s in solutions], dtype=float)
 
 
 def with_shapes(problem, branches):

@@ -38,7 +38,8 @@ import numpy as np
 from feedload import loads
 from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range, solve_guides
 from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
-from feedload.solver.pieces import solution_centres
+from feedload.solver.pieces import curvature_sums, solution_centres
+from feedload.workflows.derived import chain_free
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
     import pandas as pd
@@ -245,7 +246,9 @@ class GuideEnvelope:
 
 def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> GuideEnvelope:
     """Reachable branches of one guide and, per angle, the largest paper load among them."""
-    reach = reachable_branches(branches, angles_deg, assembly_deg)
+    # the assembly angle is not the belt's: a study of chain.* reaches the same branches
+    reach = chain_free(problem, branches, ("reach", float(assembly_deg)),
+                       lambda: reachable_branches(branches, angles_deg, assembly_deg))
     chain = config.chain
     entry = guide_entry_load(config, problem.name)
     best, best_branch = np.full(len(branches.minima), np.nan), []
@@ -256,9 +259,11 @@ def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> Guide
                        if m.branch_id is not None and int(m.branch_id) in allowed]
     per_angle = [[] for _ in branches.minima]
     if candidates:  # every load in one call
-        centres = solution_centres(problem, [m for _, m in candidates])
-        friction = loads.paper_friction(centres, chain.linear_density, chain.speed,
-                                        chain.friction, problem.piece_length)
+        shapes = [m for _, m in candidates]
+        centres = solution_centres(problem, shapes)
+        friction = loads.curvature_friction(curvature_sums(problem, shapes),
+                                            chain.linear_density, chain.speed, chain.friction,
+                                            problem.piece_length)
         for (i, m), c, f in zip(candidates, centres, friction.tolist()):
             per_angle[i].append((int(m.branch_id), c, f + entry))
     for i, rows in enumerate(per_angle):
@@ -283,6 +288,13 @@ class Envelope:
     cell_columns: dict     # column -> values per map cell (train-major, as loadmap)
     summary: dict
     witness: pd.DataFrame | None
+
+
+def _nullable_ints(values):
+    """An object array of ints and None as a pandas Int64 array (None: missing)."""
+    import pandas as pd
+    missing = np.equal(values, None).astype(bool)
+    return pd.arrays.IntegerArray(np.where(missing, 0, values).astype(np.int64), missing)
 
 
 def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
@@ -338,8 +350,7 @@ def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
         cells["envelope_tension_N"] = totals["capstan"].ravel()
     cells["envelope_excess_N"] = (totals[headline] - lowest).ravel()
     for k, name in enumerate(GUIDES):
-        cells[f"envelope_{name}_branch"] = pd.array(
-            [None if b is None else int(b) for b in pairs[headline][k].ravel()], dtype="Int64")
+        cells[f"envelope_{name}_branch"] = _nullable_ints(pairs[headline][k].ravel())
     cells["envelope_ok"] = cell_ok.ravel()
 
     summary = {"assumption": ASSUMPTION,

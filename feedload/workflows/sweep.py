@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from feedload import __version__, loads
-from feedload.io import schema
+from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
 from feedload.loadmap import load_extremes
 from feedload.mount import (
@@ -23,12 +23,11 @@ from feedload.mount import (
     MountLoads,
     guide_entry_load,
     guide_load,
-    guide_loads,
-    guide_record,
     models_for,
     mount_loads,
     problems,
     search_range,
+    solution_loads,
 )
 from feedload.solver.equilibrium import (
     COORDINATES,
@@ -38,8 +37,9 @@ from feedload.solver.equilibrium import (
     solve_branches,
 )
 from feedload.solver.options import resolve as resolve_options
-from feedload.solver.pieces import fold_centres, solution_centres, solution_shapes
+from feedload.solver.pieces import curvature_sums, fold_centres, solution_centres, solution_shapes
 from feedload.status import Status
+from feedload.workflows.derived import chain_free
 from feedload.workflows.envelope import sweep_envelope
 
 #: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
@@ -172,23 +172,17 @@ def _numbers(*values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
-def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
-    """Per-angle table of one guide (flattened ``point --json`` fields) and its centres."""
-    chain = config.chain
+def _guide_shape_frame(problem, solutions) -> tuple[pd.DataFrame, list, list]:
+    """:func:`guide_frame` without its loads: the table with ``friction_N`` and ``load_N``
+    empty, the centres per angle (None where it failed) and the indices of the solved."""
     solved = [i for i, s in enumerate(solutions) if s.success]
     centres = [None] * len(solutions)
-    friction = {}
     if solved:
-        stacked = solution_centres(problem, [solutions[i] for i in solved])
-        values = loads.paper_friction(stacked, chain.linear_density, chain.speed,
-                                      chain.friction, problem.piece_length)
-        for k, i in enumerate(solved):
-            centres[i] = stacked[k]
-            friction[i] = float(values[k])
+        for i, c in zip(solved, solution_centres(problem, [solutions[i] for i in solved])):
+            centres[i] = c
     rows = []
-    for i, solution in enumerate(solutions):
-        record = guide_record(config, problem, solution, centres=centres[i],
-                              friction=friction.get(i))
+    for solution in solutions:
+        record = guide_fields(solution)
         for key, unit_key in (("reaction_force_N", "reaction_force_{}_N"),
                               ("reaction_moment_Nm", "reaction_moment_{}_Nm")):
             vector = record.pop(key) or [None, None, None]
@@ -196,7 +190,25 @@ def guide_frame(config, problem, solutions) -> tuple[pd.DataFrame, list]:
                 record[unit_key.format(axis)] = value
         record["active_limits"] = json.dumps(record["active_limits"])
         rows.append(record)
-    return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres
+    return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres, solved
+
+
+def guide_frame(config, problem, branches) -> tuple[pd.DataFrame, list]:
+    """Per-angle table of one guide's lowest minima (flattened ``point --json`` fields)
+    and their centres (n, 3) [m] (None where the guide failed)."""
+    solutions = branches.solutions
+    shape, centres, solved = chain_free(problem, branches, "guide",
+                                         lambda: _guide_shape_frame(problem, solutions))
+    frame = shape.copy()
+    if solved:
+        chain = config.chain
+        friction = np.full(len(solutions), np.nan)
+        friction[solved] = loads.curvature_friction(
+            curvature_sums(problem, [solutions[i] for i in solved]), chain.linear_density,
+            chain.speed, chain.friction, problem.piece_length)
+        frame["friction_N"] = friction
+        frame["load_N"] = friction + guide_entry_load(config, problem.name)
+    return frame, list(centres)
 
 
 def attitude_frame(problem, solutions) -> pd.DataFrame:
@@ -289,7 +301,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                     checkpoint.save(name, key,
                                     branches_to_arrays(branches[name], probs[name].n_joints))
         solutions[name] = branches[name].solutions
-        frames[name], centres[name] = guide_frame(config, probs[name], solutions[name])
+        frames[name], centres[name] = guide_frame(config, probs[name], branches[name])
 
     train_deg, elevation_deg = axes["train"], axes["elevation"]
     # which row of each guide's table serves each map cell
@@ -340,8 +352,10 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                 frames[name][column] = values
         for column, values in envelope.cell_columns.items():
             loadmap[column] = values
-    attitudes = (pd.concat([attitude_frame(probs[name], solutions[name]) for name in GUIDES],
-                           ignore_index=True) if with_attitudes else pd.DataFrame())
+    attitudes = (pd.concat([chain_free(probs[name], branches[name], "attitudes",
+                                        lambda n=name: attitude_frame(probs[n], solutions[n]))
+                            for name in GUIDES], ignore_index=True)
+                 if with_attitudes else pd.DataFrame())
     branch_table = pd.concat([branch_frame(config, probs[name], branches[name])
                               for name in GUIDES], ignore_index=True)
     summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
@@ -394,13 +408,12 @@ def guide_solves(config, train=None, elevation=None, with_folds=True) -> dict:
             for name in GUIDES}
 
 
-def branch_frame(config, problem, branches) -> pd.DataFrame:
-    """Every minimum at every angle: guide, branch id, energy, friction, load, certificate."""
+def _branch_shape_frame(problem, branches) -> tuple[pd.DataFrame, list]:
+    """:func:`branch_frame` without its loads (``friction_N`` and ``load_N`` empty), and its
+    minima in row order."""
     everything = [(rank, m) for minima in branches.minima for rank, m in enumerate(minima)]
     if not everything:
-        return pd.DataFrame()
-    load = guide_loads(config, problem, solution_centres(problem, [m for _, m in everything]))
-    entry = guide_entry_load(config, problem.name)
+        return pd.DataFrame(), []
     # GuideSolution.max_joint_deg, for every minimum in one call
     largest = np.degrees(np.abs(np.stack([m.joints for _, m in everything])[:, :, :3])
                          .max(axis=(1, 2)))
@@ -409,7 +422,7 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
         "branch_id": [int(m.branch_id) for _, m in everything],
         "angle_deg": [m.angle_deg for _, m in everything],
         "energy_J": [m.energy_J for _, m in everything],
-        "friction_N": load - entry, "load_N": load,
+        "friction_N": np.nan, "load_N": np.nan,
         "lowest": [rank == 0 for rank, _ in everything],
         "stable": [bool(m.stable) for _, m in everything],
         "converged": [bool(m.converged) for _, m in everything],
@@ -419,7 +432,20 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
         "rotation_error_rad": [m.rotation_error_rad for _, m in everything],
         "stationarity_residual": [m.stationarity_residual for _, m in everything],
         "max_joint_deg": largest,
-    })
+    }), [m for _, m in everything]
+
+
+def branch_frame(config, problem, branches) -> pd.DataFrame:
+    """Every minimum at every angle: guide, branch id, energy, friction, load, certificate."""
+    shape, minima = chain_free(problem, branches, "branches",
+                                lambda: _branch_shape_frame(problem, branches))
+    if not minima:
+        return pd.DataFrame()
+    frame = shape.copy()
+    load = solution_loads(config, problem, minima)
+    frame["friction_N"] = load - guide_entry_load(config, problem.name)
+    frame["load_N"] = load
+    return frame
 
 
 def fold_record(config, problem, fold) -> dict:

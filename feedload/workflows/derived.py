@@ -1,0 +1,35 @@
+"""What a guide's branch set alone determines, built once while the branch set lives.
+
+A sweep's tables and envelope mix two kinds of value: those of the guide's shapes
+(joint angles, centres, branches, which branches the assembly reaches) and those of the
+belt (``chain``, ``gravity``, ``load_model``). The variants of a study that vary only the
+belt share one GuideBranches per guide (:func:`feedload.io.cache.remember_entries`), so
+each variant need build only the belt's part; :func:`chain_free` keeps the other.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+
+_PARTS: dict = {}
+_LOCK = threading.Lock()
+
+
+def chain_free(problem, branches, part, build):
+    """``build()``, a value that depends on ``branches`` (a GuideBranches of guide
+    ``problem``) and on ``part`` alone, not on the belt: built on the first call for this
+    branch set and part, and the same object returned while the branch set lives.
+
+    What this returns is shared: copy it before changing it.
+    """
+    key = (id(branches), problem.name)
+    with _LOCK:
+        parts = _PARTS.get(key)
+        if parts is None:
+            parts = _PARTS[key] = {}
+            # dropped with the branch set, so that its id is not met again while it lasts
+            weakref.finalize(branches, _PARTS.pop, key, None)
+    if part not in parts:
+        parts[part] = build()
+    return parts[part]
