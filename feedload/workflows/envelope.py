@@ -244,28 +244,37 @@ class GuideEnvelope:
         return np.isfinite(self.max_load_N)
 
 
+def _candidates(problem, branches, reach) -> list:
+    """The minima of reachable branches: (angle index, branch id, GuideSolution, centres
+    (n, 3) [m]) in angle order, then the solver's order."""
+    candidates = []
+    for i, minima in enumerate(branches.minima):
+        allowed = set(reach.reachable_at(i))
+        candidates += [(i, int(m.branch_id), m) for m in minima
+                       if m.branch_id is not None and int(m.branch_id) in allowed]
+    if not candidates:
+        return []
+    centres = solution_centres(problem, [m for _, _, m in candidates])
+    return [(i, branch, m, c) for (i, branch, m), c in zip(candidates, centres)]
+
+
 def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> GuideEnvelope:
     """Reachable branches of one guide and, per angle, the largest paper load among them."""
     # the assembly angle is not the belt's: a study of chain.* reaches the same branches
     reach = chain_free(problem, branches, ("reach", float(assembly_deg)),
                        lambda: reachable_branches(branches, angles_deg, assembly_deg))
+    candidates = chain_free(problem, branches, ("candidates", float(assembly_deg)),
+                            lambda: _candidates(problem, branches, reach))
     chain = config.chain
     entry = guide_entry_load(config, problem.name)
     best, best_branch = np.full(len(branches.minima), np.nan), []
-    candidates = []  # (angle index, reachable minimum)
-    for i, minima in enumerate(branches.minima):
-        allowed = set(reach.reachable_at(i))
-        candidates += [(i, m) for m in minima
-                       if m.branch_id is not None and int(m.branch_id) in allowed]
     per_angle = [[] for _ in branches.minima]
     if candidates:  # every load in one call
-        shapes = [m for _, m in candidates]
-        centres = solution_centres(problem, shapes)
-        friction = loads.curvature_friction(curvature_sums(problem, shapes),
-                                            chain.linear_density, chain.speed, chain.friction,
-                                            problem.piece_length)
-        for (i, m), c, f in zip(candidates, centres, friction.tolist()):
-            per_angle[i].append((int(m.branch_id), c, f + entry))
+        friction = loads.curvature_friction(
+            curvature_sums(problem, [m for _, _, m, _ in candidates]), chain.linear_density,
+            chain.speed, chain.friction, problem.piece_length)
+        for (i, branch, _, c), f in zip(candidates, friction.tolist()):
+            per_angle[i].append((branch, c, f + entry))
     for i, rows in enumerate(per_angle):
         if rows:
             top = max(r[2] for r in rows)

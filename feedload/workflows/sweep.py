@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from feedload import __version__, loads
+from feedload.geometry import circle_curvature
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
 from feedload.loadmap import load_extremes
@@ -22,7 +23,6 @@ from feedload.mount import (
     GUIDES,
     MountLoads,
     guide_entry_load,
-    guide_load,
     models_for,
     mount_loads,
     problems,
@@ -359,8 +359,8 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     branch_table = pd.concat([branch_frame(config, probs[name], branches[name])
                               for name in GUIDES], ignore_index=True)
     summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
-    summary["folds"] = [fold_record(config, probs[name], fold)
-                        for name in GUIDES for fold in branches[name].folds]
+    summary["folds"] = [record for name in GUIDES
+                        for record in fold_records(config, probs[name], branches[name])]
     summary["bistable_ranges"] = {name: branches[name].bistable_ranges() for name in GUIDES}
     summary["solver_options"] = options.as_dict()
     if envelope is not None:
@@ -448,11 +448,29 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
     return frame
 
 
-def fold_record(config, problem, fold) -> dict:
-    """A fold as the summary lists it: where, which branch ends, where it lands, the jump."""
-    centres_before, centres_after = fold_centres(problem, fold)
-    before = guide_load(config, problem, centres_before)
-    after = None if centres_after is None else guide_load(config, problem, centres_after)
+def _fold_curvatures(problem, fold) -> tuple:
+    """The summed curvature [1/m] of a fold's shape before and after (None: it did not
+    land)."""
+    return tuple(None if c is None else circle_curvature(c).sum(axis=-1)
+                 for c in fold_centres(problem, fold))
+
+
+def fold_records(config, problem, branches) -> list[dict]:
+    """The folds of a branch set as the summary lists them (:func:`fold_record`)."""
+    curvatures = chain_free(problem, branches, "folds", lambda: [
+        _fold_curvatures(problem, fold) for fold in branches.folds])
+    return [fold_record(config, problem, fold, curvature)
+            for fold, curvature in zip(branches.folds, curvatures)]
+
+
+def fold_record(config, problem, fold, curvatures) -> dict:
+    """A fold as the summary lists it: where, which branch ends, where it lands, the jump.
+    ``curvatures``: :func:`_fold_curvatures` of the fold."""
+    chain = config.chain
+    entry = guide_entry_load(config, problem.name)
+    before, after = (None if c is None else float(loads.curvature_friction(
+        c, chain.linear_density, chain.speed, chain.friction, problem.piece_length) + entry)
+        for c in curvatures)
     return {
         "guide": problem.name, "angle_deg": round(fold.angle_deg, 4),
         "moving": "up" if fold.direction > 0 else "down",
@@ -476,8 +494,9 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
         "wall_time_s": round(float(wall_time_s), 3),
         "failed_cells": int((~loadmap["ok"]).sum()),
         "failed_points": [
-            {"guide": name, "angle_deg": float(row.angle_deg), "message": row.message}
-            for name in GUIDES for row in frames[name][~frames[name]["ok"]].itertuples()],
+            {"guide": name, "angle_deg": float(angle), "message": message}
+            for name in GUIDES for angle, message in frames[name].loc[
+                ~frames[name]["ok"], ["angle_deg", "message"]].itertuples(index=False)],
     }
     if len(good):
         # the headline is the first model's; every model's extremes are in load_extremes
