@@ -34,6 +34,7 @@ when the smallest end-pose error inside the limits is shown above tolerance.
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -278,7 +279,6 @@ class Minimum(NamedTuple):
     energy_J: float                    #: elastic energy E [J]
     wrench: np.ndarray                 #: (6,) end wrench, force [N] then moment [N m]
     joints: np.ndarray                 #: (n-1, 4) theta, psi, phi [rad] and dz [m]
-    certificate: kernels.Certificate  #: what was certified where it was found
     iterations: int                    #: Newton iterations that produced it [-]
 
 
@@ -428,7 +428,7 @@ def _anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
     unique = np.array(unique, dtype=np.int64)
     certificates, _, _ = _certificates(problem, q[unique], lam[unique], index[unique],
                                        target_R, target_r)
-    found = [SearchHit(minimum=Minimum(cert.energy_J, lam[b].copy(), q[b].copy(), cert,
+    found = [SearchHit(minimum=Minimum(cert.energy_J, lam[b].copy(), q[b].copy(),
                                        int(iterations[b])),
                        direct_starts=hits[k], coarse_starts=0)
              for k, (b, cert) in enumerate(zip(unique, certificates)) if cert.is_minimum]
@@ -440,7 +440,7 @@ def _certified_minimum(problem, angle, lam, q, iterations) -> Minimum | None:
     """The Minimum when (lam, q) is a certified minimum at ``angle``, else None."""
     cert = _certificate(problem, angle, lam, q)
     if cert.is_minimum and cert.holds_pose(CERTIFIED_POSE_TOL):
-        return Minimum(cert.energy_J, lam, q, cert, int(iterations))
+        return Minimum(cert.energy_J, lam, q, int(iterations))
     return None
 
 
@@ -518,9 +518,9 @@ def _walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
         order = order[::-1]  # in walk order
     if last_only:
         order = order[-1:]
-    minima = [Minimum(cert.energy_J, out.lam[i].copy(), out.q[i].copy(), cert, iterations)
-              for i, cert, iterations in zip(order, kernels.Certificate.from_rows(
-                  out.cert[order]), out.iterations[order].tolist())]
+    minima = [Minimum(energy, out.lam[i].copy(), out.q[i].copy(), iterations)
+              for i, energy, iterations in zip(order, out.cert[order, kernels.CERT_ENERGY].tolist(),
+                                               out.iterations[order].tolist())]
     return WalkResult(last + first, (order + first).tolist(), minima, float(out.end[0]),
                       int(out.end[1]), out.end_lam, out.end_q)
 
@@ -705,7 +705,7 @@ class _Nodes:
     def node(self, index, minimum: Minimum):
         """The node (grid index, number) of ``minimum``, added when it is new there."""
         energy = minimum.energy_J
-        root = float(np.sqrt(max(energy, 0.0)))
+        root = math.sqrt(max(energy, 0.0))
         slack, joints = self.slack, minimum.joints
         minima = self.minima[index]
         for k, (other_energy, other_root) in enumerate(self.energies[index]):
@@ -1069,14 +1069,20 @@ def _certified_chunk(problem, requested, chunk, keyed, nodes, branch_of):
     target_R, target_r = problem.targets(np.radians(requested[chunk]))
     minima = [nodes.minima[i][k] for _, i, k in items]
     joints = np.array([m.joints for m in minima])
-    certificates, frames, centres = _certificates(
-        problem, joints, np.array([m.wrench for m in minima]),
-        np.array([position for position, _, _ in items]), target_R, target_r)
-    slides = np.abs(joints[:, :, 3]).max(axis=1).tolist()
-    for (position, i, k), minimum, cert, slide, f, c in zip(items, minima, certificates,
-                                                            slides, frames, centres):
-        solution = _full_solution(problem, float(requested[chunk[position]]), minimum,
-                                  branch_of[(i, k)], cert, slide)
+    rows = np.empty((len(items), kernels.CERT_SIZE))
+    frames = np.empty((len(items), problem.n_pieces, 3, 3))
+    centres = np.empty((len(items), problem.n_pieces, 3))
+    kernels.certify_batch(problem.chain, joints, np.array([m.wrench for m in minima]),
+                          np.array([position for position, _, _ in items]), target_R,
+                          target_r, rows, frames, centres)
+    # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
+    unlimited = not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3])
+    slides = (np.abs(joints[:, :, 3]).max(axis=1) if unlimited else np.zeros(len(items)))
+    angles = requested[chunk].tolist()
+    for (position, i, k), minimum, row, slide, f, c in zip(
+            items, minima, rows.tolist(), slides.tolist(), frames, centres):
+        solution = _full_solution(problem, angles[position], minimum, branch_of[(i, k)], row,
+                                  slide)
         solution.frames, solution.centres = f, c  # as pieces.piece_frames computes them
         out[position].append(solution)
     return out
@@ -1212,34 +1218,36 @@ def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
     return f"no stable minimum found ({seeds} starts per anchor and continuation)"
 
 
-def _full_solution(problem, angle_deg, minimum: Minimum, branch_id,
-                   cert: kernels.Certificate, largest_slide_m: float) -> GuideSolution:
-    """A minimum with its full certificate ``cert``, recomputed at ``angle_deg`` [deg] by
+def _full_solution(problem, angle_deg, minimum: Minimum, branch_id, row,
+                   largest_slide_m: float) -> GuideSolution:
+    """A minimum with its full certificate ``row`` (CERT_SIZE floats,
+    :func:`feedload.solver.kernels.certify_shape`), recomputed at ``angle_deg`` [deg] by
     :func:`_certified_chunk` (continuation points carry only part of one);
-    ``largest_slide_m``: its largest |dz| [m]."""
+    ``largest_slide_m``: its largest |dz| [m] where the slide is unlimited, else 0."""
     lam, q = minimum.wrench, minimum.joints
-    pos_err, rot_err = cert.position_error_m, cert.rotation_error_rad
-    stable = cert.is_minimum
-    holds = cert.holds_pose(CERTIFIED_POSE_TOL)
+    pos_err = row[kernels.CERT_POSITION_ERROR]
+    rot_err = row[kernels.CERT_ROTATION_ERROR]
+    # Certificate.is_minimum and holds_pose, from the row
+    stable = row[kernels.CERT_STABLE] > 0.5 and row[kernels.CERT_DUAL_FEASIBLE] > 0.5
+    holds = pos_err <= CERTIFIED_POSE_TOL and rot_err <= CERTIFIED_POSE_TOL
     message = ""
     physical = True
-    if not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3]):
-        # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
-        if largest_slide_m > UNLIMITED_SLIDE_FRACTION * problem.piece_length:
-            worst = int(np.argmax(np.abs(q[:, 3])))
-            physical = False
-            message = (f"unphysical: joint {worst + 1} slides {q[worst, 3]:.4g} m, more than "
-                       f"{UNLIMITED_SLIDE_FRACTION:.0%} of the piece length (no axial limit)")
+    if largest_slide_m > UNLIMITED_SLIDE_FRACTION * problem.piece_length:
+        worst = int(np.argmax(np.abs(q[:, 3])))
+        physical = False
+        message = (f"unphysical: joint {worst + 1} slides {q[worst, 3]:.4g} m, more than "
+                   f"{UNLIMITED_SLIDE_FRACTION:.0%} of the piece length (no axial limit)")
     if not holds:
         message = f"end pose misses by {pos_err:.3g} m, {rot_err:.3g} rad"
     elif not stable:
         message = "not a minimum (reduced Hessian not positive definite)"
     return GuideSolution(
         angle_deg=angle_deg, success=holds and stable and physical, message=message,
-        energy_J=cert.energy_J, joints=q, wrench=lam, position_error_m=pos_err,
-        rotation_error_rad=rot_err, stationarity_residual=cert.stationarity, stable=stable,
-        converged=True, iterations=minimum.iterations, branch_id=branch_id,
-        active_limits=active_limits(problem, q, lam) if cert.n_active_limits > 0 else [])
+        energy_J=row[kernels.CERT_ENERGY], joints=q, wrench=lam, position_error_m=pos_err,
+        rotation_error_rad=rot_err, stationarity_residual=row[kernels.CERT_STATIONARITY],
+        stable=stable, converged=True, iterations=minimum.iterations, branch_id=branch_id,
+        active_limits=(active_limits(problem, q, lam)
+                       if int(row[kernels.CERT_ACTIVE_LIMITS]) > 0 else []))
 
 
 #: minima whose energies agree to this (relative) are equally low: a mirror-image pair
