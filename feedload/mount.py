@@ -98,19 +98,15 @@ def guide_entry_load(config, name) -> float:
     return float(loads.entry_force(chain.linear_density, chain.speed, chain.fixed_guide_force))
 
 
-def guide_paper_loads(config, problem: GuideProblem, solution: GuideSolution, centres=None,
-                      friction=None):
+def guide_paper_loads(config, problem: GuideProblem, solution: GuideSolution):
     """(friction F2, load) [N] of a solved guide in the paper model (docs/model.md section
-    5), (None, None) when it failed. ``centres`` (n, 3) [m] or ``friction`` [N], when at
-    hand, spare the forward kinematics."""
+    5), (None, None) when it failed."""
     if not solution.success:
         return None, None
     chain = config.chain
-    if friction is None:
-        if centres is None:
-            centres = pieces.solution_centres(problem, [solution])[0]
-        friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
-                                              chain.friction, problem.piece_length))
+    centres = pieces.solution_centres(problem, [solution])[0]
+    friction = float(loads.paper_friction(centres, chain.linear_density, chain.speed,
+                                          chain.friction, problem.piece_length))
     return friction, friction + guide_entry_load(config, problem.name)
 
 

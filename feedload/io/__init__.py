@@ -89,7 +89,10 @@ def write_table(frame: pd.DataFrame, path, metadata: dict, table: str | None = N
             import pyarrow as pa
             import pyarrow.parquet as pq
             meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
-            arrow = pa.Table.from_pandas(frame, preserve_index=False)
+            # one thread below a million values: there a conversion pool costs more than it
+            # saves (a variant's five tables: about 3 ms)
+            arrow = pa.Table.from_pandas(frame, preserve_index=False, nthreads=(
+                1 if frame.size < 1_000_000 else None))
             schema_meta = dict(arrow.schema.metadata or {})
             schema_meta[METADATA_KEY] = json.dumps(meta).encode()
             # dictionary encoding only where values repeat (text): on float columns it

@@ -327,8 +327,9 @@ def remember_entries() -> None:
 
     For a study's workers, which read the guides their parent solved once for every
     variant, and nothing rewrites them meanwhile; a variant's sweep only reads the branch
-    sets (:func:`feedload.workflows.sweep.run_sweep` changes nothing in them). Elsewhere
-    every read is checked and built afresh."""
+    sets (:func:`feedload.workflows.sweep.run_sweep` changes nothing in them but adds each
+    shape's curvature sum, the same for every reader, and keeps their belt-free tables,
+    :mod:`feedload.workflows.derived`). Elsewhere every read is checked and built afresh."""
     _REMEMBER[0] = True
 
 

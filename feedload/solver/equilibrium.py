@@ -22,8 +22,9 @@ shared out, so the result does not depend on ``workers``. The knobs (``seeds``,
 What the stages pass on is named: a :class:`Minimum` (found by :func:`_anchor_search`
 or a walk, linked into branches by ``_Nodes``), a :class:`WalkResult` per walk, a
 :class:`WalkEnd` where a walk stopped short, a :class:`RefinedEnd` when that end is walked
-again finely, and a :class:`FoldEnd` where it is a fold; certificates are read through
-:class:`feedload.solver.kernels.Certificate`.
+again finely, and a :class:`FoldEnd` where it is a fold; a search's certificates are read
+through :class:`feedload.solver.kernels.Certificate`, the final ones (one per minimum and
+angle, many in a dense sweep) by their slots (:func:`_full_solution`).
 
 With joint stops, Newton crosses changes of the active set by a soft-to-hard homotopy
 (:func:`feedload.solver.kernels.newton_stops`); a requested angle still without a minimum gets
@@ -736,8 +737,12 @@ class _Nodes:
     def branch_ids(self):
         """Branch id per node: components ordered by first grid index, then energy."""
         roots, first = {}, {}
-        for key in sorted(self.parent):
-            root = roots[key] = self.find(key)
+        parent = self.parent
+        for key in sorted(parent):
+            # a node's parent never comes after it (link hangs the later root under the
+            # earlier one), so in key order the parent's root is already known
+            up = parent[key]
+            root = roots[key] = key if up == key else roots[up]
             if root not in first:
                 first[root] = (key[0], self.minima[key[0]][key[1]].energy_J)
         number = {root: i for i, root in enumerate(sorted(first, key=first.get))}

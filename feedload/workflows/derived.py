@@ -21,7 +21,9 @@ def chain_free(problem, branches, part, build):
     ``problem``) and on ``part`` alone, not on the belt: built on the first call for this
     branch set and part, and the same object returned while the branch set lives.
 
-    What this returns is shared: copy it before changing it.
+    What this returns is shared: copy it before changing it. A DataFrame's ``copy()``
+    still shares the Python objects in its cells (the ``minima_J`` lists): nothing in a
+    sweep changes those in place.
     """
     key = (id(branches), problem.name)
     with _LOCK:

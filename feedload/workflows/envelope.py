@@ -210,20 +210,21 @@ def fold_step(fold) -> dict:
 
 
 def reach_record(reach: GuideReach) -> dict:
-    """A guide's reachable branches for summary.json."""
+    """A guide's reachable branches for summary.json (lists of its own: a sweep's reach
+    may be shared, :func:`feedload.workflows.derived.chain_free`)."""
     return {
         "assembly_angle_deg": reach.assembly_deg,
         "start_angle_deg": (None if reach.start_index is None
                             else float(reach.angles_deg[reach.start_index])),
-        "start_branches": reach.start_branches,
-        "reachable_branches": reach.reachable,
-        "unreachable_stable_branches": reach.unreachable,
+        "start_branches": list(reach.start_branches),
+        "reachable_branches": list(reach.reachable),
+        "unreachable_stable_branches": list(reach.unreachable),
         "witness": {str(b): {"start_branch": reach.witness_start[b],
                              "folds": [fold_step(f) for f in reach.witness[b]]}
                     for b in reach.reachable},
         "complete": reach.complete,
-        "assumed": reach.assumed,
-        "notes": reach.notes,
+        "assumed": list(reach.assumed),
+        "notes": list(reach.notes),
     }
 
 

@@ -89,7 +89,9 @@ def sweeps_2x3(tmp_path_factory):
             config.write_text(config_text({**SMALL_GRID, "chain.speed": speed,
                                            "chain.friction": friction}))
             target = base / f"out-{speed}-{friction}"
-            ok(invoke("sweep", config, *GRID, "--jobs", 1, "-o", target))
+            # --no-cache: a fresh solve, so that nothing the study's own process kept
+            # (its branch sets and their belt-free tables) serves the reference too
+            ok(invoke("sweep", config, *GRID, "--jobs", 1, "--no-cache", "-o", target))
             out[(speed, friction)] = target
     return out
 
@@ -111,9 +113,10 @@ def test_study_agrees_variant_by_variant_with_separate_sweeps(study_2x3, sweeps_
         directory = out / "variants" / row["variant_id"]
         names = [p.stem for p in sweep.glob("*.parquet")]
         assert set(MAP_FILES) <= set(names)
-        for name in names:  # the full maps are the sweep's, value for value
+        for name in names:  # the full maps are the sweep's, bit for bit
             pd.testing.assert_frame_equal(pd.read_parquet(directory / f"{name}.parquet"),
-                                          pd.read_parquet(sweep / f"{name}.parquet"))
+                                          pd.read_parquet(sweep / f"{name}.parquet"),
+                                          check_exact=True)
         summary = json.loads((sweep / "summary.json").read_text())
         for key in ("max", "min"):
             extreme = summary[f"{key}_total_load"]
@@ -141,6 +144,40 @@ def test_study_agrees_variant_by_variant_with_separate_sweeps(study_2x3, sweeps_
     slow, fast = table["chain.speed"] == 3.0, table["chain.speed"] == 3.5
     assert (table.loc[fast, "min_total_load_N"].to_numpy()
             > table.loc[slow, "min_total_load_N"].to_numpy() + 18.0 * (3.5**2 - 3**2) - 1e-9).all()
+
+
+def test_each_variant_reaches_from_its_own_assembly_though_the_guides_are_shared(
+        tmp_path):
+    # Reference: a separate ``feedload sweep --no-cache`` of each variant (a fresh solve,
+    # nothing shared). The four variants share both guides (assembly and chain are not
+    # the solve's), so they run in one process on one branch set per guide, and the
+    # belt-free parts of their tables are built once per branch set; the assembly decides
+    # which branches are reachable, so those parts must not pass from one assembly
+    # angle to the other. The maps, with their envelope columns, must equal the sweeps'.
+    base = tmp_path / "base.yaml"
+    base.write_text(config_text({**SMALL_GRID, "assembly": {"train": 0, "elevation": 0}}))
+    out = tmp_path / "study"
+    result = ok(invoke("study", base, "--vary", "assembly.train=-30,30", "--vary",
+                       "chain.speed=3,3.5", *GRID, "-o", out))
+    assert "one sweep per work unit" in result.output  # in process, on shared branch sets
+    seen = []
+    for directory in variant_dirs(out):
+        config = directory / "config.yaml"
+        sweep = tmp_path / f"sweep-{directory.name}"
+        ok(invoke("sweep", config, *GRID, "--no-cache", "--jobs", 1, "-o", sweep))
+        for name in (*MAP_FILES, "branches"):
+            pd.testing.assert_frame_equal(pd.read_parquet(directory / f"{name}.parquet"),
+                                          pd.read_parquet(sweep / f"{name}.parquet"),
+                                          check_exact=True)
+        envelope = json.loads((directory / "summary.json").read_text())["envelope"]
+        assert envelope == json.loads((sweep / "summary.json").read_text())["envelope"]
+        # not vacuous: the reach is worked out from the variant's own assembly angle
+        # (a reach passed on from the other angle would name that one)
+        assembly = parse_config(config.read_text()).assembly.train
+        lower = envelope["guides"]["lower"]
+        assert lower["assembly_angle_deg"] == lower["start_angle_deg"] == assembly
+        seen.append(assembly)
+    assert sorted(seen) == [-30.0, -30.0, 30.0, 30.0]
 
 
 def test_study_parquet_metadata_names_the_plan(study_2x3, base):
