@@ -1038,8 +1038,9 @@ def _certify(search: _Search, lookup, branch_of, support, refused, stop_messages
     keyed = []
     for angle in requested:
         index = lookup[angle]
-        keyed.append(sorted(((index, k) for k in range(len(nodes.minima[index]))),
-                            key=lambda key: nodes.minima[key[0]][key[1]].energy_J))
+        energies = [energy for energy, _ in nodes.energies[index]]  # the minima's energy_J
+        keyed.append([(index, k) for k in sorted(range(len(energies)),
+                                                 key=energies.__getitem__)])
     chunks = np.array_split(np.arange(len(requested)),
                             max(1, min(len(requested), search.options.certificate_chunks)))
     certified = {}
