@@ -54,6 +54,13 @@ def circle_curvature(centres):
     return np.divide(2.0 * twice_area, sides, out=np.zeros_like(sides), where=sides > 0)
 
 
+def curvature_sum(centres):
+    """Summed curvature sum_i 1/r_i [1/m] of the interior centres, shape (...): the part
+    of a guide's paper friction that depends on its shape alone (model section 5); see
+    :func:`circle_curvature`."""
+    return circle_curvature(centres).sum(axis=-1)
+
+
 def as_centres(centres):
     """Centres as a float array of shape (..., n, 3), or ValueError."""
     centres = np.asarray(centres, dtype=float)

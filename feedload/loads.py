@@ -20,7 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from feedload.geometry import as_centres, circle_curvature, dot3, norm3, unit3
+# circle_curvature is part of this module's interface (the paper model's geometry)
+from feedload.geometry import as_centres, circle_curvature, curvature_sum, dot3, norm3, unit3  # noqa: F401
 
 #: Default gravity vector [m/s^2], ship frame, z up (model section 6).
 STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
@@ -94,8 +95,8 @@ def paper_friction(centres, linear_density, speed, friction, piece_length):
     numpy.ndarray, shape (...)
         F2 [N]. Three collinear centres contribute 0.
     """
-    return curvature_friction(circle_curvature(centres).sum(axis=-1), linear_density, speed,
-                              friction, piece_length)
+    return curvature_friction(curvature_sum(centres), linear_density, speed, friction,
+                              piece_length)
 
 
 def curvature_friction(curvature_sum, linear_density, speed, friction, piece_length):

@@ -381,8 +381,8 @@ class FoldEnd(NamedTuple):
         return (self.node, self.direction, round(self.angle_deg, 6))
 
 
-def _certificates(problem, q, lam, index, target_R, target_r):
-    """Certificates (Certificate per row) of equilibria (B, n-1, 4), (B, 6) whose targets
+def _certificate_rows(problem, q, lam, index, target_R, target_r):
+    """Certificate rows (B, CERT_SIZE) of equilibria (B, n-1, 4), (B, 6) whose targets
     are ``target_R[index]``, ``target_r[index]``, and the piece frames (B, n, 3, 3) and
     centres (B, n, 3) [m] computed on the way."""
     rows = np.empty((index.size, kernels.CERT_SIZE))
@@ -390,6 +390,12 @@ def _certificates(problem, q, lam, index, target_R, target_r):
     centres = np.empty((index.size, problem.n_pieces, 3))
     kernels.certify_batch(problem.chain, q, lam, index, target_R, target_r, rows, frames,
                           centres)
+    return rows, frames, centres
+
+
+def _certificates(problem, q, lam, index, target_R, target_r):
+    """:func:`_certificate_rows` with a Certificate per row."""
+    rows, frames, centres = _certificate_rows(problem, q, lam, index, target_R, target_r)
     return kernels.Certificate.from_rows(rows), frames, centres
 
 
@@ -1075,12 +1081,9 @@ def _certified_chunk(problem, requested, chunk, keyed, nodes, branch_of):
     target_R, target_r = problem.targets(np.radians(requested[chunk]))
     minima = [nodes.minima[i][k] for _, i, k in items]
     joints = np.array([m.joints for m in minima])
-    rows = np.empty((len(items), kernels.CERT_SIZE))
-    frames = np.empty((len(items), problem.n_pieces, 3, 3))
-    centres = np.empty((len(items), problem.n_pieces, 3))
-    kernels.certify_batch(problem.chain, joints, np.array([m.wrench for m in minima]),
-                          np.array([position for position, _, _ in items]), target_R,
-                          target_r, rows, frames, centres)
+    rows, frames, centres = _certificate_rows(
+        problem, joints, np.array([m.wrench for m in minima]),
+        np.array([position for position, _, _ in items]), target_R, target_r)
     # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
     unlimited = not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3])
     slides = (np.abs(joints[:, :, 3]).max(axis=1) if unlimited else np.zeros(len(items)))

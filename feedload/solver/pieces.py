@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from feedload.geometry import circle_curvature
+from feedload.geometry import curvature_sum
 from feedload.solver import kernels
 
 
@@ -105,7 +105,7 @@ def solution_centres(problem, solutions) -> np.ndarray:
 
 def curvature_sums(problem, solutions) -> np.ndarray:
     """Summed curvature sum_i 1/r_i [1/m] of each solved GuideSolution's centres
-    (:func:`feedload.geometry.circle_curvature`), shape (A,).
+    (:func:`feedload.geometry.curvature_sum`), shape (A,).
 
     Kept on each solution (``curvature_sum``): a shape's paper load is this times belt
     constants (:func:`feedload.loads.curvature_friction`), so the variants of a study that
@@ -113,7 +113,7 @@ def curvature_sums(problem, solutions) -> np.ndarray:
     """
     missing = [s for s in solutions if s.curvature_sum is None]
     if missing:
-        sums = circle_curvature(solution_centres(problem, missing)).sum(axis=-1)
+        sums = curvature_sum(solution_centres(problem, missing))
         for solution, value in zip(missing, sums.tolist()):
             solution.curvature_sum = value
     return np.array([s.curvature_sum for s in solutions], dtype=float)

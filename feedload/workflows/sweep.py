@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from feedload import __version__, loads
-from feedload.geometry import circle_curvature
+from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
 from feedload.loadmap import load_extremes
@@ -451,8 +451,7 @@ def branch_frame(config, problem, branches) -> pd.DataFrame:
 def _fold_curvatures(problem, fold) -> tuple:
     """The summed curvature [1/m] of a fold's shape before and after (None: it did not
     land)."""
-    return tuple(None if c is None else circle_curvature(c).sum(axis=-1)
-                 for c in fold_centres(problem, fold))
+    return tuple(None if c is None else curvature_sum(c) for c in fold_centres(problem, fold))
 
 
 def fold_records(config, problem, branches) -> list[dict]:
