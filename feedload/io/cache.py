@@ -20,6 +20,7 @@ are the serialisation on their own, for any other data-only store of branch sets
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import inspect
@@ -314,23 +315,28 @@ def _checksum(arrays) -> str:
 
 
 #: branch sets read and checked in this process, by path: (file signature, GuideBranches),
-#: kept only after :func:`remember_entries` (a study's worker reads the same guides for
-#: every variant)
+#: used only inside :func:`remembered_entries` (a study's variants read the same guides)
 _VERIFIED: dict = {}
 _VERIFIED_MAX = 8
-_REMEMBER = [False]
+_REMEMBER = [0]  # how many remembered_entries blocks are open
 
 
-def remember_entries() -> None:
-    """Keep the branch sets this process reads (checked once, while their files are
-    unchanged), and hand out the same GuideBranches for every later read.
+@contextlib.contextmanager
+def remembered_entries():
+    """Within the block, keep the branch sets this process reads (checked once, while their
+    files are unchanged), and hand out the same GuideBranches for every later read.
 
-    For a study's workers, which read the guides their parent solved once for every
-    variant, and nothing rewrites them meanwhile; a variant's sweep only reads the branch
-    sets (:func:`feedload.workflows.sweep.run_sweep` changes nothing in them but adds each
+    For a study's variants, which read the guides the study solved once, while nothing
+    rewrites them; a variant's sweep only reads the branch sets
+    (:func:`feedload.workflows.sweep.run_sweep` changes nothing in them but adds each
     shape's curvature sum, the same for every reader, and keeps their belt-free tables,
-    :mod:`feedload.workflows.derived`). Elsewhere every read is checked and built afresh."""
-    _REMEMBER[0] = True
+    :mod:`feedload.workflows.derived`). Outside it every read is checked and built afresh,
+    so a library caller's later reads in the same process are not served from memory."""
+    _REMEMBER[0] += 1
+    try:
+        yield
+    finally:
+        _REMEMBER[0] -= 1
 
 
 def _signature(path: Path, key: str):

@@ -23,8 +23,8 @@ What the stages pass on is named: a :class:`Minimum` (found by :func:`_anchor_se
 or a walk, linked into branches by ``_Nodes``), a :class:`WalkResult` per walk, a
 :class:`WalkEnd` where a walk stopped short, a :class:`RefinedEnd` when that end is walked
 again finely, and a :class:`FoldEnd` where it is a fold; a search's certificates are read
-through :class:`feedload.solver.kernels.Certificate`, the final ones (one per minimum and
-angle, many in a dense sweep) by their slots (:func:`_full_solution`).
+through :class:`feedload.solver.kernels.Certificate`, whose rule (stable, dual-feasible,
+holding the pose) every acceptance uses.
 
 With joint stops, Newton crosses changes of the active set by a soft-to-hard homotopy
 (:func:`feedload.solver.kernels.newton_stops`); a requested angle still without a minimum gets
@@ -381,21 +381,15 @@ class FoldEnd(NamedTuple):
         return (self.node, self.direction, round(self.angle_deg, 6))
 
 
-def _certificate_rows(problem, q, lam, index, target_R, target_r):
-    """Certificate rows (B, CERT_SIZE) of equilibria (B, n-1, 4), (B, 6) whose targets
-    are ``target_R[index]``, ``target_r[index]``, and the piece frames (B, n, 3, 3) and
+def _certificates(problem, q, lam, index, target_R, target_r):
+    """A Certificate per equilibrium of (B, n-1, 4), (B, 6) whose targets are
+    ``target_R[index]``, ``target_r[index]``, and the piece frames (B, n, 3, 3) and
     centres (B, n, 3) [m] computed on the way."""
     rows = np.empty((index.size, kernels.CERT_SIZE))
     frames = np.empty((index.size, problem.n_pieces, 3, 3))
     centres = np.empty((index.size, problem.n_pieces, 3))
     kernels.certify_batch(problem.chain, q, lam, index, target_R, target_r, rows, frames,
                           centres)
-    return rows, frames, centres
-
-
-def _certificates(problem, q, lam, index, target_R, target_r):
-    """:func:`_certificate_rows` with a Certificate per row."""
-    rows, frames, centres = _certificate_rows(problem, q, lam, index, target_R, target_r)
     return kernels.Certificate.from_rows(rows), frames, centres
 
 
@@ -1081,17 +1075,17 @@ def _certified_chunk(problem, requested, chunk, keyed, nodes, branch_of):
     target_R, target_r = problem.targets(np.radians(requested[chunk]))
     minima = [nodes.minima[i][k] for _, i, k in items]
     joints = np.array([m.joints for m in minima])
-    rows, frames, centres = _certificate_rows(
+    certificates, frames, centres = _certificates(
         problem, joints, np.array([m.wrench for m in minima]),
         np.array([position for position, _, _ in items]), target_R, target_r)
     # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
     unlimited = not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3])
     slides = (np.abs(joints[:, :, 3]).max(axis=1) if unlimited else np.zeros(len(items)))
     angles = requested[chunk].tolist()
-    for (position, i, k), minimum, row, slide, f, c in zip(
-            items, minima, rows.tolist(), slides.tolist(), frames, centres):
-        solution = _full_solution(problem, angles[position], minimum, branch_of[(i, k)], row,
-                                  slide)
+    for (position, i, k), minimum, certificate, slide, f, c in zip(
+            items, minima, certificates, slides.tolist(), frames, centres):
+        solution = _full_solution(problem, angles[position], minimum, branch_of[(i, k)],
+                                  certificate, slide)
         solution.frames, solution.centres = f, c  # as pieces.piece_frames computes them
         out[position].append(solution)
     return out
@@ -1227,18 +1221,15 @@ def _no_minimum_message(problem, seeds, angle_deg, stop_message=None):
     return f"no stable minimum found ({seeds} starts per anchor and continuation)"
 
 
-def _full_solution(problem, angle_deg, minimum: Minimum, branch_id, row,
-                   largest_slide_m: float) -> GuideSolution:
-    """A minimum with its full certificate ``row`` (CERT_SIZE floats,
-    :func:`feedload.solver.kernels.certify_shape`), recomputed at ``angle_deg`` [deg] by
+def _full_solution(problem, angle_deg, minimum: Minimum, branch_id,
+                   certificate: kernels.Certificate, largest_slide_m: float) -> GuideSolution:
+    """A minimum with its full certificate, recomputed at ``angle_deg`` [deg] by
     :func:`_certified_chunk` (continuation points carry only part of one);
     ``largest_slide_m``: its largest |dz| [m] where the slide is unlimited, else 0."""
     lam, q = minimum.wrench, minimum.joints
-    pos_err = row[kernels.CERT_POSITION_ERROR]
-    rot_err = row[kernels.CERT_ROTATION_ERROR]
-    # Certificate.is_minimum and holds_pose, from the row
-    stable = row[kernels.CERT_STABLE] > 0.5 and row[kernels.CERT_DUAL_FEASIBLE] > 0.5
-    holds = pos_err <= CERTIFIED_POSE_TOL and rot_err <= CERTIFIED_POSE_TOL
+    pos_err, rot_err = certificate.position_error_m, certificate.rotation_error_rad
+    stable = certificate.is_minimum
+    holds = certificate.holds_pose(CERTIFIED_POSE_TOL)
     message = ""
     physical = True
     if largest_slide_m > UNLIMITED_SLIDE_FRACTION * problem.piece_length:
@@ -1252,11 +1243,11 @@ def _full_solution(problem, angle_deg, minimum: Minimum, branch_id, row,
         message = "not a minimum (reduced Hessian not positive definite)"
     return GuideSolution(
         angle_deg=angle_deg, success=holds and stable and physical, message=message,
-        energy_J=row[kernels.CERT_ENERGY], joints=q, wrench=lam, position_error_m=pos_err,
-        rotation_error_rad=rot_err, stationarity_residual=row[kernels.CERT_STATIONARITY],
+        energy_J=certificate.energy_J, joints=q, wrench=lam, position_error_m=pos_err,
+        rotation_error_rad=rot_err, stationarity_residual=certificate.stationarity,
         stable=stable, converged=True, iterations=minimum.iterations, branch_id=branch_id,
         active_limits=(active_limits(problem, q, lam)
-                       if int(row[kernels.CERT_ACTIVE_LIMITS]) > 0 else []))
+                       if certificate.n_active_limits > 0 else []))
 
 
 #: minima whose energies agree to this (relative) are equally low: a mirror-image pair

@@ -53,8 +53,7 @@ MAX_BACKTRACKS = 10
 ANGLE_ROUND_OFF = 1e-12
 
 # slots of the certificate row that certify_one writes (CERT_SIZE floats); the kernels
-# write them by these names and Python code reads them through Certificate (or, for the
-# many final certificates of a sweep, by these names: equilibrium._full_solution)
+# write them by these names and Python code reads them through Certificate
 CERT_ENERGY = 0           # elastic energy E [J]
 CERT_POSITION_ERROR = 1   # end position error [m]
 CERT_ROTATION_ERROR = 2   # end rotation error [rad]

@@ -3,7 +3,7 @@
 A sweep's tables and envelope mix two kinds of value: those of the guide's shapes
 (joint angles, centres, branches, which branches the assembly reaches) and those of the
 belt (``chain``, ``gravity``, ``load_model``). The variants of a study that vary only the
-belt share one GuideBranches per guide (:func:`feedload.io.cache.remember_entries`), so
+belt share one GuideBranches per guide (:func:`feedload.io.cache.remembered_entries`), so
 each variant need build only the belt's part; :func:`chain_free` keeps the other.
 """
 

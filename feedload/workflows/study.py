@@ -575,13 +575,13 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
     here). An exception comes back as ``{'variant_id', 'error'}``, not raised."""
     start = time.perf_counter()
     try:
-        from feedload.io.cache import remember_entries
+        from feedload.io.cache import remembered_entries
         from feedload.workflows.sweep import run_metadata, run_sweep
-        remember_entries()  # the variants of a study share guides: check each entry once
         if config is None:
             config = parse_config(text, source_path)
-        result = run_sweep(config, train=train, elevation=elevation, model=model,
-                           workers=workers, with_attitudes=keep_maps)
+        with remembered_entries():  # the variants share guides: check each entry once
+            result = run_sweep(config, train=train, elevation=elevation, model=model,
+                               workers=workers, with_attitudes=keep_maps)
         metrics = envelope(result)
         result.summary.update(run_metadata(
             config, train, elevation,

@@ -129,31 +129,35 @@ def test_bad_entries_are_recomputed_never_trusted(monkeypatch):
 
 
 def test_remembered_entries_are_read_once_and_checked_again_when_rewritten(monkeypatch):
-    # a study's worker (remember_entries) gets one branch set per unchanged entry; an
+    # a study's variant (remembered_entries) gets one branch set per unchanged entry; an
     # entry rewritten under it (another size, time or inode) is read and checked again,
     # and a bad one is still solved again, never trusted
-    monkeypatch.setattr(cache, "_REMEMBER", [False])
     monkeypatch.setattr(cache, "_VERIFIED", {})
     solved = count_solves(monkeypatch)
     config, problem = _lower()
     options = {"folds": False, "search_range_deg": search_range(config, "lower")}
     first = cache.cached_branches(problem, [30.0], **options)
-    cache.remember_entries()
-    read = cache.cached_branches(problem, [30.0], **options)
-    same(read, _as_cached(first))
-    assert cache.cached_branches(problem, [30.0], **options) is read
-    entry = cache.BranchCache().path(cache.branches_key(problem, [30.0], **options))
-    good, written = entry.read_bytes(), entry.stat().st_mtime_ns
-    entry.unlink()
-    entry.write_bytes(good)  # the same bytes, a new file (a later time, if the inode repeats)
-    os.utime(entry, ns=(written + 10**9, written + 10**9))
-    again = cache.cached_branches(problem, [30.0], **options)
-    assert again is not read and solved == ["lower"]
-    same(again, read)
-    entry.unlink()
-    entry.write_bytes(good[: len(good) // 2])
-    same(cache.cached_branches(problem, [30.0], **options), first)
-    assert solved == ["lower", "lower"]
+    with cache.remembered_entries():
+        read = cache.cached_branches(problem, [30.0], **options)
+        same(read, _as_cached(first))
+        assert cache.cached_branches(problem, [30.0], **options) is read
+    # outside the block every read is checked and built afresh
+    assert cache.cached_branches(problem, [30.0], **options) is not read
+    assert cache._REMEMBER == [0]
+    with cache.remembered_entries():
+        assert cache.cached_branches(problem, [30.0], **options) is read
+        entry = cache.BranchCache().path(cache.branches_key(problem, [30.0], **options))
+        good, written = entry.read_bytes(), entry.stat().st_mtime_ns
+        entry.unlink()
+        entry.write_bytes(good)  # the same bytes, a new file (a later time, if the inode repeats)
+        os.utime(entry, ns=(written + 10**9, written + 10**9))
+        again = cache.cached_branches(problem, [30.0], **options)
+        assert again is not read and solved == ["lower"]
+        same(again, read)
+        entry.unlink()
+        entry.write_bytes(good[: len(good) // 2])
+        same(cache.cached_branches(problem, [30.0], **options), first)
+        assert solved == ["lower", "lower"]
 
 
 def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
