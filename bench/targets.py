@@ -13,8 +13,11 @@ Rows
    workers=1, no cache. Marginal cost = extra time / extra attitudes (the issue's measure),
    mean cost = time / attitudes at 0.1 deg. SLSQP with analytic derivatives
    (bench/baselines.py) on the 10 points of bench.py, which lie on that grid, zero start.
-2. ``feedload point --train 45 --elev 30`` cold and warm, and ``feedload --version``.
-3. The 1 deg example sweep (``feedload sweep configs/naval30.yaml``), cold and warm.
+2. ``feedload point --train 45 --elev 30`` cold and warm, and ``feedload --version``;
+   the fixed cost of a process that loads the kernels, and the cold point's lower bound
+   from its CPU time (:func:`lower_bound`).
+3. The 1 deg example sweep (``feedload sweep configs/naval30.yaml``), cold and warm, and
+   the cold sweep's lower bound.
 4. Scaling: bench.py's helical guide at n = 25, 400, 1000 pieces, 41 angles (-20..20 deg,
    1 deg), searched over that range, 48 starts, no folds, workers=1: time per attitude and
    how many attitudes were certified.
@@ -29,12 +32,14 @@ targets: start-up, imports, writers), in about a minute, and writes no results f
 from __future__ import annotations
 
 import os
+import resource
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -54,24 +59,60 @@ def log(message):
     print(f"[targets {time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
 
 
-def cli(args, cache_dir):
-    """Wall time [s] and return code of ``python -m feedload ARGS`` in a fresh process."""
+class Run(NamedTuple):
+    wall: float  #: wall time [s]
+    cpu: float   #: user + system CPU time of the process and its threads [s]
+    rc: int      #: return code
+
+
+def run(argv, cache_dir) -> Run:
+    """``argv`` in a fresh process with its own solve cache directory, timed."""
     env = dict(os.environ, FEEDLOAD_CACHE_DIR=str(cache_dir),
                PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT),
                                                         os.environ.get("PYTHONPATH")])))
     env.pop("FEEDLOAD_NO_CACHE", None)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "feedload", *map(str, args)], check=False,
-                          cwd=ROOT,
-                          env=env, capture_output=True, text=True)
+    proc = subprocess.run(list(map(str, argv)), check=False, cwd=ROOT, env=env,
+                          capture_output=True, text=True)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode:
-        log(f"  {' '.join(map(str, args))}: rc {proc.returncode}: {proc.stderr[-300:]}")
-    return wall, proc.returncode
+        log(f"  {' '.join(map(str, argv))}: rc {proc.returncode}: {proc.stderr[-300:]}")
+    return Run(wall, cpu, proc.returncode)
+
+
+def cli(args, cache_dir) -> Run:
+    """``python -m feedload ARGS`` in a fresh process (:func:`run`)."""
+    return run([sys.executable, "-m", "feedload", *args], cache_dir)
 
 
 def median_cli(args, cache_dir, repeats=3):
-    return statistics.median(cli(args, cache_dir)[0] for _ in range(repeats))
+    return statistics.median(cli(args, cache_dir).wall for _ in range(repeats))
+
+
+#: what every solving process pays before its first search: the interpreter, numpy, numba
+#: and the kernel module imported, and one (the smallest) cached kernel called, which sets
+#: up numba's registries and loads scipy.linalg for BLAS
+KERNELS_LOADED = ("import numpy as np; from feedload.solver import kernels; "
+                  "kernels.same_shape(np.zeros((2, 4)), np.zeros((2, 4)), 1e-6)")
+
+
+def lower_bound(cold: Run, floor: Run) -> tuple[float, float]:
+    """(wall [s], CPU beyond the fixed cost [s]) of a cold command on this machine if
+    everything after its fixed cost ran on every core at once: its fixed cost's wall plus
+    the rest of its CPU over the cores. The rest is the search, which cannot shrink while
+    its results stay the same: each minimum's search support counts the starts that
+    reached it, so every start must run to its end."""
+    work = max(cold.cpu - floor.cpu, 0.0)
+    return floor.wall + work / os.cpu_count(), work
+
+
+def median_run(runs) -> Run:
+    runs = list(runs)
+    return Run(statistics.median(r.wall for r in runs), statistics.median(r.cpu for r in runs),
+               max(r.rc for r in runs))
 
 
 def guide_sweeps(step):
@@ -190,30 +231,50 @@ def measure(startup_only=False) -> list[tuple]:
         cli(["point", "--train", 45, "--elev", 30], tmp / "warmup")  # numba cache on disk
         version = median_cli(["--version"], tmp / "v")
         log(f"--version {version:.2f} s")
-        cold = statistics.median(cli(["point", "--train", 45, "--elev", 30],
-                                     tmp / f"p{i}")[0] for i in range(3))
+        floor = median_run(run([sys.executable, "-c", KERNELS_LOADED], tmp / "f")
+                           for _ in range(3))
+        log(f"kernels loaded {floor.wall:.2f} s ({floor.cpu:.2f} s CPU)")
+        cold_point = median_run(cli(["point", "--train", 45, "--elev", 30], tmp / f"p{i}")
+                                for i in range(3))
+        cold = cold_point.wall
         warm = median_cli(["point", "--train", 45, "--elev", 30], tmp / "p0")
-        log(f"point cold {cold:.2f} s, warm {warm:.2f} s")
+        log(f"point cold {cold:.2f} s ({cold_point.cpu:.2f} s CPU), warm {warm:.2f} s")
         rows.append(("point, warm cache / --version", (f"{warm / version:.2f}x "
                      f"({warm:.2f} s / {version:.2f} s)"), "<= 3x", status(warm <= 3 * version),
                      "feedload point --train 45 --elev 30, median of 3, fresh processes"))
         rows.append(("point, cold cache", f"{cold:.2f} s", "<= 1 s", status(cold <= 1.0),
                      "same command, empty FEEDLOAD_CACHE_DIR each time, median of 3"))
+        rows.append(("a solving process's fixed cost", (f"{floor.wall:.2f} s "
+                     f"({floor.cpu:.2f} s CPU)"), "", "",
+                     ("fresh process: Python, numpy, numba, the kernel module imported and "
+                      "one cached kernel called; median of 3")))
+        bound, work = lower_bound(cold_point, floor)
+        rows.append(("point, cold cache: lower bound", (f"{bound:.2f} s ({floor.wall:.2f} s "
+                     f"fixed + {work:.2f} s CPU / {os.cpu_count()} cores)"), "<= 1 s", "",
+                     ("its fixed cost, then the rest of its CPU on every core at once; the "
+                      "search's starts all run (their counts are results)")))
         sweep = ["sweep", CONFIG, "-o", tmp / "sweep", "--overwrite", "--quiet"]
-        sweep_cold, _ = cli(sweep, tmp / "s")
-        sweep_warm, _ = cli(sweep, tmp / "s")
-        log(f"sweep cold {sweep_cold:.2f} s, warm {sweep_warm:.2f} s")
+        cold_sweep = cli(sweep, tmp / "s")
+        sweep_cold = cold_sweep.wall
+        sweep_warm = cli(sweep, tmp / "s").wall
+        log(f"sweep cold {sweep_cold:.2f} s ({cold_sweep.cpu:.2f} s CPU), warm "
+            f"{sweep_warm:.2f} s")
         rows.append(("1 deg example sweep, cold cache", f"{sweep_cold:.2f} s", "< 2 s",
                      status(sweep_cold < 2.0), ("feedload sweep configs/naval30.yaml, wall "
                      "with start-up; every core")))
+        bound, work = lower_bound(cold_sweep, floor)
+        rows.append(("1 deg example sweep, cold cache: lower bound",
+                     (f"{bound:.2f} s ({floor.wall:.2f} s fixed + {work:.2f} s CPU / "
+                      f"{os.cpu_count()} cores)"), "< 2 s", "",
+                     "as for the point (pandas, pyarrow and the files are in its CPU)"))
         rows.append(("1 deg example sweep, warm cache", f"{sweep_warm:.2f} s", "< 2 s",
                      status(sweep_warm < 2.0), "the same sweep again (solves read back)"))
         # alternated, each with an empty cache, median of 3 (one run varies by 20 %)
         ones, studies, rc = [], [], 0
         for i in range(3):
-            ones.append(cli(sweep, tmp / f"one{i}")[0])
-            wall, code = cli(["study", CONFIG, "--vary", "chain.speed=3.0:4.0:0.125", "-o",
-                              tmp / f"study{i}", "--quiet"], tmp / f"study-cache{i}")
+            ones.append(cli(sweep, tmp / f"one{i}").wall)
+            wall, _, code = cli(["study", CONFIG, "--vary", "chain.speed=3.0:4.0:0.125", "-o",
+                                 tmp / f"study{i}", "--quiet"], tmp / f"study-cache{i}")
             studies.append(wall)
             rc = rc or code
         one, study = statistics.median(ones), statistics.median(studies)
