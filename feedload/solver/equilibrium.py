@@ -394,11 +394,14 @@ def _certificates(problem, q, lam, index, target_R, target_r):
 
 
 def _certificate(problem, angle, lam, q):
-    """The full certificate of one equilibrium at ``angle`` [rad]."""
+    """The full certificate of one equilibrium at ``angle`` [rad] (a batch of one: a
+    process then loads one certificate kernel, not two)."""
     target_R, target_r = problem.targets([angle])
-    row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(problem.chain, q, lam, target_R[0], target_r[0], row)
-    return kernels.Certificate.from_row(row)
+    one = np.ascontiguousarray  # the layout the kernel is compiled for
+    certificates, _, _ = _certificates(problem, one(q, dtype=float)[None],
+                                       one(lam, dtype=float)[None], np.zeros(1, dtype=np.int64),
+                                       target_R, target_r)
+    return certificates[0]
 
 
 def _anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
@@ -883,10 +886,8 @@ def _turned_hits(problem, angle, hits, options) -> list[SearchHit] | None:
     target_R, target_r = problem.targets([angle])
     moved = []
     for hit in hits:
-        lam = np.empty(6)
-        q = np.empty((problem.n_joints, 4))
-        status, _ = kernels.newton_one(problem.chain, hit.minimum.wrench, target_R[0],
-                                       target_r[0], options.anchor_iterations, lam, q)
+        status, _, lam, q = kernels.newton(problem.chain, problem.n_joints, hit.minimum.wrench,
+                                           target_R[0], target_r[0], options.anchor_iterations)
         minimum = None if status != kernels.CONVERGED else _certified_minimum(
             problem, angle, lam, q, hit.minimum.iterations)
         if minimum is None or not kernels.same_shape(q, hit.minimum.joints,

@@ -688,6 +688,21 @@ def newton_batch(chain, lam0, target_index, target_R, target_r, max_iterations, 
         iterations_out[b] = iterations
 
 
+def newton(chain, n_joints, lam0, target_R, target_r, max_iterations):
+    """:func:`newton_one` called from Python: (status, iterations, lam (6,), q (n-1, 4)).
+
+    It runs as :func:`newton_batch` of one row, so that a process loads the machine code of
+    one Newton kernel rather than two (tens of ms each, on its first call)."""
+    lam, q = np.empty((1, 6)), np.empty((1, n_joints, 4))
+    status, iterations = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64)
+    one = np.ascontiguousarray  # C-contiguous float64, the layout the kernel is compiled for
+    newton_batch(chain, one(lam0, dtype=float).reshape(1, 6), np.zeros(1, dtype=np.int64),
+                 one(target_R, dtype=float).reshape(1, 3, 3),
+                 one(target_r, dtype=float).reshape(1, 3), max_iterations, lam, q, status,
+                 iterations)
+    return int(status[0]), int(iterations[0]), lam[0], q[0]
+
+
 @njit(cache=True, nogil=True)
 def forward_kinematics(q, start_R, start_r, piece_length, frames, centres):
     """Frames (n, 3, 3) and centres (n, 3) [m] of all pieces (docs/model.md section 3)."""

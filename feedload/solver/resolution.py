@@ -82,10 +82,8 @@ class Carried(NamedTuple):
 
 def _newton(problem, angle_rad, lam0, max_iterations) -> Carried:
     target_R, target_r = problem.targets([angle_rad])
-    lam = np.empty(6)
-    q = np.empty((problem.n_joints, 4))
-    status, its = kernels.newton_one(problem.chain, np.ascontiguousarray(lam0, dtype=float),
-                                      target_R[0], target_r[0], max_iterations, lam, q)
+    status, its, lam, q = kernels.newton(problem.chain, problem.n_joints, lam0, target_R[0],
+                                         target_r[0], max_iterations)
     return Carried(status == kernels.CONVERGED, lam, q, its)
 
 
