@@ -189,8 +189,11 @@ def _axis_problem(start: float, stop: float, step: float) -> tuple[str, str] | N
     if not step > 0:
         return "step", f"must be > 0, got {_fmt(step)}"
     span = stop - start
-    if not math.isfinite(span / step):
-        return "step", f"gives more than the maximum {MAX_GRID_VALUES} values"
+    if not math.isfinite(span / step) or span / step > 1000 * MAX_GRID_VALUES:
+        # far too many to count exactly (1e300 values is not worth printing in full)
+        return "step", (f"gives about {span / step:.3g} values, more than the maximum "
+                        f"{MAX_GRID_VALUES}" if math.isfinite(span / step) else
+                        f"gives more than the maximum {MAX_GRID_VALUES} values")
     if span > 0 and span / step < 1 - 1e-9:
         return "step", f"larger than the range stop-start ({_fmt(span)}), got {_fmt(step)}"
     count = _step_count(start, stop, step)

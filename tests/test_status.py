@@ -145,3 +145,19 @@ def test_a_sweep_status_counts_its_failed_cells(far_point):
     assert some["success"] is False and some["status"] is Status.PARTIAL
     assert sweep_status(pd.DataFrame({"ok": [True]}), solutions) == {
         "success": True, "status": Status.OK, "message": ""}
+
+
+def test_a_sweep_where_every_cell_fails_still_has_every_summary_key():
+    # the far upper end (module docstring) is out of reach at every angle: no cell solves,
+    # so there are no extremes, and the summary says so with empty entries and nulls
+    # rather than leaving the keys out
+    from feedload.config import GridAxis
+    from feedload.workflows.sweep import run_sweep
+
+    config = make_config({"guides.upper.end": pose(FAR_END, [0, -0.6, 0.8], [1, 0, 0])})
+    result = run_sweep(config, train=GridAxis(0.0, 10.0, 10.0),
+                       elevation=GridAxis(0.0, 10.0, 10.0), model="both", workers=1)
+    summary = json.loads(json.dumps(result.summary, default=str))
+    assert summary["failed_cells"] == summary["grid"]["cells"] == 4
+    assert summary["load_extremes"] == {"paper": {}, "capstan": {}}
+    assert summary["max_total_load"] is None and summary["min_total_load"] is None

@@ -231,9 +231,11 @@ def test_no_command_prints_a_nan_load(failing_sweep, tmp_path):
     assert "unreachable" in point["upper"]["message"]
     assert "upper guide FAILED: unreachable" in runs["point"].stdout
     assert "not available: a guide failed" in runs["point"].stdout
-    # the path fails from 150 deg on (no minimum is followed there), each row with why
+    # the path fails from 150 deg on (no minimum is followed there), each row with why: at
+    # 300 deg the reason a point gives on its own (out of reach), not the stall before it
     assert "failed points: 2" in runs["path"].stdout
     assert runs["path"].stdout.count("elevation 300 deg: upper: ") == 1
+    assert "elevation 300 deg: upper: unreachable: the end is" in runs["path"].stdout
     assert "upper guide failed: unreachable" in runs["plot"].stdout
     assert "failed cells 1" in runs["study"].stdout
     html = (directory / "report.html").read_text()

@@ -62,6 +62,8 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
                               resumable=checkpoint.exists())
         result = _sweep_into(out, checkpoint, config, progress, resume, train=train,
                              elevation=elevation, model=model, workers=workers)
+    for line in checkpoint.ignored:
+        click.echo(f"note: {line}", err=True)
     click.echo(_sweep_summary(result.summary, out))
     for name in _written(result.summary):
         progress.wrote(out / name)

@@ -128,6 +128,34 @@ def digest(data) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
+#: the field of a sealed JSON document that holds its checksum
+SEAL = "checksum"
+
+
+def seal(document: dict) -> dict:
+    """``document`` with its checksum (:data:`SEAL`): the :func:`digest` of the rest, so
+    that a JSON file feedload reads back tells when it was changed after it was written."""
+    body = {key: value for key, value in document.items() if key != SEAL}
+    return {**body, SEAL: digest(body)}
+
+
+def seal_holds(document) -> bool:
+    """False when ``document`` carries a checksum that its content no longer matches (by
+    hand or by damage); a document without one was not sealed, and holds."""
+    if not isinstance(document, dict) or SEAL not in document:
+        return True
+    return document[SEAL] == digest({k: v for k, v in document.items() if k != SEAL})
+
+
+def file_digest(path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    sha = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            sha.update(block)
+    return sha.hexdigest()
+
+
 def check_writable(path, option=None) -> Path:
     """Prove, before a long solve, that a file can be created beside ``path``.
 
@@ -267,12 +295,24 @@ def finish_set(directory, stale_staging=False) -> None:
 
 # ----------------------------------------------------------------------------- data only
 
-#: the tag of a stored data document (a checkpoint piece)
-DATA_FORMAT = "feedload-data-1"
+#: the tag of a stored data document (a checkpoint piece); 2 added the checksum
+DATA_FORMAT = "feedload-data-2"
 
 
 class DataError(ValueError):
     """A stored data document that does not parse or holds a type it may not."""
+
+
+def _data_checksum(document, kinds, arrays) -> np.ndarray:
+    """The SHA-256 (hex, as uint8) of a data document's members: a file changed after it
+    was written, by hand or by damage, no longer matches."""
+    digest_ = hashlib.sha256(bytes(document))
+    digest_.update(bytes(kinds))
+    for member in sorted(arrays):
+        value = np.ascontiguousarray(arrays[member])
+        digest_.update(f"{member}:{value.dtype.str}:{value.shape}".encode())
+        digest_.update(value.tobytes())
+    return np.frombuffer(digest_.hexdigest().encode(), dtype=np.uint8)
 
 
 class _Buffers:
@@ -371,9 +411,10 @@ def write_data(value, path, header=None) -> Path:
               for k, chunks in enumerate(buffers.chunks.values())}
     kinds = np.frombuffer(json.dumps({f"buffer{k}": kind for k, kind in
                                       enumerate(buffers.chunks)}).encode(), dtype=np.uint8)
+    text = np.frombuffer(text.encode(), dtype=np.uint8)
     with atomic_path(path) as temporary, open(temporary, "wb") as handle:
-        np.savez(handle, document=np.frombuffer(text.encode(), dtype=np.uint8), kinds=kinds,
-                 **arrays)
+        np.savez(handle, document=text, kinds=kinds,
+                 checksum=_data_checksum(text, kinds, arrays), **arrays)
     return Path(path)
 
 
@@ -383,11 +424,17 @@ def read_data(path, types=()):
     (``OSError`` when it cannot be read)."""
     try:
         with np.load(path, allow_pickle=False) as stored:
-            document = json.loads(bytes(stored["document"]).decode("utf-8"))
-            kinds = json.loads(bytes(stored["kinds"]).decode("utf-8"))
+            text, kind_text = stored["document"], stored["kinds"]
+            kinds = json.loads(bytes(kind_text).decode("utf-8"))
+            members = {member: stored[member] for member in kinds}
+            if "checksum" not in stored.files or bytes(stored["checksum"]) != bytes(
+                    _data_checksum(text, kind_text, members)):
+                raise DataError(f"{path}: the checksum does not match (the file changed "
+                                "after it was written)")
+            document = json.loads(bytes(text).decode("utf-8"))
             arrays = {}
             for member, kind in kinds.items():
-                flat = stored[member]
+                flat = members[member]
                 if flat.dtype.str != kind or flat.ndim != 1:
                     raise DataError(f"{member} is not a flat {kind} array")
                 arrays[kind] = flat
@@ -426,6 +473,8 @@ class Checkpoint:
 
     def __init__(self, directory):
         self.directory = Path(directory) / ".feedload-checkpoint"
+        #: why pieces that were there could not be read (damaged or changed files)
+        self.ignored: list[str] = []
 
     def _path(self, name):
         return self.directory / f"{name}{self.SUFFIX}"
@@ -444,7 +493,9 @@ class Checkpoint:
             return None
         try:
             header, value = read_data(path, types)
-        except (OSError, DataError):
+        except (OSError, DataError) as err:
+            self.ignored.append(f"checkpoint piece {path.name} not used, solved again: "
+                                f"{str(err).removeprefix(f'{path}: ')}")
             return None
         if not isinstance(header, dict) or header.get("key") != json.loads(json.dumps(key)) \
                 or header.get("digest") != digest(key):

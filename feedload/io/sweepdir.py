@@ -6,9 +6,11 @@ branches.parquet summary.json`` (and any extra member a caller adds) with
 one the complete new set. Every member carries the sweep's *run id* (Parquet: the
 ``run_id`` of the ``feedload`` schema metadata; ``summary.json``: its ``run_id`` field),
 the digest of what the results depend on (feedload version, config text, grid, load model,
-options): equal ids mean the same inputs and so the same results. ``read_sweep`` reads the
-set back and refuses, in one line naming the files, a directory whose members disagree,
-and a member that does not parse.
+options): equal ids mean the same inputs and so the same results. ``summary.json`` comes
+last, sealed (:func:`feedload.io.seal`) and with the SHA-256 of every other member.
+``read_sweep`` reads the set back and refuses, in one line naming the files, a directory
+whose members disagree, a member that does not parse, and one changed since it was
+written.
 """
 
 from __future__ import annotations
@@ -58,13 +60,23 @@ def sweep_tables(result) -> dict:
 
 
 def stage_sweep(staged, tables: dict, summary: dict, model: str, config_text: str,
-                identity: str) -> None:
-    """Write a sweep's ``tables`` and ``summary`` into ``staged`` (an open
-    :func:`feedload.io.atomic_set`), each carrying the run id ``identity``."""
+                identity: str, extra=None) -> None:
+    """Write a sweep's ``tables``, then the ``extra`` members ({name: callable(path)}), then
+    ``summary`` into ``staged`` (an open :func:`feedload.io.atomic_set`), each carrying the
+    run id ``identity``.
+
+    The summary is written last and sealed (:func:`feedload.io.seal`), with the SHA-256 of
+    every member staged before it (``file_digests``): :func:`read_sweep` then refuses a
+    member changed after it was written."""
     meta = io.file_metadata(model, config_text, None, {"run_id": identity})
     for name, frame in tables.items():
         io.write_table(frame, staged.path(f"{name}.parquet"), meta, table=SCHEMA_TABLE[name])
-    io.write_json({**summary, "run_id": identity}, staged.path(SUMMARY))
+    for name, write in (extra or {}).items():
+        write(staged.path(name))
+    digests = {name: io.file_digest(staged.staging / name) for name in staged.names
+               if (staged.staging / name).is_file()}
+    io.write_json(io.seal({**summary, "run_id": identity, "file_digests": digests}),
+                  staged.path(SUMMARY))
 
 
 def write_sweep(directory, result, config_text, extra=None) -> Path:
@@ -82,13 +94,14 @@ def write_sweep(directory, result, config_text, extra=None) -> Path:
     """
     model = "both" if len(result.models) > 1 else result.models[0]
     directory = Path(directory)
+    members = {}
+    if getattr(result, "witness", None) is not None:
+        members[WITNESS] = lambda path: io.write_table(result.witness, path, {},
+                                                       table="witness")
+    members.update(extra or {})
     with io.atomic_set(directory, replaces=SWEEP_FILES + (WITNESS,) + DERIVED) as staged:
         stage_sweep(staged, sweep_tables(result), result.summary, model, config_text,
-                    result.run_id)
-        if getattr(result, "witness", None) is not None:
-            io.write_table(result.witness, staged.path(WITNESS), {}, table="witness")
-        for name, write in (extra or {}).items():
-            write(staged.path(name))
+                    result.run_id, extra=members)
     return directory
 
 
@@ -137,7 +150,24 @@ def read_json(path) -> dict:
                             "sweep again to write it") from None
     if not isinstance(data, dict):
         raise SweepDirError(f"{path} is not a JSON object; run the sweep again to write it")
+    if not io.seal_holds(data):
+        raise SweepDirError(f"{path} was changed after feedload wrote it (its checksum does "
+                            "not match); run the sweep again to write it")
     return data
+
+
+def check_digests(directory, summary: dict) -> None:
+    """:class:`SweepDirError` naming the first member whose bytes are not those the sealed
+    ``summary`` recorded (changed, damaged or missing since the set was written)."""
+    for name, expected in (summary.get("file_digests") or {}).items():
+        path = Path(directory) / name
+        if not path.is_file():
+            raise SweepDirError(f"{path} is missing from the set summary.json lists; run "
+                                "the sweep again to write it")
+        if io.file_digest(path) != expected:
+            raise SweepDirError(f"{path} was changed after feedload wrote it (its SHA-256 "
+                                "is not the one summary.json records); run the sweep again "
+                                "to write it")
 
 
 def check_run_ids(directory, ids: dict) -> str | None:
@@ -197,13 +227,18 @@ class SweepData:
 
     @property
     def config(self):
-        """The sweep's config, re-parsed from the Parquet metadata (None if unavailable)."""
+        """The sweep's config, re-parsed from the Parquet metadata (None if it holds none).
+
+        Raises SweepDirError when the stored config does not parse: the file is damaged."""
         if self._config is None and self.metadata.get("config"):
             from feedload.config import ConfigError, parse_config
             try:
                 self._config = parse_config(self.metadata["config"])
-            except ConfigError:
-                self._config = None
+            except ConfigError as err:
+                raise SweepDirError(
+                    f"{self.directory / 'loadmap.parquet'} has damaged feedload metadata "
+                    f"(its config does not parse: {err}); run the sweep again to write "
+                    "it") from None
         return self._config
 
     def moves_with(self, name) -> str:
@@ -234,6 +269,7 @@ def read_sweep(directory) -> SweepData:
     metadata = table_metadata(directory / "loadmap.parquet")
     summary_path = directory / SUMMARY
     summary = read_json(summary_path) if summary_path.is_file() else {}
+    check_digests(directory, summary)
     optional = {}
     for name in ("attitudes", "branches"):
         path = directory / f"{name}.parquet"

@@ -30,6 +30,7 @@ from feedload.solver.equilibrium import (
     SAME_MINIMUM_TOL,
     _refine_walk_end,
     _walk,
+    reach_refusals,
     same_shape,
 )
 
@@ -95,8 +96,8 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
                        branch_id=[None] * count, snap=np.zeros(count, bool),
                        ok=np.zeros(count, bool), message=[""] * count)
     if not first.success:
-        track.message = [first.message] * count
-        return track
+        track.message[0] = first.message
+        return _fail_rest(track, 0, problem, angles)
     lam, q = first.wrench.copy(), first.joints.copy()
     track.joints[0], track.energy_J[0], track.ok[0] = q, first.energy_J, True
     step = np.radians(3.0)
@@ -130,7 +131,7 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
         else:
             track.message[i] = "too many snaps between two path points"
         if track.message[i]:
-            return _fail_rest(track, i)
+            return _fail_rest(track, i, problem, angles)
         track.joints[i], track.ok[i] = q, True
         track.energy_J[i] = 0.5 * float(np.sum(problem.stiffness * q**2))
         if progress is not None:
@@ -138,10 +139,14 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
     return track
 
 
-def _fail_rest(track, index):
+def _fail_rest(track, index, problem, angles_deg):
+    """Fail the points from ``index`` on with its reason, or, at a point out of the guide's
+    reach, with that (the reason a point gives on its own)."""
+    unreachable = reach_refusals(problem, angles_deg[index:])
+    reason = track.message[index]
     for j in range(index, len(track.ok)):
         track.ok[j] = False
-        track.message[j] = track.message[index]
+        track.message[j] = unreachable.get(float(angles_deg[j]), reason)
     return track
 
 

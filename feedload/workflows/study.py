@@ -623,7 +623,7 @@ VARIANT_FILES = ("config.yaml", "row.json")
 def write_variant(out: Path, variant: Variant, outcome: dict) -> dict:
     """Write a finished variant's files under ``out/variants/<id>/`` as one set
     (:func:`feedload.io.atomic_set`), ``row.json`` last, each with the run id."""
-    from feedload.io import atomic_set, write_json
+    from feedload.io import atomic_set, seal, write_json
     from feedload.io.sweepdir import DERIVED, SWEEP_FILES, stage_sweep
     directory = out / "variants" / variant.id
     row = _row(variant, outcome)
@@ -635,15 +635,23 @@ def write_variant(out: Path, variant: Variant, outcome: dict) -> dict:
             stage_sweep(staged, tables, outcome["summary"],
                         "both" if len(models) > 1 else models[0], variant.text,
                         outcome["run_id"])
-        write_json({"variant_id": variant.id, "index": variant.index,
-                    "values": variant.values, "run_id": outcome["run_id"], "row": row},
+        write_json(seal({"variant_id": variant.id, "index": variant.index,
+                         "values": variant.values, "run_id": outcome["run_id"], "row": row}),
                    staged.path("row.json"))
     return row
 
 
 def finished_rows(out: Path, plan: Plan) -> dict:
     """{variant id: study row} of the plan's variants whose ``row.json`` exists and matches."""
-    from feedload.io.sweepdir import SweepDirError, check_run_ids, member_run_ids
+    from feedload.io import seal_holds
+    from feedload.io.sweepdir import (
+        SUMMARY,
+        SweepDirError,
+        check_digests,
+        check_run_ids,
+        member_run_ids,
+        read_json,
+    )
     rows = {}
     for variant in plan.valid:
         directory = out / "variants" / variant.id
@@ -655,9 +663,14 @@ def finished_rows(out: Path, plan: Plan) -> dict:
         if not (isinstance(stored, dict) and isinstance(stored.get("row"), dict)):
             continue
         if stored.get("values") == variant.values and stored.get("index") == variant.index:
-            try:  # the variant's files must be of the run its row describes
+            try:  # the variant's files must be of the run its row describes, as written
+                if not seal_holds(stored):
+                    raise SweepDirError(f"{path} was changed after feedload wrote it (its "
+                                        "checksum does not match)")
                 check_run_ids(directory, {**member_run_ids(directory),
                                           "row.json": stored.get("run_id")})
+                if (directory / SUMMARY).is_file():
+                    check_digests(directory, read_json(directory / SUMMARY))
             except SweepDirError as err:
                 raise StudyError(f"--resume: {err}") from None
             rows[variant.id] = stored["row"]

@@ -497,11 +497,12 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
             for name in GUIDES for angle, message in frames[name].loc[
                 ~frames[name]["ok"], ["angle_deg", "message"]].itertuples(index=False)],
     }
-    if len(good):
-        # the headline is the first model's; every model's extremes are in load_extremes
-        summary["load_extremes"] = {model: load_extremes(loadmap, model) for model in models}
-        for key, value in summary["load_extremes"][models[0]].items():
-            summary[f"{key}_total_load"] = value
+    # the headline is the first model's; every model's extremes are in load_extremes (every
+    # key is there when no cell solved: the extremes empty, the headline null)
+    summary["load_extremes"] = {model: load_extremes(loadmap, model) if len(good) else {}
+                                for model in models}
+    for key in ("max", "min"):
+        summary[f"{key}_total_load"] = summary["load_extremes"][models[0]].get(key)
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
     summary["weakly_supported_angles"] = {

@@ -201,6 +201,7 @@ def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
     for s in summaries:
         s.pop("wall_time_s")
         s.pop("created_utc")   # when the run was made, the one field that must differ
+        s.pop("checksum")      # and the checksum over them (feedload.io.SEAL)
     assert summaries[0] == summaries[1] == summaries[2]
     # point: cold, warm and without the cache print the same bytes
     points = [invoke("point", "--train", 20, "--elev", 25, "--json", *extra)

@@ -83,6 +83,7 @@ def same_results(a, b):
     for summary in summaries:
         summary.pop("wall_time_s")
         summary.pop("created_utc", None)
+        summary.pop(io.SEAL)  # the checksum covers the two above
     assert summaries[0] == summaries[1]
 
 
@@ -192,8 +193,16 @@ def test_study_resume_refuses_a_variant_of_two_runs(tmp_path):
     (variant,) = (out / "variants").iterdir()
     summary = json.loads((variant / "summary.json").read_text())
     summary["run_id"] = "0123456789abcdef"
-    (variant / "summary.json").write_text(json.dumps(summary))
+    # sealed again, as another run's summary would be: what is refused is the mix
+    (variant / "summary.json").write_text(json.dumps(io.seal(summary)))
     one_error(invoke(*args, "--resume"), 2, "different runs", "summary.json", "row.json")
+    # a row changed by hand (the largest load, in the study's table) is refused too
+    (variant / "summary.json").write_text(json.dumps(io.seal({**summary, "run_id": json.loads(
+        (variant / "row.json").read_text())["run_id"]})))
+    stored = json.loads((variant / "row.json").read_text())
+    stored["row"]["max_total_load_N"] = 12.5
+    (variant / "row.json").write_text(json.dumps(stored))
+    one_error(invoke(*args, "--resume"), 2, str(variant / "row.json"), "changed after")
 
 
 @pytest.mark.cold_cache  # counts the solves a resume makes
@@ -437,6 +446,19 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeyp
         pd.testing.assert_frame_equal(getattr(again, name), getattr(first, name),
                                       check_exact=True)
     assert again.summary["folds"] == first.summary["folds"]
+    # one number of the lower piece changed by hand (0.5 added to its first float: an edit
+    # that can still fit the guide): the checksum tells, and it is solved again
+    path = store.directory / "lower.npz"
+    with np.load(path, allow_pickle=False) as stored:
+        members = {name: stored[name].copy() for name in stored.files}
+    floats = next(name for name in members if members[name].dtype == np.float64)
+    members[floats][0] += 0.5
+    np.savez(path, **members)
+    run_sweep(config, checkpoint=store, **grid)
+    assert solved == ["lower"]
+    assert len(store.ignored) == 1 and "lower.npz" in store.ignored[0]
+    assert "checksum does not match" in store.ignored[0]
+    solved.clear()
     # the upper piece under its right key, but not this guide's shapes: solved again
     piece = store.load("upper", keys["upper"])
     piece["solution_joints"] = piece["solution_joints"][:, :-1]
@@ -463,10 +485,11 @@ def test_data_documents_build_only_the_types_they_are_given(tmp_path):
     # a document naming a type that is not whitelisted (say, os.system) builds nothing
     document = json.dumps({"format": io.DATA_FORMAT, "header": None,
                            "value": {"object": ["system", {"command": "touch x"}]}})
-    with open(tmp_path / "evil.npz", "wb") as handle:
-        np.savez(handle, document=np.frombuffer(document.encode(), np.uint8),
-                 kinds=np.frombuffer(b"{}", np.uint8))
-    with pytest.raises(io.DataError):
+    text, kinds = np.frombuffer(document.encode(), np.uint8), np.frombuffer(b"{}", np.uint8)
+    with open(tmp_path / "evil.npz", "wb") as handle:  # with its checksum, as if written here
+        np.savez(handle, document=text, kinds=kinds,
+                 checksum=io._data_checksum(text, kinds, {}))
+    with pytest.raises(io.DataError, match="not allowed"):
         io.read_data(tmp_path / "evil.npz", types)
 
 
@@ -540,6 +563,45 @@ def test_damaged_outputs_are_one_line_naming_the_file(references, tmp_path, name
     (directory / name).write_bytes(damage)
     for command in ("plot", "report"):
         one_error(invoke(command, directory, "--jobs", 1), 2, str(directory / name))
+
+
+def _edit_summary(path):
+    summary = json.loads(path.read_text())
+    summary["max_total_load"]["load_N"] = 999.125
+    path.write_text(json.dumps(summary, indent=2))
+
+
+def _edit_table(path):
+    frame = pd.read_parquet(path)
+    column = "total_load_N" if "total_load_N" in frame else "energy_J"
+    frame.loc[0, column] = frame[column].max() + 1.0
+    metadata = io.read_metadata(path)  # its own metadata and run id: only a value differs
+    io.write_table(frame, path, metadata)
+
+
+def _edit_csv(path):
+    path.write_text(path.read_text().replace("0", "1", 1))
+
+
+@pytest.mark.parametrize("name, edit", [("summary.json", _edit_summary),
+                                        ("loadmap.parquet", _edit_table),
+                                        ("lower.parquet", _edit_table),
+                                        ("witness_slew.csv", _edit_csv)])
+def test_a_member_changed_after_it_was_written_is_refused(references, tmp_path, name, edit):
+    # summary.json is sealed (a checksum of its content) and records the SHA-256 of every
+    # other member: a value changed by hand, with the run id kept, is one line naming the
+    # file (exit 2), never a report of the edited number
+    _, new = references
+    directory = tmp_path / "edited"
+    shutil.copytree(new, directory)
+    assert (directory / name).is_file()
+    edit(directory / name)
+    if name != "summary.json":  # (reading the edited summary's run id is refused already)
+        assert sweepdir.member_run_ids(directory) == sweepdir.member_run_ids(new)
+    for command in ("plot", "report"):
+        one_error(invoke(command, directory, "--jobs", 1), 2, str(directory / name),
+                  "changed after feedload wrote it")
+    assert not (directory / "report.html").exists()
 
 
 def test_a_damaged_study_table_is_one_line(tmp_path):

@@ -20,7 +20,7 @@ from PIL import Image
 
 from feedload.cli.group import main
 from feedload.config import example_config_path, parse_config
-from feedload.io import read_metadata, write_json, write_table
+from feedload.io import SEAL, read_metadata, write_json, write_table
 from feedload.loads import circle_curvature
 from feedload.testing.kinematics import axis_rotation
 from feedload.viz import plots
@@ -110,6 +110,12 @@ def example(tmp_path_factory):
     started = time.process_time()
     written = plots.make_plots(directory)
     return directory, written, time.process_time() - started
+
+
+def unsealed(summary):
+    """A summary edited here, as a set made by hand: without the checksum and the members'
+    digests that feedload's own sets carry (an unsealed set is read unchecked)."""
+    return {k: v for k, v in summary.items() if k not in (SEAL, "file_digests")}
 
 
 def _copy(directory, target):
@@ -209,7 +215,7 @@ def test_failed_cells_are_drawn(tiny, tmp_path):
     summary["failed_cells"] = int(bad.sum())
     summary["failed_points"] = [{"guide": "lower", "angle_deg": 10.0,
                                  "message": "no minimum found"}]
-    write_json(summary, directory / "summary.json")
+    write_json(unsealed(summary), directory / "summary.json")
     result = CliRunner().invoke(main, ["report", str(directory)])
     assert result.exit_code == 0, result.output
     check_standard_plots(directory)
@@ -244,7 +250,7 @@ def test_branches_and_folds(tiny, tmp_path):
                          "lands_on_branch_id": 0, "energy_released_J": 0.71,
                          "load_jump_N": -0.7}]
     summary["bistable_ranges"] = {"lower": [[-20.0, 0.0]], "upper": [[0.0, 10.0]]}
-    write_json(summary, directory / "summary.json")
+    write_json(unsealed(summary), directory / "summary.json")
     result = CliRunner().invoke(main, ["report", str(directory)])
     assert result.exit_code == 0, result.output
     check_standard_plots(directory)
@@ -331,6 +337,37 @@ def test_block_mean_and_grid():
     assert train.tolist() == [0.0, 10.0] and elevation.tolist() == [0.0, 5.0]
     assert grid[0, 0] == 1.0 and np.isnan(grid[0, 1]) and np.isnan(grid[1, 1])
     assert ok.tolist() == [[True, False], [True, False]]
+
+
+def test_a_config_in_the_metadata_that_does_not_parse_is_a_damaged_file(tiny, tmp_path):
+    # the attitude pictures need the config the files carry; a tag that would run code,
+    # or a value out of range, makes the directory damaged (one line, exit 2), never a
+    # run without the pictures
+    import pyarrow.parquet as pq
+
+    for name, edit in (("tag", lambda text: text.replace(
+            "load_model: paper", "load_model: !!python/object/apply:os.system ['touch x']")),
+                       ("range", lambda text: text.replace("piece_length: 0.08",
+                                                           "piece_length: -0.08"))):
+        directory = _copy(tiny, tmp_path / name)
+        for path in directory.glob("*.parquet"):
+            table = pq.read_table(path)
+            stored = json.loads(table.schema.metadata[b"feedload"])
+            assert edit(stored["config"]) != stored["config"]
+            stored["config"] = edit(stored["config"])
+            schema_metadata = {**table.schema.metadata, b"feedload": json.dumps(stored).encode()}
+            pq.write_table(table.replace_schema_metadata(schema_metadata), path)
+        # feedload's own set records every member's SHA-256: the edit is told by that
+        result = CliRunner().invoke(main, ["plot", str(directory), "--at", "5,5", "-j", "1"])
+        assert result.exit_code == 2, result.output
+        assert "loadmap.parquet was changed after feedload wrote it" in result.output
+        # a set without the digests (made by hand): told by the config itself
+        summary = json.loads((directory / "summary.json").read_text())
+        write_json(unsealed(summary), directory / "summary.json")
+        result = CliRunner().invoke(main, ["plot", str(directory), "--at", "5,5", "-j", "1"])
+        assert result.exit_code == 2, result.output
+        assert "damaged feedload metadata" in result.output and "Traceback" not in result.output
+        assert not (Path.cwd() / "x").exists()
 
 
 def test_config_from_metadata(tiny):
