@@ -843,6 +843,7 @@ def _same_outputs(a, b):
     for summary in summaries:
         summary.pop("wall_time_s")
         summary.pop("created_utc")   # when each run wrote it
+        summary.pop("checksum")      # the seal over both (feedload.io.SEAL)
     assert summaries[0] == summaries[1]
 
 
