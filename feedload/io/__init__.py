@@ -147,6 +147,17 @@ def seal_holds(document) -> bool:
     return document[SEAL] == digest({k: v for k, v in document.items() if k != SEAL})
 
 
+def arrays_digest(arrays: dict, head: bytes = b"") -> str:
+    """SHA-256 (hex) of ``head`` and then the named arrays, each with its name, dtype and
+    shape: the checksum of a file of arrays (a solve cache entry, a data document)."""
+    sha = hashlib.sha256(head)
+    for name in sorted(arrays):
+        value = np.ascontiguousarray(arrays[name])
+        sha.update(f"{name}:{value.dtype.str}:{value.shape}".encode())
+        sha.update(value.tobytes())
+    return sha.hexdigest()
+
+
 def file_digest(path) -> str:
     """SHA-256 (hex) of a file's bytes."""
     sha = hashlib.sha256()
@@ -306,13 +317,8 @@ class DataError(ValueError):
 def _data_checksum(document, kinds, arrays) -> np.ndarray:
     """The SHA-256 (hex, as uint8) of a data document's members: a file changed after it
     was written, by hand or by damage, no longer matches."""
-    digest_ = hashlib.sha256(bytes(document))
-    digest_.update(bytes(kinds))
-    for member in sorted(arrays):
-        value = np.ascontiguousarray(arrays[member])
-        digest_.update(f"{member}:{value.dtype.str}:{value.shape}".encode())
-        digest_.update(value.tobytes())
-    return np.frombuffer(digest_.hexdigest().encode(), dtype=np.uint8)
+    return np.frombuffer(arrays_digest(arrays, bytes(document) + bytes(kinds)).encode(),
+                         dtype=np.uint8)
 
 
 class _Buffers:

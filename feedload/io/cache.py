@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from feedload import __version__
+from feedload.io import arrays_digest
 from feedload.solver.equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
 from feedload.solver.options import resolve as resolve_options
 
@@ -302,15 +303,6 @@ def branches_from_arrays(arrays) -> GuideBranches:
     return GuideBranches(solutions=solutions, minima=minima, folds=folds)
 
 
-def _checksum(arrays) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(arrays):
-        value = np.ascontiguousarray(arrays[name])
-        digest.update(f"{name}:{value.dtype.str}:{value.shape}".encode())
-        digest.update(value.tobytes())
-    return digest.hexdigest()
-
-
 # ------------------------------------------------------------------------------ store
 
 
@@ -352,7 +344,7 @@ def _read_entry(path: Path, key: str) -> dict | None:
         return None
     with np.load(path, allow_pickle=False) as stored:
         arrays = {name: stored[name] for name in stored.files}
-    if str(arrays.pop("key")) != key or str(arrays.pop("checksum")) != _checksum(arrays):
+    if str(arrays.pop("key")) != key or str(arrays.pop("checksum")) != arrays_digest(arrays):
         raise ValueError("key or checksum does not match")
     return arrays
 
@@ -404,7 +396,7 @@ class BranchCache:
     def save(self, key: str, branches: GuideBranches, n_joints: int) -> Path:
         """Write the entry atomically (a killed writer leaves no entry)."""
         arrays = branches_to_arrays(branches, n_joints)
-        arrays["checksum"] = np.array(_checksum(arrays))
+        arrays["checksum"] = np.array(arrays_digest(arrays))
         arrays["key"] = np.array(key)
         self.directory.mkdir(parents=True, exist_ok=True)
         handle, name = tempfile.mkstemp(prefix=f".{key[:16]}.", suffix=".part",
