@@ -151,9 +151,15 @@ def read_json(path) -> dict:
     if not isinstance(data, dict):
         raise SweepDirError(f"{path} is not a JSON object; run the sweep again to write it")
     if not io.seal_holds(data):
-        raise SweepDirError(f"{path} was changed after feedload wrote it (its checksum does "
-                            "not match); run the sweep again to write it")
+        raise changed_since_written(path)
     return data
+
+
+def changed_since_written(path, how="its checksum does not match") -> SweepDirError:
+    """The error for a member whose content is not what feedload wrote (``how`` says how
+    that is known)."""
+    return SweepDirError(f"{path} was changed after feedload wrote it ({how}); run the "
+                         "sweep again to write it")
 
 
 def check_digests(directory, summary: dict) -> None:
@@ -165,9 +171,8 @@ def check_digests(directory, summary: dict) -> None:
             raise SweepDirError(f"{path} is missing from the set summary.json lists; run "
                                 "the sweep again to write it")
         if io.file_digest(path) != expected:
-            raise SweepDirError(f"{path} was changed after feedload wrote it (its SHA-256 "
-                                "is not the one summary.json records); run the sweep again "
-                                "to write it")
+            raise changed_since_written(path, "its SHA-256 is not the one summary.json "
+                                        "records")
 
 
 def check_run_ids(directory, ids: dict) -> str | None:

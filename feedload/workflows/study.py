@@ -647,6 +647,7 @@ def finished_rows(out: Path, plan: Plan) -> dict:
     from feedload.io.sweepdir import (
         SUMMARY,
         SweepDirError,
+        changed_since_written,
         check_digests,
         check_run_ids,
         member_run_ids,
@@ -665,8 +666,7 @@ def finished_rows(out: Path, plan: Plan) -> dict:
         if stored.get("values") == variant.values and stored.get("index") == variant.index:
             try:  # the variant's files must be of the run its row describes, as written
                 if not seal_holds(stored):
-                    raise SweepDirError(f"{path} was changed after feedload wrote it (its "
-                                        "checksum does not match)")
+                    raise changed_since_written(path)
                 check_run_ids(directory, {**member_run_ids(directory),
                                           "row.json": stored.get("run_id")})
                 if (directory / SUMMARY).is_file():
