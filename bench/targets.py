@@ -15,7 +15,7 @@ Rows
    (bench/baselines.py) on the 10 points of bench.py, which lie on that grid, zero start.
 2. ``feedload point --train 45 --elev 30`` cold and warm, and ``feedload --version``;
    the fixed cost of a process that loads the kernels, and the cold point's lower bound
-   from its CPU time (:func:`lower_bound`).
+   from its CPU time (:func:`lower_bound_row`).
 3. The 1 deg example sweep (``feedload sweep configs/naval30.yaml``), cold and warm, and
    the cold sweep's lower bound.
 4. Scaling: bench.py's helical guide at n = 25, 400, 1000 pieces, 41 angles (-20..20 deg,
@@ -99,17 +99,20 @@ KERNELS_LOADED = ("import numpy as np; from feedload.solver import kernels; "
                   "kernels.same_shape(np.zeros((2, 4)), np.zeros((2, 4)), 1e-6)")
 
 
-def lower_bound(cold: Run, floor: Run) -> tuple[float, float]:
-    """(wall [s], CPU beyond the fixed cost [s]) of a cold command on this machine if
-    everything after its fixed cost ran on every core at once: its fixed cost's wall plus
-    the rest of its CPU over the cores. The rest is the search, which cannot shrink while
-    its results stay the same: each minimum's search support counts the starts that
+def lower_bound_row(target, cold: Run, floor: Run, goal, how) -> tuple:
+    """The row of a cold command's lower bound on this machine: its fixed cost's wall plus
+    the rest of its CPU over the cores, as if all of that ran on every core at once. The
+    rest is mostly the search (and the further kernels' first calls), which cannot shrink
+    while its results stay the same: each minimum's search support counts the starts that
     reached it, so every start must run to its end."""
     work = max(cold.cpu - floor.cpu, 0.0)
-    return floor.wall + work / os.cpu_count(), work
+    bound = floor.wall + work / os.cpu_count()
+    return (target, (f"{bound:.2f} s ({floor.wall:.2f} s fixed + {work:.2f} s CPU / "
+                     f"{os.cpu_count()} cores)"), goal, "", how)
 
 
 def median_run(runs) -> Run:
+    """The median wall and the median CPU of ``runs`` (each on its own), the worst rc."""
     runs = list(runs)
     return Run(statistics.median(r.wall for r in runs), statistics.median(r.cpu for r in runs),
                max(r.rc for r in runs))
@@ -248,11 +251,10 @@ def measure(startup_only=False) -> list[tuple]:
                      f"({floor.cpu:.2f} s CPU)"), "", "",
                      ("fresh process: Python, numpy, numba, the kernel module imported and "
                       "one cached kernel called; median of 3")))
-        bound, work = lower_bound(cold_point, floor)
-        rows.append(("point, cold cache: lower bound", (f"{bound:.2f} s ({floor.wall:.2f} s "
-                     f"fixed + {work:.2f} s CPU / {os.cpu_count()} cores)"), "<= 1 s", "",
-                     ("its fixed cost, then the rest of its CPU on every core at once; the "
-                      "search's starts all run (their counts are results)")))
+        rows.append(lower_bound_row(
+            "point, cold cache: lower bound", cold_point, floor, "<= 1 s",
+            ("its fixed cost, then the rest of its CPU on every core at once; the search's "
+             "starts all run (their counts are results)")))
         sweep = ["sweep", CONFIG, "-o", tmp / "sweep", "--overwrite", "--quiet"]
         cold_sweep = cli(sweep, tmp / "s")
         sweep_cold = cold_sweep.wall
@@ -262,11 +264,9 @@ def measure(startup_only=False) -> list[tuple]:
         rows.append(("1 deg example sweep, cold cache", f"{sweep_cold:.2f} s", "< 2 s",
                      status(sweep_cold < 2.0), ("feedload sweep configs/naval30.yaml, wall "
                      "with start-up; every core")))
-        bound, work = lower_bound(cold_sweep, floor)
-        rows.append(("1 deg example sweep, cold cache: lower bound",
-                     (f"{bound:.2f} s ({floor.wall:.2f} s fixed + {work:.2f} s CPU / "
-                      f"{os.cpu_count()} cores)"), "< 2 s", "",
-                     "as for the point (pandas, pyarrow and the files are in its CPU)"))
+        rows.append(lower_bound_row(
+            "1 deg example sweep, cold cache: lower bound", cold_sweep, floor, "< 2 s",
+            "as for the point (pandas, pyarrow and the files are in its CPU)"))
         rows.append(("1 deg example sweep, warm cache", f"{sweep_warm:.2f} s", "< 2 s",
                      status(sweep_warm < 2.0), "the same sweep again (solves read back)"))
         # alternated, each with an empty cache, median of 3 (one run varies by 20 %)
