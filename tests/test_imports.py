@@ -5,6 +5,7 @@ Each check runs in a fresh interpreter, since this test process has imported eve
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import re
@@ -21,6 +22,12 @@ from feedload.config import example_config_path
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("numba", "scipy", "pandas", "pyarrow", "joblib", "matplotlib")
 THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: the modules that solve (or load the solver): feedload.viz imports none of them
+SOLVING = ("feedload.solver", "feedload.workflows", "feedload.mount")
+#: the solving modules loaded since ``before`` (``import feedload`` registers the solver's
+#: heavy modules lazily: a module not yet loaded is a _LazyModule)
+LOADED = (f"sorted(m for m in set(sys.modules) - before if (m == 'numba' or m.startswith("
+          f"{SOLVING!r})) and type(sys.modules[m]).__name__ != '_LazyModule')")
 
 
 def run_python(code, **env):
@@ -84,17 +91,47 @@ def test_plots_leave_the_matplotlib_backend_alone(tmp_path):
 import json, sys
 import matplotlib
 matplotlib.use("svg")          # a user's choice, e.g. a notebook's inline backend
+import feedload
+before = set(sys.modules)
 import feedload.viz.plots as plots
+from feedload.viz.report import write_report
 after_import = matplotlib.get_backend()
 written = plots.make_plots({str(out)!r})
+write_report({str(out)!r})
 pyplot = sys.modules.get("matplotlib.pyplot")
 print(json.dumps({{"after_import": after_import, "after_plot": matplotlib.get_backend(),
                    "written": len(written),
-                   "figures": pyplot.get_fignums() if pyplot else []}}))
-""")
+                   "figures": pyplot.get_fignums() if pyplot else [],
+                   "solving": LOADED}}))
+""".replace("LOADED", LOADED))
     assert seen["after_import"] == "svg" and seen["after_plot"] == "svg"
     assert seen["written"] >= 3
     assert seen["figures"] == []  # no pyplot figure left open in the user's session
+    assert seen["solving"] == []  # pictures and report of a stored sweep: no solver loaded
+
+
+def test_viz_imports_nothing_that_solves():
+    # the pictures draw what they are given: the solves are feedload.workflows.attitude's
+    for path in sorted((ROOT / "feedload" / "viz").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                modules, names = [alias.name for alias in node.names], []
+            elif isinstance(node, ast.ImportFrom):
+                modules, names = [node.module or ""], [alias.name for alias in node.names]
+            else:
+                continue
+            assert not [m for m in modules if m.startswith(SOLVING)], (path.name, modules)
+            assert not [n for n in names if n.startswith("solve")], (path.name, names)
+    seen = run_python(f"""
+import importlib, json, pkgutil, sys
+import feedload
+before = set(sys.modules)
+import feedload.viz
+for module in pkgutil.iter_modules(feedload.viz.__path__):
+    importlib.import_module("feedload.viz." + module.name)
+print(json.dumps({LOADED}))
+""")
+    assert seen == []
 
 
 def test_point_from_the_cache_imports_no_solver(tmp_path):

@@ -26,24 +26,36 @@ from feedload.cli.progress import Progress
 def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None):
     """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
 
-    Exits 1 when a guide failed at a direction asked for with ``--at`` (each reason printed).
+    The attitudes are solved where the sweep's tables lack them
+    (:mod:`feedload.workflows.attitude`), then drawn. Exits 1 when a guide failed at a
+    direction asked for with ``--at`` (each reason printed).
     """
-    from feedload.viz.plots import make_plots, read_sweep
-    from feedload.viz.report import write_report
+    from feedload.io.sweepdir import read_sweep
+    from feedload.reading import attitude_directions
+    from feedload.viz.plots import make_plots, picture_names
+    from feedload.viz.report import report_directions, write_report
+    from feedload.workflows.attitude import sweep_attitudes
     command = "report" if report else "plot"
     progress = Progress(command, quiet=quiet, log_json=log_json)
     notes = []
+    written = []
     try:
         data = read_sweep(directory)
         if at and data.config is not None:
-            warn_outside_grid(data.config, "--at:", [a[0] for a in at], [a[1] for a in at])
+            warn_outside_grid(data.config, "--at:", [a[0] for a in at],
+                              [a[1] for a in at])
+        directions = (report_directions(directory, at, limit, data=data) if report
+                      else attitude_directions(data, at))
         with progress:
+            if directions is not None:
+                step = _counted(progress.step,
+                                len(directions) + len(picture_names(data, directions)))
+                attitudes = sweep_attitudes(data, directions, workers=workers,
+                                            progress=step)
+                written = make_plots(directory, attitudes, data=data, notes=notes,
+                                     progress=step, limit=limit)
             if report:
-                written = write_report(directory, at=at, workers=workers, limit=limit,
-                                       progress=progress.step, notes=notes)
-            else:
-                written = make_plots(directory, at=at, workers=workers, data=data,
-                                     progress=progress.step, limit=limit, notes=notes)
+                written.append(write_report(directory, data=data, limit=limit))
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
     for path in written:
@@ -55,6 +67,17 @@ def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None
     asked = {(float(t), float(e)) for t, e in at}
     if any((train, elevation) in asked for train, elevation, _, _ in notes):
         sys.exit(1)
+
+
+def _counted(step, total):
+    """A progress callback(stage, ...) that counts the steps of several callers as
+    ``done`` of ``total`` for ``step(stage, done, total)``."""
+    done = [0]
+
+    def count(stage, *_):
+        done[0] += 1
+        step(stage, done[0], total)
+    return count
 
 
 @main.command()

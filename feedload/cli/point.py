@@ -88,8 +88,10 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
         _write_point_attitude(config, solved, result, attitude)
         wrote(progress, attitude, err=as_json)
     if plot_path is not None:
-        from feedload.viz.plots import plot_point
-        plot_point(config, train, elev, solved, result, plot_path)
+        from feedload.viz.attitude import plot_attitude
+        from feedload.workflows.attitude import point_attitude
+        drawn = point_attitude(train, elev, solved, result)
+        plot_attitude(config, train, elev, drawn.shapes, plot_path, loads=drawn.loads)
         wrote(progress, plot_path, err=as_json)
     if not result["ok"]:
         sys.exit(1)

@@ -19,18 +19,12 @@ import pandas as pd
 
 from feedload import __version__
 from feedload.io import write_text
+from feedload.io.sweepdir import GUIDES, read_sweep
 from feedload.loadmap import MODEL_LABELS
-from feedload.viz.plots import (
-    CURVATURE_KEY,
-    GUIDES,
-    attitude_name,
-    guide_plot_name,
-    make_plots,
-    max_direction,
-    model_extremes,
-    png_run_id,
-    read_sweep,
-)
+from feedload.reading import TIE_GAP_J, attitude_directions, max_direction, model_extremes
+from feedload.viz.attitude import CURVATURE_KEY, attitude_name
+from feedload.viz.figure import png_run_id
+from feedload.viz.guide import guide_plot_name
 
 #: most rows of a per-guide table shown in full; longer tables show every k-th row plus
 #: every failed angle and the extremes (the Parquet files hold them all)
@@ -359,7 +353,6 @@ def _guide_table(data, name) -> str:
                    for c, label, _ in columns)
     records = frame.to_dict("records")
     body = []
-    from feedload.mount import TIE_GAP_J
     for i in shown:
         record = dict(records[i])
         gap = record.get("energy_gap_J")
@@ -485,35 +478,41 @@ def _attitude_scales(directory, data):
     return scales, directions
 
 
-def write_report(directory, at=(), workers=1, limit=None, progress=None,
-                 notes=None) -> list[Path]:
-    """Write ``directory/report.html``, drawing the pictures first when missing or stale.
+def report_directions(directory, at=(), limit=None, data=None):
+    """The attitude directions ((train, elevation) [deg]) whose pictures the report needs
+    drawn, or None when the pictures in ``directory/plots/`` are fresh and enough.
+
+    Drawn anew (with the standard pictures): for ``at`` or a ``limit``, when a standard
+    picture is missing or of another sweep, or when the attitude pictures have different
+    curvature scales (several plot runs). The attitude pictures of this sweep already
+    there are drawn again with them, on one scale, so that the report keeps showing them.
+    """
+    directory = Path(directory)
+    data = data or read_sweep(directory)
+    at = list(at)
+    scales, shown = _attitude_scales(directory, data)
+    if not (at or limit is not None or len(set(scales)) > 1 or None in scales
+            or not _fresh_plots(directory, data)):
+        return None
+    return attitude_directions(data, at + [d for d in shown if d not in at])
+
+
+def write_report(directory, data=None, limit=None) -> Path:
+    """Write ``directory/report.html`` from the sweep and the pictures in
+    ``directory/plots/`` (drawn first: :func:`report_directions` tells which).
 
     Parameters
     ----------
     directory : path  Written by ``feedload sweep``
-    at : iterable of (train, elevation) [deg]  Extra attitude pictures to include
-    workers : int  Threads for a direction that must be solved afresh
+    data : SweepData or None  The sweep, when read already
     limit : float or None  Design limit of the total load [N]: pass or fail, and the cells
         above it
-    progress : callable(stage, done, total) or None  Called as each picture is drawn
-    notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
-        failed in an attitude picture
 
     Returns
     -------
-    list of Path: the pictures drawn (none when they were fresh) and report.html
+    Path of report.html
     """
     directory = Path(directory)
-    data = read_sweep(directory)
-    at = list(at)
-    written = []
-    scales, directions = _attitude_scales(directory, data)
-    if len(set(scales)) > 1 or None in scales:
-        # pictures of several plot runs: redraw them all on one curvature scale
-        at += [d for d in directions if d not in at]
-    if at or limit is not None or not _fresh_plots(directory, data):
-        written = make_plots(directory, at=at, workers=workers, data=data, progress=progress,
-                             limit=limit, notes=notes)
-    text = render_report(directory, data=data, limit=limit)
-    return written + [write_text(text, directory / "report.html")]
+    data = data or read_sweep(directory)
+    return write_text(render_report(directory, data=data, limit=limit),
+                      directory / "report.html")

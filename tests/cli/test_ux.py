@@ -18,14 +18,19 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 from conftest import no_traceback
+from matplotlib import colors as mcolors
 
 import feedload
 from feedload.cli.group import INTERRUPTED, main
 from feedload.cli.progress import Progress
 from feedload.config import example_config_path
+from feedload.io.sweepdir import SweepData, read_sweep
+from feedload.reading import branch_switches
 from feedload.solver.options import SolverOptions
-from feedload.viz import plots
+from feedload.viz import guide as guide_pictures
+from feedload.viz.attitude import shapes_curvature_max
 from feedload.viz.report import attitude_scale
+from feedload.workflows.attitude import sweep_attitude
 
 EXAMPLE = str(example_config_path())
 CONFIG_COMMANDS = ("point", "sweep", "path", "validate", "study")
@@ -207,12 +212,12 @@ def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
     assert len(scales) == 1
     # the shared top is the largest piece curvature over the pictures' shapes, computed
     # here from the attitude table
-    data = plots.read_sweep(out)
+    data = read_sweep(out)
     tops = []
     for path in pictures:
         train, elevation = (float(v) for v in path.stem[len("attitude_T"):].split("_E"))
-        shapes, _ = plots.attitude_of_sweep(data, train, elevation)
-        tops.append(plots.shapes_curvature_max(data.config, shapes, train))
+        shapes = sweep_attitude(data, train, elevation).shapes
+        tops.append(shapes_curvature_max(data.config, shapes, train))
     assert scales.pop() == pytest.approx(max(tops), rel=1e-9)
     html = (out / "report.html").read_text()
     loads = pd.read_parquet(out / "loadmap.parquet")["total_load_N"]
@@ -226,9 +231,9 @@ def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
 
 
 def test_every_branch_has_its_own_colour_and_legend_entry(tmp_path, monkeypatch):
-    colours = plots.branch_colours(40)
+    colours = guide_pictures.branch_colours(40)
     assert len({tuple(np.round(c, 6)) for c in colours}) == 40
-    assert len(set(plots.branch_colours(12))) == 12
+    assert len(set(guide_pictures.branch_colours(12))) == 12
     # 12 straight-line branches on a fake sweep: every one drawn in its own colour and named
     angle = np.arange(-10.0, 11.0)
     branches = pd.DataFrame([{"guide": "lower", "branch_id": b, "angle_deg": a,
@@ -236,11 +241,11 @@ def test_every_branch_has_its_own_colour_and_legend_entry(tmp_path, monkeypatch)
                               "stable": True} for b in range(12) for a in angle])
     guide = pd.DataFrame({"angle_deg": angle, "ok": True, "load_N": 300.0 + 0.1 * angle,
                           "energy_J": 1.0, "n_minima": 12, "energy_gap_J": 1.0})
-    data = plots.SweepData(directory=tmp_path, loadmap=pd.DataFrame(),
+    data = SweepData(directory=tmp_path, loadmap=pd.DataFrame(),
                            guides={"lower": guide, "upper": guide}, summary={},
                            metadata={}, branches=branches)
     drawn = {}
-    original = plots._save
+    original = guide_pictures.save_png
 
     def keep(fig, path, metadata=None, run_id=None):
         for ax in fig.axes[:1]:
@@ -250,11 +255,11 @@ def test_every_branch_has_its_own_colour_and_legend_entry(tmp_path, monkeypatch)
         drawn["legend"] = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
         return original(fig, path, metadata, run_id=run_id)
 
-    monkeypatch.setattr(plots, "_save", keep)
-    plots.plot_guide(data, "lower", tmp_path / "lower.png")
+    monkeypatch.setattr(guide_pictures, "save_png", keep)
+    guide_pictures.plot_guide(data, "lower", tmp_path / "lower.png")
     legend = drawn.pop("legend")
     assert sorted(drawn) == sorted(f"branch {b}" for b in range(12))
-    assert len({tuple(np.round(plots.mcolors.to_rgba(c), 6)) for c in drawn.values()}) == 12
+    assert len({tuple(np.round(mcolors.to_rgba(c), 6)) for c in drawn.values()}) == 12
     assert all(f"branch {b}" in legend for b in range(12))
 
 
@@ -284,9 +289,9 @@ def test_branch_switches_are_found_where_the_reported_branch_changes(tmp_path):
     guide = pd.DataFrame({"angle_deg": [0.0, 10.0, 20.0, 30.0], "ok": True,
                           "branch_id": [3, 3, 5, 5], "load_N": [1.0, 2.0, 7.5, 8.0]})
     steady = guide.assign(branch_id=0)
-    data = plots.SweepData(directory=tmp_path, loadmap=pd.DataFrame(),
+    data = SweepData(directory=tmp_path, loadmap=pd.DataFrame(),
                            guides={"lower": guide, "upper": steady}, summary={}, metadata={})
-    (switch,) = plots.branch_switches(data)
+    (switch,) = branch_switches(data)
     assert (switch.guide, switch.axis, switch.at_deg) == ("lower", "train", 15.0)
     assert (switch.from_branch, switch.to_branch, switch.load_jump_N) == (3, 5, 5.5)
 

@@ -41,7 +41,7 @@ from feedload.cli.group import main
 from feedload.config import example_config_path, parse_config
 from feedload.io import outdir, sweepdir
 from feedload.solver import equilibrium
-from feedload.viz.plots import png_run_id
+from feedload.viz.figure import png_run_id
 from feedload.workflows.sweep import run_sweep
 
 EXAMPLE = str(example_config_path())

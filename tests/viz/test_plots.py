@@ -21,9 +21,12 @@ from PIL import Image
 from feedload.cli.group import main
 from feedload.config import example_config_path, parse_config
 from feedload.io import SEAL, read_metadata, write_json, write_table
+from feedload.io.sweepdir import read_sweep
 from feedload.loads import circle_curvature
+from feedload.reading import shapes_from_table
 from feedload.testing.kinematics import axis_rotation
-from feedload.viz import plots
+from feedload.viz import attitude, figure, loadmap, plots
+from feedload.viz import guide as guide_pictures
 
 EXAMPLE = str(example_config_path())
 STANDARD = {"loadmap.png": "loadmap", "lower_vs_train.png": "guide",
@@ -42,7 +45,7 @@ def check_png(path, kind):
     """The PNG opens, has the size of its kind and is not blank (> 16 distinct colours)."""
     with Image.open(path) as image:
         assert image.format == "PNG"
-        assert image.size == plots.pixel_size(kind), (path, image.size)
+        assert image.size == figure.pixel_size(kind), (path, image.size)
         pixels = np.asarray(image.convert("RGB")).reshape(-1, 3)
     colours = np.unique(pixels[::7], axis=0)
     assert len(colours) > 16, (path, len(colours))
@@ -223,7 +226,7 @@ def test_failed_cells_are_drawn(tiny, tmp_path):
     assert "no minimum found" in text and "class='failed'" in text
     # the hatching is drawn in the failure colour
     colours = check_png(directory / "plots" / "loadmap.png", "loadmap")
-    red = np.array([int(plots.FAILED_COLOUR[i:i + 2], 16) for i in (1, 3, 5)])
+    red = np.array([int(figure.FAILED_COLOUR[i:i + 2], 16) for i in (1, 3, 5)])
     assert (np.abs(colours.astype(int) - red).sum(axis=1) < 30).any()
 
 
@@ -281,10 +284,10 @@ def test_huge_grid(tiny, tmp_path):
         frame = frame.iloc[np.arange(angle.size) % len(frame)].reset_index(drop=True)
         frame["angle_deg"] = angle
         write_table(frame, directory / f"{name}.parquet", meta)
-    data = plots.read_sweep(directory)
+    data = read_sweep(directory)
     started = time.process_time()
-    plots.plot_loadmap(data, directory / "plots" / "loadmap.png")
-    plots.plot_guide(data, "lower", directory / "plots" / "lower_vs_train.png")
+    loadmap.plot_loadmap(data, directory / "plots" / "loadmap.png")
+    guide_pictures.plot_guide(data, "lower", directory / "plots" / "lower_vs_train.png")
     assert time.process_time() - started < 15.0
     check_png(directory / "plots" / "loadmap.png", "loadmap")
     check_png(directory / "plots" / "lower_vs_train.png", "guide")
@@ -296,12 +299,12 @@ def test_huge_grid(tiny, tmp_path):
 def test_attitude_in_ship_frame(example):
     """Turned into the ship frame, the upper guide starts where the lower guide ends."""
     directory, _, _ = example
-    data = plots.read_sweep(directory)
+    data = read_sweep(directory)
     config = data.config
     for train_deg, elevation_deg in ((154.0, 15.0), (-90.0, 60.0), (0.0, -10.0)):
-        shapes = plots.shapes_from_table(data.attitudes, config, train_deg, elevation_deg)
-        lower = plots.ship_frame_shape(config, "lower", shapes["lower"], train_deg)
-        upper = plots.ship_frame_shape(config, "upper", shapes["upper"], train_deg)
+        shapes = shapes_from_table(data.attitudes, config, train_deg, elevation_deg)
+        lower = attitude.ship_frame_shape(config, "lower", shapes["lower"], train_deg)
+        upper = attitude.ship_frame_shape(config, "upper", shapes["upper"], train_deg)
         np.testing.assert_allclose(lower[0][-1], upper[0][0], atol=1e-9)
         np.testing.assert_allclose(lower[1][-1], upper[1][0], atol=1e-9)   # belt direction
         np.testing.assert_allclose(lower[2][-1], upper[2][0], atol=1e-9)   # normal
@@ -319,7 +322,7 @@ def test_attitude_in_ship_frame(example):
 def test_piece_curvature():
     angle = np.linspace(0, np.pi / 2, 9)
     arc = np.stack([0.5 * np.cos(angle), 0.5 * np.sin(angle), np.zeros(9)], axis=1)
-    kappa = plots.piece_curvature(arc)
+    kappa = attitude.piece_curvature(arc)
     assert kappa[0] == kappa[-1] == 0.0
     np.testing.assert_allclose(kappa[1:-1], 2.0, rtol=1e-12)
     np.testing.assert_allclose(kappa[1:-1], circle_curvature(arc))
@@ -328,12 +331,12 @@ def test_piece_curvature():
 def test_block_mean_and_grid():
     values = np.arange(12.0).reshape(4, 3)
     values[0, 0] = np.nan
-    reduced = plots._block_mean(values, 2, 2)
+    reduced = loadmap.block_mean(values, 2, 2)
     np.testing.assert_allclose(reduced, [[(1 + 3 + 4) / 3, (2 + 5) / 2],
                                          [(6 + 7 + 9 + 10) / 4, (8 + 11) / 2]])
     frame = pd.DataFrame({"train_deg": [0.0, 0.0, 10.0], "elevation_deg": [0.0, 5.0, 0.0],
                           "total_load_N": [1.0, 2.0, 3.0], "ok": [True, False, True]})
-    train, elevation, grid, ok = plots.load_grid(frame)
+    train, elevation, grid, ok = loadmap.load_grid(frame)
     assert train.tolist() == [0.0, 10.0] and elevation.tolist() == [0.0, 5.0]
     assert grid[0, 0] == 1.0 and np.isnan(grid[0, 1]) and np.isnan(grid[1, 1])
     assert ok.tolist() == [[True, False], [True, False]]
@@ -371,7 +374,7 @@ def test_a_config_in_the_metadata_that_does_not_parse_is_a_damaged_file(tiny, tm
 
 
 def test_config_from_metadata(tiny):
-    data = plots.read_sweep(tiny)
+    data = read_sweep(tiny)
     assert data.config is not None
     assert data.config.source_text == parse_config(data.metadata["config"]).source_text
     assert data.moves_with("lower") == "train" and data.moves_with("upper") == "elevation"

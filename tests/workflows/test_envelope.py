@@ -40,7 +40,7 @@ from feedload.config import ConfigError, GridAxis, parse_config
 from feedload.mount import guide_load, problems, search_range
 from feedload.solver.equilibrium import solve_branches
 from feedload.solver.pieces import piece_frames
-from feedload.viz.plots import pixel_size
+from feedload.viz.figure import pixel_size
 from feedload.workflows.envelope import guide_route, reachable_branches
 from feedload.workflows.slew import follow, run_path, slew
 from feedload.workflows.sweep import run_sweep
@@ -465,7 +465,7 @@ def test_capstan_envelope_marches_every_pair_and_its_witness_reaches_it(strip_re
 
 def test_pictures_and_report_show_the_envelope(tmp_path):
     # Reference: the sweep's own summary (the report must state its numbers) and the
-    # picture sizes of feedload.viz.plots.SIZES.
+    # picture sizes of feedload.viz.figure.SIZES.
     (tmp_path / "strip.yaml").write_text(STRIP_TEXT, encoding="utf-8")
     out = tmp_path / "out"
     result = _sweep(out, "-j", "1", "--plots")
