@@ -26,10 +26,13 @@ from feedload.cli.progress import Progress
 def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None):
     """Draw DIR/plots/ (and DIR/report.html): the ``plot`` and ``report`` commands.
 
-    The attitudes are solved where the sweep's tables lack them
+    Holds the directory's lock (:func:`feedload.io.outdir.claim`) while it reads and
+    writes: a sweep into the same directory meanwhile is refused, and so is this while
+    one runs. The attitudes are solved where the sweep's tables lack them
     (:mod:`feedload.workflows.attitude`), then drawn. Exits 1 when a guide failed at a
     direction asked for with ``--at`` (each reason printed).
     """
+    from feedload.io import outdir
     from feedload.io.sweepdir import read_sweep
     from feedload.reading import attitude_directions
     from feedload.viz.plots import make_plots, picture_names
@@ -40,22 +43,24 @@ def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None
     notes = []
     written = []
     try:
-        data = read_sweep(directory)
-        if at and data.config is not None:
-            warn_outside_grid(data.config, "--at:", [a[0] for a in at],
-                              [a[1] for a in at])
-        directions = (report_directions(directory, at, limit, data=data) if report
-                      else attitude_directions(data, at))
-        with progress:
-            if directions is not None:
-                step = _counted(progress.step,
-                                len(directions) + len(picture_names(data, directions)))
-                attitudes = sweep_attitudes(data, directions, workers=workers,
-                                            progress=step)
-                written = make_plots(directory, attitudes, data=data, notes=notes,
-                                     progress=step, limit=limit)
-            if report:
-                written.append(write_report(directory, data=data, limit=limit))
+        with outdir.claim(directory, option="DIR",
+                          notify=lambda line: click.echo(line, err=True)):
+            data = read_sweep(directory)
+            if at and data.config is not None:
+                warn_outside_grid(data.config, "--at:", [a[0] for a in at],
+                                  [a[1] for a in at])
+            directions = (report_directions(directory, at, limit, data=data) if report
+                          else attitude_directions(data, at))
+            with progress:
+                if directions is not None:
+                    step = _counted(progress.step,
+                                    len(directions) + len(picture_names(data, directions)))
+                    attitudes = sweep_attitudes(data, directions, workers=workers,
+                                                progress=step)
+                    written = make_plots(directory, attitudes, data=data, notes=notes,
+                                         progress=step, limit=limit)
+                if report:
+                    written.append(write_report(directory, data=data, limit=limit))
     except FileNotFoundError as err:
         raise click.UsageError(str(err)) from None
     for path in written:

@@ -37,6 +37,12 @@ SWEEP_FILES = tuple(f"{name}.parquet" for name in TABLES) + (SUMMARY,)
 #: files drawn from a sweep's set: deleted when a new set replaces it (they describe the
 #: old one); ``feedload plot`` and ``report`` draw them again
 DERIVED = ("report.html",)
+#: the folder of the pictures drawn from a sweep's set (``feedload plot``)
+PLOTS = "plots"
+#: the names of the pictures feedload draws into :data:`PLOTS` (other files there are not
+#: feedload's and are left alone)
+PICTURES = ("loadmap.png", "envelope.png", "*_vs_train.png", "*_vs_elevation.png",
+            "attitude_T*_E*.png")
 #: the slew to the worst envelope cell (feedload.workflows.envelope): a plain CSV that
 #: ``feedload path --trajectory`` reads, part of the set but without a run id
 WITNESS = "witness_slew.csv"
@@ -99,10 +105,23 @@ def write_sweep(directory, result, config_text, extra=None) -> Path:
         members[WITNESS] = lambda path: io.write_table(result.witness, path, {},
                                                        table="witness")
     members.update(extra or {})
-    with io.atomic_set(directory, replaces=SWEEP_FILES + (WITNESS,) + DERIVED) as staged:
+    drawn = tuple(f"{PLOTS}/{name}" for name in drawn_pictures(directory))
+    with io.atomic_set(directory, replaces=SWEEP_FILES + (WITNESS,) + DERIVED + drawn) \
+            as staged:
         stage_sweep(staged, sweep_tables(result), result.summary, model, config_text,
                     result.run_id, extra=members)
     return directory
+
+
+def drawn_pictures(directory) -> list[str]:
+    """The names of the pictures in ``directory/plots/`` that feedload draws (see
+    :data:`PICTURES`): they describe one set, and a new set or a new set of pictures
+    replaces them all."""
+    folder = Path(directory) / PLOTS
+    if not folder.is_dir():
+        return []
+    return sorted({path.name for pattern in PICTURES for path in folder.glob(pattern)
+                   if path.is_file()})
 
 
 # ----------------------------------------------------------------------------- reading

@@ -14,13 +14,18 @@ Pictures (PNG, fixed pixel sizes, see :data:`feedload.viz.figure.SIZES`), one mo
   against its angle;
 - ``envelope.png`` (:mod:`feedload.viz.envelope`, when the sweep has the design envelope);
 - ``attitude_T{train}_E{elev}.png`` (:mod:`feedload.viz.attitude`): both guides in 3D.
+
+They are written into ``DIR/plots/`` as one set (:func:`feedload.io.atomic_set`): a new
+set replaces every picture of the one before, so no picture of another direction or of an
+earlier sweep is left beside it.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from feedload.io.sweepdir import GUIDES, SweepData, read_sweep
+from feedload.io import atomic_set
+from feedload.io.sweepdir import GUIDES, PLOTS, SweepData, drawn_pictures, read_sweep
 from feedload.reading import attitude_directions, stored_attitude
 from feedload.viz.attitude import attitude_name, plot_attitude, shapes_curvature_max
 from feedload.viz.envelope import plot_envelope
@@ -42,7 +47,8 @@ def picture_names(data: SweepData, directions) -> list[str]:
 
 def make_plots(directory, attitudes=None, data: SweepData | None = None, notes=None,
                progress=None, limit=None) -> list[Path]:
-    """Draw every picture of the sweep in ``directory`` into ``directory/plots/``.
+    """Draw every picture of the sweep in ``directory`` into ``directory/plots/``, as one
+    set that replaces the pictures drawn there before.
 
     The attitude pictures share one curvature colour scale: the largest curvature over all
     of them.
@@ -75,23 +81,24 @@ def make_plots(directory, attitudes=None, data: SweepData | None = None, notes=N
         if progress is not None:
             progress(stage, done[0], len(names))
 
-    out = Path(directory) / "plots"
-    plot_loadmap(data, out / "loadmap.png", limit=limit)
-    drew("load map")
-    for name in GUIDES:
-        plot_guide(data, name, out / guide_plot_name(data, name))
-        drew(f"{name} guide picture")
-    if "envelope_excess_N" in data.loadmap:
-        plot_envelope(data, out / "envelope.png")
-        drew("envelope")
-    top = max([shapes_curvature_max(data.config, a.shapes, a.train_deg)
-               for a in attitudes] + [0.0])
-    for attitude in attitudes:
-        if notes is not None:
-            notes.extend(attitude.failures())
-        plot_attitude(data.config, attitude.train_deg, attitude.elevation_deg,
-                      attitude.shapes, out / attitude_name(attitude.train_deg,
-                                                           attitude.elevation_deg),
-                      loads=attitude.loads, curvature_max=top, run_id=data.run_id)
-        drew("attitude pictures")
+    out = Path(directory) / PLOTS
+    with atomic_set(out, replaces=drawn_pictures(directory)) as staged:
+        plot_loadmap(data, staged.path("loadmap.png"), limit=limit)
+        drew("load map")
+        for name in GUIDES:
+            plot_guide(data, name, staged.path(guide_plot_name(data, name)))
+            drew(f"{name} guide picture")
+        if "envelope_excess_N" in data.loadmap:
+            plot_envelope(data, staged.path("envelope.png"))
+            drew("envelope")
+        top = max([shapes_curvature_max(data.config, a.shapes, a.train_deg)
+                   for a in attitudes] + [0.0])
+        for attitude in attitudes:
+            if notes is not None:
+                notes.extend(attitude.failures())
+            plot_attitude(data.config, attitude.train_deg, attitude.elevation_deg,
+                          attitude.shapes,
+                          staged.path(attitude_name(attitude.train_deg, attitude.elevation_deg)),
+                          loads=attitude.loads, curvature_max=top, run_id=data.run_id)
+            drew("attitude pictures")
     return [out / name for name in names]

@@ -178,6 +178,51 @@ def test_plot_command_with_directions(tiny, tmp_path):
     assert not (directory / "report.html").exists()
 
 
+def test_a_new_set_of_pictures_leaves_none_of_the_old_one(tiny, tmp_path):
+    # an --at picture, and a guide picture of a guide renamed since, belong to the earlier
+    # set: the next `plot`, or a new `sweep --plots`, leaves only its own pictures
+    directory = _copy(tiny, tmp_path / "copy")
+    plots_dir = directory / "plots"
+    result = CliRunner().invoke(main, ["plot", str(directory), "--at", "10,20", "-j", "1"])
+    assert result.exit_code == 0, result.output
+    assert (plots_dir / "attitude_T10_E20.png").is_file()
+    shutil.copy(plots_dir / "lower_vs_train.png", plots_dir / "feeder_vs_train.png")
+    (plots_dir / "notes.png").write_bytes(b"not feedload's")   # left alone
+    result = CliRunner().invoke(main, ["plot", str(directory), "-j", "1"])
+    assert result.exit_code == 0, result.output
+    drawn = {p.name for p in plots_dir.iterdir()}
+    summary = json.loads((directory / "summary.json").read_text())
+    best = summary["max_total_load"]
+    assert drawn == set(STANDARD) | {
+        "envelope.png", f"attitude_T{best['train_deg']:g}_E{best['elevation_deg']:g}.png",
+        "notes.png"}
+    result = CliRunner().invoke(main, ["plot", str(directory), "--at", "10,20", "-j", "1"])
+    assert result.exit_code == 0, result.output
+    sweep(directory, "--train", "-20:20:10", "--elev", "0:20:10", "--jobs", "1",
+          "--overwrite")
+    assert not (plots_dir / "attitude_T10_E20.png").exists()
+    check_standard_plots(directory)
+    assert (plots_dir / "notes.png").is_file()
+
+
+@pytest.mark.parametrize("command", ["plot", "report"])
+def test_plot_and_report_refuse_a_directory_another_run_holds(tiny, tmp_path, command):
+    import os
+
+    from feedload.io import outdir
+    directory = _copy(tiny, tmp_path / "copy")
+    with outdir.claim(directory) as lock:          # a live holder: this process
+        result = CliRunner().invoke(main, [command, str(directory), "-j", "1"])
+        assert result.exit_code == 2, result.output
+        assert "in use by another feedload run" in result.output
+        assert f"pid {os.getpid()}" in result.output
+        assert lock.path.exists()
+    assert not (directory / "plots").exists() and not (directory / "report.html").exists()
+    result = CliRunner().invoke(main, [command, str(directory), "-j", "1"])
+    assert result.exit_code == 0, result.output
+    assert not (directory / outdir.LOCK_NAME).exists()
+
+
 def test_plot_command_errors(tmp_path):
     result = CliRunner().invoke(main, ["plot", str(tmp_path)])
     assert result.exit_code == 2 and "loadmap.parquet not found" in result.output
