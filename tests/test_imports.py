@@ -111,8 +111,10 @@ print(json.dumps({{"after_import": after_import, "after_plot": matplotlib.get_ba
 
 
 def test_viz_imports_nothing_that_solves():
-    # the pictures draw what they are given: the solves are feedload.workflows.attitude's
-    for path in sorted((ROOT / "feedload" / "viz").glob("*.py")):
+    # the pictures draw what they are given, and read the sweep through feedload.reading:
+    # the solves are feedload.workflows.attitude's
+    readers = sorted((ROOT / "feedload" / "viz").glob("*.py")) + [ROOT / "feedload" / "reading.py"]
+    for path in readers:
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Import):
                 modules, names = [alias.name for alias in node.names], []
@@ -167,3 +169,8 @@ import feedload.workflows.slew, feedload.workflows.sweep, feedload.solver.equili
 print(json.dumps({"heavy": [m for m in ("numba",) if m in sys.modules]}))
 """)
     assert seen["heavy"] == []
+
+
+def test_the_readers_tie_threshold_is_the_solvers():
+    from feedload import mount, reading
+    assert reading.TIE_GAP_J == mount.TIE_GAP_J
