@@ -38,7 +38,7 @@ import numpy as np
 from feedload import loads
 from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range, solve_guides
 from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
-from feedload.solver.pieces import curvature_sums, solution_centres
+from feedload.solver.pieces import solution_centres
 from feedload.workflows.derived import chain_free
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
@@ -246,36 +246,34 @@ class GuideEnvelope:
 
 
 def _candidates(problem, branches, reach) -> list:
-    """The minima of reachable branches: (angle index, branch id, GuideSolution, centres
-    (n, 3) [m]) in angle order, then the solver's order."""
+    """The minima of reachable branches: (angle index, rank among the angle's minima,
+    branch id, centres (n, 3) [m]) in angle order, then the solver's order."""
     candidates = []
     for i, minima in enumerate(branches.minima):
         allowed = set(reach.reachable_at(i))
-        candidates += [(i, int(m.branch_id), m) for m in minima
+        candidates += [(i, rank, int(m.branch_id), m) for rank, m in enumerate(minima)
                        if m.branch_id is not None and int(m.branch_id) in allowed]
     if not candidates:
         return []
-    centres = solution_centres(problem, [m for _, _, m in candidates])
-    return [(i, branch, m, c) for (i, branch, m), c in zip(candidates, centres)]
+    centres = solution_centres(problem, [m for _, _, _, m in candidates])
+    return [(i, rank, branch, c) for (i, rank, branch, _), c in zip(candidates, centres)]
 
 
-def guide_envelope(config, problem, branches, angles_deg, assembly_deg) -> GuideEnvelope:
-    """Reachable branches of one guide and, per angle, the largest paper load among them."""
+def guide_envelope(config, problem, branches, frictions, angles_deg,
+                   assembly_deg) -> GuideEnvelope:
+    """Reachable branches of one guide and, per angle, the largest paper load among them;
+    ``frictions`` is the friction [N] of every minimum, per angle
+    (:func:`feedload.workflows.sweep.minimum_frictions`)."""
     # the assembly angle is not the belt's: a study of chain.* reaches the same branches
     reach = chain_free(problem, branches, ("reach", float(assembly_deg)),
                        lambda: reachable_branches(branches, angles_deg, assembly_deg))
     candidates = chain_free(problem, branches, ("candidates", float(assembly_deg)),
                             lambda: _candidates(problem, branches, reach))
-    chain = config.chain
     entry = guide_entry_load(config, problem.name)
     best, best_branch = np.full(len(branches.minima), np.nan), []
     per_angle = [[] for _ in branches.minima]
-    if candidates:  # every load in one call
-        friction = loads.curvature_friction(
-            curvature_sums(problem, [m for _, _, m, _ in candidates]), chain.linear_density,
-            chain.speed, chain.friction, problem.piece_length)
-        for (i, branch, _, c), f in zip(candidates, friction.tolist()):
-            per_angle[i].append((branch, c, f + entry))
+    for i, rank, branch, c in candidates:
+        per_angle[i].append((branch, c, float(frictions[i][rank]) + entry))
     for i, rows in enumerate(per_angle):
         if rows:
             top = max(r[2] for r in rows)
@@ -307,7 +305,7 @@ def _nullable_ints(values):
     return pd.arrays.IntegerArray(np.where(missing, 0, values).astype(np.int64), missing)
 
 
-def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
+def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) -> Envelope:
     """The design envelope of a sweep.
 
     Parameters
@@ -315,6 +313,8 @@ def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
     config : feedload.config.Config
     probs : dict name -> GuideProblem
     branches : dict name -> GuideBranches  The sweep's, with folds located
+    frictions : dict name -> list of ndarray  The friction [N] of every minimum, per angle
+        (:func:`feedload.workflows.sweep.minimum_frictions`)
     axes : dict {'train', 'elevation'} -> ndarray [deg]  The swept angles
     models : tuple of 'paper' / 'capstan'  The first is the headline model
     loadmap : DataFrame  The sweep's map (lowest-branch totals, ``ok``), train-major
@@ -326,8 +326,9 @@ def sweep_envelope(config, probs, branches, axes, models, loadmap) -> Envelope:
     import pandas as pd
     assembly = config.assembly
     moves = {name: config.guides[name].moves_with for name in GUIDES}
-    guides = {name: guide_envelope(config, probs[name], branches[name], axes[moves[name]],
-                                   getattr(assembly, moves[name])) for name in GUIDES}
+    guides = {name: guide_envelope(config, probs[name], branches[name], frictions[name],
+                                   axes[moves[name]], getattr(assembly, moves[name]))
+              for name in GUIDES}
     guide_columns = {name: {
         "reachable_max_load_N": g.max_load_N,
         "reachable_max_branch": pd.array(g.max_branch, dtype="Int64"),

@@ -27,7 +27,6 @@ from feedload.mount import (
     mount_loads,
     problems,
     search_range,
-    solution_loads,
 )
 from feedload.solver.equilibrium import (
     COORDINATES,
@@ -193,22 +192,50 @@ def _guide_shape_frame(problem, solutions) -> tuple[pd.DataFrame, list, list]:
     return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres, solved
 
 
-def guide_frame(config, problem, branches) -> tuple[pd.DataFrame, list]:
+def minimum_frictions(config, problem, branches) -> list[np.ndarray]:
+    """Paper friction F2 [N] of every minimum of a branch set, per angle in the solver's
+    order (``branches.minima``), for the config's belt.
+
+    Computed once per sweep and read by the guide table, the branch table and the envelope,
+    which all show loads of the same minima.
+    """
+    flat = [m for minima in branches.minima for m in minima]
+    if not flat:
+        return [np.empty(0) for _ in branches.minima]
+    chain = config.chain
+    friction = loads.curvature_friction(curvature_sums(problem, flat), chain.linear_density,
+                                        chain.speed, chain.friction, problem.piece_length)
+    ends = np.cumsum([len(minima) for minima in branches.minima])[:-1]
+    return np.split(np.asarray(friction, dtype=float), ends)
+
+
+def guide_frame(config, problem, branches, frictions) -> tuple[pd.DataFrame, list]:
     """Per-angle table of one guide's lowest minima (flattened ``point --json`` fields)
-    and their centres (n, 3) [m] (None where the guide failed)."""
+    and their centres (n, 3) [m] (None where the guide failed); ``frictions`` is
+    :func:`minimum_frictions` of the branch set."""
     solutions = branches.solutions
     shape, centres, solved = chain_free(problem, branches, "guide",
                                          lambda: _guide_shape_frame(problem, solutions))
     frame = shape.copy()
     if solved:
-        chain = config.chain
         friction = np.full(len(solutions), np.nan)
-        friction[solved] = loads.curvature_friction(
-            curvature_sums(problem, [solutions[i] for i in solved]), chain.linear_density,
-            chain.speed, chain.friction, problem.piece_length)
+        friction[solved] = [_lowest_friction(config, problem, branches, frictions, i)
+                            for i in solved]
         frame["friction_N"] = friction
         frame["load_N"] = friction + guide_entry_load(config, problem.name)
     return frame, list(centres)
+
+
+def _lowest_friction(config, problem, branches, frictions, index) -> float:
+    """The friction [N] of the lowest minimum at angle ``index``: the first of the angle's
+    minima, unless the branch set holds it apart (a solve that keeps no minima lists)."""
+    minima = branches.minima[index] if index < len(branches.minima) else []
+    if minima and minima[0] is branches.solutions[index]:
+        return float(frictions[index][0])
+    chain = config.chain
+    return float(loads.curvature_friction(
+        curvature_sums(problem, [branches.solutions[index]]), chain.linear_density,
+        chain.speed, chain.friction, problem.piece_length)[0])
 
 
 def attitude_frame(problem, solutions) -> pd.DataFrame:
@@ -274,7 +301,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     axes = {"train": (train or config.grid.train).values(),
             "elevation": (elevation or config.grid.elevation).values()}
     probs = problems(config)
-    frames, centres, solutions, branches = {}, {}, {}, {}
+    frames, centres, solutions, branches, frictions = {}, {}, {}, {}, {}
     for name in GUIDES:
         angles = axes[config.guides[name].moves_with]
         report = None if progress is None else (
@@ -301,7 +328,9 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                     checkpoint.save(name, key,
                                     branches_to_arrays(branches[name], probs[name].n_joints))
         solutions[name] = branches[name].solutions
-        frames[name], centres[name] = guide_frame(config, probs[name], branches[name])
+        frictions[name] = minimum_frictions(config, probs[name], branches[name])
+        frames[name], centres[name] = guide_frame(config, probs[name], branches[name],
+                                                  frictions[name])
 
     train_deg, elevation_deg = axes["train"], axes["elevation"]
     # which row of each guide's table serves each map cell
@@ -344,7 +373,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     if loadmap["message"].dtype != "category":
         loadmap["message"] = loadmap["message"].astype("category")
     loadmap["status"] = pd.Categorical(cell_status(frames, pick, shape).ravel())
-    envelope = sweep_envelope(config, probs, branches, axes, models, loadmap) \
+    envelope = sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) \
         if with_folds else None
     if envelope is not None:
         for name in GUIDES:
@@ -356,7 +385,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                                         lambda n=name: attitude_frame(probs[n], solutions[n]))
                             for name in GUIDES], ignore_index=True)
                  if with_attitudes else pd.DataFrame())
-    branch_table = pd.concat([branch_frame(config, probs[name], branches[name])
+    branch_table = pd.concat([branch_frame(config, probs[name], branches[name], frictions[name])
                               for name in GUIDES], ignore_index=True)
     summary = summarise(loadmap, frames, time.perf_counter() - start_time, models)
     summary["folds"] = [record for name in GUIDES
@@ -435,15 +464,17 @@ def _branch_shape_frame(problem, branches) -> tuple[pd.DataFrame, list]:
     }), [m for _, m in everything]
 
 
-def branch_frame(config, problem, branches) -> pd.DataFrame:
-    """Every minimum at every angle: guide, branch id, energy, friction, load, certificate."""
+def branch_frame(config, problem, branches, frictions) -> pd.DataFrame:
+    """Every minimum at every angle: guide, branch id, energy, friction, load, certificate;
+    ``frictions`` is :func:`minimum_frictions` of the branch set."""
     shape, minima = chain_free(problem, branches, "branches",
                                 lambda: _branch_shape_frame(problem, branches))
     if not minima:
         return pd.DataFrame()
     frame = shape.copy()
-    load = solution_loads(config, problem, minima)
-    frame["friction_N"] = load - guide_entry_load(config, problem.name)
+    entry = guide_entry_load(config, problem.name)
+    load = np.concatenate(frictions) + entry
+    frame["friction_N"] = load - entry
     frame["load_N"] = load
     return frame
 
