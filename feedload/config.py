@@ -6,19 +6,23 @@ field; the first problem in document order is the one reported.
 
 Two YAML details differ from plain PyYAML: duplicate keys are rejected (PyYAML would
 silently keep the last one), and exponent floats without a dot such as ``5e5`` are read as
-numbers (YAML 1.2 behaviour) instead of strings.
+numbers (YAML 1.2 behaviour) instead of strings (:mod:`feedload.strict_yaml`). A file over
+:data:`MAX_CONFIG_BYTES` is refused before it is read.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 import pathlib
-import re
-from collections.abc import Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
 import yaml
+
+from feedload.loads import STANDARD_GRAVITY
+from feedload.strict_yaml import MAX_DEPTH, StrictLoader, depth_problem
 
 MAX_GRID_VALUES = 100_000  # largest number of values on one grid axis
 
@@ -176,7 +180,9 @@ class Mount:
     elevation_axis: Axis
 
 
-def _step_count(start: float, stop: float, step: float) -> int:
+def step_count(start: float, stop: float, step: float) -> int:
+    """Number of values of the inclusive range ``start:stop:step`` (a last step short of
+    ``stop`` by more than 1e-9 of a step is left out)."""
     n = (stop - start) / step
     k = round(n)
     return (k if abs(n - k) <= 1e-9 else math.floor(n)) + 1
@@ -196,7 +202,7 @@ def _axis_problem(start: float, stop: float, step: float) -> tuple[str, str] | N
                         f"gives more than the maximum {MAX_GRID_VALUES} values")
     if span > 0 and span / step < 1 - 1e-9:
         return "step", f"larger than the range stop-start ({_fmt(span)}), got {_fmt(step)}"
-    count = _step_count(start, stop, step)
+    count = step_count(start, stop, step)
     if count > MAX_GRID_VALUES:
         return "step", f"gives {count} values, more than the maximum {MAX_GRID_VALUES}"
     return None
@@ -224,7 +230,7 @@ class GridAxis:
     @property
     def count(self) -> int:
         """Number of values [-]."""
-        return _step_count(self.start, self.stop, self.step)
+        return step_count(self.start, self.stop, self.step)
 
     def values(self) -> np.ndarray:
         """The angles [deg], ``start + step * arange(count)`` rounded to 10 decimals."""
@@ -251,7 +257,7 @@ class Assembly:
 
 
 def _default_gravity() -> np.ndarray:
-    return _frozen_array([0.0, 0.0, -9.80665])
+    return _frozen_array(STANDARD_GRAVITY)
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,61 +285,42 @@ class Config:
         object.__setattr__(self, "gravity", _frozen_array(self.gravity))
 
 
+#: the fields a config may leave out, by path ('*': either guide), each with what stands in
+#: for it: its record's default, or {} for a section (whose fields then take theirs)
+OPTIONAL_FIELDS = {
+    ("chain", "fixed_guide_force"): Chain.fixed_guide_force,
+    ("load_model",): Config.load_model, ("gravity",): list(STANDARD_GRAVITY),
+    ("assembly",): {}, **{("assembly", f.name): f.default for f in dataclasses.fields(Assembly)},
+    ("guides", "*", "limits"): {},
+    **{("guides", "*", "limits", f.name): f.default for f in dataclasses.fields(Limits)},
+}
+
+
 # ----------------------------------------------------------------------------- YAML loading
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys and reads ``5e5`` as a float."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue  # '<<' merges may legitimately be overridden
-            key = self.construct_object(key_node, deep=True)
-            if isinstance(key, Hashable):
-                if key in seen:
-                    raise yaml.constructor.ConstructorError(
-                        None, None, f"duplicate key {key!r}", key_node.start_mark
-                    )
-                seen.add(key)
-        return super().construct_mapping(node, deep=deep)
+#: largest config [bytes, or characters of text]: a config is a few kB, and PyYAML takes
+#: minutes over 100 MB
+MAX_CONFIG_BYTES = 1 << 20
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+def _too_large(what: str, size: str) -> ConfigError:
+    return ConfigError("", f"{what}: it is {size}, over the 1 MiB limit for a config file")
 
 
-#: deepest nesting of mappings and lists accepted; a config needs 5 (guides.lower.limits...)
-MAX_DEPTH = 32
+def load_yaml(text: str):
+    """The YAML document ``text`` as Python data, read with the config's rules.
 
-
-def _depth_problem(data) -> str | None:
-    """Message when ``data`` nests deeper than MAX_DEPTH or holds itself (an alias inside
-    its own anchor); walked without recursion, each shared (aliased) node once."""
-    stack, seen = [(data, ())], set()
-    while stack:
-        node, ancestors = stack.pop()
-        if not isinstance(node, (dict, list)):
-            continue
-        if id(node) in ancestors:
-            return "invalid YAML: a node contains itself (an alias inside its own anchor)"
-        if id(node) in seen:
-            continue
-        seen.add(id(node))
-        if len(ancestors) >= MAX_DEPTH:
-            return f"invalid YAML: nested more than {MAX_DEPTH} levels deep (a config needs 5)"
-        children = node.values() if isinstance(node, dict) else node
-        stack.extend((child, ancestors + (id(node),)) for child in children)
-    return None
-
-
-def _load_yaml(text: str):
+    Raises
+    ------
+    ConfigError
+        With field ``''``: longer than :data:`MAX_CONFIG_BYTES`, invalid YAML, or nested
+        deeper than :data:`MAX_DEPTH`.
+    """
+    if len(text) > MAX_CONFIG_BYTES:
+        raise _too_large("cannot read the config", f"{len(text)} characters long")
     try:
-        data = yaml.load(text, Loader=_Loader)  # a SafeLoader subclass
+        data = yaml.load(text, Loader=StrictLoader)  # a SafeLoader subclass
     except RecursionError:
         # PyYAML composes recursively: far past MAX_DEPTH it runs out of stack
         raise ConfigError("", f"invalid YAML: nested more than {MAX_DEPTH} levels deep (a "
@@ -344,7 +331,7 @@ def _load_yaml(text: str):
         raise ConfigError("", f"invalid YAML: {exc.problem or exc.context}{where}") from None
     except yaml.YAMLError as exc:
         raise ConfigError("", f"invalid YAML: {str(exc).splitlines()[0]}") from None
-    problem = _depth_problem(data)
+    problem = depth_problem(data)
     if problem:
         raise ConfigError("", problem)
     return data
@@ -608,7 +595,7 @@ def parse_config(text: str, source_path: str | None = None) -> Config:
     ConfigError
         For the first problem found, in document order.
     """
-    data = _load_yaml(text)
+    data = load_yaml(text)
     if data is None:
         raise ConfigError("", "the configuration is empty")
     if not isinstance(data, dict):
@@ -630,15 +617,23 @@ def load_config(path) -> Config:
     Raises
     ------
     ConfigError
-        With field ``''`` if the file cannot be read, else as :func:`parse_config`.
+        With field ``''`` if the file cannot be read or is larger than
+        :data:`MAX_CONFIG_BYTES` (refused before it is read), else as :func:`parse_config`.
     """
     try:
-        text = pathlib.Path(path).read_text(encoding="utf-8")
+        with open(path, encoding="utf-8") as file:
+            size = os.fstat(file.fileno()).st_size
+            # read no more than the limit: a pipe has no size to check first
+            text = "" if size > MAX_CONFIG_BYTES else file.read(MAX_CONFIG_BYTES + 1)
     except UnicodeDecodeError:
         raise ConfigError("", f"cannot read config file '{path}': not UTF-8 text") from None
     except OSError as exc:
         reason = exc.strerror or str(exc)
         raise ConfigError("", f"cannot read config file '{path}': {reason}") from None
+    if max(size, len(text)) > MAX_CONFIG_BYTES:
+        raise _too_large(f"cannot read config file '{path}'",
+                         f"{size / 2**20:.1f} MiB ({size} bytes)" if size > MAX_CONFIG_BYTES
+                         else "more than 1 MiB")
     return parse_config(text, source_path=str(path))
 
 

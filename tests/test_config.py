@@ -1,13 +1,19 @@
 """Tests for feedload.config: loading the example, defaults, validation errors, CLI ranges."""
 
+import contextlib
 import copy
+import dataclasses
+import os
 import pickle
+import threading
 
 import numpy as np
 import pytest
 import yaml
 
 from feedload.config import (
+    MAX_CONFIG_BYTES,
+    OPTIONAL_FIELDS,
     Config,
     ConfigError,
     GridAxis,
@@ -127,6 +133,35 @@ def test_defaults_when_optional_fields_omitted():
     assert cfg.source_path == "x.yaml"
 
 
+def test_optional_fields_table_holds_what_parsing_fills_in():
+    """OPTIONAL_FIELDS (what a study varies where the config is silent) agrees with the parser:
+    each field left out parses to the value the table gives for it."""
+    def leave_out(path):
+        def change(data):
+            for guide in ("lower", "upper"):  # limits with every field: each one's default
+                data["guides"][guide]["limits"] = {"bend_x": 30.0, "bend_y": 30.0,
+                                                   "twist": 30.0, "axial": [-0.01, 0.01]}
+            data.setdefault("assembly", {"train": 0.0, "elevation": 0.0})
+            node = data
+            for key in path[:-1]:
+                node = node["lower"] if key == "*" else node[key]
+            del node[path[-1]]
+        return change
+
+    for path, default in OPTIONAL_FIELDS.items():
+        cfg = parse_config(mutated(leave_out(path)))
+        value = cfg
+        for key in path:
+            value = value["lower"] if key == "*" else getattr(value, key)
+        if default == {}:
+            assert value is None or dataclasses.asdict(value) == dataclasses.asdict(
+                type(value)()), path
+        elif isinstance(default, list):
+            assert value.tolist() == default, path
+        else:
+            assert value == default, path
+
+
 def test_optional_fields_when_given():
     def change(data):
         data["chain"]["fixed_guide_force"] = 12.5
@@ -189,6 +224,33 @@ def test_load_missing_file(tmp_path):
         load_config(path)
     assert info.value.field == ""
     assert str(path) in str(info.value) and "No such file" in str(info.value)
+
+
+def test_config_file_over_the_size_limit_is_refused_before_it_is_read(tmp_path):
+    """A large file (a 200 MB scalar takes PyYAML minutes) is refused by its size, naming the
+    file, its size and the limit; a pipe by what it gives."""
+    path = tmp_path / "big.yaml"
+    with open(path, "wb") as file:
+        file.truncate(200 * 2**20)  # sparse: 200 MiB of NUL bytes, not invalid as UTF-8 text
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.field == ""
+    assert str(info.value) == (f"cannot read config file '{path}': it is 200.0 MiB "
+                               "(209715200 bytes), over the 1 MiB limit for a config file")
+    with pytest.raises(ConfigError, match="characters long, over the 1 MiB limit"):
+        parse_config("x" * (MAX_CONFIG_BYTES + 1))
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=lambda: fifo.write_bytes(b"#" * (MAX_CONFIG_BYTES + 10)))
+    writer.start()
+    with pytest.raises(ConfigError, match="it is more than 1 MiB, over the 1 MiB limit"):
+        load_config(fifo)
+    with contextlib.suppress(OSError):
+        os.close(os.open(fifo, os.O_RDONLY | os.O_NONBLOCK))  # let the writer finish
+    writer.join(10)
+    # at the limit a file is read as ever
+    path.write_text(EXAMPLE_TEXT + "#" * (MAX_CONFIG_BYTES - len(EXAMPLE_TEXT.encode())))
+    assert load_config(path).chain.speed == EXAMPLE["chain"]["speed"]
 
 
 def test_error_pickles_and_formats():

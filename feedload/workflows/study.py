@@ -5,7 +5,8 @@ A study takes a base config and one or more ``--vary FIELD=VALUES`` options:
 - ``FIELD`` is a dotted config path (``chain.speed``, ``guides.lower.pieces``,
   ``guides.upper.stiffness.bend_y``; a component of a vector field by its index,
   ``gravity.1``). It must exist in the base config, or be one of the optional fields
-  (``chain.fixed_guide_force``, ``load_model``, ``gravity``, ``guides.*.limits.*``).
+  (:data:`feedload.config.OPTIONAL_FIELDS`: ``chain.fixed_guide_force``, ``load_model``,
+  ``gravity``, ``assembly.*``, ``guides.*.limits.*``).
   ``guides.*.pieces`` takes integers, ``load_model`` and ``guides.*.moves_with`` take their
   names, every other field takes numbers.
 - ``VALUES`` is ``START:STOP:STEP`` (inclusive, like the grid ranges) or a comma list.
@@ -71,7 +72,14 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from feedload.config import ConfigError, _load_yaml, _step_count, check_load_model, parse_config
+from feedload.config import (
+    OPTIONAL_FIELDS,
+    ConfigError,
+    check_load_model,
+    load_yaml,
+    parse_config,
+    step_count,
+)
 from feedload.io import write_text
 from feedload.mount import GUIDES
 
@@ -120,19 +128,6 @@ class StudyError(Exception):
 # ----------------------------------------------------------------------------- fields
 
 _CHOICES = {"load_model": ("paper", "capstan"), "moves_with": ("train", "elevation")}
-#: fields a config may leave out, by path pattern ('*' = a guide), and what fills them
-_OPTIONAL = {
-    ("chain", "fixed_guide_force"): 0.0,
-    ("load_model",): "paper",
-    ("gravity",): [0.0, 0.0, -9.80665],
-    ("guides", "*", "limits"): {},
-    ("guides", "*", "limits", "bend_x"): None,
-    ("guides", "*", "limits", "bend_y"): None,
-    ("guides", "*", "limits", "twist"): None,
-    ("guides", "*", "limits", "axial"): None,
-}
-
-
 def _pattern(parts) -> tuple:
     parts = tuple(parts)
     return parts[:1] + ("*",) + parts[2:] if len(parts) > 1 and parts[0] == "guides" else parts
@@ -140,7 +135,7 @@ def _pattern(parts) -> tuple:
 
 def _optional_keys(prefix) -> list[str]:
     pattern = _pattern(prefix)
-    return [p[-1] for p in _OPTIONAL if len(p) == len(pattern) + 1 and p[:-1] == pattern]
+    return [p[-1] for p in OPTIONAL_FIELDS if len(p) == len(pattern) + 1 and p[:-1] == pattern]
 
 
 def _error(message) -> ConfigError:
@@ -161,13 +156,13 @@ def field_kind(data: dict, path: str) -> tuple[str, tuple]:
     node = data
     for i, key in enumerate(parts):
         prefix = ".".join(parts[:i])
-        if node is None and _OPTIONAL.get(_pattern(parts[:i])) == {}:
+        if node is None and OPTIONAL_FIELDS.get(_pattern(parts[:i])) == {}:
             node = {}  # e.g. 'limits: null'
         if isinstance(node, dict):
             if key in node:
                 node = node[key]
-            elif _pattern(parts[: i + 1]) in _OPTIONAL:
-                node = copy.deepcopy(_OPTIONAL[_pattern(parts[: i + 1])])
+            elif _pattern(parts[: i + 1]) in OPTIONAL_FIELDS:
+                node = copy.deepcopy(OPTIONAL_FIELDS[_pattern(parts[: i + 1])])
             else:
                 keys = list(node) + [k for k in _optional_keys(parts[:i]) if k not in node]
                 where = f"{prefix} has" if prefix else "the config's top level has"
@@ -183,7 +178,7 @@ def field_kind(data: dict, path: str) -> tuple[str, tuple]:
                              f"a component of it")
             raise _error(f"unknown field {path!r}: {prefix} is a value, not a section")
     last = parts[-1]
-    if isinstance(node, dict) or (node is None and _OPTIONAL.get(_pattern(parts)) == {}):
+    if isinstance(node, dict) or (node is None and OPTIONAL_FIELDS.get(_pattern(parts)) == {}):
         keys = list(node or {}) + [k for k in _optional_keys(parts) if k not in (node or {})]
         raise _error(f"{path} is a section, not a value: vary one of its fields "
                      f"({', '.join(map(str, keys))})")
@@ -213,7 +208,7 @@ def set_field(data: dict, path: str, value) -> None:
             node = node[int(key)]
             continue
         if node.get(key) is None:
-            node[key] = copy.deepcopy(_OPTIONAL.get(_pattern(parts[: i + 1]), {})) or {}
+            node[key] = copy.deepcopy(OPTIONAL_FIELDS.get(_pattern(parts[: i + 1]), {})) or {}
         node = node[key]
     last = parts[-1]
     if isinstance(node, list):
@@ -296,7 +291,7 @@ def parse_vary(text: str, data: dict, sampling: bool = False) -> Vary:
     step = numbers[2]
     if not step > 0:
         raise _error(f"{path}={spec}: step must be > 0, got {step:g}")
-    count = _step_count(start, stop, step)
+    count = step_count(start, stop, step)
     if count > MAX_VALUES:
         raise _error(f"{path}={spec} gives {count} values, more than {MAX_VALUES}")
     if kind == "int":
@@ -436,7 +431,7 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
     ------
     ConfigError  (field ``'--vary'``) for a bad or repeated ``--vary``
     """
-    data = _load_yaml(config.source_text)
+    data = load_yaml(config.source_text)
     varies = [v if isinstance(v, Vary) else parse_vary(v, data, sampling=sample is not None)
               for v in varies]
     if not varies:
