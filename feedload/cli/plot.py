@@ -70,7 +70,8 @@ def plot(directory, at, jobs, limit=None, quiet=False, log_json=False):
     study.parquet): DIR/study-max_total_load_N.png."""
     limit = parse_limit(limit)
     if (Path(directory) / "study.parquet").exists() and not at:
-        from feedload.workflows.study import StudyError, plot_study
+        from feedload.viz.study import plot_study
+        from feedload.workflows.study import StudyError
         progress = Progress("plot", quiet=quiet, log_json=log_json)
         try:
             written = plot_study(directory, limit=limit)

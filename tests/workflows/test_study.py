@@ -1,4 +1,4 @@
-"""``feedload study``: design studies over config variants (feedload/workflows/study.py).
+"""``feedload study``: design studies over config variants (feedload/workflows/study/).
 
 The reference for every study row is a separate ``feedload sweep`` of the same variant,
 written as its own config file (conftest's ``config_text``) and run through the CLI with the
@@ -25,6 +25,7 @@ from conftest import config_text, example_data
 
 from feedload.cli.group import main
 from feedload.config import ConfigError, example_config_path, parse_config
+from feedload.viz.study import plot_study
 from feedload.workflows import study as studies
 
 EXAMPLE_PATH = str(example_config_path())
@@ -442,7 +443,7 @@ def test_capstan_study_reports_both_models(base, tmp_path):
 def test_plot_study_draws_each_field_and_the_2d_map(study_2x3, tmp_path):
     pytest.importorskip("matplotlib")
     out, _ = study_2x3
-    (path,) = studies.plot_study(out, output=tmp_path / "direct.png")
+    (path,) = plot_study(out, output=tmp_path / "direct.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert path.stat().st_size > 10_000
     result = ok(invoke("plot", out))  # `feedload plot` on a study directory

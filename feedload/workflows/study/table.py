@@ -1,0 +1,69 @@
+"""The study as text: a variant's values, its largest load, and the table of all rows."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from feedload.workflows.study.plan import Plan
+
+
+def values_text(values: dict) -> str:
+    """A variant's values as ``field=value`` words (floats in ``g`` format)."""
+    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                    for k, v in values.items())
+
+
+def _num(value, spec=".4g") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return format(value, spec)
+
+
+def max_load_text(row, models) -> str:
+    """'max total load 410.76 N', or with several models each labelled: 'max total load
+    (paper) 410.76 N, (capstan) 1019.90 N'."""
+    if len(models) == 1:
+        return f"max total load ({models[0]}) {_num(row.get('max_total_load_N'), '.2f')} N"
+    return "max total load " + ", ".join(
+        f"({model}) {_num(row.get(f'{model}_max_total_load_N'), '.2f')} N" for model in models)
+
+
+def format_table(plan: Plan, table: pd.DataFrame) -> str:
+    """The study as a text table: varied values, load extremes and where, failures."""
+    columns = [("variant", "variant_id", "s")]
+    columns += [(f, f, "g") for f in plan.fields]
+    columns += [("max load [N]", "max_total_load_N", ".2f"),
+                ("at train/elev [deg]", None, ""),
+                ("min load [N]", "min_total_load_N", ".2f")]
+    if "capstan_max_total_load_N" in table:
+        columns += [("paper max [N]", "paper_max_total_load_N", ".2f"),
+                    ("capstan max [N]", "capstan_max_total_load_N", ".2f")]
+    columns += [("max joint [deg]", "max_joint_deg", ".2f"),
+                ("limit", "limit_active", ""),
+                ("bistable", "bistable_cell_fraction", ".2f"),
+                ("failed", "failed_cells", "d")]
+    cells = []
+    for record in table.to_dict("records"):
+        line = []
+        for _, key, spec in columns:
+            if key is None:
+                line.append(f"{_num(record.get('max_load_train_deg'), 'g')}/"
+                            f"{_num(record.get('max_load_elevation_deg'), 'g')}")
+            elif isinstance(record.get(key), (bool, np.bool_)):
+                line.append("yes" if record[key] else "no")
+            elif spec == "s" or isinstance(record.get(key), str):
+                line.append(str(record[key]))
+            else:
+                line.append(_num(record.get(key), spec))
+        cells.append(line)
+    widths = [max([len(title)] + [len(c[i]) for c in cells]) for i, (title, _, _) in
+              enumerate(columns)]
+    text = ["  ".join(t.rjust(w) if i else t.ljust(w)
+                      for i, ((t, _, _), w) in enumerate(zip(columns, widths)))]
+    for line in cells:
+        text.append("  ".join(c.rjust(w) if i else c.ljust(w)
+                              for i, (c, w) in enumerate(zip(line, widths))))
+    return "\n".join(text)
