@@ -29,6 +29,7 @@ from feedload.cli.options import (
     quiet_option,
 )
 from feedload.cli.progress import Progress
+from feedload.text import format_value
 
 
 @main.command()
@@ -105,18 +106,6 @@ def _write_point_attitude(config, solved, result, path):
                 file_metadata(result["model"], config.source_text), table="attitudes")
 
 
-def _fmt(value, spec=".6g"):
-    if value is None:
-        return "-"
-    if isinstance(value, str):
-        return value
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(format(v, ".4g") for v in value) + "]"
-    return format(value, spec)
-
-
 def _tie(record):
     """``record`` with a round-off energy gap (two equal minima, e.g. mirror images) as a tie."""
     from feedload.mount import TIE_GAP_J
@@ -154,7 +143,8 @@ def _point_report(config, result) -> str:
                f"{result['elevation_deg']:g} deg; model {result['model']}; config {source}")
     lines = [heading, "", f"{'':28s}{'lower guide':>30s}{'upper guide':>30s}"]
     for label, key, spec in rows:
-        lines.append(f"{label:28s}{_fmt(lower.get(key), spec):>30s}{_fmt(upper.get(key), spec):>30s}")
+        lines.append(f"{label:28s}{format_value(lower.get(key), spec):>30s}"
+                     f"{format_value(upper.get(key), spec):>30s}")
     for name, record in (("lower", lower), ("upper", upper)):
         if len(record.get("branches", [])) > 1:
             lines.append(f"{name} guide minima found (branch: energy, load): " + "; ".join(

@@ -16,25 +16,13 @@ file written and ``{"event": "result", ...}`` with the run's summary at the end.
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 
+from feedload.text import jsonable
+
 #: shortest time between two JSON progress lines of the same stage [s]
 JSON_INTERVAL_S = 0.5
-
-
-def _plain(value):
-    """``value`` with numpy scalars and arrays as plain JSON types."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if hasattr(value, "tolist"):
-        return _plain(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None   # JSON has no NaN or inf
-    return value
 
 
 class Progress:
@@ -149,7 +137,7 @@ class Progress:
     def event(self, kind, **fields):
         """Write one JSON line (only with ``log_json``)."""
         if self.log_json:
-            record = {"event": kind, "command": self.command, **_plain(fields)}
+            record = {"event": kind, "command": self.command, **jsonable(fields)}
             self.stream.write(json.dumps(record) + "\n")
             self.stream.flush()
 

@@ -20,6 +20,7 @@ import pandas as pd
 from feedload import __version__
 from feedload.io import write_text
 from feedload.loadmap import MODEL_LABELS
+from feedload.text import format_value, is_flag
 from feedload.viz.plots import (
     CURVATURE_KEY,
     GUIDES,
@@ -37,17 +38,17 @@ from feedload.viz.plots import (
 TABLE_ROWS = 400
 
 TABLE_COLUMNS = [
-    ("angle_deg", "angle [deg]", "{:g}"), ("ok", "ok", None),
-    ("load_N", "load [N]", "{:.4f}"), ("friction_N", "friction F2 [N]", "{:.4f}"),
-    ("energy_J", "energy [J]", "{:.5g}"), ("n_minima", "minima", "{:d}"),
-    ("energy_gap_J", "gap to next [J]", "{:.4g}"), ("max_joint_deg", "max joint [deg]", "{:.3g}"),
-    ("reaction_force_x_N", "F<sub>x</sub> [N]", "{:.2f}"),
-    ("reaction_force_y_N", "F<sub>y</sub> [N]", "{:.2f}"),
-    ("reaction_force_z_N", "F<sub>z</sub> [N]", "{:.2f}"),
-    ("reaction_moment_x_Nm", "M<sub>x</sub> [N m]", "{:.2f}"),
-    ("reaction_moment_y_Nm", "M<sub>y</sub> [N m]", "{:.2f}"),
-    ("reaction_moment_z_Nm", "M<sub>z</sub> [N m]", "{:.2f}"),
-    ("iterations", "Newton it.", "{:d}"), ("message", "message", None),
+    ("angle_deg", "angle [deg]", "g"), ("ok", "ok", None),
+    ("load_N", "load [N]", ".4f"), ("friction_N", "friction F2 [N]", ".4f"),
+    ("energy_J", "energy [J]", ".5g"), ("n_minima", "minima", "d"),
+    ("energy_gap_J", "gap to next [J]", ".4g"), ("max_joint_deg", "max joint [deg]", ".3g"),
+    ("reaction_force_x_N", "F<sub>x</sub> [N]", ".2f"),
+    ("reaction_force_y_N", "F<sub>y</sub> [N]", ".2f"),
+    ("reaction_force_z_N", "F<sub>z</sub> [N]", ".2f"),
+    ("reaction_moment_x_Nm", "M<sub>x</sub> [N m]", ".2f"),
+    ("reaction_moment_y_Nm", "M<sub>y</sub> [N m]", ".2f"),
+    ("reaction_moment_z_Nm", "M<sub>z</sub> [N m]", ".2f"),
+    ("iterations", "Newton it.", "d"), ("message", "message", None),
 ]
 
 CSS = """
@@ -87,17 +88,12 @@ def _png_data_uri(path) -> str:
 
 
 def _cell(value, spec) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    if isinstance(value, (bool, np.bool_)):
-        return "yes" if value else "<span class='bad'>no</span>"
-    if spec is None:
-        return _e(value)
+    """One table cell (:func:`feedload.text.format_value`, escaped); a flag that is off in red."""
+    if is_flag(value) and not value:
+        return "<span class='bad'>no</span>"
     try:
-        if spec == "{:d}":
-            return spec.format(int(value))
-        return spec.format(float(value))
-    except (TypeError, ValueError):
+        return _e(format_value(value, spec or ""))
+    except (TypeError, ValueError):  # a value its spec does not fit (pandas' NA)
         return _e(value)
 
 
@@ -240,11 +236,11 @@ def _folds_table(folds) -> str:
     for number, fold in enumerate(folds, start=1):
         body.append("<tr>" + "".join([
             f"<td>{number}</td>", f"<td class='text'>{_e(fold.get('guide', ''))}</td>",
-            f"<td>{_cell(fold.get('angle_deg'), '{:.3f}')}</td>",
-            f"<td>{_cell(fold.get('branch_id'), '{:d}')}</td>",
-            f"<td>{_cell(fold.get('lands_on_branch_id'), '{:d}')}</td>",
-            f"<td>{_cell(fold.get('energy_released_J'), '{:.4g}')}</td>",
-            f"<td>{_cell(fold.get('load_jump_N'), '{:+.4g}')}</td>",
+            f"<td>{_cell(fold.get('angle_deg'), '.3f')}</td>",
+            f"<td>{_cell(fold.get('branch_id'), 'd')}</td>",
+            f"<td>{_cell(fold.get('lands_on_branch_id'), 'd')}</td>",
+            f"<td>{_cell(fold.get('energy_released_J'), '.4g')}</td>",
+            f"<td>{_cell(fold.get('load_jump_N'), '+.4g')}</td>",
             f"<td class='text'>{_e(fold.get('message') or '')}</td>"]) + "</tr>")
     return ("<h3>Folds</h3><p class='note'>Where a branch of minima ends as the angle moves on "
             "and the guide jumps to another branch; the numbers mark them in the guide "

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from feedload.mount import GUIDES
+from feedload.text import jsonable
 
 #: the study.parquet columns after ``variant_id``, ``index`` and the varied fields
 METRIC_DOC = {
@@ -41,24 +42,15 @@ METRIC_DOC = {
 }
 
 
-def _plain(value):
-    """numpy scalars as Python ones; NaN as None (JSON null)."""
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer, int)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return None if math.isnan(value) else float(value)
-    return value
-
-
 def _argmax(values: np.ndarray) -> int | None:
     finite = np.where(np.isfinite(values), values, -np.inf)
     return int(np.argmax(finite)) if np.isfinite(finite).any() else None
 
 
 def variant_metrics(result) -> dict:
-    """The study metrics of one :class:`feedload.workflows.sweep.SweepResult` (see :data:`METRIC_DOC`)."""
+    """The study metrics of one :class:`feedload.workflows.sweep.SweepResult` (the columns
+    of :data:`METRIC_DOC`), as JSON-ready values. Not the design envelope: the extremes of
+    the variant's maps."""
     summary, loadmap = result.summary, result.loadmap
     row = {}
     for key in ("max", "min"):
@@ -108,4 +100,4 @@ def variant_metrics(result) -> dict:
     # the map is the product of the guides' angles: a cell is bistable when either guide is
     row["bistable_cell_fraction"] = 1.0 - (1.0 - lower_frac) * (1.0 - upper_frac)
     row["failed_cells"] = int(summary["failed_cells"])
-    return {key: _plain(value) for key, value in row.items()}
+    return {key: jsonable(value) for key, value in row.items()}

@@ -153,7 +153,8 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
         outcome.ran.append(variant.id)
         row = rows[variant.id]
         echo(f"  ran {variant.id}  {values_text(variant.values)}  "
-             f"{max_load_text(row, result['models'])}  failed cells {row['failed_cells']}  ({row['wall_time_s']:.1f} s)")
+             f"{max_load_text(row, result['models'])}  failed cells {row['failed_cells']}  "
+             f"({row['wall_time_s']:.1f} s)")
 
     if not pending:
         start_output(out, plan, overwrite=overwrite, summary_only=summary_only)

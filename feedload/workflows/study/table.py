@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import pandas as pd
 
+from feedload.text import format_value
 from feedload.workflows.study.plan import Plan
 
 
@@ -16,24 +14,21 @@ def values_text(values: dict) -> str:
                     for k, v in values.items())
 
 
-def _num(value, spec=".4g") -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    return format(value, spec)
-
-
 def max_load_text(row, models) -> str:
     """'max total load 410.76 N', or with several models each labelled: 'max total load
     (paper) 410.76 N, (capstan) 1019.90 N'."""
+    def load(key):
+        return format_value(row.get(key), ".2f")
+
     if len(models) == 1:
-        return f"max total load ({models[0]}) {_num(row.get('max_total_load_N'), '.2f')} N"
+        return f"max total load ({models[0]}) {load('max_total_load_N')} N"
     return "max total load " + ", ".join(
-        f"({model}) {_num(row.get(f'{model}_max_total_load_N'), '.2f')} N" for model in models)
+        f"({model}) {load(f'{model}_max_total_load_N')} N" for model in models)
 
 
 def format_table(plan: Plan, table: pd.DataFrame) -> str:
     """The study as a text table: varied values, load extremes and where, failures."""
-    columns = [("variant", "variant_id", "s")]
+    columns = [("variant", "variant_id", "")]
     columns += [(f, f, "g") for f in plan.fields]
     columns += [("max load [N]", "max_total_load_N", ".2f"),
                 ("at train/elev [deg]", None, ""),
@@ -50,14 +45,10 @@ def format_table(plan: Plan, table: pd.DataFrame) -> str:
         line = []
         for _, key, spec in columns:
             if key is None:
-                line.append(f"{_num(record.get('max_load_train_deg'), 'g')}/"
-                            f"{_num(record.get('max_load_elevation_deg'), 'g')}")
-            elif isinstance(record.get(key), (bool, np.bool_)):
-                line.append("yes" if record[key] else "no")
-            elif spec == "s" or isinstance(record.get(key), str):
-                line.append(str(record[key]))
+                line.append(f"{format_value(record.get('max_load_train_deg'), 'g')}/"
+                            f"{format_value(record.get('max_load_elevation_deg'), 'g')}")
             else:
-                line.append(_num(record.get(key), spec))
+                line.append(format_value(record.get(key), spec))
         cells.append(line)
     widths = [max([len(title)] + [len(c[i]) for c in cells]) for i, (title, _, _) in
               enumerate(columns)]
