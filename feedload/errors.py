@@ -29,6 +29,13 @@ class UsageProblem(FeedloadError):
     exit_code = 2
 
 
+class StudyError(FeedloadError):
+    """A study's output directory, backend or plan that cannot be used as given (one line);
+    exit 2, like a bad option."""
+
+    exit_code = 2
+
+
 class SolverOptionError(FeedloadError):
     """A solver option (:class:`feedload.solver.options.SolverOptions`) that does not exist, or a
     value outside its range; exit 2, like a bad option."""
