@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from feedload import __version__
-from feedload.io import arrays_digest
+from feedload.io.checksums import arrays_digest
 from feedload.solver.equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
 from feedload.solver.options import resolve as resolve_options
 

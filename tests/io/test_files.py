@@ -39,7 +39,7 @@ from conftest import count_solves, error_lines, no_traceback
 from feedload import io
 from feedload.cli.group import main
 from feedload.config import example_config_path, parse_config
-from feedload.io import outdir, sweepdir
+from feedload.io import data, outdir, sweepdir
 from feedload.solver import equilibrium
 from feedload.viz.plots import png_run_id
 from feedload.workflows.sweep import run_sweep
@@ -282,7 +282,7 @@ def test_a_commit_cut_short_is_finished_by_the_next_read(references, tmp_path, m
             moved.append(target)
         return real(source, target)
 
-    monkeypatch.setattr(io.os, "replace", killed_after_two)
+    monkeypatch.setattr(os, "replace", killed_after_two)
     result = sweep(out, *NEW_GRID, "--overwrite")
     assert result.exit_code == 130 and "interrupted" in result.output  # Ctrl-C
     monkeypatch.undo()
@@ -488,7 +488,7 @@ def test_data_documents_build_only_the_types_they_are_given(tmp_path):
     text, kinds = np.frombuffer(document.encode(), np.uint8), np.frombuffer(b"{}", np.uint8)
     with open(tmp_path / "evil.npz", "wb") as handle:  # with its checksum, as if written here
         np.savez(handle, document=text, kinds=kinds,
-                 checksum=io._data_checksum(text, kinds, {}))
+                 checksum=data.data_checksum(text, kinds, {}))
     with pytest.raises(io.DataError, match="not allowed"):
         io.read_data(tmp_path / "evil.npz", types)
 

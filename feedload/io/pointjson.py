@@ -1,0 +1,83 @@
+"""The records of ``point --json``: one guide's solution, and the whole document."""
+
+from __future__ import annotations
+
+
+def guide_fields(solution, friction_N=None, load_N=None) -> dict:
+    """The per-guide record of ``point --json`` (and a row of ``lower``/``upper.parquet``)
+    of a :class:`feedload.solver.equilibrium.GuideSolution` with its paper friction and load [N].
+
+    A failed solution gets ``ok = False``, its ``status`` and ``message``, and None for
+    every number."""
+    record = {
+        "angle_deg": solution.angle_deg,
+        "ok": bool(solution.success),
+        "message": solution.message,
+        "status": solution.status.value,
+        "energy_J": None, "friction_N": None, "load_N": None,
+        "n_minima": int(solution.n_minima),
+        "energy_gap_J": solution.energy_gap_J,
+        "minima_J": list(solution.minima_J),
+        "constraint_residual": None, "position_error_m": None, "rotation_error_rad": None,
+        "stationarity_residual": None,
+        "stable": bool(solution.stable), "converged": bool(solution.converged),
+        "iterations": int(solution.iterations),
+        "reaction_force_N": None, "reaction_moment_Nm": None,
+        "max_joint_deg": None,
+        "active_limits": [
+            {"joint": j, "coordinate": c, "reaction": r} for j, c, r in solution.active_limits],
+        "branch_id": solution.branch_id,
+        "search_support": int(solution.search_support) if solution.success else None,
+        "search_agree": solution.search_agree if solution.success else None,
+        "search_weak": bool(solution.search_weak) if solution.success else None,
+    }
+    if not solution.success:
+        return record
+    record.update({
+        "energy_J": solution.energy_J,
+        "friction_N": friction_N,
+        "load_N": load_N,
+        "constraint_residual": solution.constraint_residual,
+        "position_error_m": solution.position_error_m,
+        "rotation_error_rad": solution.rotation_error_rad,
+        "stationarity_residual": solution.stationarity_residual,
+        # the guide pushes on its fitting with minus the wrench the fitting applies to it
+        "reaction_force_N": [float(x) for x in -solution.wrench[:3]],
+        "reaction_moment_Nm": [float(x) for x in -solution.wrench[3:]],
+        "max_joint_deg": solution.max_joint_deg,
+    })
+    return record
+
+
+#: keys of a branch in a ``point --json`` guide record's ``branches``
+BRANCH_KEYS = ("branch_id", "energy_J", "friction_N", "load_N", "max_joint_deg")
+
+
+def point_json(result) -> dict:
+    """The ``point --json`` document of a :class:`feedload.workflows.point.PointResult`."""
+    records = {}
+    for name, guide in result.guides.items():
+        record = guide_fields(guide.solution, guide.friction_N, guide.load_N)
+        record["branches"] = [
+            {key: fields[key] for key in BRANCH_KEYS}
+            for fields in (guide_fields(m.solution, m.friction_N, m.load_N)
+                           for m in guide.branches)]
+        record.update(guide.tensions)
+        records[name] = record
+    document = {
+        "model": result.model,
+        "train_deg": result.train_deg, "elevation_deg": result.elevation_deg,
+        "F0_N": result.F0_N, "F1_N": result.F1_N,
+        "ok": bool(result.success),
+        "status": result.status.value,
+        "message": result.message,
+        "total_load_N": result.total_load_N,
+        **records,
+    }
+    if result.success:
+        if "paper" in result.models:
+            document["paper_total_load_N"] = result.paper_total_load_N
+        if "capstan" in result.models:
+            document["tension_N"] = result.tension_N
+            document["slack"] = result.slack
+    return document
