@@ -48,8 +48,9 @@ sys.path.insert(0, str(HERE))
 from baselines import penalty_bfgs, slsqp_analytic, slsqp_fd
 
 from feedload.config import load_config
-from feedload.mount import POINT_SEEDS, problems
+from feedload.mount import problems
 from feedload.solver.equilibrium import GuideProblem, solve_guide
+from feedload.solver.options import DEFAULT_OPTIONS
 
 CONFIG = ROOT / "configs" / "naval30.yaml"
 ANGLES = {"lower": [-150.0, -90.0, -30.0, 30.0, 90.0, 150.0],
@@ -63,6 +64,7 @@ POSE_TOL = 1e-9          # docs/model.md section 4 [m], [rad]
 SAME_JOINTS = 1e-5       # same minimum: no joint coordinate differs by more [rad] or [m]
 SAME_BASIN = 1e-2        # penalty result near a minimum (it misses the end pose) [rad]
 BUDGET_FOR_MORE_STARTS_S = 480.0  # the POINT_SEEDS scaling run only starts before this [s]
+POINT_SEEDS = DEFAULT_OPTIONS.seeds  # the starts per anchor of one direction's solve
 TARGETS = {"sweep1_s": 3.0, "sweep01_s": 20.0, "sweep01_GiB": 2.0, "ratio_1000": 1000.0,
            "scaling": 30.0}
 
@@ -379,7 +381,7 @@ def build_rows(repeats, batch, single, feed, an, fd, pen, sweeps, scaling, scali
                  f"solve_guide(problem, [angle]) per angle; {agree48}; "
                  + f"CPU {fmt_time(fs_cpu)}/att"))
     rows.append((f"feedload single point ({POINT_SEEDS} starts): att/s", fmt_rate(fs192_all),
-                 "", "", f"seeds={POINT_SEEDS} as mount.POINT_SEEDS; {agree192}"))
+                 "", "", f"seeds={POINT_SEEDS} as SolverOptions.seeds; {agree192}"))
     for label, results, points in (("SLSQP analytic", an, POINTS_ALL),
                                    ("SLSQP finite-diff", fd, POINTS_FD),
                                    ("penalty + BFGS (numerical grad)", pen, POINTS_PENALTY)):

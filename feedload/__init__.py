@@ -17,8 +17,9 @@ _EXPORTS = {
     "load_config": "config", "parse_config": "config", "Config": "config",
     "ConfigError": "config",
     # one firing direction
-    "solve_direction": "mount", "evaluate_direction": "mount", "solve_guide_at": "mount",
-    "solve_point": "mount", "PointResult": "mount", "Status": "status",
+    "solve_direction": "workflows.point", "evaluate_direction": "workflows.point",
+    "solve_guide_at": "workflows.point", "solve_point": "workflows.point",
+    "PointResult": "workflows.point", "Status": "status",
     # loads of the mount
     "mount_loads": "mount", "MountLoads": "mount", "TensionResult": "loads",
     # the train x elevation sweep

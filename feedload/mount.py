@@ -1,17 +1,12 @@
-"""The mount: both guides at a firing direction, and the load on the feed mechanism.
+"""The mount: each guide's problem and angle at a firing direction, and the load on the
+feed mechanism (:func:`mount_loads`, docs/model.md sections 5 and 6).
 
-Plain library API (the CLI calls these):
-
-- :func:`feedload.config.load_config` loads a config;
-- :func:`solve_guide_at` solves one guide at one angle;
-- :func:`evaluate_direction` solves both guides for a (train, elevation) and returns the
-  loads of docs/model.md sections 5 and 6 with every guide's certificate.
+One firing direction solved (the ``point`` command) is :mod:`feedload.workflows.point`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
@@ -19,14 +14,7 @@ from feedload import loads
 from feedload.config import check_load_model
 from feedload.geometry import axis_rotation
 from feedload.solver import pieces
-from feedload.solver.equilibrium import (
-    GuideBranches,
-    GuideProblem,
-    GuideSolution,
-    guide_problem,
-    solve_guide,
-)
-from feedload.status import Status, first_failure
+from feedload.solver.equilibrium import GuideProblem, GuideSolution, guide_problem
 
 GUIDES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")
@@ -48,8 +36,6 @@ def guide_angle(config, name, train_deg, elevation_deg):
     return train_deg if config.guides[name].moves_with == "train" else elevation_deg
 
 
-#: Newton starts per anchor when one direction is solved
-POINT_SEEDS = 96
 #: an energy gap to the next minimum below this [J] is a tie: two minima of equal energy
 #: (mirror images, say) whose gap is round-off, possibly below 0
 TIE_GAP_J = 1e-9
@@ -61,12 +47,6 @@ def search_range(config, name):
     axis = config.grid.train if config.guides[name].moves_with == "train" \
         else config.grid.elevation
     return (axis.start, axis.stop)
-
-
-def solve_guide_at(config, name, angle_deg, workers=1) -> GuideSolution:
-    """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg]."""
-    return solve_guide(problems(config)[name], [angle_deg], seeds=POINT_SEEDS, workers=workers,
-                       search_range_deg=search_range(config, name))[0]
 
 
 def models_for(config, model=None):
@@ -299,242 +279,3 @@ def _failure_messages(ok, messages, shape):
             object), shape)
         out = np.where(out == "", part, np.where(part == "", out, out + "; " + part))
     return out
-
-
-class GuideDirection(NamedTuple):
-    """One guide solved for one firing direction (:func:`solve_guides`)."""
-
-    problem: GuideProblem      #: what was solved
-    solution: GuideSolution    #: the lowest minimum at the direction, ``all_minima`` filled
-    branches: GuideBranches    #: the solve it came from: branches and folds over the range
-    angles_deg: np.ndarray     #: the angles of ``branches.solutions`` [deg]
-    index: int                 #: where the direction's angle is in ``angles_deg``
-
-
-def direction_angles(config, name, angle_deg) -> np.ndarray:
-    """The angles [deg] a direction's solve answers at: the ends of the guide's grid range,
-    its assembly angle and the direction's own angle. The branches and folds do not depend
-    on them (every minimum found in the range is followed to each, and folds are located to
-    FOLD_RESOLUTION_DEG wherever they are); they are the points the envelope needs."""
-    lo, hi = search_range(config, name)
-    assembly = getattr(config.assembly, config.guides[name].moves_with)
-    return np.unique(np.round([lo, hi, assembly, float(angle_deg)], 10))
-
-
-def solve_guides(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
-    """Both guides at one firing direction: name -> :class:`GuideDirection`.
-
-    One solve per guide serves the direction's minima and the reach from the assembly
-    (:func:`feedload.workflows.envelope.direction_reach`): a sweep's solve of the config's
-    grid when the solve cache has it and the direction and the assembly lie on that grid
-    (a ``point`` after a sweep gives the sweep's answer), else a solve over the grid range
-    answering at :func:`direction_angles` (cached as well). ``progress``:
-    callable(guide, stage, done, total) or None, as in
-    :func:`feedload.workflows.sweep.run_sweep`.
-    """
-    from feedload.io.cache import cached_branches, lookup
-    probs = problems(config)
-    out = {}
-    for name in GUIDES:
-        report = None if progress is None else (
-            lambda stage, done, total, n=name: progress(n, stage, done, total))
-        moves_with = config.guides[name].moves_with
-        angle = round(float(guide_angle(config, name, train_deg, elevation_deg)), 10)
-        assembly = round(float(getattr(config.assembly, moves_with)), 10)
-        grid = np.round(getattr(config.grid, moves_with).values(), 10)
-        found = None
-        if angle in grid and assembly in grid:
-            found = lookup(probs[name], grid, search_range_deg=search_range(config, name))
-            angles = grid
-        if found is None:
-            angles = direction_angles(config, name, angle)
-            found = cached_branches(probs[name], angles, workers=workers, progress=report,
-                                    search_range_deg=search_range(config, name))
-        index = int(np.flatnonzero(angles == angle)[0])
-        solution = found.solutions[index]
-        solution.all_minima = found.minima[index]
-        out[name] = GuideDirection(probs[name], solution, found, angles, index)
-    return out
-
-
-def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
-    """Both guides' lowest minima at one firing direction: name -> (problem, solution).
-
-    Every minimum found is in ``solution.all_minima`` (lowest first). The solve is
-    :func:`solve_guides`'s; ``progress`` as there.
-    """
-    return {name: (guide.problem, guide.solution) for name, guide in
-            solve_guides(config, train_deg, elevation_deg, workers, progress).items()}
-
-
-@dataclass(frozen=True)
-class MinimumLoads:
-    """One minimum of a guide with its paper-model loads.
-
-    Attributes
-    ----------
-    solution : GuideSolution  The minimum and its certificate
-    friction_N : float or None  Paper friction F2 [N]; None when the solve failed
-    load_N : float or None  Paper load of the guide [N]: F1 + F2 lower, F2 upper
-    """
-
-    solution: GuideSolution
-    friction_N: float | None
-    load_N: float | None
-
-
-@dataclass(frozen=True)
-class GuidePoint:
-    """One guide at a firing direction: its lowest minimum, its loads, every minimum.
-
-    Attributes
-    ----------
-    name : {'lower', 'upper'}  The guide
-    problem : GuideProblem  What was solved
-    solution : GuideSolution  The lowest certified minimum (or why none), with
-        ``success``, ``status`` and ``message``
-    friction_N : float or None  Paper friction F2 [N]; None when the guide failed
-    load_N : float or None  Paper load of the guide [N]; None when it failed
-    branches : list of MinimumLoads  Every certified minimum at this direction, lowest first
-    tensions : dict  Capstan model (when computed and both guides solved): field of
-        :data:`TENSION_FIELDS` -> value [N], or bool for ``slack``; else empty
-    """
-
-    name: str
-    problem: GuideProblem
-    solution: GuideSolution
-    friction_N: float | None
-    load_N: float | None
-    branches: list = field(default_factory=list)
-    tensions: dict = field(default_factory=dict)
-
-    @property
-    def success(self) -> bool:
-        return bool(self.solution.success)
-
-    @property
-    def status(self):
-        return self.solution.status
-
-    @property
-    def message(self) -> str:
-        return self.solution.message
-
-
-@dataclass(frozen=True)
-class PointResult:
-    """Both guides and the mount's loads at one firing direction (``feedload point``).
-
-    :func:`feedload.io.point_json` makes the ``point --json`` document of it.
-
-    Attributes
-    ----------
-    model : {'paper', 'capstan', 'both'}  The load model asked for
-    models : tuple of {'paper', 'capstan'}  The models computed; the first is the headline
-    train_deg, elevation_deg : float  The firing direction [deg]
-    F0_N : float  Momentum flux of the belt, rho v^2 [N]
-    F1_N : float  Entry force F1 = F0 + F_f [N]
-    success : bool  Both guides solved
-    status : feedload.status.Status  OK, or the first failing guide's status (lower first)
-    message : str  '' or which guide failed and why ('lower: ...; upper: ...')
-    total_load_N : float or None  Headline load [N] (the first model's); None on failure
-    paper_total_load_N : float or None  Paper model: lower + upper guide load [N]
-    tension_N : float or None  Capstan model: belt tension at the automat [N]
-    slack : bool or None  Capstan model: the belt goes slack in either guide
-    guides : dict  'lower', 'upper' -> GuidePoint
-    """
-
-    model: str
-    models: tuple
-    train_deg: float
-    elevation_deg: float
-    F0_N: float
-    F1_N: float
-    success: bool
-    status: Status
-    message: str
-    total_load_N: float | None
-    paper_total_load_N: float | None
-    tension_N: float | None
-    slack: bool | None
-    guides: dict
-
-
-def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
-                solved=None) -> PointResult:
-    """Both guides solved for one firing direction, with loads and certificates.
-
-    Parameters
-    ----------
-    config : feedload.config.Config
-    train_deg, elevation_deg : float  Firing direction [deg]
-    model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
-    workers : int  Threads for the solve
-    solved : dict or None  The result of :func:`solve_direction`, when already at hand
-
-    Returns
-    -------
-    PointResult  Failed guides are in it with their status and message, and no load.
-    """
-    chain = config.chain
-    models = models_for(config, model)
-    solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers)
-    probs = {name: solved[name][0] for name in GUIDES}
-    solutions = {name: solved[name][1] for name in GUIDES}
-    paper = {name: guide_paper_loads(config, probs[name], solutions[name]) for name in GUIDES}
-    branches = {name: [MinimumLoads(minimum, *guide_paper_loads(config, probs[name], minimum))
-                       for minimum in solutions[name].all_minima or [solutions[name]]
-                       if minimum.success] for name in GUIDES}
-    ok = all(solutions[name].success for name in GUIDES)
-    tensions = {name: {} for name in GUIDES}
-    totals = {"total_load_N": None, "paper_total_load_N": None, "tension_N": None,
-              "slack": None}
-    if ok:
-        centres = None
-        if "capstan" in models:
-            centres = {name: pieces.solution_centres(probs[name], [solutions[name]])
-                       for name in GUIDES}
-        mount = mount_loads(config, models, train_deg,
-                            ok={name: np.array([True]) for name in GUIDES},
-                            load_N={name: np.array([paper[name][1]]) for name in GUIDES},
-                            centres=centres)
-        if "paper" in models:
-            totals["paper_total_load_N"] = float(mount.paper_total_load_N[0])
-        if "capstan" in models:
-            for name in GUIDES:
-                tensions[name] = {key: (bool(value[0]) if key == "slack" else float(value[0]))
-                                  for key, value in mount.guides[name].items()}
-            totals["tension_N"] = float(mount.tension_N[0])
-            totals["slack"] = bool(mount.slack[0])
-        # the headline load is the first model's: the config's, or paper when 'both'
-        totals["total_load_N"] = float(mount.total_load_N[0])
-    message = "; ".join(f"{name}: {solutions[name].message}" for name in GUIDES
-                        if not solutions[name].success)
-    return PointResult(
-        model="both" if len(models) > 1 else models[0], models=tuple(models),
-        train_deg=float(train_deg), elevation_deg=float(elevation_deg),
-        F0_N=float(loads.momentum_flux(chain.linear_density, chain.speed)),
-        F1_N=float(loads.entry_force(chain.linear_density, chain.speed,
-                                     chain.fixed_guide_force)),
-        success=ok, status=first_failure(solutions[name].status for name in GUIDES),
-        message=message,
-        guides={name: GuidePoint(name, probs[name], solutions[name], *paper[name],
-                                 branches=branches[name], tensions=tensions[name])
-                for name in GUIDES},
-        **totals)
-
-
-def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=1,
-                       solved=None) -> dict:
-    """The ``point --json`` document of :func:`solve_point` (same parameters).
-
-    Returns
-    -------
-    dict with the keys of ``feedload point --json`` (docs/outputs.md): ``model``,
-    ``train_deg``, ``elevation_deg``, ``F0_N``, ``F1_N``, ``ok``, ``status``, ``message``,
-    ``total_load_N``, and ``lower`` / ``upper`` per-guide records; with the capstan model
-    also ``tension_N`` and tension fields per guide. Loads are None when a guide failed.
-    """
-    from feedload.io import point_json
-    return point_json(solve_point(config, train_deg, elevation_deg, model=model,
-                                  workers=workers, solved=solved))

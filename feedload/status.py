@@ -1,8 +1,9 @@
 """How a solve ended: one :class:`Status` for the whole package.
 
-Every result (a guide's :class:`~feedload.solver.equilibrium.GuideSolution`, a firing direction's
-:class:`~feedload.mount.PointResult`, a :class:`~feedload.workflows.sweep.SweepResult`) carries
-``success``, ``status`` and ``message``, as :class:`scipy.optimize.OptimizeResult` does.
+Every result (a guide's :class:`~feedload.solver.equilibrium.GuideSolution`, a firing
+direction's :class:`~feedload.workflows.point.PointResult`, a
+:class:`~feedload.workflows.sweep.SweepResult`) carries ``success``, ``status`` and
+``message``, as :class:`scipy.optimize.OptimizeResult` does.
 The solver writes its reasons as messages (docs/cli.md, "Points that cannot be solved");
 :func:`status_of` names them. The status's value is the text written to the ``status``
 column and key of the outputs.

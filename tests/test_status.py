@@ -28,6 +28,7 @@ from feedload import io, mount
 from feedload.solver import equilibrium
 from feedload.solver.options import SolverOptions
 from feedload.status import Status, status_of
+from feedload.workflows.point import solve_direction, solve_point
 
 FAR_END = [-0.15, 0.25, 3.45]
 UPPER_START = np.array([0.10, 0.0, 1.80])
@@ -39,13 +40,13 @@ TIGHT = {"bend_x": 0.5, "bend_y": 0.5, "twist": 0.5}
 @pytest.fixture(scope="module")
 def far_point():
     config = make_config({"guides.upper.end": pose(FAR_END, [0, -0.6, 0.8], [1, 0, 0])})
-    return mount.solve_point(config, 0.0, 0.0, model="both")
+    return solve_point(config, 0.0, 0.0, model="both")
 
 
 @pytest.fixture(scope="module")
 def tight_point():
     config = make_config({"guides.upper.limits": TIGHT})
-    return mount.solve_point(config, 0.0, 0.0, model="paper")
+    return solve_point(config, 0.0, 0.0, model="paper")
 
 
 def test_unreachable_point_is_failed_with_its_status_and_the_distances(far_point):
@@ -94,9 +95,9 @@ def test_point_without_an_equilibrium_is_failed_with_its_status():
                                            folds=False).solutions
     assert failed.success is False and failed.status is Status.NO_EQUILIBRIUM
     assert failed.message.startswith("no stable minimum found")
-    solved = mount.solve_direction(config, 0.0, 0.0)
+    solved = solve_direction(config, 0.0, 0.0)
     solved["upper"] = (problem, failed)
-    point = mount.solve_point(config, 0.0, 0.0, model="paper", solved=solved)
+    point = solve_point(config, 0.0, 0.0, model="paper", solved=solved)
     assert point.success is False and point.status is Status.NO_EQUILIBRIUM
     assert point.message.startswith("upper: no stable minimum found")
     assert point.guides["lower"].status is Status.OK
@@ -107,7 +108,7 @@ def test_point_without_an_equilibrium_is_failed_with_its_status():
 
 
 def test_solved_point_is_ok_and_its_loads_add_up():
-    point = mount.solve_point(make_config(), 0.0, 0.0, model="paper")
+    point = solve_point(make_config(), 0.0, 0.0, model="paper")
     assert point.success is True and point.status is Status.OK and point.message == ""
     lower, upper = point.guides["lower"], point.guides["upper"]
     # paper model (docs/model.md section 5): total = (F1 + F2 lower) + F2 upper

@@ -53,7 +53,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
           quiet=False, log_json=False):
     """Solve and explain one firing direction (CONFIG: default the packaged example)."""
     from feedload.io import point_json
-    from feedload.mount import solve_guides, solve_point
+    from feedload.workflows.point import solve_guides, solve_point
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):

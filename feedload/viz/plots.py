@@ -851,7 +851,7 @@ def shapes_from_table(attitudes, config, train_deg, elevation_deg):
 
 def shapes_by_solving(config, train_deg, elevation_deg, workers=1, solved=None):
     """Both guides' shapes at one direction, solved afresh (None for a failed guide)."""
-    from feedload.mount import solve_direction
+    from feedload.workflows.point import solve_direction
     from feedload.workflows.sweep import attitude_frame
     solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers)
     shapes = {}
@@ -1111,7 +1111,7 @@ def attitude_of_sweep(data: SweepData, train_deg, elevation_deg, workers=1):
     shapes = shapes_from_table(data.attitudes, config, train_deg, elevation_deg)
     loads = direction_loads(data, train_deg, elevation_deg)
     if any(shape is None for shape in shapes.values()):
-        from feedload.mount import evaluate_direction, solve_direction
+        from feedload.workflows.point import evaluate_direction, solve_direction
         solved = solve_direction(config, train_deg, elevation_deg, workers=workers)
         fresh = shapes_by_solving(config, train_deg, elevation_deg, solved=solved)
         shapes = {name: shapes[name] if shapes[name] is not None else fresh[name]

@@ -36,10 +36,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from feedload import loads
-from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range, solve_guides
+from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range
 from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import curvature_sums, solution_centres
 from feedload.workflows.derived import chain_free
+from feedload.workflows.point import solve_guides
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
     import pandas as pd
@@ -564,9 +565,9 @@ def witness_slew(config, guides, worst, axes):
 def direction_reach(config, train_deg, elevation_deg, workers=1, guides=None) -> dict:
     """Reachable branches at one firing direction (for ``feedload point``).
 
-    Each guide's branches and folds come from :func:`feedload.mount.solve_guides` (pass
-    its result as ``guides`` when at hand; else it is called): the solve that gave the
-    direction's minima, so the branch numbers are the same.
+    Each guide's branches and folds come from :func:`feedload.workflows.point.solve_guides`
+    (pass its result as ``guides`` when at hand; else it is called): the solve that gave
+    the direction's minima, so the branch numbers are the same.
 
     Returns
     -------
@@ -602,9 +603,9 @@ def point_envelope(config, result, solved, reach, models) -> dict:
     Parameters
     ----------
     config : feedload.config.Config
-    result : dict  :func:`feedload.mount.evaluate_direction` (changed in place: each
+    result : dict  :func:`feedload.workflows.point.evaluate_direction` (changed in place: each
         ``branches`` entry gets ``reachable``, each guide ``reachable_max_load_N``)
-    solved : dict  :func:`feedload.mount.solve_direction`
+    solved : dict  :func:`feedload.workflows.point.solve_direction`
     reach : dict  :func:`direction_reach`
     models : tuple of 'paper' / 'capstan'
 

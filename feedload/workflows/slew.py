@@ -16,7 +16,6 @@ import pandas as pd
 from feedload.io.cache import cached_branches
 from feedload.mount import (
     GUIDES,
-    POINT_SEEDS,
     guide_angle,
     guide_loads,
     models_for,
@@ -88,9 +87,8 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
     ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
     """
     angles = np.asarray(angles_deg, dtype=float)
-    first = cached_branches(problem, [angles[0]], seeds=POINT_SEEDS, workers=workers,
-                            folds=False, search_range_deg=search_range_deg,
-                            progress=progress).solutions[0]
+    first = cached_branches(problem, [angles[0]], workers=workers, folds=False,
+                            search_range_deg=search_range_deg, progress=progress).solutions[0]
     count = angles.size
     track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
                        branch_id=[None] * count, snap=np.zeros(count, bool),

@@ -25,6 +25,7 @@ from feedload.cli.group import main
 from feedload.config import example_config_path
 from feedload.solver import equilibrium
 from feedload.testing import kinematics
+from feedload.workflows.point import evaluate_direction
 
 EXAMPLE_PATH = str(example_config_path())
 EXAMPLE = make_config()
@@ -112,7 +113,7 @@ def test_point_json_has_every_field_and_consistent_loads(point_45_30):
 
 def test_point_subprocess_agrees_with_the_library(point_45_30):
     # the same solve in this process: the solver is deterministic, thread count aside
-    library = mount.evaluate_direction(EXAMPLE, 45.0, 30.0)
+    library = evaluate_direction(EXAMPLE, 45.0, 30.0)
     assert point_45_30["total_load_N"] == pytest.approx(library["total_load_N"], rel=1e-12)
     for name in ("lower", "upper"):
         assert point_45_30[name]["energy_J"] == pytest.approx(library[name]["energy_J"],
@@ -260,7 +261,7 @@ def test_sweep_cells_agree_with_evaluate_direction_off_the_lattice(sweep_dir):
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet").set_index(
         ["train_deg", "elevation_deg"])
     for train, elev in ((-10.0, 0.0), (-5.0, 10.0), (5.0, 20.0), (10.0, 10.0)):
-        library = mount.evaluate_direction(EXAMPLE, train, elev)
+        library = evaluate_direction(EXAMPLE, train, elev)
         cell = loadmap.loc[(train, elev)]
         assert cell.total_load_N == pytest.approx(library["total_load_N"], rel=1e-9)
         assert cell.lower_load_N == pytest.approx(library["lower"]["load_N"], rel=1e-9)
@@ -270,7 +271,7 @@ def test_sweep_cells_agree_with_evaluate_direction_off_the_lattice(sweep_dir):
 def test_sweep_cell_at_train_zero_agrees_with_evaluate_direction(sweep_dir):
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet").set_index(
         ["train_deg", "elevation_deg"])
-    library = mount.evaluate_direction(EXAMPLE, 0.0, 0.0)
+    library = evaluate_direction(EXAMPLE, 0.0, 0.0)
     assert loadmap.loc[(0.0, 0.0)].lower_load_N == pytest.approx(library["lower"]["load_N"],
                                                                  rel=1e-9)
 

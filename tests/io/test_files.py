@@ -501,7 +501,7 @@ def test_point_files_that_cannot_be_written_are_refused_before_the_solve(tmp_pat
     def no_solve(*args, **kwargs):
         raise AssertionError("solved although the file cannot be written")
 
-    monkeypatch.setattr("feedload.mount.solve_guides", no_solve)
+    monkeypatch.setattr("feedload.workflows.point.solve_guides", no_solve)
     with tmpfs(tmp_path / "ro", "1m") as disk:
         if disk is not None:
             subprocess.run(["mount", "-o", "remount,ro", str(disk)], check=True)
