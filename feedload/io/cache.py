@@ -39,10 +39,23 @@ from feedload.solver.options import resolve as resolve_options
 
 #: layout of the arrays; bump when branches_to_arrays changes
 FORMAT = "feedload-branches-2"
-#: the solver's modules (paths under feedload/) whose source goes into every key
-SOLVER_SOURCES = tuple(f"solver/{name}.py" for name in (
-    "equilibrium", "kernels", "stability", "descent", "pieces", "resolution", "bounded",
-    "options")) + ("geometry.py",)
+#: the modules outside feedload/solver/ (paths under feedload/) that shape the solver's
+#: results: the piece-centre curvature breaks ties between equally low minima
+SOLVER_DEPENDENCIES = ("geometry.py",)
+
+
+def solver_sources() -> tuple[str, ...]:
+    """The source files (paths under feedload/, in the order they are digested) that go
+    into every key: every ``.py`` under ``feedload/solver/``, sorted, then
+    :data:`SOLVER_DEPENDENCIES`. A module added to the solver is in the key by being there."""
+    package = Path(__file__).resolve().parent.parent
+    solver = sorted(path.relative_to(package).as_posix()
+                    for path in (package / "solver").rglob("*.py"))
+    return (*solver, *SOLVER_DEPENDENCIES)
+
+
+#: the solver's source files in every key (:func:`solver_sources`)
+SOLVER_SOURCES = solver_sources()
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("workers", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",

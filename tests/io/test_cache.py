@@ -7,10 +7,12 @@ counted by wrapping the solver that the cache calls on a miss.
 
 from __future__ import annotations
 
+import ast
 import copy
 import dataclasses
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -242,3 +244,22 @@ def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
     # off the grid, a point solves (and keeps) its own: the lower guide only
     invoke("point", "--config", path, "--train", 25, "--elev", 15, "--json")
     assert set(solved[len(first):]) == {"lower"}
+
+
+def test_the_key_digests_every_solver_module_and_what_the_solver_imports():
+    # a module added to the solver is in the key without a list to keep
+    package = Path(cache.__file__).resolve().parent.parent
+    solver = {p.relative_to(package).as_posix() for p in (package / "solver").rglob("*.py")}
+    assert solver <= set(cache.SOLVER_SOURCES)
+    assert all((package / name).is_file() for name in cache.SOLVER_SOURCES)
+    # every other feedload module the solver imports shapes its results (and is in the
+    # key), or only names what was stored: the status, derived on reading, and the errors
+    read_only = {"status.py", "errors.py"}
+    imported = set()
+    for name in solver:
+        for node in ast.walk(ast.parse((package / name).read_text(encoding="utf-8"))):
+            modules = [node.module or ""] if isinstance(node, ast.ImportFrom) else \
+                [alias.name for alias in node.names] if isinstance(node, ast.Import) else []
+            imported.update(m.split(".")[1] for m in modules
+                            if m.startswith("feedload.") and not m.startswith("feedload.solver"))
+    assert {f"{m}.py" for m in imported} <= set(cache.SOLVER_DEPENDENCIES) | read_only
