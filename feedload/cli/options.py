@@ -11,7 +11,7 @@ from feedload.config import (
     ConfigError,
     parse_range,
 )
-from feedload.solver.options import available_cores
+from feedload.workflows import available_cores
 
 JOBS_HELP = ("Workers: threads that share the solver's work (default or -1: every core this "
              "process may use; more is capped to it, with a notice). Results do not depend on it.")

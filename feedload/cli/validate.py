@@ -19,7 +19,7 @@ from feedload.config import (
 @config_input(required=True)
 def validate(config_path):
     """Check a config and the reach of each guide before a long run."""
-    from feedload.workflows.reach import reach_report
+    from feedload.workflows.reach import reach_report, search_envelope_warnings
     config = load_or_usage_error(config_path)
     report = reach_report(config)
     click.echo(f"config {config_path}: valid")
@@ -37,10 +37,8 @@ def validate(config_path):
             + ("reachable" if row["reachable"] else
                f"UNREACHABLE at {row['worst_angle_deg']:g} deg (needs "
                f"{row['distance_max_m']:.4f} m)"))
-    from feedload.mount import problems
-    from feedload.solver.resolution import envelope_warnings
-    for name, problem in problems(config).items():
-        for text in envelope_warnings(problem):
+    for name, warnings in search_envelope_warnings(config).items():
+        for text in warnings:
             click.echo(f"warning: {name} guide: {text}; results outside the tested envelope "
                        "are less certain (see search_support)")
     if not all(row["reachable"] for row in report):

@@ -6,6 +6,7 @@ import numpy as np
 
 from feedload.mount import problems
 from feedload.solver.equilibrium import available_length
+from feedload.solver.resolution import envelope_warnings
 
 
 def reach_report(config, angles=None) -> list[dict]:
@@ -39,3 +40,7 @@ def reach_report(config, angles=None) -> list[dict]:
     return rows
 
 
+def search_envelope_warnings(config) -> dict[str, list[str]]:
+    """Per guide: the ways in which its problem lies outside what the search has been
+    tested on (:func:`feedload.solver.resolution.envelope_warnings`), none for most."""
+    return {name: envelope_warnings(problem) for name, problem in problems(config).items()}
