@@ -23,7 +23,7 @@ from feedload.mount import (
     problems,
     search_range,
 )
-from feedload.solver import descent, pieces  # descent is compiled: loaded on first use
+from feedload.solver import pieces
 from feedload.solver.equilibrium import (
     FOLD_RESOLUTION_DEG,
     SAME_MINIMUM_TOL,
@@ -86,6 +86,7 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
     guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
     ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
     """
+    from feedload.solver import descent  # numba code: compiled on the first slew, not on import
     angles = np.asarray(angles_deg, dtype=float)
     first = cached_branches(problem, [angles[0]], workers=workers, folds=False,
                             search_range_deg=search_range_deg, progress=progress).solutions[0]
