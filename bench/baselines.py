@@ -1,6 +1,6 @@
 """Baselines that bench/bench.py times against feedload's certified solver.
 
-1. ``penalty_bfgs``: the seed papers' method. The 6 end-pose equations become an exterior
+1. ``penalty_bfgs``: the source papers' method. The 6 end-pose equations become an exterior
    quadratic penalty added to the elastic energy, minimised by scipy BFGS with numerical
    (finite-difference) gradients, ``jac=None``, for increasing penalty weights, each stage
    warm-started from the last. Its end-pose residual shrinks like 1/weight and never
@@ -94,7 +94,7 @@ def end_pose_errors(problem, q, target_R, target_r):
 
 def penalty_bfgs(problem, angle_rad, x0=None, weights=PENALTY_WEIGHTS, gtol=1e-8,
                  maxiter=20_000) -> BaselineResult:
-    """Exterior quadratic penalty + scipy BFGS with numerical gradients (the seeds' method).
+    """Exterior quadratic penalty + scipy BFGS with numerical gradients (the source papers' method).
 
     minimise  E(q) + w/2 (|r_end - r_target|^2 + |rotvec(R_end R_target^T)|^2)
     for w in ``weights``, warm-started. Joint limits are not handled (the example mount

@@ -2,7 +2,7 @@
 
 Two load models, both plain vectorised functions of the guide's piece centres:
 
-- ``paper`` (model section 5): the seed papers' model. The belt's momentum flux ``F0``, the fixed
+- ``paper`` (model section 5): the source papers' model. The belt's momentum flux ``F0``, the fixed
   guide's friction ``F_f`` and, for each flexible guide, a friction force ``F2`` from the
   curvature of the circle through every three consecutive centres.
 - ``capstan`` (model section 6): a march of the belt tension along the guide that includes the belt's
