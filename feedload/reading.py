@@ -18,8 +18,7 @@ from feedload.io.sweepdir import GUIDES, SweepData
 from feedload.loadmap import load_extremes, model_load_column
 
 #: an energy gap to the next minimum below this [J] is a tie: two minima of equal energy
-#: (mirror images, say) whose gap is round-off, possibly below 0 (the value of
-#: feedload.mount.TIE_GAP_J, here for the readers that import no solver)
+#: (mirror images, say) whose gap is round-off, possibly below 0
 TIE_GAP_J = 1e-9
 
 

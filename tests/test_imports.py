@@ -169,8 +169,3 @@ import feedload.workflows.slew, feedload.workflows.sweep, feedload.solver.equili
 print(json.dumps({"heavy": [m for m in ("numba",) if m in sys.modules]}))
 """)
     assert seen["heavy"] == []
-
-
-def test_the_readers_tie_threshold_is_the_solvers():
-    from feedload import mount, reading
-    assert reading.TIE_GAP_J == mount.TIE_GAP_J

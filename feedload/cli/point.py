@@ -54,7 +54,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
           quiet=False, log_json=False):
     """Solve and explain one firing direction (CONFIG: default the packaged example)."""
     from feedload.io import point_json
-    from feedload.mount import solve_guides, solve_point
+    from feedload.workflows.point import solve_guides, solve_point
     if not (np.isfinite(train) and np.isfinite(elev)):
         raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
@@ -110,7 +110,7 @@ def _write_point_attitude(config, solved, result, path):
 
 def _tie(record):
     """``record`` with a round-off energy gap (two equal minima, e.g. mirror images) as a tie."""
-    from feedload.mount import TIE_GAP_J
+    from feedload.reading import TIE_GAP_J
     gap = record.get("energy_gap_J")
     if gap is not None and gap < TIE_GAP_J:
         return {**record, "energy_gap_J": "0 (tie)"}

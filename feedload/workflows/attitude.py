@@ -16,7 +16,7 @@ from feedload.reading import Attitude, stored_attitude
 
 
 def solved_shapes(solved) -> dict:
-    """Both guides' per-piece tables of :func:`feedload.mount.solve_direction`'s result
+    """Both guides' per-piece tables of :func:`feedload.workflows.point.solve_direction`'s result
     (None for a failed guide)."""
     from feedload.workflows.sweep import attitude_frame
     shapes = {}
@@ -28,7 +28,7 @@ def solved_shapes(solved) -> dict:
 
 
 def result_loads(result) -> dict:
-    """The loads of :func:`feedload.mount.evaluate_direction`'s result for a picture: guide
+    """The loads of :func:`feedload.workflows.point.evaluate_direction`'s result for a picture: guide
     loads and totals of every model it holds, and each failed guide's reason."""
     out = {name: result[name]["load_N"] for name in GUIDES}
     out["paper"] = result.get("paper_total_load_N")
@@ -41,8 +41,8 @@ def result_loads(result) -> dict:
 def point_attitude(train_deg, elevation_deg, solved, result) -> Attitude:
     """The attitude of one direction solved by ``feedload point``.
 
-    ``solved`` is :func:`feedload.mount.solve_direction`'s result and ``result``
-    :func:`feedload.mount.evaluate_direction`'s.
+    ``solved`` is :func:`feedload.workflows.point.solve_direction`'s result and ``result``
+    :func:`feedload.workflows.point.evaluate_direction`'s.
     """
     return Attitude(train_deg, elevation_deg, solved_shapes(solved), result_loads(result))
 
@@ -55,7 +55,7 @@ def sweep_attitude(data: SweepData, train_deg, elevation_deg, workers=1) -> Atti
     stored = stored_attitude(data, train_deg, elevation_deg)
     if all(shape is not None for shape in stored.shapes.values()):
         return stored
-    from feedload.mount import evaluate_direction, solve_direction
+    from feedload.workflows.point import evaluate_direction, solve_direction
     config = data.config
     solved = solve_direction(config, train_deg, elevation_deg, workers=workers)
     fresh = solved_shapes(solved)

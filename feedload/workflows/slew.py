@@ -16,7 +16,6 @@ import pandas as pd
 from feedload.io.cache import cached_branches
 from feedload.mount import (
     GUIDES,
-    POINT_SEEDS,
     guide_angle,
     guide_loads,
     models_for,
@@ -24,7 +23,7 @@ from feedload.mount import (
     problems,
     search_range,
 )
-from feedload.solver import descent, pieces  # descent is compiled: loaded on first use
+from feedload.solver import pieces
 from feedload.solver.equilibrium import (
     FOLD_RESOLUTION_DEG,
     SAME_MINIMUM_TOL,
@@ -87,10 +86,10 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
     guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
     ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
     """
+    from feedload.solver import descent  # numba code: compiled on the first slew, not on import
     angles = np.asarray(angles_deg, dtype=float)
-    first = cached_branches(problem, [angles[0]], seeds=POINT_SEEDS, workers=workers,
-                            folds=False, search_range_deg=search_range_deg,
-                            progress=progress).solutions[0]
+    first = cached_branches(problem, [angles[0]], workers=workers, folds=False,
+                            search_range_deg=search_range_deg, progress=progress).solutions[0]
     count = angles.size
     track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
                        branch_id=[None] * count, snap=np.zeros(count, bool),
