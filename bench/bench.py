@@ -49,7 +49,7 @@ from baselines import penalty_bfgs, slsqp_analytic, slsqp_fd
 
 from feedload.config import load_config
 from feedload.mount import POINT_SEEDS, problems
-from feedload.solver.equilibrium import GuideProblem, solve_guide
+from feedload.solver import GuideProblem, solve_guide
 
 CONFIG = ROOT / "configs" / "naval30.yaml"
 ANGLES = {"lower": [-150.0, -90.0, -30.0, 30.0, 90.0, 150.0],

@@ -19,7 +19,7 @@ import numpy as np
 
 from feedload.config import load_config
 from feedload.mount import problems
-from feedload.solver.equilibrium import solve_branches
+from feedload.solver import solve_branches
 from feedload.solver.resolution import coarse_twin
 
 HERE = Path(__file__).resolve().parent

@@ -123,7 +123,7 @@ def guide_sweeps(step):
     (wall [s], attitudes certified, attitudes)."""
     from feedload.config import GridAxis, load_config
     from feedload.mount import problems, search_range
-    from feedload.solver.equilibrium import solve_branches
+    from feedload.solver import solve_branches
     config = load_config(CONFIG)
     probs = problems(config)
     grids = {"lower": GridAxis(-180.0, 180.0, step).values(),
@@ -152,7 +152,7 @@ def slsqp_per_attitude():
 
 def scaling():
     from bench import helical_guide
-    from feedload.solver.equilibrium import solve_branches
+    from feedload.solver import solve_branches
     out = {}
     for n in SCALING:
         problem = helical_guide(n)

@@ -28,8 +28,8 @@ _EXPORTS = {
     # parameter studies
     "plan_study": "workflows.study", "run_study": "workflows.study",
     # the solver and its results
-    "solve_branches": "solver.equilibrium", "GuideProblem": "solver.equilibrium",
-    "GuideSolution": "solver.equilibrium", "GuideBranches": "solver.equilibrium", "Fold": "solver.equilibrium",
+    "solve_branches": "solver", "GuideProblem": "solver", "GuideSolution": "solver",
+    "GuideBranches": "solver", "Fold": "solver",
     "SolverOptions": "solver.options",
     # errors
     "FeedloadError": "errors",

@@ -18,12 +18,12 @@ import numpy as np
 from feedload import loads
 from feedload.config import check_load_model
 from feedload.geometry import axis_rotation
-from feedload.solver import pieces
-from feedload.solver.equilibrium import (
+from feedload.solver import (
     GuideBranches,
     GuideProblem,
     GuideSolution,
     guide_problem,
+    pieces,
     solve_guide,
 )
 from feedload.status import Status, first_failure

@@ -34,7 +34,7 @@ import numpy as np
 
 from feedload import __version__
 from feedload.io import arrays_digest
-from feedload.solver.equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
+from feedload.solver import Fold, GuideBranches, GuideSolution, solve_branches
 from feedload.solver.options import resolve as resolve_options
 
 #: layout of the arrays; bump when branches_to_arrays changes
@@ -42,7 +42,8 @@ FORMAT = "feedload-branches-2"
 #: the solver's modules (paths under feedload/) whose source goes into every key
 SOLVER_SOURCES = tuple(f"solver/{name}.py" for name in (
     "equilibrium", "kernels", "stability", "descent", "pieces", "resolution", "bounded",
-    "options")) + ("geometry.py",)
+    "options", "__init__", "problem", "results", "records", "multistart", "continuation",
+    "folds", "certify", "stops", "_branch_graph", "_parallel")) + ("geometry.py",)
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("workers", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",

@@ -146,8 +146,7 @@ def envelope_warnings(problem) -> list[str]:
     if ratio > TESTED_STIFFNESS_RATIO:
         out.append(f"rotation stiffness ratio {ratio:.3g} (bend_x, bend_y, twist): the "
                    f"search is tested up to {TESTED_STIFFNESS_RATIO:g}")
-    limited = np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any()
-    if limited:
+    if problem.has_limits:
         if problem.n_pieces > TESTED_LIMITED_PIECES:
             out.append(f"joint limits on {problem.n_pieces} pieces: stops are tested on "
                        f"guides of up to {TESTED_LIMITED_PIECES} pieces")

@@ -37,7 +37,7 @@ import numpy as np
 
 from feedload import loads
 from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range, solve_guides
-from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
+from feedload.solver import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import curvature_sums, solution_centres
 from feedload.workflows.derived import chain_free
 

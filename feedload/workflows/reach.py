@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from feedload.mount import problems
-from feedload.solver.equilibrium import available_length
+from feedload.solver import available_length
 
 
 def reach_report(config, angles=None) -> list[dict]:

@@ -24,14 +24,15 @@ from feedload.mount import (
     problems,
     search_range,
 )
-from feedload.solver import descent, pieces  # descent is compiled: loaded on first use
-from feedload.solver.equilibrium import (
+from feedload.solver import (  # descent is compiled: loaded on first use
     FOLD_RESOLUTION_DEG,
     SAME_MINIMUM_TOL,
-    _refine_walk_end,
-    _walk,
+    descent,
+    pieces,
     reach_refusals,
+    refine_walk_end,
     same_shape,
+    walk,
 )
 
 #: snaps allowed between two consecutive path points before the point is given up
@@ -104,13 +105,13 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
     for i in range(1, count):
         current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
         for _ in range(MAX_SNAPS_PER_STEP + 1):
-            walked = _walk(problem, np.array([current, goal]), 0, 1, lam, q, step)
+            walked = walk(problem, np.array([current, goal]), 0, 1, lam, q, step)
             if walked.last == 1:
                 lam, q = walked.reached.wrench, walked.reached.joints
                 break
             # finer steps, over stalls of Newton's small basin, as the sweep's folds are found
-            refined = _refine_walk_end(problem, walked.end_angle_rad, goal, walked.end_wrench,
-                                       walked.end_joints, step)
+            refined = refine_walk_end(problem, walked.end_angle_rad, goal, walked.end_wrench,
+                                      walked.end_joints, step)
             end_angle, end_q = refined.angle_rad, refined.joints
             if refined.reached is not None:
                 lam, q = refined.reached.wrench, refined.reached.joints
@@ -172,7 +173,7 @@ def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None,
         # and compare joint by joint with the minima there
         for nearest in np.argsort(np.abs(grid - angle), kind="stable")[:2]:
             target = np.radians([angle, grid[nearest]])
-            walked = _walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
+            walked = walk(problem, target, 0, 1, wrench, joints, np.radians(3.0))
             if walked.last != 1:
                 continue
             shape = walked.reached.joints

@@ -29,7 +29,7 @@ from feedload.mount import (
     search_range,
     solution_loads,
 )
-from feedload.solver.equilibrium import (
+from feedload.solver import (
     COORDINATES,
     Fold,
     GuideBranches,

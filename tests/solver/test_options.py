@@ -4,7 +4,7 @@ range, in the keys of the solve cache and of a sweep's checkpoint, and used by t
 References: the pure twist of a straight guide (docs/model.md section 4): turning the end
 of a straight guide about its own axis by an angle a shares a equally among the n - 1
 joints, E = k_z a^2 / (2 (n - 1)), the answer for any set of starts that finds the one
-convex basin. Search support counts starts (equilibrium.SearchHit), so with the coarse
+convex basin. Search support counts starts (records.SearchHit), so with the coarse
 twins off it is at most the direct starts per anchor times the anchors.
 """
 
@@ -19,7 +19,8 @@ from conftest import make_config
 from feedload.errors import FeedloadError
 from feedload.io import cache
 from feedload.mount import problems
-from feedload.solver.equilibrium import anchor_angles, solve_branches, solve_guide
+from feedload.solver.equilibrium import solve_branches, solve_guide
+from feedload.solver.multistart import anchor_angles
 from feedload.solver.options import DEFAULT_OPTIONS, SolverOptionError, SolverOptions
 from feedload.workflows import sweep
 

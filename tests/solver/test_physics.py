@@ -26,7 +26,7 @@ from conftest import make_config, pose
 from scipy.linalg import null_space
 
 from feedload import loads, mount
-from feedload.solver import equilibrium, kernels, pieces
+from feedload.solver import equilibrium, kernels, multistart, pieces
 from feedload.testing import kinematics
 
 EXAMPLE = make_config()
@@ -390,7 +390,7 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     problem = EXAMPLE_PROBLEMS["lower"]
     angle = math.radians(45.0)
     target_R, target_r = problem.targets([angle])
-    seeds = equilibrium.wrench_seeds(problem, 192)
+    seeds = multistart.wrench_seeds(problem, 192)
     count = seeds.shape[0]
     lam = np.empty_like(seeds)
     q = np.empty((count, problem.n_joints, 4))
@@ -544,7 +544,7 @@ def test_results_do_not_depend_on_workers():
 def test_anchor_lattice_reaches_beyond_both_ends():
     # the docstring's promise: "The lattice reaches one multiple beyond each end"
     for angle in (0.0, 30.0, -60.0, 45.0):
-        anchors = equilibrium.anchor_angles(np.array([angle]), 30.0)
+        anchors = multistart.anchor_angles(np.array([angle]), 30.0)
         assert anchors.min() < angle < anchors.max(), (angle, anchors)
 
 

@@ -53,7 +53,7 @@ from hypothesis import strategies as st
 from feedload import io, mount
 from feedload.cli.group import main
 from feedload.config import ConfigError, example_config_path, parse_config
-from feedload.solver import equilibrium, kernels
+from feedload.solver import COORDINATES, equilibrium, kernels
 from feedload.testing import kinematics
 from feedload.testing.reference import slsqp_minimum
 
@@ -298,7 +298,7 @@ def test_sweep_from_free_to_limited_and_back():
         else:
             assert s.active_limits, s.angle_deg
             for joint, coordinate, reaction in s.active_limits:
-                column = equilibrium.COORDINATES.index(coordinate)
+                column = COORDINATES.index(coordinate)
                 value = s.joints[joint - 1, column]
                 assert abs(abs(value) - limit) <= 1e-12
                 assert np.sign(reaction) == np.sign(value)  # the stop pushes back

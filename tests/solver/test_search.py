@@ -26,8 +26,9 @@ from conftest import example_data, make_config
 from scipy.optimize import least_squares, minimize
 
 from feedload.mount import problems
-from feedload.solver import bounded, equilibrium, resolution
-from feedload.solver.equilibrium import WEAK_SUPPORT, solve_branches, solve_guide
+from feedload.solver import bounded, multistart, resolution, same_shape
+from feedload.solver.certify import WEAK_SUPPORT
+from feedload.solver.equilibrium import solve_branches, solve_guide
 from feedload.solver.options import SolverOptions
 from feedload.testing.kinematics import forward_kinematics
 from feedload.testing.reference import pose_constraint, pose_constraint_jacobian
@@ -269,27 +270,27 @@ def test_anchors_a_whole_turn_apart_share_one_search(monkeypatch, mount):
     problem = problems(make_config())["lower"] if mount == "example" else \
         _refined(ASYMMETRIC, "lower", 25)
     options = SolverOptions()
-    seeds = equilibrium.wrench_seeds(problem, options.seeds)
-    own = equilibrium._anchor_minima(problem, np.pi, seeds, options)
-    shared = equilibrium._turned_hits(
-        problem, np.pi, equilibrium._anchor_minima(problem, -np.pi, seeds, options), options)
+    seeds = multistart.wrench_seeds(problem, options.seeds)
+    own = multistart.anchor_minima(problem, np.pi, seeds, options)
+    shared = multistart.turned_hits(
+        problem, np.pi, multistart.anchor_minima(problem, -np.pi, seeds, options), options)
     assert shared is not None and len(shared) == len(own) >= 2
     for hit in own:
         twin = [other for other in shared
-                if equilibrium.same_shape(other.minimum.joints, hit.minimum.joints)]
+                if same_shape(other.minimum.joints, hit.minimum.joints)]
         assert len(twin) == 1
         assert twin[0].minimum.energy_J == pytest.approx(hit.minimum.energy_J, rel=1e-12)
         assert (twin[0].direct_starts, twin[0].coarse_starts) == (hit.direct_starts,
                                                                   hit.coarse_starts)
 
     searched = []
-    original = equilibrium._anchor_minima
+    original = multistart.anchor_minima
 
     def counted(problem, angle, seeds, options):
         searched.append(round(float(np.degrees(angle)), 6))
         return original(problem, angle, seeds, options)
 
-    monkeypatch.setattr(equilibrium, "_anchor_minima", counted)
+    monkeypatch.setattr(multistart, "anchor_minima", counted)
     upper = problems(make_config())["upper"]
     solve_branches(upper, [0.0], search_range_deg=(-180.0, 180.0), folds=False)
     # anchors -210, -180, ..., 210: 15 angles, 12 attitudes, each searched at the first

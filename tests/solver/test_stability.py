@@ -25,8 +25,8 @@ from conftest import make_config
 from scipy.linalg import null_space
 
 from feedload.mount import guide_axis
-from feedload.solver import kernels, stability
-from feedload.solver.equilibrium import guide_problem, solve_branches, wrench_seeds
+from feedload.solver import guide_problem, kernels, solve_branches, stability
+from feedload.solver.multistart import wrench_seeds
 
 # eigenvalues this close to zero (relative to the largest) are not counted [-]: the dense
 # eigenvalues carry round-off ~ 1e-16 of the largest, the finite-difference ones ~ 1e-9

@@ -1,0 +1,179 @@
+"""The guide as the solver takes it, and the reach it has (docs/solver.md, "Joint limits").
+
+:class:`GuideProblem` is one guide ready for the solver (radians and metres);
+:func:`guide_problem` builds it from a config guide. :func:`available_length` and
+:func:`reach_refusals` refuse the angles whose end the guide cannot stretch to before any
+solve, and :func:`no_minimum_message` says why an angle was left without a minimum;
+:func:`active_limits` lists the stops a shape is in contact with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from feedload.solver import kernels, pieces
+
+COORDINATES = ("theta", "psi", "phi", "dz")
+
+
+@dataclass(frozen=True)
+class GuideProblem:
+    """One guide, ready for the solver: all angles in radians, lengths in metres.
+
+    Coordinate order in arrays of four is (theta, psi, phi, dz), stiffness
+    (k_y, k_x, k_z, k_d) to match (docs/model.md section 4: k_y goes with theta, k_x with psi).
+    """
+
+    name: str
+    n_pieces: int
+    piece_length: float
+    stiffness: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    start_R: np.ndarray
+    start_r: np.ndarray
+    end_R: np.ndarray
+    end_r: np.ndarray
+    axis_point: np.ndarray
+    axis_direction: np.ndarray
+
+    @property
+    def n_joints(self) -> int:
+        return self.n_pieces - 1
+
+    @property
+    def has_limits(self) -> bool:
+        """Whether any coordinate has a joint stop (a finite lower or upper limit)."""
+        return bool(np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
+
+    @property
+    def length(self) -> float:
+        """Straight centre-line length B_0 to B_{n-1} [m]."""
+        return self.n_joints * self.piece_length
+
+    @cached_property
+    def chain(self) -> kernels.Chain:
+        """The guide as the kernels take it (built once; Newton's length scale is
+        :attr:`length`)."""
+        def array(value):
+            return np.ascontiguousarray(value, dtype=float)
+        return kernels.Chain(
+            start_R=array(self.start_R), start_r=array(self.start_r),
+            end_R=array(self.end_R), end_r=array(self.end_r),
+            axis_point=array(self.axis_point), axis_direction=array(self.axis_direction),
+            stiffness=array(self.stiffness), lower=array(self.lower), upper=array(self.upper),
+            piece_length=float(self.piece_length), length_scale=float(self.length))
+
+    def targets(self, angles_rad):
+        """Target frames (A, 3, 3) and centres (A, 3) [m] of B_{n-1} at ``angles_rad``."""
+        angles = np.ascontiguousarray(np.atleast_1d(angles_rad), dtype=float)
+        target_R = np.empty((angles.size, 3, 3))
+        target_r = np.empty((angles.size, 3))
+        kernels.targets_batch(self.chain, angles, target_R, target_r)
+        return target_R, target_r
+
+
+def guide_problem(guide, axis) -> GuideProblem:
+    """Build a :class:`GuideProblem` from a config guide and the axis it moves about.
+
+    Parameters
+    ----------
+    guide : feedload.config.Guide
+    axis : feedload.config.Axis
+        Train axis for a guide that moves with train, elevation axis otherwise.
+    """
+    s = guide.stiffness
+    stiffness = np.array([s.bend_y, s.bend_x, s.twist, s.axial], dtype=float)
+    lower = np.full(4, -np.inf)
+    upper = np.full(4, np.inf)
+    limits = guide.limits
+    if limits is not None:
+        for index, value in ((0, limits.bend_y), (1, limits.bend_x), (2, limits.twist)):
+            if value is not None:
+                lower[index], upper[index] = -np.radians(value), np.radians(value)
+        if limits.axial is not None:
+            lower[3], upper[3] = limits.axial
+    return GuideProblem(
+        name=guide.name, n_pieces=int(guide.pieces), piece_length=float(guide.piece_length),
+        stiffness=stiffness, lower=lower, upper=upper,
+        start_R=np.ascontiguousarray(guide.start.frame, dtype=float),
+        start_r=np.asarray(guide.start.position, dtype=float).copy(),
+        end_R=np.ascontiguousarray(guide.end.frame, dtype=float),
+        end_r=np.asarray(guide.end.position, dtype=float).copy(),
+        axis_point=np.asarray(axis.point, dtype=float).copy(),
+        axis_direction=np.asarray(axis.direction, dtype=float).copy(),
+    )
+
+
+#: with an unlimited axial slide, a stretch beyond this fraction of the guide's length is
+#: taken as unphysical (guide pieces do not stretch 5 %)
+UNLIMITED_SLIDE_FRACTION = 0.05
+
+
+def available_length(problem: GuideProblem) -> tuple[float, str]:
+    """Longest centre-to-centre reach of a guide [m] and what sets it."""
+    slide = problem.upper[3]
+    if np.isfinite(slide):
+        return problem.length + problem.n_joints * slide, "straight length plus axial limit"
+    return (problem.length * (1.0 + UNLIMITED_SLIDE_FRACTION),
+            f"straight length plus {UNLIMITED_SLIDE_FRACTION:.0%} (unlimited slide)")
+
+
+def reach_refusals(problem: GuideProblem, angles_deg) -> dict:
+    """Angles [deg] whose target is farther than the guide can stretch: angle -> message."""
+    angles = np.asarray(angles_deg, dtype=float)
+    _, target_r = problem.targets(np.radians(angles))
+    distance = np.linalg.norm(target_r - problem.start_r, axis=1)
+    available, how = available_length(problem)
+    return {float(a): (f"unreachable: the end is {d:.4f} m from the start, the guide reaches "
+                       f"{available:.4f} m ({how})")
+            for a, d in zip(angles, distance) if d > available}
+
+
+def no_minimum_message(problem: GuideProblem, seeds, angle_deg, stop_message=None) -> str:
+    """Why the angle ``angle_deg`` [deg] has no minimum after ``seeds`` starts per anchor:
+    on a guide with stops, the stops' own evidence (``stop_message``, from
+    :func:`feedload.solver.stops.stops_last_resort`) or a bound on how far the limits let
+    the guide turn."""
+    if problem.has_limits:
+        reason = ("no configuration inside the limits holds the end pose "
+                  f"({seeds} starts per anchor and continuation)")
+        if stop_message is not None:
+            if not stop_message.startswith("unreachable"):
+                return stop_message
+            reason = stop_message.split(": ", 1)[1]
+        # a joint turns by at most the sum of its three rotation limits
+        per_joint = np.minimum(problem.upper[:3], -problem.lower[:3]).sum()
+        target_R, _ = problem.targets([np.radians(angle_deg)])
+        needed = float(np.linalg.norm(kernels.rotation_vector(
+            np.ascontiguousarray(problem.start_R.T @ target_R[0]))))
+        # the piece axis tilts by at most bend_x + bend_y per joint (twist does not tilt it)
+        bend = np.minimum(problem.upper[:2], -problem.lower[:2]).sum()
+        tilt = float(np.arccos(np.clip(problem.start_R[:, 2] @ target_R[0][:, 2], -1.0, 1.0)))
+        if np.isfinite(bend) and problem.n_joints * bend < tilt:
+            reason = (f"the bend limits (bend_x, bend_y) tilt the guide's axis by at most "
+                      f"{np.degrees(problem.n_joints * bend):.3g} deg, the end needs "
+                      f"{np.degrees(tilt):.3g} deg")
+        elif np.isfinite(per_joint) and problem.n_joints * per_joint < needed:
+            reason = (f"the rotation limits (bend_x, bend_y, twist) turn the guide by at most "
+                      f"{np.degrees(problem.n_joints * per_joint):.3g} deg, the end needs "
+                      f"{np.degrees(needed):.3g} deg")
+        return f"unreachable within joint limits: {reason}"
+    return f"no stable minimum found ({seeds} starts per anchor and continuation)"
+
+
+def active_limits(problem: GuideProblem, joints, wrench):
+    """Joint limits in contact: list of (joint number 1..n-1, coordinate, reaction [N m] or [N])."""
+    forces = pieces.generalised_forces(problem, joints, wrench)
+    out = []
+    for j in range(joints.shape[0]):
+        for c in range(4):
+            value = joints[j, c]
+            for bound in (problem.lower[c], problem.upper[c]):
+                if np.isfinite(bound) and abs(value - bound) <= 1e-12 * max(1.0, abs(bound)):
+                    reaction = forces[j, c] - problem.stiffness[c] * value
+                    out.append((j + 1, COORDINATES[c], float(reaction)))
+    return out
