@@ -23,8 +23,7 @@ from conftest import STRIP_TEXT, SWEEP_DEG, config_text, error_lines, no_traceba
 from feedload.cli.group import COMPILE_NOTICE, main
 from feedload.config import example_config_path, parse_config
 from feedload.mount import problems, search_range
-from feedload.solver import kernels
-from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, solve_branches
+from feedload.solver import FOLD_RESOLUTION_DEG, kernels, solve_branches
 from feedload.workflows.slew import TrajectoryError, check_trajectory
 
 EXAMPLE_PATH = str(example_config_path())
@@ -150,7 +149,7 @@ def test_every_fold_releases_energy_at_one_angle(mount):
         target_R, target_r = problem.targets([landing])
         row = np.empty(kernels.CERT_SIZE)
         # the end-pose errors depend on the joints only (the wrench enters stationarity)
-        kernels.certify_one(problem.chain, fold.joints_after, np.zeros(6), target_R[0],
+        kernels.certify_one(problem.arrays, fold.joints_after, np.zeros(6), target_R[0],
                              target_r[0], row)
         cert = kernels.Certificate.from_row(row)
         assert cert.holds_pose(1e-9), (fold, cert)

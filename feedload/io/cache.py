@@ -41,7 +41,9 @@ from feedload.solver.options import resolve as resolve_options
 FORMAT = "feedload-branches-2"
 #: the solver's modules (paths under feedload/) whose source goes into every key
 SOLVER_SOURCES = tuple(f"solver/{name}.py" for name in (
-    "equilibrium", "kernels", "stability", "descent", "pieces", "resolution", "bounded",
+    "equilibrium", "kernels/__init__", "kernels/records", "kernels/_linalg",
+    "kernels/_rotations", "kernels/shooting", "kernels/damped_newton", "kernels/certificate",
+    "kernels/continuation_walk", "stability", "descent", "pieces", "resolution", "bounded",
     "options", "__init__", "problem", "results", "records", "multistart", "continuation",
     "folds", "certify", "stops", "_branch_graph", "_parallel")) + ("geometry.py",)
 #: options of solve_branches that do not change its result

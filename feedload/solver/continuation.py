@@ -33,7 +33,7 @@ def walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
     settings = kernels.WalkSettings(max_joint_step=float(max_joint_step_rad),
                                      max_halvings=int(options.walk_halvings),
                                      max_iterations=int(options.walk_iterations))
-    last = kernels.walk(problem.chain, settings, lam, q, angles_rad, begin, stop, out)
+    last = kernels.walk(problem.arrays, settings, lam, q, angles_rad, begin, stop, out)
     order = np.flatnonzero(out.valid)
     if stop < begin:
         order = order[::-1]  # in walk order

@@ -82,7 +82,7 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
     q = np.empty_like(start)
     lam = np.empty(6)
     status, energy, iterations, start_energy = _descend(
-        problem.chain, target_R[0], target_r[0], start, options.descent_iterations,
+        problem.arrays, target_R[0], target_r[0], start, options.descent_iterations,
         options.descent_backtracks, options.polish_iterations, q, lam)
     result = DescentResult(status == DESCENT_DONE, q, lam, float(energy), int(iterations),
                            MESSAGES[status], float(start_energy))
@@ -96,20 +96,20 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 
 
 @njit(cache=True, nogil=True)
-def _project(chain, q, target_R, target_r, work, iterations=20):
+def _project(guide, q, target_R, target_r, work, iterations=20):
     """Nearest shape to ``q`` (Gauss-Newton, minimum-norm steps) that holds the end pose,
     written over ``q``; False when there is none within ``iterations``."""
     frames, centres, axes, pivots, is_rotation, jac, residual = work
     rcond = EPS * max(jac.shape[0], jac.shape[1])
     for _ in range(iterations):
-        kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
+        kernels.shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots,
                              is_rotation, jac, residual)
         if np.abs(residual).max() <= 1e-13:
             return True
         step = np.linalg.lstsq(jac, residual, rcond)[0]
         for c in range(step.shape[0]):
             q[c // 4, c % 4] -= step[c]
-    kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
+    kernels.shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots,
                          is_rotation, jac, residual)
     return np.abs(residual).max() <= 1e-11
 
@@ -124,7 +124,7 @@ def _energy(k, q):
 
 
 @njit(cache=True, nogil=True)
-def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
+def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
              polish_iterations, q_out, lam_out):
     """:func:`descend` compiled: writes the shape and wrench where it ended to ``q_out``
     and ``lam_out``; returns (DESCENT_* status, energy [J], iterations, start energy [J])."""
@@ -133,14 +133,14 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
     work = (np.empty((n_joints + 1, 3, 3)), np.empty((n_joints + 1, 3)), np.empty((N, 3)),
             np.empty((N, 3)), np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
     frames, centres, axes, pivots, is_rotation, jac, residual = work
-    k = chain.stiffness
+    k = guide.stiffness
     k_diag = np.empty(N)
     for c in range(N):
         k_diag[c] = k[c % 4]
     rcond = EPS * N
     q = start.copy()
     lam_out[:] = 0.0
-    if not _project(chain, q, target_R, target_r, work):
+    if not _project(guide, q, target_R, target_r, work):
         q_out[:, :] = start
         return DESCENT_NOT_ON_POSE, np.nan, 0, np.nan
     energy = start_energy = _energy(k, q)
@@ -149,7 +149,7 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
     hess = np.empty((N, N))
     trial = np.empty_like(q)
     for iteration in range(max_iterations):
-        kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
+        kernels.shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots,
                              is_rotation, jac, residual)
         for c in range(N):
             grad[c] = k_diag[c] * q[c // 4, c % 4]
@@ -165,9 +165,9 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
         scale = 1e-12  # Gershgorin bound of the reduced Hessian's spectrum
         for r in range(size):
             scale = max(scale, np.abs(reduced[r]).sum())
-        if kernels._cholesky_is_pd(reduced):
+        if kernels.cholesky_is_pd(reduced):
             # in a convex basin: Newton on the end wrench finishes it quadratically
-            status, energy_done = _finish(chain, target_R, target_r, q, lam, polish_iterations,
+            status, energy_done = _finish(guide, target_R, target_r, q, lam, polish_iterations,
                                           q_out, lam_out)
             if status == DESCENT_DONE:
                 return status, energy_done, iteration, start_energy
@@ -190,14 +190,14 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
         for _ in range(max_backtracks):
             for c in range(N):
                 trial[c // 4, c % 4] = q[c // 4, c % 4] + alpha * step[c]
-            if _project(chain, trial, target_R, target_r, work):
+            if _project(guide, trial, target_R, target_r, work):
                 trial_energy = _energy(k, trial)
                 if trial_energy < energy:
                     accepted = True
                     break
             alpha *= 0.5
         if not accepted:
-            status, energy_done = _finish(chain, target_R, target_r, q, lam, polish_iterations,
+            status, energy_done = _finish(guide, target_R, target_r, q, lam, polish_iterations,
                                           q_out, lam_out)
             return status, energy_done, iteration, start_energy
         q[:, :] = trial
@@ -208,18 +208,18 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
 
 
 @njit(cache=True, nogil=True)
-def _finish(chain, target_R, target_r, q, lam, polish_iterations, q_out, lam_out):
+def _finish(guide, target_R, target_r, q, lam, polish_iterations, q_out, lam_out):
     """Polish into an exact equilibrium with Newton on the wrench, then certify: (DESCENT_*
     status, energy [J]); ``q_out``, ``lam_out`` get the polished shape (or ``q``, ``lam``
     when the polish fails)."""
-    status, _ = kernels.newton_one(chain, lam, target_R, target_r, polish_iterations, lam_out,
+    status, _ = kernels.newton_one(guide, lam, target_R, target_r, polish_iterations, lam_out,
                                    q_out)
     if status != kernels.CONVERGED or np.abs(q_out - q).max() > 1e-2:
         q_out[:, :] = q
         lam_out[:] = lam
         return DESCENT_NOT_POLISHED, np.nan
     row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(chain, q_out, lam_out, target_R, target_r, row)
+    kernels.certify_one(guide, q_out, lam_out, target_R, target_r, row)
     if row[kernels.CERT_STABLE] < 0.5:
         return DESCENT_NOT_A_MINIMUM, row[kernels.CERT_ENERGY]
     return DESCENT_DONE, row[kernels.CERT_ENERGY]

@@ -85,7 +85,7 @@ def anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    kernels.newton_batch(problem.chain, seeds, index, target_R, target_r, max_iterations, lam,
+    kernels.newton_batch(problem.arrays, seeds, index, target_R, target_r, max_iterations, lam,
                           q, status, iterations)
     # certify each distinct equilibrium once: many starts reach the same one
     unique, hits = [], []
@@ -187,7 +187,7 @@ def turned_hits(problem, angle, hits, options) -> list[SearchHit] | None:
     target_R, target_r = problem.targets([angle])
     moved = []
     for hit in hits:
-        status, _, lam, q = kernels.newton(problem.chain, problem.n_joints, hit.minimum.wrench,
+        status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, hit.minimum.wrench,
                                            target_R[0], target_r[0], options.anchor_iterations)
         minimum = None if status != kernels.CONVERGED else certified_minimum(
             problem, angle, lam, q, hit.minimum.iterations)

@@ -40,7 +40,7 @@ def piece_frames(problem, joints):
     flat = np.ascontiguousarray(joints.reshape(-1, problem.n_joints, 4))
     frames = np.empty((flat.shape[0], problem.n_pieces, 3, 3))
     centres = np.empty((flat.shape[0], problem.n_pieces, 3))
-    chain = problem.chain
+    chain = problem.arrays
     kernels.forward_kinematics_batch(flat, chain.start_R, chain.start_r, chain.piece_length,
                                      frames, centres)
     return (frames.reshape(*batch, problem.n_pieces, 3, 3),

@@ -55,12 +55,12 @@ class GuideProblem:
         return self.n_joints * self.piece_length
 
     @cached_property
-    def chain(self) -> kernels.Chain:
+    def arrays(self) -> kernels.GuideArrays:
         """The guide as the kernels take it (built once; Newton's length scale is
         :attr:`length`)."""
         def array(value):
             return np.ascontiguousarray(value, dtype=float)
-        return kernels.Chain(
+        return kernels.GuideArrays(
             start_R=array(self.start_R), start_r=array(self.start_r),
             end_R=array(self.end_R), end_r=array(self.end_r),
             axis_point=array(self.axis_point), axis_direction=array(self.axis_direction),
@@ -72,7 +72,7 @@ class GuideProblem:
         angles = np.ascontiguousarray(np.atleast_1d(angles_rad), dtype=float)
         target_R = np.empty((angles.size, 3, 3))
         target_r = np.empty((angles.size, 3))
-        kernels.targets_batch(self.chain, angles, target_R, target_r)
+        kernels.targets_batch(self.arrays, angles, target_R, target_r)
         return target_R, target_r
 
 

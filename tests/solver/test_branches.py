@@ -34,8 +34,7 @@ from conftest import (
 from feedload.cli.group import main
 from feedload.config import parse_config
 from feedload.mount import problems
-from feedload.solver import kernels
-from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, solve_branches
+from feedload.solver import FOLD_RESOLUTION_DEG, kernels, solve_branches
 from feedload.testing.kinematics import forward_kinematics
 from feedload.testing.reference import slsqp_minimum
 from feedload.workflows.slew import run_path, slew

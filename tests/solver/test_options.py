@@ -19,7 +19,7 @@ from conftest import make_config
 from feedload.errors import FeedloadError
 from feedload.io import cache
 from feedload.mount import problems
-from feedload.solver.equilibrium import solve_branches, solve_guide
+from feedload.solver import solve_branches, solve_guide
 from feedload.solver.multistart import anchor_angles
 from feedload.solver.options import DEFAULT_OPTIONS, SolverOptionError, SolverOptions
 from feedload.workflows import sweep

@@ -26,9 +26,8 @@ from conftest import example_data, make_config
 from scipy.optimize import least_squares, minimize
 
 from feedload.mount import problems
-from feedload.solver import bounded, multistart, resolution, same_shape
+from feedload.solver import bounded, multistart, resolution, same_shape, solve_branches, solve_guide
 from feedload.solver.certify import WEAK_SUPPORT
-from feedload.solver.equilibrium import solve_branches, solve_guide
 from feedload.solver.options import SolverOptions
 from feedload.testing.kinematics import forward_kinematics
 from feedload.testing.reference import pose_constraint, pose_constraint_jacobian

@@ -18,7 +18,7 @@ import pytest
 from feedload import loads
 from feedload.config import example_config_path, load_config, parse_config
 from feedload.mount import problems
-from feedload.solver.equilibrium import solve_guide
+from feedload.solver import solve_guide
 from feedload.testing.kinematics import forward_kinematics, rot_z, target_pose
 from feedload.testing.reference import (
     ORIENTATIONS,

@@ -4,7 +4,7 @@ with it (feedload.workflows.derived)."""
 import gc
 from types import SimpleNamespace
 
-from feedload.solver.equilibrium import GuideBranches
+from feedload.solver import GuideBranches
 from feedload.workflows import derived
 
 

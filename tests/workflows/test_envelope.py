@@ -38,7 +38,7 @@ from PIL import Image
 from feedload.cli.group import main
 from feedload.config import ConfigError, GridAxis, parse_config
 from feedload.mount import guide_load, problems, search_range
-from feedload.solver.equilibrium import solve_branches
+from feedload.solver import solve_branches
 from feedload.solver.pieces import piece_frames
 from feedload.viz.plots import pixel_size
 from feedload.workflows.envelope import guide_route, reachable_branches
@@ -488,7 +488,7 @@ def test_unknown_landing_is_assumed_and_flagged():
     # branch 3 on 0..1 only (reachable from nothing). Assumed: the guide may land on 1 or 2.
     from types import SimpleNamespace
 
-    from feedload.solver.equilibrium import Fold, GuideBranches
+    from feedload.solver import Fold, GuideBranches
 
     def minimum(branch, energy):
         return SimpleNamespace(branch_id=branch, energy_J=energy)
