@@ -115,15 +115,6 @@ def _project(guide, q, target_R, target_r, work, iterations=20):
 
 
 @njit(cache=True, nogil=True)
-def _energy(k, q):
-    total = 0.0
-    for j in range(q.shape[0]):
-        for c in range(4):
-            total += k[c] * q[j, c] ** 2
-    return 0.5 * total
-
-
-@njit(cache=True, nogil=True)
 def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
              polish_iterations, q_out, lam_out):
     """:func:`descend` compiled: writes the shape and wrench where it ended to ``q_out``
@@ -143,7 +134,7 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
     if not _project(guide, q, target_R, target_r, work):
         q_out[:, :] = start
         return DESCENT_NOT_ON_POSE, np.nan, 0, np.nan
-    energy = start_energy = _energy(k, q)
+    energy = start_energy = kernels.elastic_energy(k, q)
     lam = np.zeros(6)
     grad = np.empty(N)
     hess = np.empty((N, N))
@@ -191,7 +182,7 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
             for c in range(N):
                 trial[c // 4, c % 4] = q[c // 4, c % 4] + alpha * step[c]
             if _project(guide, trial, target_R, target_r, work):
-                trial_energy = _energy(k, trial)
+                trial_energy = kernels.elastic_energy(k, trial)
                 if trial_energy < energy:
                     accepted = True
                     break

@@ -225,7 +225,7 @@ def fold_records(search: Search, branch_of, landings, refined) -> list[Fold]:
         if landing.success and landed is None:
             message = "landed on a minimum that no branch of this run holds"
         before = landing.start_energy_J if np.isfinite(landing.start_energy_J) else \
-            0.5 * float(np.sum(problem.stiffness * fold.joints**2))
+            problem.elastic_energy(fold.joints)
         fold_list.append(Fold(fold.angle_deg, fold.direction, branch_of[fold.node], landed,
                               before, landing.energy_J, fold.joints,
                               landing.joints if landing.success else None, message,

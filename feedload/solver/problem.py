@@ -67,6 +67,12 @@ class GuideProblem:
             stiffness=array(self.stiffness), lower=array(self.lower), upper=array(self.upper),
             piece_length=float(self.piece_length), length_scale=float(self.length))
 
+    def elastic_energy(self, joints) -> float:
+        """Elastic energy E = 1/2 sum k q^2 [J] of the joint coordinates ``joints``
+        (n-1, 4) (docs/model.md section 4); the kernels' is
+        :func:`feedload.solver.kernels.elastic_energy`."""
+        return 0.5 * float(np.sum(self.stiffness * joints**2))
+
     def targets(self, angles_rad):
         """Target frames (A, 3, 3) and centres (A, 3) [m] of B_{n-1} at ``angles_rad``."""
         angles = np.ascontiguousarray(np.atleast_1d(angles_rad), dtype=float)

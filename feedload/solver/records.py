@@ -33,8 +33,16 @@ CERTIFIED_POSE_TOL = 1e-9
 
 def same_shape(q_a, q_b, tolerance=SAME_MINIMUM_TOL) -> bool:
     """Whether two joint arrays (n-1, 4) are one shape: no coordinate differs by more
-    than ``tolerance`` [rad] or [m]."""
-    return bool(np.abs(q_a - q_b).max() <= tolerance)
+    than ``tolerance`` [rad] or [m] (NaN differs).
+
+    The one definition of the test: the kernels compile it as
+    :func:`feedload.solver.kernels.same_shape` for their hot loops, and code that must not
+    load numba (a point answered from the solve cache) calls it as it is."""
+    for j in range(q_a.shape[0]):
+        for k in range(q_a.shape[1]):
+            if not abs(q_a[j, k] - q_b[j, k]) <= tolerance:
+                return False
+    return True
 
 
 def distinct(found):

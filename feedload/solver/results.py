@@ -83,7 +83,7 @@ class GuideSolution:
     @property
     def status(self):
         """How the solve ended, a :class:`feedload.status.Status` named from ``success``
-        and ``message`` (derived, so that stored solves need no new field)."""
+        and ``message``."""
         from feedload.status import status_of
         return status_of(self.success, self.message)
 

@@ -591,11 +591,6 @@ def direction_reach(config, train_deg, elevation_deg, workers=1, guides=None) ->
     return out
 
 
-def is_same_minimum(a, b) -> bool:
-    """Two joint arrays (n-1, 4) hold the same minimum (to MATCH_TOL)."""
-    return same_shape(np.asarray(a), np.asarray(b), MATCH_TOL)
-
-
 def point_envelope(config, result, solved, reach, models) -> dict:
     """Mark the minima of a ``point`` result reachable or not and add the envelope there.
 
@@ -629,8 +624,9 @@ def point_envelope(config, result, solved, reach, models) -> dict:
         own = solved[name][1].all_minima or [solved[name][1]]
         for record, minimum in zip(result[name].get("branches", []),
                                    [m for m in own if m.success]):
-            record["reachable"] = any(is_same_minimum(minimum.joints, m.joints)
-                                      for m, _, _ in rows[name])
+            record["reachable"] = any(
+                same_shape(np.asarray(minimum.joints), np.asarray(m.joints), MATCH_TOL)
+                for m, _, _ in rows[name])
         result[name]["reachable_max_load_N"] = max((r[2] for r in rows[name]), default=None)
     out = {"assembly": {"train_deg": config.assembly.train,
                         "elevation_deg": config.assembly.elevation},

@@ -134,7 +134,7 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
         if track.message[i]:
             return _fail_rest(track, i, problem, angles)
         track.joints[i], track.ok[i] = q, True
-        track.energy_J[i] = 0.5 * float(np.sum(problem.stiffness * q**2))
+        track.energy_J[i] = problem.elastic_energy(q)
         if progress is not None:
             progress("following the path", i, count - 1)
     return track

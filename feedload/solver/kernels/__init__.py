@@ -81,6 +81,7 @@ from feedload.solver.kernels.records import (
 )
 from feedload.solver.kernels.shooting import (
     MARCH_SCRATCH_SIZE,
+    elastic_energy,
     forward_kinematics,
     forward_kinematics_batch,
     march,
@@ -95,7 +96,7 @@ __all__ = [
     "CONVERGED", "Certificate", "GuideArrays", "MARCH_SCRATCH_SIZE", "MAX_ITERATIONS", "POSE_TOL",
     "SINGULAR", "STALLED", "WALK_DONE", "WALK_FOLD", "WALK_UNSTABLE", "WalkOutput",
     "WalkSettings", "certify_batch", "certify_one", "certify_shape", "cholesky_is_pd",
-    "dense_reduced_hessian", "dense_stable", "forward_kinematics", "forward_kinematics_batch",
+    "dense_reduced_hessian", "dense_stable", "elastic_energy", "forward_kinematics", "forward_kinematics_batch",
     "joint_screws", "lagrangian_hessian", "march", "march_soft", "newton", "newton_batch",
     "newton_one", "newton_one_at", "newton_soft", "newton_soft_at", "newton_stops",
     "null_space_basis", "pose_jacobian", "rotation_vector", "same_shape", "shape_screws",

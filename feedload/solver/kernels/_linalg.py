@@ -1,10 +1,12 @@
 """Small dense linear algebra for the compiled kernels: 3 x 3 products, LU with partial
 pivoting, its solve and determinant sign, a Cholesky positive-definiteness test, a null
-space basis, and the joint-by-joint shape comparison.
+space basis, and the shape comparison compiled.
 """
 
 import numpy as np
 from numba import njit
+
+from feedload.solver import records
 
 
 @njit(cache=True, nogil=True)
@@ -162,13 +164,6 @@ def null_space_basis(A):
     return Z
 
 
-@njit(cache=True, nogil=True)
-def same_shape(q_a, q_b, tolerance):
-    """Whether two joint arrays (n-1, 4) are one shape: no coordinate differs by more than
-    ``tolerance`` [rad] or [m] (NaN differs). The solver's hot loops compare thousands of
-    shapes; :func:`feedload.solver.records.same_shape` is the same test in numpy."""
-    for j in range(q_a.shape[0]):
-        for k in range(q_a.shape[1]):
-            if not abs(q_a[j, k] - q_b[j, k]) <= tolerance:
-                return False
-    return True
+#: :func:`feedload.solver.records.same_shape` compiled, for the hot loops that compare
+#: thousands of shapes
+same_shape = njit(cache=True, nogil=True)(records.same_shape)

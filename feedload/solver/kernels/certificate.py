@@ -218,6 +218,8 @@ def certify_shape(guide, q, lam, target_R, target_r, out, frames, centres):
         kk = guide.stiffness[c % 4]
         k_diag[c] = kk
         qc = q[c // 4, c % 4]
+        # E term by term as (k q) q: the reported energy; elastic_energy's k (q q) can
+        # round differently in the last bit
         energy += 0.5 * kk * qc * qc
         gen_force = 0.0
         for i in range(6):

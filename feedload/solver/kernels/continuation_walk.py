@@ -22,7 +22,7 @@ from feedload.solver.kernels.records import (
     WALK_FOLD,
     WALK_UNSTABLE,
 )
-from feedload.solver.kernels.shooting import march, target_pose
+from feedload.solver.kernels.shooting import elastic_energy, march, target_pose
 
 #: angles closer than this [rad] are one angle to the walk (a sum of halved steps)
 ANGLE_ROUND_OFF = 1e-12
@@ -175,11 +175,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
                 out_end[1] = WALK_UNSTABLE
                 return last
             sign = new_sign
-        energy = 0.0
-        for j in range(n_joints):
-            for k in range(4):
-                energy += 0.5 * stiffness[k] * q[j, k] ** 2
-        out.cert[i, CERT_ENERGY] = energy
+        out.cert[i, CERT_ENERGY] = elastic_energy(stiffness, q)
         out.cert[i, CERT_POSITION_ERROR], out.cert[i, CERT_ROTATION_ERROR] = \
             pose_errors(residual)
         out.cert[i, CERT_STABLE] = 1.0

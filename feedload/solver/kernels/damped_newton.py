@@ -203,7 +203,7 @@ def newton(guide, n_joints, lam0, target_R, target_r, max_iterations):
     """:func:`newton_one` called from Python: (status, iterations, lam (6,), q (n-1, 4)).
 
     It runs as :func:`newton_batch` of one row, so that a process loads the machine code of
-    one Newton kernel rather than two (tens of ms each, on its first call)."""
+    one Newton kernel rather than two."""
     lam, q = np.empty((1, 6)), np.empty((1, n_joints, 4))
     status, iterations = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64)
     one = np.ascontiguousarray  # C-contiguous float64, the layout the kernel is compiled for

@@ -86,7 +86,7 @@ def march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacob
     jacobian : (6, 6) output d residual / d lam (when ``with_jacobian``)
     softness : 0 for hard joint stops, > 0 for rounded ones (see :func:`_clip`)
     scratch : (MARCH_SCRATCH_SIZE,) work space, overwritten (a caller that marches many
-        times allocates it once: the march itself is a few microseconds)
+        times allocates it once: the march itself is cheap beside an allocation)
 
     The Jacobian is marched in forward mode, one column per wrench component: the
     derivative of each frame as its world angular velocity w (dR = [w]x R) and of each
@@ -204,6 +204,18 @@ def march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacob
             for i in range(3):
                 jacobian[i, p] = dr[p, i]
                 jacobian[3 + i, p] = w[p, i]  # vee(dR R^T) = w
+
+
+@njit(cache=True, nogil=True)
+def elastic_energy(stiffness, q):
+    """Elastic energy E = 1/2 sum_j (k_y theta_j^2 + k_x psi_j^2 + k_z phi_j^2 + k_d dz_j^2)
+    [J] of the joint coordinates ``q`` (n-1, 4), ``stiffness`` (4,) in coordinate order
+    (docs/model.md section 4)."""
+    total = 0.0
+    for j in range(q.shape[0]):
+        for c in range(4):
+            total += stiffness[c] * q[j, c] ** 2
+    return 0.5 * total
 
 
 @njit(cache=True, nogil=True)
