@@ -42,7 +42,8 @@ def free_coordinates(x, lo, hi) -> np.ndarray:
 
 def _kinematics(problem, x, target_R, target_r):
     """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N)."""
-    frames, centres, *_, jac = pieces.chain_screws(problem, np.reshape(x, (-1, 4)))
+    screws = pieces.chain_screws(problem, np.reshape(x, (-1, 4)), target_R, target_r)
+    frames, centres, jac = screws.frames, screws.centres, screws.jacobian
     A = target_R.T @ frames[-1]
     skew = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
     jac[3:] = 0.5 * (np.trace(A) * np.eye(3) - A) @ target_R.T @ jac[3:]

@@ -99,18 +99,16 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 def _project(guide, q, target_R, target_r, work, iterations=20):
     """Nearest shape to ``q`` (Gauss-Newton, minimum-norm steps) that holds the end pose,
     written over ``q``; False when there is none within ``iterations``."""
-    frames, centres, axes, pivots, is_rotation, jac, residual = work
+    jac, residual = work.jacobian, work.residual
     rcond = EPS * max(jac.shape[0], jac.shape[1])
     for _ in range(iterations):
-        kernels.shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots,
-                             is_rotation, jac, residual)
+        kernels.shape_screws(guide, q, target_R, target_r, work)
         if np.abs(residual).max() <= 1e-13:
             return True
         step = np.linalg.lstsq(jac, residual, rcond)[0]
         for c in range(step.shape[0]):
             q[c // 4, c % 4] -= step[c]
-    kernels.shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots,
-                         is_rotation, jac, residual)
+    kernels.shape_screws(guide, q, target_R, target_r, work)
     return np.abs(residual).max() <= 1e-11
 
 
@@ -121,9 +119,8 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
     and ``lam_out``; returns (DESCENT_* status, energy [J], iterations, start energy [J])."""
     n_joints = start.shape[0]
     N = 4 * n_joints
-    work = (np.empty((n_joints + 1, 3, 3)), np.empty((n_joints + 1, 3)), np.empty((N, 3)),
-            np.empty((N, 3)), np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
-    frames, centres, axes, pivots, is_rotation, jac, residual = work
+    work = kernels.empty_screws(n_joints)
+    _, centres, axes, pivots, is_rotation, jac, _ = work
     k = guide.stiffness
     k_diag = np.empty(N)
     for c in range(N):
@@ -140,8 +137,7 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
     hess = np.empty((N, N))
     trial = np.empty_like(q)
     for iteration in range(max_iterations):
-        kernels.shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots,
-                             is_rotation, jac, residual)
+        kernels.shape_screws(guide, q, target_R, target_r, work)
         for c in range(N):
             grad[c] = k_diag[c] * q[c // 4, c % 4]
         lam[:] = np.linalg.lstsq(np.ascontiguousarray(jac.T), grad, rcond)[0]

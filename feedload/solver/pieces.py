@@ -47,26 +47,23 @@ def piece_frames(problem, joints):
             centres.reshape(*batch, problem.n_pieces, 3))
 
 
-def chain_screws(problem, joints):
-    """The kinematics the search differentiates: frames (n, 3, 3) and centres (n, 3) [m] of
-    one shape (n-1, 4), every coordinate's world axis (N, 3) and pivot (N, 3) [m] with
-    ``is_rotation`` (N,), and the end pose's Jacobian (6, N), N = 4(n-1): rows end position
-    [m], then world-frame rotation [rad]; columns theta, psi, phi, dz per joint."""
+def chain_screws(problem, joints, target_R=None, target_r=None) -> kernels.Screws:
+    """The kinematics the search differentiates of one shape (n-1, 4), a
+    :class:`feedload.solver.kernels.Screws`: frames, centres, every coordinate's world axis
+    and pivot, the end pose's Jacobian, and the end-pose residual against the target
+    ``target_R`` (3, 3), ``target_r`` (3,) [m] (None: the end pose at guide angle 0)."""
     q = np.ascontiguousarray(joints, dtype=float)
-    frames, centres = piece_frames(problem, q)
-    size = 4 * problem.n_joints
-    axes = np.empty((size, 3))
-    pivots = np.empty((size, 3))
-    is_rotation = np.empty(size, dtype=np.bool_)
-    kernels.joint_screws(q, frames, centres, axes, pivots, is_rotation)
-    jac = np.empty((6, size))
-    kernels.pose_jacobian(axes, pivots, is_rotation, centres[-1], jac)
-    return frames, centres, axes, pivots, is_rotation, jac
+    screws = kernels.empty_screws(problem.n_joints)
+    target_R = problem.end_R if target_R is None else target_R
+    target_r = problem.end_r if target_r is None else target_r
+    kernels.shape_screws(problem.arrays, q, np.ascontiguousarray(target_R, dtype=float),
+                         np.ascontiguousarray(target_r, dtype=float), screws)
+    return screws
 
 
 def pose_jacobian(problem, joints) -> np.ndarray:
     """Jacobian (6, 4(n-1)) of the end pose over the joint coordinates (:func:`chain_screws`)."""
-    return chain_screws(problem, joints)[-1]
+    return chain_screws(problem, joints).jacobian
 
 
 def generalised_forces(problem, joints, wrench) -> np.ndarray:

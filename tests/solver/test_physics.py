@@ -251,7 +251,7 @@ def numba_kinematics(problem, q):
 def test_compiled_kinematics_agree_with_numpy():
     problem = EXAMPLE_PROBLEMS["upper"]
     q = random_joints(problem, seed=11)
-    frames, centres, _, _, is_rotation, jac = numba_kinematics(problem, q)
+    frames, centres, _, _, is_rotation, jac, _ = numba_kinematics(problem, q)
     ref_frames, ref_centres = kinematics.forward_kinematics(problem, q)
     # reference: the numpy kinematics, itself checked against finite differences above;
     # two implementations of the same products differ by round-off only (~1e-15)

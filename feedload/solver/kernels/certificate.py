@@ -18,6 +18,7 @@ from feedload.solver.kernels.records import (
     CERT_ROTATION_ERROR,
     CERT_STABLE,
     CERT_STATIONARITY,
+    Screws,
 )
 from feedload.solver.kernels.shooting import forward_kinematics
 
@@ -155,13 +156,19 @@ def dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
 
 
 @njit(cache=True, nogil=True)
-def shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots, is_rotation, jac,
-                 residual):
+def empty_screws(n_joints):
+    """A :class:`Screws` of a guide of ``n_joints`` joints, to be filled (:func:`shape_screws`)."""
+    N = 4 * n_joints
+    return Screws(np.empty((n_joints + 1, 3, 3)), np.empty((n_joints + 1, 3)), np.empty((N, 3)),
+                  np.empty((N, 3)), np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
+
+
+@njit(cache=True, nogil=True)
+def shape_screws(guide, q, target_R, target_r, screws):
     """Everything the certificate and the descent differentiate at the shape ``q``
-    (n-1, 4), into the arrays given: the piece frames (n, 3, 3) and centres (n, 3) [m],
-    every coordinate's world axis and pivot (N, 3) with ``is_rotation`` (N,), the end
-    pose's Jacobian (6, N), and the end-pose ``residual`` (6,): position [m], then the
-    rotation vector of R_end R_target^T [rad]."""
+    (n-1, 4), into ``screws`` (:class:`Screws`), the residual against the target pose
+    ``target_R``, ``target_r``."""
+    frames, centres, axes, pivots, is_rotation, jac, residual = screws
     n = q.shape[0] + 1
     forward_kinematics(q, guide.start_R, guide.start_r, guide.piece_length, frames, centres)
     joint_screws(q, frames, centres, axes, pivots, is_rotation)
@@ -196,13 +203,10 @@ def certify_shape(guide, q, lam, target_R, target_r, out, frames, centres):
     n_joints = q.shape[0]
     n = n_joints + 1
     N = 4 * n_joints
-    axes = np.empty((N, 3))
-    pivots = np.empty((N, 3))
-    is_rotation = np.empty(N, dtype=np.bool_)
-    jac = np.empty((6, N))
-    residual = np.empty(6)
-    shape_screws(guide, q, target_R, target_r, frames, centres, axes, pivots, is_rotation, jac,
-                 residual)
+    screws = Screws(frames, centres, np.empty((N, 3)), np.empty((N, 3)),
+                    np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
+    shape_screws(guide, q, target_R, target_r, screws)
+    _, _, axes, pivots, is_rotation, jac, residual = screws
     end_r = centres[n - 1]
     pos = residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2
     rv = residual[3:6]

@@ -4,7 +4,8 @@ shooting on the end wrench" and "The certificate").
 :class:`GuideArrays` is a guide's fixed description as the kernels take it,
 :class:`Certificate` reads a certificate row by its slots (``CERT_*``), and
 :class:`WalkSettings` and :class:`WalkOutput` are a continuation walk's settings and
-output arrays; also Newton's status codes and how a walk ended.
+output arrays, and :class:`Screws` the kinematics of one shape; also Newton's status
+codes and how a walk ended.
 """
 
 from typing import NamedTuple
@@ -146,3 +147,17 @@ class WalkOutput(NamedTuple):
     end: np.ndarray         #: (2,) angle where the walk ended [rad], how (WALK_*)
     end_lam: np.ndarray     #: (6,) wrench where it ended
     end_q: np.ndarray       #: (n-1, 4) joint coordinates where it ended
+
+
+class Screws(NamedTuple):
+    """The kinematics of one shape that the certificate, the descent and the bounded solve
+    differentiate (n pieces, N = 4(n-1) coordinates; columns theta, psi, phi, dz per
+    joint), filled by :func:`feedload.solver.kernels.certificate.shape_screws`."""
+
+    frames: np.ndarray       #: (n, 3, 3) piece frames [-]
+    centres: np.ndarray      #: (n, 3) piece centres [m]
+    axes: np.ndarray         #: (N, 3) every coordinate's world axis [-]
+    pivots: np.ndarray       #: (N, 3) every coordinate's pivot [m]
+    is_rotation: np.ndarray  #: (N,) bool, False for an axial slide
+    jacobian: np.ndarray     #: (6, N) end pose over the coordinates: position [m], rotation
+    residual: np.ndarray     #: (6,) end position error [m], rotation vector of R_end R_t^T
