@@ -303,7 +303,7 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
         target_R, target_r = example_problem.targets([np.radians(-angle)])
         for m in example_sweep.minima[i]:
             row = np.empty(kernels.CERT_SIZE)
-            kernels.certify_one(example_problem.chain, m.joints * EXAMPLE_MIRROR,
+            kernels.certify_one(example_problem.arrays, m.joints * EXAMPLE_MIRROR,
                                  m.wrench * EXAMPLE_WRENCH_MIRROR, target_R[0], target_r[0],
                                  row)
             cert = kernels.Certificate.from_row(row)
