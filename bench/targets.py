@@ -177,7 +177,8 @@ def certificate_cost():
         p = helical_guide(n)
         q = np.empty((p.n_joints, 4))
         lam = np.array([1.0, -2.0, 0.5, 0.3, -0.2, 0.1])
-        kernels.march(p.arrays, lam, p.end_R, p.end_r, q, np.empty(6), np.empty((6, 6)), False)
+        kernels.march(p.arrays, lam, kernels.Target(p.end_R, p.end_r), q, np.empty(6),
+                      np.empty((6, 6)), False)
         frames, centres = np.empty((n, 3, 3)), np.empty((n, 3))
         kernels.forward_kinematics(q, p.start_R, p.start_r, p.piece_length, frames, centres)
         N = q.size

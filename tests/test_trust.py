@@ -149,8 +149,8 @@ def test_every_fold_releases_energy_at_one_angle(mount):
         target_R, target_r = problem.targets([landing])
         row = np.empty(kernels.CERT_SIZE)
         # the end-pose errors depend on the joints only (the wrench enters stationarity)
-        kernels.certify_one(problem.arrays, fold.joints_after, np.zeros(6), target_R[0],
-                             target_r[0], row)
+        kernels.certify_one(problem.arrays, fold.joints_after, np.zeros(6),
+                            kernels.Target(target_R[0], target_r[0]), row)
         cert = kernels.Certificate.from_row(row)
         assert cert.holds_pose(1e-9), (fold, cert)
         energy = 0.5 * float(np.sum(problem.stiffness * fold.joints_after**2))

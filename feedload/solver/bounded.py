@@ -127,8 +127,8 @@ def bounded_minimum(problem, angle_rad, x0):
         return None
     lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
     lam0[3:] = target_R @ lam0[3:]  # the skew rows measure rotation in the target frame
-    status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0, target_R,
-                                       target_r, 40)
+    status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0,
+                                       kernels.Target(target_R, target_r), 40)
     if status != kernels.CONVERGED or np.abs(q.ravel() - x).max() > 1e-4:
         return None
     return lam, q

@@ -27,8 +27,8 @@ def batch_certificates(problem, q, lam, index, target_R, target_r):
     rows = np.empty((index.size, kernels.CERT_SIZE))
     frames = np.empty((index.size, problem.n_pieces, 3, 3))
     centres = np.empty((index.size, problem.n_pieces, 3))
-    kernels.certify_batch(problem.arrays, q, lam, index, target_R, target_r, rows, frames,
-                          centres)
+    kernels.certify_batch(problem.arrays, q, lam, index, kernels.Target(target_R, target_r),
+                          rows, frames, centres)
     return kernels.Certificate.from_rows(rows), frames, centres
 
 

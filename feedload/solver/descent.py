@@ -77,13 +77,14 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
         ``descent_backtracks`` and ``polish_iterations`` (None: the defaults)
     """
     options = DEFAULT_OPTIONS if options is None else options
-    target_R, target_r = problem.targets([angle_rad])
+    targets = problem.targets([angle_rad])
     start = np.array(joints, dtype=float).reshape(-1, 4)
     q = np.empty_like(start)
     lam = np.empty(6)
     status, energy, iterations, start_energy = _descend(
-        problem.arrays, target_R[0], target_r[0], start, options.descent_iterations,
-        options.descent_backtracks, options.polish_iterations, q, lam)
+        problem.arrays, kernels.Target(targets.R[0], targets.r[0]), start,
+        options.descent_iterations, options.descent_backtracks, options.polish_iterations, q,
+        lam)
     result = DescentResult(status == DESCENT_DONE, q, lam, float(energy), int(iterations),
                            MESSAGES[status], float(start_energy))
     if result.success and result.energy_J > result.start_energy_J + 1e-12 * max(
@@ -96,24 +97,24 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 
 
 @njit(cache=True, nogil=True)
-def _project(guide, q, target_R, target_r, work, iterations=20):
+def _project(guide, q, target, work, iterations=20):
     """Nearest shape to ``q`` (Gauss-Newton, minimum-norm steps) that holds the end pose,
     written over ``q``; False when there is none within ``iterations``."""
     jac, residual = work.jacobian, work.residual
     rcond = EPS * max(jac.shape[0], jac.shape[1])
     for _ in range(iterations):
-        kernels.shape_screws(guide, q, target_R, target_r, work)
+        kernels.shape_screws(guide, q, target, work)
         if np.abs(residual).max() <= 1e-13:
             return True
         step = np.linalg.lstsq(jac, residual, rcond)[0]
         for c in range(step.shape[0]):
             q[c // 4, c % 4] -= step[c]
-    kernels.shape_screws(guide, q, target_R, target_r, work)
+    kernels.shape_screws(guide, q, target, work)
     return np.abs(residual).max() <= 1e-11
 
 
 @njit(cache=True, nogil=True)
-def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
+def _descend(guide, target, start, max_iterations, max_backtracks,
              polish_iterations, q_out, lam_out):
     """:func:`descend` compiled: writes the shape and wrench where it ended to ``q_out``
     and ``lam_out``; returns (DESCENT_* status, energy [J], iterations, start energy [J])."""
@@ -128,7 +129,7 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
     rcond = EPS * N
     q = start.copy()
     lam_out[:] = 0.0
-    if not _project(guide, q, target_R, target_r, work):
+    if not _project(guide, q, target, work):
         q_out[:, :] = start
         return DESCENT_NOT_ON_POSE, np.nan, 0, np.nan
     energy = start_energy = kernels.elastic_energy(k, q)
@@ -137,7 +138,7 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
     hess = np.empty((N, N))
     trial = np.empty_like(q)
     for iteration in range(max_iterations):
-        kernels.shape_screws(guide, q, target_R, target_r, work)
+        kernels.shape_screws(guide, q, target, work)
         for c in range(N):
             grad[c] = k_diag[c] * q[c // 4, c % 4]
         lam[:] = np.linalg.lstsq(np.ascontiguousarray(jac.T), grad, rcond)[0]
@@ -154,7 +155,7 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
             scale = max(scale, np.abs(reduced[r]).sum())
         if kernels.cholesky_is_pd(reduced):
             # in a convex basin: Newton on the end wrench finishes it quadratically
-            status, energy_done = _finish(guide, target_R, target_r, q, lam, polish_iterations,
+            status, energy_done = _finish(guide, target, q, lam, polish_iterations,
                                           q_out, lam_out)
             if status == DESCENT_DONE:
                 return status, energy_done, iteration, start_energy
@@ -177,14 +178,14 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
         for _ in range(max_backtracks):
             for c in range(N):
                 trial[c // 4, c % 4] = q[c // 4, c % 4] + alpha * step[c]
-            if _project(guide, trial, target_R, target_r, work):
+            if _project(guide, trial, target, work):
                 trial_energy = kernels.elastic_energy(k, trial)
                 if trial_energy < energy:
                     accepted = True
                     break
             alpha *= 0.5
         if not accepted:
-            status, energy_done = _finish(guide, target_R, target_r, q, lam, polish_iterations,
+            status, energy_done = _finish(guide, target, q, lam, polish_iterations,
                                           q_out, lam_out)
             return status, energy_done, iteration, start_energy
         q[:, :] = trial
@@ -195,18 +196,18 @@ def _descend(guide, target_R, target_r, start, max_iterations, max_backtracks,
 
 
 @njit(cache=True, nogil=True)
-def _finish(guide, target_R, target_r, q, lam, polish_iterations, q_out, lam_out):
+def _finish(guide, target, q, lam, polish_iterations, q_out, lam_out):
     """Polish into an exact equilibrium with Newton on the wrench, then certify: (DESCENT_*
     status, energy [J]); ``q_out``, ``lam_out`` get the polished shape (or ``q``, ``lam``
     when the polish fails)."""
-    status, _ = kernels.newton_one(guide, lam, target_R, target_r, polish_iterations, lam_out,
+    status, _ = kernels.newton_one(guide, lam, target, polish_iterations, lam_out,
                                    q_out)
     if status != kernels.CONVERGED or np.abs(q_out - q).max() > 1e-2:
         q_out[:, :] = q
         lam_out[:] = lam
         return DESCENT_NOT_POLISHED, np.nan
     row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(guide, q_out, lam_out, target_R, target_r, row)
+    kernels.certify_one(guide, q_out, lam_out, target, row)
     if row[kernels.CERT_STABLE] < 0.5:
         return DESCENT_NOT_A_MINIMUM, row[kernels.CERT_ENERGY]
     return DESCENT_DONE, row[kernels.CERT_ENERGY]

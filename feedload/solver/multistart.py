@@ -85,8 +85,8 @@ def anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    kernels.newton_batch(problem.arrays, seeds, index, target_R, target_r, max_iterations, lam,
-                          q, status, iterations)
+    kernels.newton_batch(problem.arrays, seeds, index, kernels.Target(target_R, target_r),
+                         max_iterations, lam, q, status, iterations)
     # certify each distinct equilibrium once: many starts reach the same one
     unique, hits = [], []
     for b in np.flatnonzero(status == kernels.CONVERGED):
@@ -188,7 +188,8 @@ def turned_hits(problem, angle, hits, options) -> list[SearchHit] | None:
     moved = []
     for hit in hits:
         status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, hit.minimum.wrench,
-                                           target_R[0], target_r[0], options.anchor_iterations)
+                                           kernels.Target(target_R[0], target_r[0]),
+                                           options.anchor_iterations)
         minimum = None if status != kernels.CONVERGED else certified_minimum(
             problem, angle, lam, q, hit.minimum.iterations)
         if minimum is None or not kernels.same_shape(q, hit.minimum.joints,

@@ -56,8 +56,9 @@ def chain_screws(problem, joints, target_R=None, target_r=None) -> kernels.Screw
     screws = kernels.empty_screws(problem.n_joints)
     target_R = problem.end_R if target_R is None else target_R
     target_r = problem.end_r if target_r is None else target_r
-    kernels.shape_screws(problem.arrays, q, np.ascontiguousarray(target_R, dtype=float),
-                         np.ascontiguousarray(target_r, dtype=float), screws)
+    target = kernels.Target(np.ascontiguousarray(target_R, dtype=float),
+                            np.ascontiguousarray(target_r, dtype=float))
+    kernels.shape_screws(problem.arrays, q, target, screws)
     return screws
 
 

@@ -73,13 +73,13 @@ class GuideProblem:
         :func:`feedload.solver.kernels.elastic_energy`."""
         return 0.5 * float(np.sum(self.stiffness * joints**2))
 
-    def targets(self, angles_rad):
-        """Target frames (A, 3, 3) and centres (A, 3) [m] of B_{n-1} at ``angles_rad``."""
+    def targets(self, angles_rad) -> kernels.Target:
+        """Target poses of B_{n-1} at ``angles_rad``: a :class:`feedload.solver.kernels.Target`
+        of frames R (A, 3, 3) and centres r (A, 3) [m] (it unpacks as ``R, r``)."""
         angles = np.ascontiguousarray(np.atleast_1d(angles_rad), dtype=float)
-        target_R = np.empty((angles.size, 3, 3))
-        target_r = np.empty((angles.size, 3))
-        kernels.targets_batch(self.arrays, angles, target_R, target_r)
-        return target_R, target_r
+        targets = kernels.Target(np.empty((angles.size, 3, 3)), np.empty((angles.size, 3)))
+        kernels.targets_batch(self.arrays, angles, targets)
+        return targets
 
 
 def guide_problem(guide, axis) -> GuideProblem:

@@ -82,8 +82,9 @@ class Carried(NamedTuple):
 
 def _newton(problem, angle_rad, lam0, max_iterations) -> Carried:
     target_R, target_r = problem.targets([angle_rad])
-    status, its, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0, target_R[0],
-                                         target_r[0], max_iterations)
+    status, its, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0,
+                                         kernels.Target(target_R[0], target_r[0]),
+                                         max_iterations)
     return Carried(status == kernels.CONVERGED, lam, q, its)
 
 

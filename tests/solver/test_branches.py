@@ -304,8 +304,8 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
         for m in example_sweep.minima[i]:
             row = np.empty(kernels.CERT_SIZE)
             kernels.certify_one(example_problem.arrays, m.joints * EXAMPLE_MIRROR,
-                                 m.wrench * EXAMPLE_WRENCH_MIRROR, target_R[0], target_r[0],
-                                 row)
+                                m.wrench * EXAMPLE_WRENCH_MIRROR,
+                                kernels.Target(target_R[0], target_r[0]), row)
             cert = kernels.Certificate.from_row(row)
             assert cert.holds_pose(1e-9)                          # the end pose holds
             assert cert.is_minimum                                # stable: a minimum

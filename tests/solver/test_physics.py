@@ -268,8 +268,8 @@ def run_march(problem, lam, target_R, target_r, lower=None, upper=None):
     q = np.empty((problem.n_joints, 4))
     residual = np.empty(6)
     jacobian = np.empty((6, 6))
-    kernels.march(problem.arrays, np.asarray(lam, dtype=float), target_R, target_r, q,
-                   residual, jacobian, True)
+    kernels.march(problem.arrays, np.asarray(lam, dtype=float),
+                  kernels.Target(target_R, target_r), q, residual, jacobian, True)
     return q, residual, jacobian
 
 
@@ -397,8 +397,8 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    kernels.newton_batch(problem.arrays, seeds, index, target_R, target_r, 40, lam, q, status,
-                          iterations)
+    kernels.newton_batch(problem.arrays, seeds, index, kernels.Target(target_R, target_r), 40,
+                         lam, q, status, iterations)
     converged = np.flatnonzero(status == kernels.CONVERGED)
     # distinct equilibria only (same joints to 1e-6)
     distinct = []
@@ -409,7 +409,8 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     stable_energies = []
     row = np.empty(kernels.CERT_SIZE)
     for b in distinct:
-        kernels.certify_one(problem.arrays, q[b], lam[b], target_R[0], target_r[0], row)
+        kernels.certify_one(problem.arrays, q[b], lam[b],
+                            kernels.Target(target_R[0], target_r[0]), row)
         cert = kernels.Certificate.from_row(row)
         assert cert.holds_pose(1e-9)  # an equilibrium that meets the end pose
         # independent reduced Hessian: scipy null space of the numpy pose Jacobian and a

@@ -516,7 +516,7 @@ def test_the_fold_of_a_closed_three_piece_guide_is_a_certified_minimum():
     assert np.abs(jac.T @ lam - k_q).max() <= 1e-9 * np.abs(k_q).max()
     target_R, target_r = problem.targets([0.0])
     row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(problem.arrays, FOLD, lam, target_R[0], target_r[0], row)
+    kernels.certify_one(problem.arrays, FOLD, lam, kernels.Target(target_R[0], target_r[0]), row)
     cert = kernels.Certificate.from_row(row)
     assert cert.holds_pose(1e-12) and cert.stable
 

@@ -78,6 +78,7 @@ from feedload.solver.kernels.records import (
     Certificate,
     GuideArrays,
     Screws,
+    Target,
     WalkOutput,
     WalkSettings,
 )
@@ -96,7 +97,7 @@ __all__ = [
     "CERT_ACTIVE_LIMITS", "CERT_DUAL_FEASIBLE", "CERT_ENERGY", "CERT_LARGEST_REACTION",
     "CERT_POSITION_ERROR", "CERT_ROTATION_ERROR", "CERT_SIZE", "CERT_STABLE", "CERT_STATIONARITY",
     "CONVERGED", "Certificate", "GuideArrays", "MARCH_SCRATCH_SIZE", "MAX_ITERATIONS", "POSE_TOL",
-    "SINGULAR", "STALLED", "Screws", "WALK_DONE", "WALK_FOLD", "WALK_UNSTABLE", "WalkOutput",
+    "SINGULAR", "STALLED", "Screws", "Target", "WALK_DONE", "WALK_FOLD", "WALK_UNSTABLE", "WalkOutput",
     "WalkSettings", "certify_batch", "certify_one", "certify_shape", "cholesky_is_pd",
     "dense_reduced_hessian", "dense_stable", "elastic_energy", "empty_screws", "forward_kinematics", "forward_kinematics_batch",
     "joint_screws", "lagrangian_hessian", "march", "march_soft", "newton", "newton_batch",

@@ -19,6 +19,7 @@ from feedload.solver.kernels.records import (
     CERT_STABLE,
     CERT_STATIONARITY,
     Screws,
+    Target,
 )
 from feedload.solver.kernels.shooting import forward_kinematics
 
@@ -164,40 +165,40 @@ def empty_screws(n_joints):
 
 
 @njit(cache=True, nogil=True)
-def shape_screws(guide, q, target_R, target_r, screws):
+def shape_screws(guide, q, target, screws):
     """Everything the certificate and the descent differentiate at the shape ``q``
     (n-1, 4), into ``screws`` (:class:`Screws`), the residual against the target pose
-    ``target_R``, ``target_r``."""
+    ``target.R``, ``target.r``."""
     frames, centres, axes, pivots, is_rotation, jac, residual = screws
     n = q.shape[0] + 1
     forward_kinematics(q, guide.start_R, guide.start_r, guide.piece_length, frames, centres)
     joint_screws(q, frames, centres, axes, pivots, is_rotation)
     pose_jacobian(axes, pivots, is_rotation, centres[n - 1], jac)
     for i in range(3):
-        residual[i] = centres[n - 1, i] - target_r[i]
+        residual[i] = centres[n - 1, i] - target.r[i]
     turn = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
-            turn[a, b] = (frames[n - 1, a, 0] * target_R[b, 0]
-                          + frames[n - 1, a, 1] * target_R[b, 1]
-                          + frames[n - 1, a, 2] * target_R[b, 2])
+            turn[a, b] = (frames[n - 1, a, 0] * target.R[b, 0]
+                          + frames[n - 1, a, 1] * target.R[b, 1]
+                          + frames[n - 1, a, 2] * target.R[b, 2])
     rotation_vector_to(turn, residual[3:6])
 
 
 @njit(cache=True, nogil=True)
-def certify_one(guide, q, lam, target_R, target_r, out):
+def certify_one(guide, q, lam, target, out):
     """Certificate of one solution, recomputed from its joint coordinates.
 
     ``out`` (CERT_SIZE,): the slots CERT_ENERGY ... CERT_LARGEST_REACTION (read them with
     :class:`Certificate`).
     """
     n = q.shape[0] + 1
-    certify_shape(guide, q, lam, target_R, target_r, out, np.empty((n, 3, 3)),
+    certify_shape(guide, q, lam, target, out, np.empty((n, 3, 3)),
                   np.empty((n, 3)))
 
 
 @njit(cache=True, nogil=True)
-def certify_shape(guide, q, lam, target_R, target_r, out, frames, centres):
+def certify_shape(guide, q, lam, target, out, frames, centres):
     """:func:`certify_one`, also keeping the piece frames (n, 3, 3) and centres (n, 3) [m]
     it computes (:func:`forward_kinematics`) in ``frames`` and ``centres``."""
     n_joints = q.shape[0]
@@ -205,7 +206,7 @@ def certify_shape(guide, q, lam, target_R, target_r, out, frames, centres):
     N = 4 * n_joints
     screws = Screws(frames, centres, np.empty((N, 3)), np.empty((N, 3)),
                     np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
-    shape_screws(guide, q, target_R, target_r, screws)
+    shape_screws(guide, q, target, screws)
     _, _, axes, pivots, is_rotation, jac, residual = screws
     end_r = centres[n - 1]
     pos = residual[0] ** 2 + residual[1] ** 2 + residual[2] ** 2
@@ -264,11 +265,11 @@ def certify_shape(guide, q, lam, target_R, target_r, out, frames, centres):
 
 
 @njit(cache=True, nogil=True)
-def certify_batch(guide, q, lam, target_index, target_R, target_r, out, frames, centres):
+def certify_batch(guide, q, lam, target_index, targets, out, frames, centres):
     """:func:`certify_shape` for every row of ``q`` (B, n-1, 4), into ``out``
     (B, CERT_SIZE), ``frames`` (B, n, 3, 3) and ``centres`` (B, n, 3); row i's target is
     ``target_index[i]``."""
     for b in range(q.shape[0]):
         k = target_index[b]
-        certify_shape(guide, q[b], lam[b], target_R[k], target_r[k], out[b], frames[b],
+        certify_shape(guide, q[b], lam[b], Target(targets.R[k], targets.r[k]), out[b], frames[b],
                       centres[b])

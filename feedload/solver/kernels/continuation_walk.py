@@ -21,6 +21,7 @@ from feedload.solver.kernels.records import (
     WALK_DONE,
     WALK_FOLD,
     WALK_UNSTABLE,
+    Target,
 )
 from feedload.solver.kernels.shooting import elastic_energy, march, target_pose
 
@@ -29,10 +30,10 @@ ANGLE_ROUND_OFF = 1e-12
 
 
 @njit(cache=True, nogil=True)
-def _branch_tangent(guide, lam, jacobian, target_r, tangent):
+def _branch_tangent(guide, lam, jacobian, target_centre, tangent):
     """d lam / d angle [N/rad, N m/rad] along a branch, at the equilibrium ``lam`` whose
     end-pose Jacobian d residual / d lam is ``jacobian`` and whose target centre is
-    ``target_r``.
+    ``target_centre`` [m].
 
     Turning the target by d angle about the axis (a, p) moves it by v = a x (r - p) and
     turns it by a; lam's moment is about the target, so the joints' moments move as if M
@@ -43,7 +44,7 @@ def _branch_tangent(guide, lam, jacobian, target_r, tangent):
     a = guide.axis_direction
     arm = np.empty(3)
     for i in range(3):
-        arm[i] = target_r[i] - guide.axis_point[i]
+        arm[i] = target_centre[i] - guide.axis_point[i]
     rhs = np.empty(6)
     v = np.empty(3)
     cross3(a, arm, v)
@@ -90,8 +91,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
     trial_lam = np.empty(6)
     pred = np.empty(6)
     trial_q = np.empty((n_joints, 4))
-    target_R = np.empty((3, 3))
-    target_r = np.empty(3)
+    target = Target(np.empty((3, 3)), np.empty(3))
     trial_residual = np.empty(6)
     trial_jacobian = np.empty((6, 6))
     last = begin
@@ -105,9 +105,9 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
     jacobian = np.empty((6, 6))
     full = np.empty(CERT_SIZE)
     tangent = np.empty(6)
-    target_pose(guide, angles[begin], target_R, target_r)
-    march(guide, lam, target_R, target_r, trial_q, residual, jacobian, True)
-    have_tangent = _branch_tangent(guide, lam, jacobian, target_r, tangent)
+    target_pose(guide, angles[begin], target)
+    march(guide, lam, target, trial_q, residual, jacobian, True)
+    have_tangent = _branch_tangent(guide, lam, jacobian, target.r, tangent)
     sign = det_sign(jacobian)
     for i in range(begin + direction, stop + direction, direction):
         goal = angles[i]
@@ -119,7 +119,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
             if (sub > 0 and trial_angle > goal) or (sub < 0 and trial_angle < goal) or \
                     abs(goal - trial_angle) <= ANGLE_ROUND_OFF:
                 trial_angle = goal  # halved steps add up to the goal only to round-off
-            target_pose(guide, trial_angle, target_R, target_r)
+            target_pose(guide, trial_angle, target)
             h = trial_angle - cur_angle
             if have_tangent:
                 # the branch's tangent here, bent to pass through the previous point
@@ -136,7 +136,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
                     pred[k] = lam[k] + (lam[k] - prev_lam[k]) * ratio
             else:
                 pred[:] = lam
-            status, its = newton_one_at(guide, pred, target_R, target_r,
+            status, its = newton_one_at(guide, pred, target,
                                         settings.max_iterations, trial_lam, trial_q,
                                         trial_residual, trial_jacobian, True)
             iterations += its
@@ -154,7 +154,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
                 q[:, :] = trial_q
                 residual[:] = trial_residual
                 jacobian[:, :] = trial_jacobian
-                have_tangent = _branch_tangent(guide, lam, jacobian, target_r, tangent)
+                have_tangent = _branch_tangent(guide, lam, jacobian, target.r, tangent)
                 cur_angle = trial_angle
                 if cur_angle == goal:
                     break
@@ -170,7 +170,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
         # Newton's residual is this point's, its (lazy) Jacobian this point's to round-off
         new_sign = det_sign(jacobian)
         if new_sign == 0 or new_sign != sign:
-            certify_one(guide, q, lam, target_R, target_r, full)
+            certify_one(guide, q, lam, target, full)
             if full[CERT_STABLE] < 0.5 or full[CERT_DUAL_FEASIBLE] < 0.5:
                 out_end[1] = WALK_UNSTABLE
                 return last

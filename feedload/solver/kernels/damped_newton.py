@@ -7,7 +7,7 @@ import numpy as np
 from numba import njit
 
 from feedload.solver.kernels._linalg import lu_solve
-from feedload.solver.kernels.records import CONVERGED, MAX_ITERATIONS, SINGULAR, STALLED
+from feedload.solver.kernels.records import CONVERGED, MAX_ITERATIONS, SINGULAR, STALLED, Target
 from feedload.solver.kernels.shooting import MARCH_SCRATCH_SIZE, march_soft
 
 # end pose tolerance targeted by Newton [m] and [rad]; docs/model.md section 4 asks for 1e-9
@@ -34,7 +34,7 @@ def pose_errors(residual):
 
 
 @njit(cache=True, nogil=True)
-def newton_one(guide, lam0, target_R, target_r, max_iterations, lam, q):
+def newton_one(guide, lam0, target, max_iterations, lam, q):
     """Damped Newton on the 6 end-wrench unknowns from ``lam0``, hard joint stops.
 
     Where joint limits are given and the plain Newton fails (it stalls where the clipped
@@ -42,23 +42,23 @@ def newton_one(guide, lam0, target_R, target_r, max_iterations, lam, q):
     (:func:`newton_stops`). Writes the solution wrench to ``lam`` and its joint
     coordinates to ``q``. Returns (status, iterations).
     """
-    return newton_one_at(guide, lam0, target_R, target_r, max_iterations, lam, q,
+    return newton_one_at(guide, lam0, target, max_iterations, lam, q,
                          np.empty(6), np.empty((6, 6)), False)
 
 
 @njit(cache=True, nogil=True)
-def newton_one_at(guide, lam0, target_R, target_r, max_iterations, lam, q, residual,
+def newton_one_at(guide, lam0, target, max_iterations, lam, q, residual,
                   jacobian, lazy):
     """:func:`newton_one`, also writing the end-pose ``residual`` (6,) and its Jacobian
     (6, 6) d residual / d lam at the returned ``lam`` (hard stops), as :func:`march` gives
     them there; with ``lazy``, the Jacobian of the last iterate but one when the last
     step converged (that step's march then skips it: a continuation step from a good
     predictor converges in one step, and the two Jacobians differ by round-off)."""
-    status, iterations = newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam,
+    status, iterations = newton_soft_at(guide, lam0, target, max_iterations, lam,
                                         q, 0.0, residual, jacobian, lazy)
     if status == CONVERGED or not _has_limits(guide.lower, guide.upper):
         return status, iterations
-    status2, more = newton_stops(guide, lam0, target_R, target_r, max_iterations, lam, q,
+    status2, more = newton_stops(guide, lam0, target, max_iterations, lam, q,
                                  residual, jacobian, lazy)
     return status2, iterations + more
 
@@ -78,7 +78,7 @@ SOFTNESS_LADDER = (0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-
 
 
 @njit(cache=True, nogil=True)
-def newton_stops(guide, lam0, target_R, target_r, max_iterations, lam, q, residual,
+def newton_stops(guide, lam0, target, max_iterations, lam, q, residual,
                  jacobian, lazy):
     """Newton across changes of the active set of the joint stops, by homotopy.
 
@@ -95,7 +95,7 @@ def newton_stops(guide, lam0, target_R, target_r, max_iterations, lam, q, residu
     total = 0
     solved = False
     for softness in SOFTNESS_LADDER:
-        status, its = newton_soft(guide, current, target_R, target_r, max_iterations, trial,
+        status, its = newton_soft(guide, current, target, max_iterations, trial,
                                   trial_q, softness)
         total += its
         if status == CONVERGED:
@@ -103,25 +103,25 @@ def newton_stops(guide, lam0, target_R, target_r, max_iterations, lam, q, residu
             solved = True
         elif not solved:
             return status, total  # not even the smooth problem is solved from this start
-    status, its = newton_soft_at(guide, current, target_R, target_r, max_iterations, lam, q,
+    status, its = newton_soft_at(guide, current, target, max_iterations, lam, q,
                                  0.0, residual, jacobian, lazy)
     return status, total + its
 
 
 @njit(cache=True, nogil=True)
-def newton_soft(guide, lam0, target_R, target_r, max_iterations, lam, q, softness):
+def newton_soft(guide, lam0, target, max_iterations, lam, q, softness):
     """Damped Newton on the 6 end-wrench unknowns from ``lam0`` with stops of the given
     ``softness`` (0: hard, see :func:`clip_stop`).
 
     Writes the solution wrench to ``lam`` and its joint coordinates to ``q``.
     Returns (status, iterations).
     """
-    return newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam, q, softness,
+    return newton_soft_at(guide, lam0, target, max_iterations, lam, q, softness,
                           np.empty(6), np.empty((6, 6)), False)
 
 
 @njit(cache=True, nogil=True)
-def newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam, q, softness,
+def newton_soft_at(guide, lam0, target, max_iterations, lam, q, softness,
                    residual, jacobian, lazy):
     """:func:`newton_soft`, also writing the end-pose ``residual`` and its Jacobian at the
     returned ``lam`` (see :func:`newton_one_at`, also for ``lazy``).
@@ -138,7 +138,7 @@ def newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam, q, soft
     trial = np.empty(6)
     scratch = np.empty(MARCH_SCRATCH_SIZE)
     lam[:] = lam0
-    march_soft(guide, lam, target_R, target_r, q, residual, jacobian, True, softness, scratch)
+    march_soft(guide, lam, target, q, residual, jacobian, True, softness, scratch)
     merit = _merit(residual, guide.length_scale)
     # march the full step with the Jacobian only while full steps are being taken: far
     # from a solution most are refused, and a refused trial's Jacobian is thrown away
@@ -159,7 +159,7 @@ def newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam, q, soft
             for i in range(6):
                 trial[i] = lam[i] + alpha * step[i]
             have_jacobian = backtrack == 0 and speculate and not lazy
-            march_soft(guide, trial, target_R, target_r, trial_q, trial_res, trial_jac,
+            march_soft(guide, trial, target, trial_q, trial_res, trial_jac,
                        have_jacobian, softness, scratch)
             trial_merit = _merit(trial_res, guide.length_scale)
             if trial_merit < (1.0 - 1e-4 * alpha) * merit:
@@ -167,7 +167,7 @@ def newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam, q, soft
                 trial_pos, trial_rot = pose_errors(trial_res)
                 converged = trial_pos <= POSE_TOL and trial_rot <= POSE_TOL
                 if not have_jacobian and not (lazy and converged):
-                    march_soft(guide, trial, target_R, target_r, trial_q, trial_res,
+                    march_soft(guide, trial, target, trial_q, trial_res,
                                trial_jac, True, softness, scratch)
                     have_jacobian = True
                 speculate = backtrack == 0
@@ -188,18 +188,18 @@ def newton_soft_at(guide, lam0, target_R, target_r, max_iterations, lam, q, soft
 
 
 @njit(cache=True, nogil=True)
-def newton_batch(guide, lam0, target_index, target_R, target_r, max_iterations, lam_out,
+def newton_batch(guide, lam0, target_index, targets, max_iterations, lam_out,
                  q_out, status_out, iterations_out):
     """:func:`newton_one` for every row of ``lam0``; row i aims at target ``target_index[i]``."""
     for b in range(lam0.shape[0]):
         k = target_index[b]
-        status, iterations = newton_one(guide, lam0[b], target_R[k], target_r[k],
+        status, iterations = newton_one(guide, lam0[b], Target(targets.R[k], targets.r[k]),
                                         max_iterations, lam_out[b], q_out[b])
         status_out[b] = status
         iterations_out[b] = iterations
 
 
-def newton(guide, n_joints, lam0, target_R, target_r, max_iterations):
+def newton(guide, n_joints, lam0, target, max_iterations):
     """:func:`newton_one` called from Python: (status, iterations, lam (6,), q (n-1, 4)).
 
     It runs as :func:`newton_batch` of one row, so that a process loads the machine code of
@@ -207,8 +207,8 @@ def newton(guide, n_joints, lam0, target_R, target_r, max_iterations):
     lam, q = np.empty((1, 6)), np.empty((1, n_joints, 4))
     status, iterations = np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64)
     one = np.ascontiguousarray  # C-contiguous float64, the layout the kernel is compiled for
+    targets = Target(one(target.R, dtype=float).reshape(1, 3, 3),
+                     one(target.r, dtype=float).reshape(1, 3))
     newton_batch(guide, one(lam0, dtype=float).reshape(1, 6), np.zeros(1, dtype=np.int64),
-                 one(target_R, dtype=float).reshape(1, 3, 3),
-                 one(target_r, dtype=float).reshape(1, 3), max_iterations, lam, q, status,
-                 iterations)
+                 targets, max_iterations, lam, q, status, iterations)
     return int(status[0]), int(iterations[0]), lam[0], q[0]

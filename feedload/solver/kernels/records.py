@@ -1,7 +1,8 @@
 """The records and codes the compiled kernels share (docs/solver.md, "One equilibrium:
 shooting on the end wrench" and "The certificate").
 
-:class:`GuideArrays` is a guide's fixed description as the kernels take it,
+:class:`GuideArrays` is a guide's fixed description as the kernels take it, :class:`Target`
+a target pose of its end piece,
 :class:`Certificate` reads a certificate row by its slots (``CERT_*``), and
 :class:`WalkSettings` and :class:`WalkOutput` are a continuation walk's settings and
 output arrays, and :class:`Screws` the kinematics of one shape; also Newton's status
@@ -104,6 +105,14 @@ class Certificate(NamedTuple):
     def holds_pose(self, tolerance) -> bool:
         """Both end-pose errors within ``tolerance`` [m] and [rad]."""
         return self.position_error_m <= tolerance and self.rotation_error_rad <= tolerance
+
+
+class Target(NamedTuple):
+    """A target pose of the end piece B_{n-1}; of a batch of A targets when ``R`` is
+    (A, 3, 3) and ``r`` (A, 3) (:meth:`feedload.solver.problem.GuideProblem.targets`)."""
+
+    R: np.ndarray  #: (3, 3) frame [-]
+    r: np.ndarray  #: (3,) centre [m]
 
 
 class GuideArrays(NamedTuple):

@@ -14,6 +14,7 @@ from feedload.solver.kernels._rotations import (
     joint_rotation_cs,
     rotation_vector_to,
 )
+from feedload.solver.kernels.records import Target
 
 
 @njit(cache=True, nogil=True)
@@ -65,14 +66,14 @@ MARCH_SCRATCH_SIZE = 2 * 18 + 4 * 9 + 14 * 3
 
 
 @njit(cache=True, nogil=True)
-def march(guide, lam, target_R, target_r, q, residual, jacobian, with_jacobian):
+def march(guide, lam, target, q, residual, jacobian, with_jacobian):
     """:func:`march_soft` with hard stops."""
-    march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacobian, 0.0,
+    march_soft(guide, lam, target, q, residual, jacobian, with_jacobian, 0.0,
                np.empty(MARCH_SCRATCH_SIZE))
 
 
 @njit(cache=True, nogil=True)
-def march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacobian,
+def march_soft(guide, lam, target, q, residual, jacobian, with_jacobian,
                softness, scratch):
     """Joint coordinates that balance the end wrench ``lam``; end-pose residual.
 
@@ -80,7 +81,7 @@ def march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacob
     ----------
     guide : GuideArrays  the guide (start pose, stiffness, limits, piece length)
     lam : (6,) end wrench on the guide, force [N] then moment about r_target [N m]
-    target_R, target_r : target pose of B_{n-1}, (3, 3) and (3,) [m]
+    target : Target  target pose of B_{n-1}: frame R (3, 3), centre r (3,) [m]
     q : (n-1, 4) output joint coordinates
     residual : (6,) output: end position error [m], end rotation vector error [rad]
     jacobian : (6, 6) output d residual / d lam (when ``with_jacobian``)
@@ -120,7 +121,7 @@ def march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacob
     for j in range(n_joints):
         # moment of the end wrench about this joint's pivot r_{j-1}
         for i in range(3):
-            arm[i] = target_r[i] - r[i]
+            arm[i] = target.r[i] - r[i]
         cross3(arm, F, tmp)
         for i in range(3):
             Mj[i] = M[i] + tmp[i]
@@ -194,10 +195,10 @@ def march_soft(guide, lam, target_R, target_r, q, residual, jacobian, with_jacob
         q[j, 2] = phi
         q[j, 3] = dz
     for i in range(3):
-        residual[i] = r[i] - target_r[i]
+        residual[i] = r[i] - target.r[i]
     for a in range(3):
         for b in range(3):
-            T1[a, b] = R[a, 0] * target_R[b, 0] + R[a, 1] * target_R[b, 1] + R[a, 2] * target_R[b, 2]
+            T1[a, b] = R[a, 0] * target.R[b, 0] + R[a, 1] * target.R[b, 1] + R[a, 2] * target.R[b, 2]
     rotation_vector_to(T1, residual[3:6])  # R_end R_target^T, world frame
     if with_jacobian:
         for p in range(6):
@@ -240,19 +241,19 @@ def forward_kinematics_batch(q, start_R, start_r, piece_length, frames, centres)
 
 
 @njit(cache=True, nogil=True)
-def target_pose(guide, angle, target_R, target_r):
+def target_pose(guide, angle, target):
     """The guide's end pose turned by ``angle`` [rad] about its axis (right-hand rule,
     Rodrigues)."""
     a = guide.axis_direction
     c, s = np.cos(angle), np.sin(angle)
     K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
     Rot = np.eye(3) + s * K + (1.0 - c) * (K @ K)
-    target_R[:, :] = Rot @ guide.end_R
-    target_r[:] = guide.axis_point + Rot @ (guide.end_r - guide.axis_point)
+    target.R[:, :] = Rot @ guide.end_R
+    target.r[:] = guide.axis_point + Rot @ (guide.end_r - guide.axis_point)
 
 
 @njit(cache=True, nogil=True)
-def targets_batch(guide, angles, target_R, target_r):
+def targets_batch(guide, angles, targets):
     """:func:`target_pose` at every angle of ``angles`` [rad]."""
     for i in range(angles.shape[0]):
-        target_pose(guide, angles[i], target_R[i], target_r[i])
+        target_pose(guide, angles[i], Target(targets.R[i], targets.r[i]))
