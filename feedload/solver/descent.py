@@ -200,8 +200,9 @@ def _finish(guide, target, q, lam, polish_iterations, q_out, lam_out):
     """Polish into an exact equilibrium with Newton on the wrench, then certify: (DESCENT_*
     status, energy [J]); ``q_out``, ``lam_out`` get the polished shape (or ``q``, ``lam``
     when the polish fails)."""
-    status, _ = kernels.newton_one(guide, lam, target, polish_iterations, lam_out,
-                                   q_out)
+    status, _ = kernels.newton_solve(guide, lam, target,
+                                     kernels.NewtonSettings(polish_iterations, 0.0, False),
+                                     lam_out, q_out, np.empty(6), np.empty((6, 6)))
     if status != kernels.CONVERGED or np.abs(q_out - q).max() > 1e-2:
         q_out[:, :] = q
         lam_out[:] = lam

@@ -121,8 +121,10 @@ def equilibria(problem, angle_deg, count, scale=1.0):
     found = []
     for start in wrench_seeds(problem, count) * scale:
         lam, q = np.empty(6), np.empty((problem.n_joints, 4))
-        status, _ = kernels.newton_one(problem.arrays, start,
-                                       kernels.Target(target_R[0], target_r[0]), 40, lam, q)
+        status, _ = kernels.newton_solve(problem.arrays, start,
+                                         kernels.Target(target_R[0], target_r[0]),
+                                         kernels.NewtonSettings(40, 0.0, False), lam, q,
+                                         np.empty(6), np.empty((6, 6)))
         if status == kernels.CONVERGED and not any(
                 np.abs(q - other[2]).max() < 1e-6 for other in found):
             found.append((target_R[0], target_r[0], q, lam))

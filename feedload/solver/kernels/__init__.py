@@ -52,11 +52,7 @@ from feedload.solver.kernels.damped_newton import (
     POSE_TOL,
     newton,
     newton_batch,
-    newton_one,
-    newton_one_at,
-    newton_soft,
-    newton_soft_at,
-    newton_stops,
+    newton_solve,
 )
 from feedload.solver.kernels.records import (
     CERT_ACTIVE_LIMITS,
@@ -77,6 +73,7 @@ from feedload.solver.kernels.records import (
     WALK_UNSTABLE,
     Certificate,
     GuideArrays,
+    NewtonSettings,
     Screws,
     Target,
     WalkOutput,
@@ -96,12 +93,12 @@ from feedload.solver.kernels.shooting import (
 __all__ = [
     "CERT_ACTIVE_LIMITS", "CERT_DUAL_FEASIBLE", "CERT_ENERGY", "CERT_LARGEST_REACTION",
     "CERT_POSITION_ERROR", "CERT_ROTATION_ERROR", "CERT_SIZE", "CERT_STABLE", "CERT_STATIONARITY",
-    "CONVERGED", "Certificate", "GuideArrays", "MARCH_SCRATCH_SIZE", "MAX_ITERATIONS", "POSE_TOL",
+    "CONVERGED", "Certificate", "GuideArrays", "MARCH_SCRATCH_SIZE", "MAX_ITERATIONS", "NewtonSettings", "POSE_TOL",
     "SINGULAR", "STALLED", "Screws", "Target", "WALK_DONE", "WALK_FOLD", "WALK_UNSTABLE", "WalkOutput",
     "WalkSettings", "certify_batch", "certify_one", "certify_shape", "cholesky_is_pd",
     "dense_reduced_hessian", "dense_stable", "elastic_energy", "empty_screws", "forward_kinematics", "forward_kinematics_batch",
     "joint_screws", "lagrangian_hessian", "march", "march_soft", "newton", "newton_batch",
-    "newton_one", "newton_one_at", "newton_soft", "newton_soft_at", "newton_stops",
+    "newton_solve",
     "null_space_basis", "pose_jacobian", "rotation_vector", "same_shape", "shape_screws",
     "target_pose", "targets_batch", "walk",
 ]

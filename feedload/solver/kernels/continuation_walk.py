@@ -9,7 +9,7 @@ from numba import njit
 from feedload.solver.kernels._linalg import det_sign, lu_solve
 from feedload.solver.kernels._rotations import cross3
 from feedload.solver.kernels.certificate import certify_one
-from feedload.solver.kernels.damped_newton import newton_one_at, pose_errors
+from feedload.solver.kernels.damped_newton import newton_solve, pose_errors
 from feedload.solver.kernels.records import (
     CERT_DUAL_FEASIBLE,
     CERT_ENERGY,
@@ -21,6 +21,7 @@ from feedload.solver.kernels.records import (
     WALK_DONE,
     WALK_FOLD,
     WALK_UNSTABLE,
+    NewtonSettings,
     Target,
 )
 from feedload.solver.kernels.shooting import elastic_energy, march, target_pose
@@ -94,6 +95,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
     target = Target(np.empty((3, 3)), np.empty(3))
     trial_residual = np.empty(6)
     trial_jacobian = np.empty((6, 6))
+    newton_settings = NewtonSettings(settings.max_iterations, 0.0, True)
     last = begin
     out_end[0] = cur_angle
     out_end[1] = WALK_DONE
@@ -136,9 +138,8 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
                     pred[k] = lam[k] + (lam[k] - prev_lam[k]) * ratio
             else:
                 pred[:] = lam
-            status, its = newton_one_at(guide, pred, target,
-                                        settings.max_iterations, trial_lam, trial_q,
-                                        trial_residual, trial_jacobian, True)
+            status, its = newton_solve(guide, pred, target, newton_settings, trial_lam, trial_q,
+                                       trial_residual, trial_jacobian)
             iterations += its
             ok = status == CONVERGED
             if ok:

@@ -7,7 +7,14 @@ import numpy as np
 from numba import njit
 
 from feedload.solver.kernels._linalg import lu_solve
-from feedload.solver.kernels.records import CONVERGED, MAX_ITERATIONS, SINGULAR, STALLED, Target
+from feedload.solver.kernels.records import (
+    CONVERGED,
+    MAX_ITERATIONS,
+    SINGULAR,
+    STALLED,
+    NewtonSettings,
+    Target,
+)
 from feedload.solver.kernels.shooting import MARCH_SCRATCH_SIZE, march_soft
 
 # end pose tolerance targeted by Newton [m] and [rad]; docs/model.md section 4 asks for 1e-9
@@ -34,32 +41,26 @@ def pose_errors(residual):
 
 
 @njit(cache=True, nogil=True)
-def newton_one(guide, lam0, target, max_iterations, lam, q):
-    """Damped Newton on the 6 end-wrench unknowns from ``lam0``, hard joint stops.
+def newton_solve(guide, lam0, target, settings, lam, q, residual, jacobian):
+    """Damped Newton on the 6 end-wrench unknowns from ``lam0`` towards ``target``.
 
-    Where joint limits are given and the plain Newton fails (it stalls where the clipped
-    spring law changes its active set), it is retried by homotopy from soft to hard stops
-    (:func:`newton_stops`). Writes the solution wrench to ``lam`` and its joint
-    coordinates to ``q``. Returns (status, iterations).
+    ``settings`` (:class:`NewtonSettings`): with hard stops (``softness`` 0) on a guide
+    with joint limits, a Newton that fails (it stalls where the clipped spring law changes
+    its active set) is retried by homotopy from soft to hard stops (:func:`_homotopy`).
+    Writes the solution wrench to ``lam``, its joint coordinates to ``q``, and the end-pose
+    ``residual`` (6,) and its Jacobian (6, 6) d residual / d lam at the returned ``lam``,
+    as :func:`march` gives them there; with ``settings.lazy``, the Jacobian of the last
+    iterate but one when the last step converged (that step's march then skips it: a
+    continuation step from a good predictor converges in one step, and the two Jacobians
+    differ by round-off). Returns (status, iterations).
     """
-    return newton_one_at(guide, lam0, target, max_iterations, lam, q,
-                         np.empty(6), np.empty((6, 6)), False)
-
-
-@njit(cache=True, nogil=True)
-def newton_one_at(guide, lam0, target, max_iterations, lam, q, residual,
-                  jacobian, lazy):
-    """:func:`newton_one`, also writing the end-pose ``residual`` (6,) and its Jacobian
-    (6, 6) d residual / d lam at the returned ``lam`` (hard stops), as :func:`march` gives
-    them there; with ``lazy``, the Jacobian of the last iterate but one when the last
-    step converged (that step's march then skips it: a continuation step from a good
-    predictor converges in one step, and the two Jacobians differ by round-off)."""
-    status, iterations = newton_soft_at(guide, lam0, target, max_iterations, lam,
-                                        q, 0.0, residual, jacobian, lazy)
-    if status == CONVERGED or not _has_limits(guide.lower, guide.upper):
+    status, iterations = _damped_newton(guide, lam0, target, settings.max_iterations, lam, q,
+                                        settings.softness, residual, jacobian, settings.lazy)
+    if status == CONVERGED or settings.softness > 0.0 \
+            or not _has_limits(guide.lower, guide.upper):
         return status, iterations
-    status2, more = newton_stops(guide, lam0, target, max_iterations, lam, q,
-                                 residual, jacobian, lazy)
+    status2, more = _homotopy(guide, lam0, target, settings.max_iterations, lam, q,
+                              residual, jacobian, settings.lazy)
     return status2, iterations + more
 
 
@@ -72,21 +73,21 @@ def _has_limits(lower, upper):
 
 
 # soft-to-hard homotopy of the joint stops: each stop is rounded over this fraction of its
-# range (see clip_stop), from wide (a smooth problem Newton solves from afar) to round-off
+# range (see the march's rounded stops), from wide (a smooth problem Newton solves from
+# afar) to round-off
 SOFTNESS_LADDER = (0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-6, 1e-7,
                    1e-9, 1e-11)
 
 
 @njit(cache=True, nogil=True)
-def newton_stops(guide, lam0, target, max_iterations, lam, q, residual,
-                 jacobian, lazy):
+def _homotopy(guide, lam0, target, max_iterations, lam, q, residual, jacobian, lazy):
     """Newton across changes of the active set of the joint stops, by homotopy.
 
     Solves the guide with rounded stops (a smooth problem, every coordinate strictly
     inside its limits) for decreasing roundness, each level started from the previous
     level's wrench, then with the hard stops. A level that fails is skipped (the next,
     harder one starts from the last success). ``residual`` and ``jacobian`` receive those
-    of the returned ``lam`` (see :func:`newton_one_at`, also for ``lazy``). Returns
+    of the returned ``lam`` (see :func:`newton_solve`, also for ``lazy``). Returns
     (status, iterations).
     """
     current = lam0.copy()
@@ -95,36 +96,24 @@ def newton_stops(guide, lam0, target, max_iterations, lam, q, residual,
     total = 0
     solved = False
     for softness in SOFTNESS_LADDER:
-        status, its = newton_soft(guide, current, target, max_iterations, trial,
-                                  trial_q, softness)
+        status, its = _damped_newton(guide, current, target, max_iterations, trial, trial_q,
+                                     softness, np.empty(6), np.empty((6, 6)), False)
         total += its
         if status == CONVERGED:
             current[:] = trial
             solved = True
         elif not solved:
             return status, total  # not even the smooth problem is solved from this start
-    status, its = newton_soft_at(guide, current, target, max_iterations, lam, q,
+    status, its = _damped_newton(guide, current, target, max_iterations, lam, q,
                                  0.0, residual, jacobian, lazy)
     return status, total + its
 
 
 @njit(cache=True, nogil=True)
-def newton_soft(guide, lam0, target, max_iterations, lam, q, softness):
-    """Damped Newton on the 6 end-wrench unknowns from ``lam0`` with stops of the given
-    ``softness`` (0: hard, see :func:`clip_stop`).
-
-    Writes the solution wrench to ``lam`` and its joint coordinates to ``q``.
-    Returns (status, iterations).
-    """
-    return newton_soft_at(guide, lam0, target, max_iterations, lam, q, softness,
-                          np.empty(6), np.empty((6, 6)), False)
-
-
-@njit(cache=True, nogil=True)
-def newton_soft_at(guide, lam0, target, max_iterations, lam, q, softness,
-                   residual, jacobian, lazy):
-    """:func:`newton_soft`, also writing the end-pose ``residual`` and its Jacobian at the
-    returned ``lam`` (see :func:`newton_one_at`, also for ``lazy``).
+def _damped_newton(guide, lam0, target, max_iterations, lam, q, softness, residual, jacobian,
+                   lazy):
+    """Damped Newton with stops of the given ``softness`` (0: hard), no homotopy (see
+    :func:`newton_solve`).
 
     A backtracking trial is marched without the Jacobian, and the accepted one again with
     it: a rejected trial's Jacobian is never used, and each march gives the same numbers
@@ -190,17 +179,21 @@ def newton_soft_at(guide, lam0, target, max_iterations, lam, q, softness,
 @njit(cache=True, nogil=True)
 def newton_batch(guide, lam0, target_index, targets, max_iterations, lam_out,
                  q_out, status_out, iterations_out):
-    """:func:`newton_one` for every row of ``lam0``; row i aims at target ``target_index[i]``."""
+    """:func:`newton_solve` with hard stops for every row of ``lam0``; row i aims at target
+    ``target_index[i]``."""
+    settings = NewtonSettings(max_iterations, 0.0, False)
     for b in range(lam0.shape[0]):
         k = target_index[b]
-        status, iterations = newton_one(guide, lam0[b], Target(targets.R[k], targets.r[k]),
-                                        max_iterations, lam_out[b], q_out[b])
+        status, iterations = newton_solve(guide, lam0[b], Target(targets.R[k], targets.r[k]),
+                                          settings, lam_out[b], q_out[b], np.empty(6),
+                                          np.empty((6, 6)))
         status_out[b] = status
         iterations_out[b] = iterations
 
 
 def newton(guide, n_joints, lam0, target, max_iterations):
-    """:func:`newton_one` called from Python: (status, iterations, lam (6,), q (n-1, 4)).
+    """:func:`newton_solve` with hard stops called from Python: (status, iterations,
+    lam (6,), q (n-1, 4)).
 
     It runs as :func:`newton_batch` of one row, so that a process loads the machine code of
     one Newton kernel rather than two."""

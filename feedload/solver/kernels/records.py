@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-# status codes of newton_one
+# status codes of newton_solve
 CONVERGED = 0
 
 
@@ -113,6 +113,15 @@ class Target(NamedTuple):
 
     R: np.ndarray  #: (3, 3) frame [-]
     r: np.ndarray  #: (3,) centre [m]
+
+
+class NewtonSettings(NamedTuple):
+    """How :func:`feedload.solver.kernels.damped_newton.newton_solve` runs."""
+
+    max_iterations: int  #: Newton iterations before it gives up [-]
+    softness: float      #: 0: hard stops (retried by homotopy where Newton stalls on them);
+    #: > 0: stops rounded over this fraction of their range, no homotopy [-]
+    lazy: bool           #: keep the last iterate but one's Jacobian when the last step converged
 
 
 class GuideArrays(NamedTuple):
