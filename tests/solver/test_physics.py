@@ -329,7 +329,7 @@ def test_march_jacobian_is_the_residual_derivative_at_a_solution():
 
 
 def library_hessian(problem, q, lam):
-    _, centres, axes, pivots, is_rotation, _ = numba_kinematics(problem, q)
+    _, centres, axes, pivots, is_rotation, _, _ = numba_kinematics(problem, q)
     N = axes.shape[0]
     hess = np.empty((N, N))
     kernels.lagrangian_hessian(axes, pivots, is_rotation, centres[-1], np.asarray(lam, float),
