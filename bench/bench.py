@@ -49,7 +49,7 @@ from baselines import penalty_bfgs, slsqp_analytic, slsqp_fd
 
 from feedload.config import load_config
 from feedload.mount import problems
-from feedload.solver.equilibrium import GuideProblem, solve_guide
+from feedload.solver import GuideProblem, solve_guide
 from feedload.solver.options import DEFAULT_OPTIONS
 
 CONFIG = ROOT / "configs" / "naval30.yaml"

@@ -123,7 +123,7 @@ def guide_sweeps(step):
     (wall [s], attitudes certified, attitudes)."""
     from feedload.config import GridAxis, load_config
     from feedload.mount import problems, search_range
-    from feedload.solver.equilibrium import solve_branches
+    from feedload.solver import solve_branches
     config = load_config(CONFIG)
     probs = problems(config)
     grids = {"lower": GridAxis(-180.0, 180.0, step).values(),
@@ -152,7 +152,7 @@ def slsqp_per_attitude():
 
 def scaling():
     from bench import helical_guide
-    from feedload.solver.equilibrium import solve_branches
+    from feedload.solver import solve_branches
     out = {}
     for n in SCALING:
         problem = helical_guide(n)
@@ -177,7 +177,8 @@ def certificate_cost():
         p = helical_guide(n)
         q = np.empty((p.n_joints, 4))
         lam = np.array([1.0, -2.0, 0.5, 0.3, -0.2, 0.1])
-        kernels.march(p.chain, lam, p.end_R, p.end_r, q, np.empty(6), np.empty((6, 6)), False)
+        kernels.march(p.arrays, lam, kernels.Target(p.end_R, p.end_r), q, np.empty(6),
+                      np.empty((6, 6)), False)
         frames, centres = np.empty((n, 3, 3)), np.empty((n, 3))
         kernels.forward_kinematics(q, p.start_R, p.start_r, p.piece_length, frames, centres)
         N = q.size

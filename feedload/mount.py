@@ -13,8 +13,7 @@ import numpy as np
 from feedload import loads
 from feedload.config import check_load_model
 from feedload.geometry import axis_rotation
-from feedload.solver import pieces
-from feedload.solver.equilibrium import GuideProblem, GuideSolution, guide_problem
+from feedload.solver import GuideProblem, GuideSolution, guide_problem, pieces
 
 GUIDES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")

@@ -1,6 +1,6 @@
 """How a solve ended: one :class:`Status` for the whole package.
 
-Every result (a guide's :class:`~feedload.solver.equilibrium.GuideSolution`, a firing
+Every result (a guide's :class:`~feedload.solver.GuideSolution`, a firing
 direction's :class:`~feedload.workflows.point.PointResult`, a
 :class:`~feedload.workflows.sweep.SweepResult`) carries ``success``, ``status`` and
 ``message``, as :class:`scipy.optimize.OptimizeResult` does.

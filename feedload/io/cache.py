@@ -1,6 +1,6 @@
 """A guide's branch set, solved once: a data-only store keyed by what the solve depends on.
 
-A guide's equilibria (:class:`feedload.solver.equilibrium.GuideBranches`) depend on its geometry,
+A guide's equilibria (:class:`feedload.solver.GuideBranches`) depend on its geometry,
 stiffness, limits, axis, the requested angles, the search range and the solver options,
 and on the solver's code: on nothing in ``chain``, ``gravity`` or ``load_model``. The key
 is a SHA-256 of exactly those inputs (floats written exactly, the options completed with
@@ -34,7 +34,7 @@ import numpy as np
 
 from feedload import __version__
 from feedload.io.checksums import arrays_digest
-from feedload.solver.equilibrium import Fold, GuideBranches, GuideSolution, solve_branches
+from feedload.solver import Fold, GuideBranches, GuideSolution, solve_branches
 from feedload.solver.options import resolve as resolve_options
 
 #: layout of the arrays; bump when branches_to_arrays changes

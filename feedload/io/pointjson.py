@@ -5,7 +5,7 @@ from __future__ import annotations
 
 def guide_fields(solution, friction_N=None, load_N=None) -> dict:
     """The per-guide record of ``point --json`` (and a row of ``lower``/``upper.parquet``)
-    of a :class:`feedload.solver.equilibrium.GuideSolution` with its paper friction and load [N].
+    of a :class:`feedload.solver.GuideSolution` with its paper friction and load [N].
 
     A failed solution gets ``ok = False``, its ``status`` and ``message``, and None for
     every number."""

@@ -42,7 +42,8 @@ def free_coordinates(x, lo, hi) -> np.ndarray:
 
 def _kinematics(problem, x, target_R, target_r):
     """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N)."""
-    frames, centres, *_, jac = pieces.chain_screws(problem, np.reshape(x, (-1, 4)))
+    screws = pieces.chain_screws(problem, np.reshape(x, (-1, 4)), target_R, target_r)
+    frames, centres, jac = screws.frames, screws.centres, screws.jacobian
     A = target_R.T @ frames[-1]
     skew = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
     jac[3:] = 0.5 * (np.trace(A) * np.eye(3) - A) @ target_R.T @ jac[3:]
@@ -126,8 +127,8 @@ def bounded_minimum(problem, angle_rad, x0):
         return None
     lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
     lam0[3:] = target_R @ lam0[3:]  # the skew rows measure rotation in the target frame
-    status, _, lam, q = kernels.newton(problem.chain, problem.n_joints, lam0, target_R,
-                                       target_r, 40)
+    status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0,
+                                       kernels.Target(target_R, target_r), 40)
     if status != kernels.CONVERGED or np.abs(q.ravel() - x).max() > 1e-4:
         return None
     return lam, q

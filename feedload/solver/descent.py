@@ -70,20 +70,21 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 
     Parameters
     ----------
-    problem : feedload.solver.equilibrium.GuideProblem  (joint limits are not applied here)
+    problem : feedload.solver.GuideProblem  (joint limits are not applied here)
     angle_rad : float  Guide angle [rad]
     joints : array_like (n-1, 4)  Starting shape, need not satisfy the end pose
     options : feedload.solver.options.SolverOptions or None  ``descent_iterations``,
         ``descent_backtracks`` and ``polish_iterations`` (None: the defaults)
     """
     options = DEFAULT_OPTIONS if options is None else options
-    target_R, target_r = problem.targets([angle_rad])
+    targets = problem.targets([angle_rad])
     start = np.array(joints, dtype=float).reshape(-1, 4)
     q = np.empty_like(start)
     lam = np.empty(6)
     status, energy, iterations, start_energy = _descend(
-        problem.chain, target_R[0], target_r[0], start, options.descent_iterations,
-        options.descent_backtracks, options.polish_iterations, q, lam)
+        problem.arrays, kernels.Target(targets.R[0], targets.r[0]), start,
+        options.descent_iterations, options.descent_backtracks, options.polish_iterations, q,
+        lam)
     result = DescentResult(status == DESCENT_DONE, q, lam, float(energy), int(iterations),
                            MESSAGES[status], float(start_energy))
     if result.success and result.energy_J > result.start_energy_J + 1e-12 * max(
@@ -96,61 +97,48 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 
 
 @njit(cache=True, nogil=True)
-def _project(chain, q, target_R, target_r, work, iterations=20):
+def _project(guide, q, target, work, iterations=20):
     """Nearest shape to ``q`` (Gauss-Newton, minimum-norm steps) that holds the end pose,
     written over ``q``; False when there is none within ``iterations``."""
-    frames, centres, axes, pivots, is_rotation, jac, residual = work
+    jac, residual = work.jacobian, work.residual
     rcond = EPS * max(jac.shape[0], jac.shape[1])
     for _ in range(iterations):
-        kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
-                             is_rotation, jac, residual)
+        kernels.shape_screws(guide, q, target, work)
         if np.abs(residual).max() <= 1e-13:
             return True
         step = np.linalg.lstsq(jac, residual, rcond)[0]
         for c in range(step.shape[0]):
             q[c // 4, c % 4] -= step[c]
-    kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
-                         is_rotation, jac, residual)
+    kernels.shape_screws(guide, q, target, work)
     return np.abs(residual).max() <= 1e-11
 
 
 @njit(cache=True, nogil=True)
-def _energy(k, q):
-    total = 0.0
-    for j in range(q.shape[0]):
-        for c in range(4):
-            total += k[c] * q[j, c] ** 2
-    return 0.5 * total
-
-
-@njit(cache=True, nogil=True)
-def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
+def _descend(guide, target, start, max_iterations, max_backtracks,
              polish_iterations, q_out, lam_out):
     """:func:`descend` compiled: writes the shape and wrench where it ended to ``q_out``
     and ``lam_out``; returns (DESCENT_* status, energy [J], iterations, start energy [J])."""
     n_joints = start.shape[0]
     N = 4 * n_joints
-    work = (np.empty((n_joints + 1, 3, 3)), np.empty((n_joints + 1, 3)), np.empty((N, 3)),
-            np.empty((N, 3)), np.empty(N, dtype=np.bool_), np.empty((6, N)), np.empty(6))
-    frames, centres, axes, pivots, is_rotation, jac, residual = work
-    k = chain.stiffness
+    work = kernels.empty_screws(n_joints)
+    _, centres, axes, pivots, is_rotation, jac, _ = work
+    k = guide.stiffness
     k_diag = np.empty(N)
     for c in range(N):
         k_diag[c] = k[c % 4]
     rcond = EPS * N
     q = start.copy()
     lam_out[:] = 0.0
-    if not _project(chain, q, target_R, target_r, work):
+    if not _project(guide, q, target, work):
         q_out[:, :] = start
         return DESCENT_NOT_ON_POSE, np.nan, 0, np.nan
-    energy = start_energy = _energy(k, q)
+    energy = start_energy = kernels.elastic_energy(k, q)
     lam = np.zeros(6)
     grad = np.empty(N)
     hess = np.empty((N, N))
     trial = np.empty_like(q)
     for iteration in range(max_iterations):
-        kernels.shape_screws(chain, q, target_R, target_r, frames, centres, axes, pivots,
-                             is_rotation, jac, residual)
+        kernels.shape_screws(guide, q, target, work)
         for c in range(N):
             grad[c] = k_diag[c] * q[c // 4, c % 4]
         lam[:] = np.linalg.lstsq(np.ascontiguousarray(jac.T), grad, rcond)[0]
@@ -165,9 +153,9 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
         scale = 1e-12  # Gershgorin bound of the reduced Hessian's spectrum
         for r in range(size):
             scale = max(scale, np.abs(reduced[r]).sum())
-        if kernels._cholesky_is_pd(reduced):
+        if kernels.cholesky_is_pd(reduced):
             # in a convex basin: Newton on the end wrench finishes it quadratically
-            status, energy_done = _finish(chain, target_R, target_r, q, lam, polish_iterations,
+            status, energy_done = _finish(guide, target, q, lam, polish_iterations,
                                           q_out, lam_out)
             if status == DESCENT_DONE:
                 return status, energy_done, iteration, start_energy
@@ -190,14 +178,14 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
         for _ in range(max_backtracks):
             for c in range(N):
                 trial[c // 4, c % 4] = q[c // 4, c % 4] + alpha * step[c]
-            if _project(chain, trial, target_R, target_r, work):
-                trial_energy = _energy(k, trial)
+            if _project(guide, trial, target, work):
+                trial_energy = kernels.elastic_energy(k, trial)
                 if trial_energy < energy:
                     accepted = True
                     break
             alpha *= 0.5
         if not accepted:
-            status, energy_done = _finish(chain, target_R, target_r, q, lam, polish_iterations,
+            status, energy_done = _finish(guide, target, q, lam, polish_iterations,
                                           q_out, lam_out)
             return status, energy_done, iteration, start_energy
         q[:, :] = trial
@@ -208,18 +196,19 @@ def _descend(chain, target_R, target_r, start, max_iterations, max_backtracks,
 
 
 @njit(cache=True, nogil=True)
-def _finish(chain, target_R, target_r, q, lam, polish_iterations, q_out, lam_out):
+def _finish(guide, target, q, lam, polish_iterations, q_out, lam_out):
     """Polish into an exact equilibrium with Newton on the wrench, then certify: (DESCENT_*
     status, energy [J]); ``q_out``, ``lam_out`` get the polished shape (or ``q``, ``lam``
     when the polish fails)."""
-    status, _ = kernels.newton_one(chain, lam, target_R, target_r, polish_iterations, lam_out,
-                                   q_out)
+    status, _ = kernels.newton_solve(guide, lam, target,
+                                     kernels.NewtonSettings(polish_iterations, 0.0, False),
+                                     lam_out, q_out, np.empty(6), np.empty((6, 6)))
     if status != kernels.CONVERGED or np.abs(q_out - q).max() > 1e-2:
         q_out[:, :] = q
         lam_out[:] = lam
         return DESCENT_NOT_POLISHED, np.nan
     row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(chain, q_out, lam_out, target_R, target_r, row)
+    kernels.certify_one(guide, q_out, lam_out, target, row)
     if row[kernels.CERT_STABLE] < 0.5:
         return DESCENT_NOT_A_MINIMUM, row[kernels.CERT_ENERGY]
     return DESCENT_DONE, row[kernels.CERT_ENERGY]

@@ -82,8 +82,9 @@ class Carried(NamedTuple):
 
 def _newton(problem, angle_rad, lam0, max_iterations) -> Carried:
     target_R, target_r = problem.targets([angle_rad])
-    status, its, lam, q = kernels.newton(problem.chain, problem.n_joints, lam0, target_R[0],
-                                         target_r[0], max_iterations)
+    status, its, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0,
+                                         kernels.Target(target_R[0], target_r[0]),
+                                         max_iterations)
     return Carried(status == kernels.CONVERGED, lam, q, its)
 
 
@@ -146,8 +147,7 @@ def envelope_warnings(problem) -> list[str]:
     if ratio > TESTED_STIFFNESS_RATIO:
         out.append(f"rotation stiffness ratio {ratio:.3g} (bend_x, bend_y, twist): the "
                    f"search is tested up to {TESTED_STIFFNESS_RATIO:g}")
-    limited = np.isfinite(problem.lower).any() or np.isfinite(problem.upper).any()
-    if limited:
+    if problem.has_limits:
         if problem.n_pieces > TESTED_LIMITED_PIECES:
             out.append(f"joint limits on {problem.n_pieces} pieces: stops are tested on "
                        f"guides of up to {TESTED_LIMITED_PIECES} pieces")

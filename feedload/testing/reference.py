@@ -92,7 +92,7 @@ def pose_constraint(problem, x, angle_rad, orientation="quaternion"):
 
     Parameters
     ----------
-    problem : feedload.solver.equilibrium.GuideProblem
+    problem : feedload.solver.GuideProblem
     x : array_like (4(n-1),)  Joints, raveled in (theta, psi, phi, dz) order [rad], [m]
     angle_rad : float  Guide angle [rad]
     orientation : {'quaternion', 'skew'}  Orientation equations (module docstring)
@@ -130,7 +130,7 @@ def slsqp_minimum(problem, angle_rad, x0=None, *, derivatives="analytic", maxite
 
     Parameters
     ----------
-    problem : feedload.solver.equilibrium.GuideProblem
+    problem : feedload.solver.GuideProblem
     angle_rad : float  Guide angle (train or elevation) [rad]
     x0 : array_like (n-1, 4) or (4(n-1),), optional  Start joints [rad], [m]; zero if None.
         Clipped into the joint limits (``problem.lower``, ``problem.upper``).
@@ -199,7 +199,7 @@ def multistart_minima(problem, angle_rad, starts=17, seed=0, derivatives="analyt
 
     Parameters
     ----------
-    problem : feedload.solver.equilibrium.GuideProblem
+    problem : feedload.solver.GuideProblem
     angle_rad : float  Guide angle [rad]
     starts : int  Number of starts, the zero start included
     seed : int  Seed of the random starts

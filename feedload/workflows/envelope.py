@@ -2,7 +2,7 @@
 
 A bistable guide stays on the branch its history put it on and snaps only where that
 branch ends (a fold). The rule, applied to the branches and folds of a sweep
-(:class:`feedload.solver.equilibrium.GuideBranches`):
+(:class:`feedload.solver.GuideBranches`):
 
 - at the assembly direction each guide is on its lowest minimum (when two minima tie to
   ``TIE_RTOL`` both are taken as possible: either could be the one fitted);
@@ -37,7 +37,7 @@ import numpy as np
 
 from feedload import loads
 from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range
-from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
+from feedload.solver import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import solution_centres
 from feedload.workflows.derived import chain_free
 from feedload.workflows.point import solve_guides
@@ -121,7 +121,7 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
 
     Parameters
     ----------
-    branches : feedload.solver.equilibrium.GuideBranches  Of a sweep with folds located
+    branches : feedload.solver.GuideBranches  Of a sweep with folds located
     angles_deg : array_like  The swept angles [deg], in the order of ``branches.minima``
     assembly_deg : float  Angle [deg] at which the guide is fitted
     """
@@ -593,11 +593,6 @@ def direction_reach(config, train_deg, elevation_deg, workers=1, guides=None) ->
     return out
 
 
-def is_same_minimum(a, b) -> bool:
-    """Two joint arrays (n-1, 4) hold the same minimum (to MATCH_TOL)."""
-    return same_shape(np.asarray(a), np.asarray(b), MATCH_TOL)
-
-
 def point_envelope(config, result, solved, reach, models) -> dict:
     """Mark the minima of a ``point`` result reachable or not and add the envelope there.
 
@@ -631,8 +626,9 @@ def point_envelope(config, result, solved, reach, models) -> dict:
         own = solved[name][1].all_minima or [solved[name][1]]
         for record, minimum in zip(result[name].get("branches", []),
                                    [m for m in own if m.success]):
-            record["reachable"] = any(is_same_minimum(minimum.joints, m.joints)
-                                      for m, _, _ in rows[name])
+            record["reachable"] = any(
+                same_shape(np.asarray(minimum.joints), np.asarray(m.joints), MATCH_TOL)
+                for m, _, _ in rows[name])
         result[name]["reachable_max_load_N"] = max((r[2] for r in rows[name]), default=None)
     out = {"assembly": {"train_deg": config.assembly.train,
                         "elevation_deg": config.assembly.elevation},

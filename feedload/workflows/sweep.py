@@ -28,7 +28,7 @@ from feedload.mount import (
     problems,
     search_range,
 )
-from feedload.solver.equilibrium import (
+from feedload.solver import (
     COORDINATES,
     Fold,
     GuideBranches,

@@ -34,8 +34,7 @@ from conftest import (
 from feedload.cli.group import main
 from feedload.config import parse_config
 from feedload.mount import problems
-from feedload.solver import kernels
-from feedload.solver.equilibrium import FOLD_RESOLUTION_DEG, solve_branches
+from feedload.solver import FOLD_RESOLUTION_DEG, kernels, solve_branches
 from feedload.testing.kinematics import forward_kinematics
 from feedload.testing.reference import slsqp_minimum
 from feedload.workflows.slew import run_path, slew
@@ -304,9 +303,9 @@ def test_example_mirror_of_each_minimum_is_a_minimum(example_problem, example_sw
         target_R, target_r = example_problem.targets([np.radians(-angle)])
         for m in example_sweep.minima[i]:
             row = np.empty(kernels.CERT_SIZE)
-            kernels.certify_one(example_problem.chain, m.joints * EXAMPLE_MIRROR,
-                                 m.wrench * EXAMPLE_WRENCH_MIRROR, target_R[0], target_r[0],
-                                 row)
+            kernels.certify_one(example_problem.arrays, m.joints * EXAMPLE_MIRROR,
+                                m.wrench * EXAMPLE_WRENCH_MIRROR,
+                                kernels.Target(target_R[0], target_r[0]), row)
             cert = kernels.Certificate.from_row(row)
             assert cert.holds_pose(1e-9)                          # the end pose holds
             assert cert.is_minimum                                # stable: a minimum

@@ -26,7 +26,7 @@ from conftest import make_config, pose
 from scipy.linalg import null_space
 
 from feedload import loads, mount
-from feedload.solver import equilibrium, kernels, pieces
+from feedload.solver import equilibrium, kernels, multistart, pieces
 from feedload.testing import kinematics
 
 EXAMPLE = make_config()
@@ -251,7 +251,7 @@ def numba_kinematics(problem, q):
 def test_compiled_kinematics_agree_with_numpy():
     problem = EXAMPLE_PROBLEMS["upper"]
     q = random_joints(problem, seed=11)
-    frames, centres, _, _, is_rotation, jac = numba_kinematics(problem, q)
+    frames, centres, _, _, is_rotation, jac, _ = numba_kinematics(problem, q)
     ref_frames, ref_centres = kinematics.forward_kinematics(problem, q)
     # reference: the numpy kinematics, itself checked against finite differences above;
     # two implementations of the same products differ by round-off only (~1e-15)
@@ -268,8 +268,8 @@ def run_march(problem, lam, target_R, target_r, lower=None, upper=None):
     q = np.empty((problem.n_joints, 4))
     residual = np.empty(6)
     jacobian = np.empty((6, 6))
-    kernels.march(problem.chain, np.asarray(lam, dtype=float), target_R, target_r, q,
-                   residual, jacobian, True)
+    kernels.march(problem.arrays, np.asarray(lam, dtype=float),
+                  kernels.Target(target_R, target_r), q, residual, jacobian, True)
     return q, residual, jacobian
 
 
@@ -329,7 +329,7 @@ def test_march_jacobian_is_the_residual_derivative_at_a_solution():
 
 
 def library_hessian(problem, q, lam):
-    _, centres, axes, pivots, is_rotation, _ = numba_kinematics(problem, q)
+    _, centres, axes, pivots, is_rotation, _, _ = numba_kinematics(problem, q)
     N = axes.shape[0]
     hess = np.empty((N, N))
     kernels.lagrangian_hessian(axes, pivots, is_rotation, centres[-1], np.asarray(lam, float),
@@ -390,15 +390,15 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     problem = EXAMPLE_PROBLEMS["lower"]
     angle = math.radians(45.0)
     target_R, target_r = problem.targets([angle])
-    seeds = equilibrium.wrench_seeds(problem, 192)
+    seeds = multistart.wrench_seeds(problem, 192)
     count = seeds.shape[0]
     lam = np.empty_like(seeds)
     q = np.empty((count, problem.n_joints, 4))
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    kernels.newton_batch(problem.chain, seeds, index, target_R, target_r, 40, lam, q, status,
-                          iterations)
+    kernels.newton_batch(problem.arrays, seeds, index, kernels.Target(target_R, target_r), 40,
+                         lam, q, status, iterations)
     converged = np.flatnonzero(status == kernels.CONVERGED)
     # distinct equilibria only (same joints to 1e-6)
     distinct = []
@@ -409,7 +409,8 @@ def test_certificate_separates_stable_and_unstable_equilibria():
     stable_energies = []
     row = np.empty(kernels.CERT_SIZE)
     for b in distinct:
-        kernels.certify_one(problem.chain, q[b], lam[b], target_R[0], target_r[0], row)
+        kernels.certify_one(problem.arrays, q[b], lam[b],
+                            kernels.Target(target_R[0], target_r[0]), row)
         cert = kernels.Certificate.from_row(row)
         assert cert.holds_pose(1e-9)  # an equilibrium that meets the end pose
         # independent reduced Hessian: scipy null space of the numpy pose Jacobian and a
@@ -544,7 +545,7 @@ def test_results_do_not_depend_on_workers():
 def test_anchor_lattice_reaches_beyond_both_ends():
     # the docstring's promise: "The lattice reaches one multiple beyond each end"
     for angle in (0.0, 30.0, -60.0, 45.0):
-        anchors = equilibrium.anchor_angles(np.array([angle]), 30.0)
+        anchors = multistart.anchor_angles(np.array([angle]), 30.0)
         assert anchors.min() < angle < anchors.max(), (angle, anchors)
 
 

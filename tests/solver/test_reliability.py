@@ -53,7 +53,7 @@ from hypothesis import strategies as st
 from feedload import io, mount
 from feedload.cli.group import main
 from feedload.config import ConfigError, example_config_path, parse_config
-from feedload.solver import equilibrium, kernels
+from feedload.solver import COORDINATES, equilibrium, kernels
 from feedload.testing import kinematics
 from feedload.testing.reference import slsqp_minimum
 
@@ -298,7 +298,7 @@ def test_sweep_from_free_to_limited_and_back():
         else:
             assert s.active_limits, s.angle_deg
             for joint, coordinate, reaction in s.active_limits:
-                column = equilibrium.COORDINATES.index(coordinate)
+                column = COORDINATES.index(coordinate)
                 value = s.joints[joint - 1, column]
                 assert abs(abs(value) - limit) <= 1e-12
                 assert np.sign(reaction) == np.sign(value)  # the stop pushes back
@@ -516,7 +516,7 @@ def test_the_fold_of_a_closed_three_piece_guide_is_a_certified_minimum():
     assert np.abs(jac.T @ lam - k_q).max() <= 1e-9 * np.abs(k_q).max()
     target_R, target_r = problem.targets([0.0])
     row = np.empty(kernels.CERT_SIZE)
-    kernels.certify_one(problem.chain, FOLD, lam, target_R[0], target_r[0], row)
+    kernels.certify_one(problem.arrays, FOLD, lam, kernels.Target(target_R[0], target_r[0]), row)
     cert = kernels.Certificate.from_row(row)
     assert cert.holds_pose(1e-12) and cert.stable
 
