@@ -71,34 +71,6 @@ def _version() -> str:
 __version__ = _version()
 
 
-#: modules whose import is dear (numba's kernels, scipy): loaded on first attribute access,
-#: so that a command answered from the solve cache never imports numba or scipy
-_LAZY_SUBMODULES = ("solver.stability", "solver.kernels", "solver.descent", "solver.bounded")
-
-
-def _register_lazy(name):
-    import importlib.util
-    import sys
-    fullname = f"{__name__}.{name}"
-    if fullname in sys.modules:
-        return
-    spec = importlib.util.find_spec(fullname)
-    loader = importlib.util.LazyLoader(spec.loader)
-    spec.loader = loader
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[fullname] = module
-    loader.exec_module(module)  # defers the real import to the first attribute access
-    # ``from feedload.solver import kernels`` must find it as an attribute: the import
-    # system's own lookup would read the module's __spec__ and so load it
-    parent, _, leaf = fullname.rpartition(".")
-    setattr(importlib.import_module(parent), leaf, module)
-
-
-for _name in _LAZY_SUBMODULES:
-    _register_lazy(_name)
-del _name
-
-
 def __getattr__(name):
     module = _EXPORTS.get(name)
     if module is None:

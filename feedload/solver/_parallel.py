@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import threading
 
-from feedload.solver import descent, kernels
 from feedload.solver.options import thread_count
 
 
@@ -19,8 +18,8 @@ def run_tasks(tasks, workers, report=None):
     release the GIL), or through ``workers(function, tasks)`` when it is a map-like
     callable, as scipy.optimize's ``workers``.
 
-    The threads are a ``concurrent.futures`` pool, which is cheap to set up: a point makes
-    some 30 of these calls.
+    The threads are a ``concurrent.futures`` pool, which is cheap to set up, since a point
+    makes many of these calls.
 
     ``report(done, total)`` is called as each task finishes (for a progress bar).
     """
@@ -39,7 +38,6 @@ def run_tasks(tasks, workers, report=None):
 
         tasks = [counted(task) for task in tasks]
     if callable(workers):
-        kernels.walk, descent.descend  # noqa: B018 - lazy modules: load them before the threads
         return list(workers(_call, tasks))
     if workers == 1 or len(tasks) <= 1:
         return [task() for task in tasks]
@@ -47,6 +45,5 @@ def run_tasks(tasks, workers, report=None):
     if threads == 1:
         return [task() for task in tasks]
     from concurrent.futures import ThreadPoolExecutor
-    kernels.walk, descent.descend  # noqa: B018 - lazy modules: load them before the threads
     with ThreadPoolExecutor(max_workers=threads) as pool:
         return list(pool.map(_call, tasks))

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from feedload.solver import descent, kernels
+from feedload.solver import kernels
 from feedload.solver._parallel import run_tasks
 from feedload.solver.continuation import continue_branches, walk
 from feedload.solver.options import DEFAULT_OPTIONS
@@ -134,6 +134,7 @@ def refine_walk_end(problem, start, stop, lam, q, step, options=None) -> FineWal
         past = past_fold(float(np.degrees(walked.end_angle_rad)), direction)
         if walked.reason != kernels.WALK_FOLD or (past - stop) * direction >= 0:
             return FineWalk(*end, None, False)
+        from feedload.solver import descent  # compiled: loaded where a fold is met
         onward = descent.descend(problem, past, walked.end_joints, options=options)
         if not onward.success:
             return FineWalk(*end, None, True)
@@ -156,6 +157,7 @@ def land_past_fold(search: Search, fold: LocatedFold):
     if fold.snap is not None:
         landing = dataclasses.replace(fold.snap)  # the refinement made this very descent
     else:
+        from feedload.solver import descent  # compiled: loaded where a fold is met
         landing = descent.descend(problem, past, fold.joints, options=options)
     if fold.stalled:
         landing.success = False

@@ -8,7 +8,6 @@ the grid.
 
 from __future__ import annotations
 
-from feedload.solver import bounded
 from feedload.solver.certify import certified_minimum
 from feedload.solver.continuation import continue_branches
 from feedload.solver.records import Search, WalkTask, distinct
@@ -19,6 +18,7 @@ def stops_last_resort(search: Search, lookup, refused):
     unreachable (smallest end-pose error inside the limits, bounded least squares), or
     solve them with a bounded solve warm-started from the nearest solved angle and follow
     what it finds across the grid. Returns {angle [deg]: message} for the angles left."""
+    from feedload.solver import bounded  # scipy.optimize: loaded where the last resort runs
     problem, grid, nodes = search.problem, search.grid, search.nodes
     messages = {}
     tried = set()

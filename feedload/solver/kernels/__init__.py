@@ -30,65 +30,39 @@ Coordinate order inside a joint row: (theta, psi, phi, dz).
 The kernels are split by job: ``records`` (the records and codes they share), ``_linalg``
 and ``_rotations`` (small dense algebra), ``shooting`` (the march and the forward
 kinematics), ``damped_newton``, ``certificate`` and ``continuation_walk``. This package is
-their one namespace: the solver's other modules use ``kernels.NAME``.
+their one namespace: the solver's other modules use ``kernels.NAME``. A submodule is
+imported on the first use of one of its names (a plain import, safe across threads), so
+that a process answered from the solve cache never loads numba.
 """
 
-from feedload.solver.kernels._linalg import cholesky_is_pd, null_space_basis, same_shape
-from feedload.solver.kernels._rotations import rotation_vector
-from feedload.solver.kernels.certificate import (
-    certify_batch,
-    certify_one,
-    certify_shape,
-    dense_reduced_hessian,
-    dense_stable,
-    empty_screws,
-    joint_screws,
-    lagrangian_hessian,
-    pose_jacobian,
-    shape_screws,
-)
-from feedload.solver.kernels.continuation_walk import walk
-from feedload.solver.kernels.damped_newton import (
-    POSE_TOL,
-    newton,
-    newton_batch,
-    newton_solve,
-)
-from feedload.solver.kernels.records import (
-    CERT_ACTIVE_LIMITS,
-    CERT_DUAL_FEASIBLE,
-    CERT_ENERGY,
-    CERT_LARGEST_REACTION,
-    CERT_POSITION_ERROR,
-    CERT_ROTATION_ERROR,
-    CERT_SIZE,
-    CERT_STABLE,
-    CERT_STATIONARITY,
-    CONVERGED,
-    MAX_ITERATIONS,
-    SINGULAR,
-    STALLED,
-    WALK_DONE,
-    WALK_FOLD,
-    WALK_UNSTABLE,
-    Certificate,
-    GuideArrays,
-    NewtonSettings,
-    Screws,
-    Target,
-    WalkOutput,
-    WalkSettings,
-)
-from feedload.solver.kernels.shooting import (
-    MARCH_SCRATCH_SIZE,
-    elastic_energy,
-    forward_kinematics,
-    forward_kinematics_batch,
-    march,
-    march_soft,
-    target_pose,
-    targets_batch,
-)
+import importlib
+
+#: public name -> submodule that defines it; each submodule is imported on first use of
+#: one of its names, so that importing this package compiles or loads nothing
+_EXPORTS = {
+    "CERT_ACTIVE_LIMITS": "records", "CERT_DUAL_FEASIBLE": "records", "CERT_ENERGY": "records",
+    "CERT_LARGEST_REACTION": "records", "CERT_POSITION_ERROR": "records",
+    "CERT_ROTATION_ERROR": "records", "CERT_SIZE": "records", "CERT_STABLE": "records",
+    "CERT_STATIONARITY": "records", "CONVERGED": "records", "Certificate": "records",
+    "GuideArrays": "records", "MAX_ITERATIONS": "records", "NewtonSettings": "records",
+    "SINGULAR": "records", "STALLED": "records", "Screws": "records", "Target": "records",
+    "WALK_DONE": "records", "WALK_FOLD": "records", "WALK_UNSTABLE": "records",
+    "WalkOutput": "records", "WalkSettings": "records",
+    "cholesky_is_pd": "_linalg", "null_space_basis": "_linalg", "same_shape": "_linalg",
+    "rotation_vector": "_rotations",
+    "MARCH_SCRATCH_SIZE": "shooting", "elastic_energy": "shooting",
+    "forward_kinematics": "shooting", "forward_kinematics_batch": "shooting",
+    "march": "shooting", "march_soft": "shooting", "target_pose": "shooting",
+    "targets_batch": "shooting",
+    "POSE_TOL": "damped_newton", "newton": "damped_newton", "newton_batch": "damped_newton",
+    "newton_solve": "damped_newton",
+    "certify_batch": "certificate", "certify_one": "certificate",
+    "certify_shape": "certificate", "dense_reduced_hessian": "certificate",
+    "dense_stable": "certificate", "empty_screws": "certificate",
+    "joint_screws": "certificate", "lagrangian_hessian": "certificate",
+    "pose_jacobian": "certificate", "shape_screws": "certificate",
+    "walk": "continuation_walk",
+}
 
 __all__ = [
     "CERT_ACTIVE_LIMITS", "CERT_DUAL_FEASIBLE", "CERT_ENERGY", "CERT_LARGEST_REACTION",
@@ -102,3 +76,16 @@ __all__ = [
     "null_space_basis", "pose_jacobian", "rotation_vector", "same_shape", "shape_screws",
     "target_pose", "targets_batch", "walk",
 ]
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # once imported, an ordinary attribute
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
