@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-fast sweep bench lint clean
+.PHONY: install test test-all sweep bench lint clean
 
 install: $(STAMP)
 
@@ -14,12 +14,13 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -e '.[test]' -q
 	touch $(STAMP)
 
+# every kind of test (physics, an SLSQP comparison, CLI, io, plots) but the long ones
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto
-
-# the fast tier: everything but the long SLSQP comparisons and refinement ladders
-test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto -m "not slow"
+
+# the whole suite: with the long SLSQP comparisons and refinement ladders (marked slow)
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q -n auto
 
 sweep: $(STAMP)
 	$(BIN)/feedload sweep configs/naval30.yaml -o feedload-out --overwrite --plots

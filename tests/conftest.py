@@ -7,9 +7,14 @@ the tests exercise the same validation and frame construction as a user's file.
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import fcntl
+import functools
 import os
+import shutil
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,16 +110,81 @@ def error_lines(result):
     return [line for line in result.output.splitlines() if line.startswith("Error:")]
 
 
+#: the session's solve cache, shared by the xdist workers (the controller makes it)
+SHARED_CACHE = "feedload_shared_cache"
+SHARED_CACHE_KEY = pytest.StashKey[str]()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    """xdist: every worker gets the controller's solve cache directory."""
+    node.workerinput[SHARED_CACHE] = os.environ["FEEDLOAD_CACHE_DIR"]
+
+
 def pytest_configure(config):
-    """One solve cache for the whole session (per xdist worker), never the user's: fixtures of
-    module or session scope run before the per-test fixture below, so it is set here."""
-    os.environ["FEEDLOAD_CACHE_DIR"] = tempfile.mkdtemp(prefix="feedload-test-cache-")
+    """One solve cache for the whole session, shared by the xdist workers, never the user's:
+    fixtures of module or session scope run before the per-test fixture below, so it is set
+    here. A worker solves a guide under a lock on its key while the others wait for the
+    entry, instead of solving it again (:func:`locked_cached_branches`)."""
+    worker = getattr(config, "workerinput", None)
+    if worker is not None and SHARED_CACHE in worker:
+        directory = worker[SHARED_CACHE]
+    else:
+        directory = tempfile.mkdtemp(prefix="feedload-test-cache-")
+        config.stash[SHARED_CACHE_KEY] = directory
+    os.environ["FEEDLOAD_CACHE_DIR"] = directory
     os.environ["FEEDLOAD_NO_CACHE"] = "0"
+    if worker is not None or getattr(config.option, "dist", "no") == "no":
+        _lock_shared_solves(Path(directory))  # the xdist controller runs no tests
     config.addinivalue_line(
         "markers", "cold_cache: the test starts from an empty solve cache of its own")
     config.addinivalue_line(
         "markers", "slow: a long comparison (SLSQP oracle, refinement ladder); "
-                   "`make test-fast` leaves these out")
+                   "`make test` leaves these out, `make test-all` runs them")
+
+
+def pytest_unconfigure(config):
+    """The controller (or a run without xdist) removes the session's solve cache."""
+    directory = config.stash.get(SHARED_CACHE_KEY, None)
+    if directory is not None:
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def file_lock(path: Path):
+    """An exclusive lock on ``path`` (fcntl.flock) for the block; released when the block
+    ends, by an exception too, or when the process dies."""
+    with open(path, "a+b") as handle:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
+def _lock_shared_solves(shared: Path):
+    """Make :func:`feedload.io.cache.cached_branches` take a lock on its key in the shared
+    cache, so that one worker solves a guide and the others then read its entry. A test's
+    own cache (``cold_cache``) is left as it is; subprocesses solve without the lock."""
+    from feedload.io import cache
+    from feedload.workflows import slew, sweep
+
+    real = cache.cached_branches
+    locks = shared / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+
+    @functools.wraps(real)
+    def locked_cached_branches(problem, angles_deg, cache="default", solver=None, **options):
+        store = _default_cache() if cache == "default" else cache
+        if store is None or store.directory != shared / "branches":
+            return real(problem, angles_deg, cache=store, solver=solver, **options)
+        key = _branches_key(problem, angles_deg, **options)
+        with file_lock(locks / f"{key}.lock"):
+            return real(problem, angles_deg, cache=store, solver=solver, **options)
+
+    _default_cache, _branches_key = cache.default_cache, cache.branches_key
+    for module in (cache, slew, sweep):
+        module.cached_branches = locked_cached_branches
 
 
 @pytest.fixture(autouse=True)
