@@ -136,6 +136,7 @@ def pytest_configure(config):
     os.environ["FEEDLOAD_NO_CACHE"] = "0"
     if worker is not None or getattr(config.option, "dist", "no") == "no":
         _lock_shared_solves(Path(directory))  # the xdist controller runs no tests
+        _write_small_mount(Path(directory))
     config.addinivalue_line(
         "markers", "cold_cache: the test starts from an empty solve cache of its own")
     config.addinivalue_line(
@@ -243,3 +244,48 @@ def count_solves(monkeypatch) -> list:
     monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
     monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
     return solved
+
+
+# ----------------------------------------------------------------------------- the mounts
+#: the example with a narrow grid: its search ranges (mount.search_range) are the grid's, so
+#: a solve of it takes a second where the example's +-180 deg multi-start takes a minute;
+#: for the tests of the CLI and the files, not of the example's physics
+SMALL_MOUNT_CHANGES = {"grid.train": {"start": -20.0, "stop": 20.0, "step": 10.0},
+                       "grid.elevation": {"start": 0.0, "stop": 30.0, "step": 10.0}}
+SMALL_MOUNT_TEXT = config_text(SMALL_MOUNT_CHANGES)
+#: path of the small mount's config file, in the session's solve cache directory (set by
+#: pytest_configure, before the test modules import it)
+SMALL_MOUNT_PATH = ""
+
+
+def _write_small_mount(directory: Path):
+    """Write the small mount's config file (atomically: every worker writes the same)."""
+    global SMALL_MOUNT_PATH
+    path = directory / "small-mount.yaml"
+    handle, name = tempfile.mkstemp(dir=directory, suffix=".part")
+    with os.fdopen(handle, "w", encoding="utf-8") as stream:
+        stream.write(SMALL_MOUNT_TEXT)
+    os.replace(name, path)
+    SMALL_MOUNT_PATH = str(path)
+
+
+@pytest.fixture(scope="session")
+def small_mount() -> str:
+    """Path of the small mount's config file (:data:`SMALL_MOUNT_TEXT`)."""
+    return SMALL_MOUNT_PATH
+
+
+@pytest.fixture(scope="session")
+def example_sweep(tmp_path_factory):
+    """The example's full 1 deg sweep (``feedload sweep`` of configs' example, 361 x 96
+    cells), made once per session (per xdist worker; the shared solve cache solves it once)
+    for every test that reads it: (directory, the CLI's result)."""
+    from click.testing import CliRunner
+
+    from feedload.cli.group import main
+
+    directory = tmp_path_factory.mktemp("example-sweep") / "out"
+    result = CliRunner().invoke(main, ["sweep", str(example_config_path()), "-o",
+                                       str(directory), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return directory, result

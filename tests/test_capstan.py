@@ -136,9 +136,9 @@ def test_point_model_both_reports_both_models(tmp_path):
     assert "total load (paper)" in text.output and "total load (capstan)" in text.output
 
 
-def test_sweep_cli_model_capstan_writes_tension_map(tmp_path):
+def test_sweep_cli_model_capstan_writes_tension_map(tmp_path, small_mount):
     runner = CliRunner()
-    out = runner.invoke(main, ["sweep", str(example_config_path()), "-o", str(tmp_path),
+    out = runner.invoke(main, ["sweep", small_mount, "-o", str(tmp_path),
                                "--train", "0:30:30", "--elev", "0:30:30", "--model", "capstan",
                                "--jobs", "1", "--quiet"])
     assert out.exit_code == 0, out.output

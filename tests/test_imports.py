@@ -16,7 +16,6 @@ from click.testing import CliRunner
 
 import feedload
 from feedload.cli.group import main
-from feedload.config import example_config_path
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("numba", "scipy", "pandas", "pyarrow", "joblib", "matplotlib")
@@ -75,9 +74,10 @@ print(json.dumps({"first": first, "config": "feedload.config" in sys.modules,
     assert seen == {"first": [], "config": True, "sweep": False, "same": True}
 
 
-def test_plots_leave_the_matplotlib_backend_alone(tmp_path):
+def test_plots_leave_the_matplotlib_backend_alone(tmp_path, small_mount):
     out = tmp_path / "sweep"
-    result = CliRunner().invoke(main, ["sweep", str(example_config_path()), "-o", str(out), "--quiet", "--jobs", "1",
+    result = CliRunner().invoke(main, ["sweep", small_mount, "-o", str(out), "--quiet",
+                                       "--jobs", "1",
                                        "--train", "-20:20:20", "--elev", "0:20:20"])
     assert result.exit_code == 0, result.output
     seen = run_python(f"""

@@ -17,17 +17,26 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from conftest import EXAMPLE_TEXT, config_text, error_lines, make_config, no_traceback, pose
+from conftest import (
+    EXAMPLE_TEXT,
+    SMALL_MOUNT_TEXT,
+    config_text,
+    error_lines,
+    make_config,
+    no_traceback,
+    pose,
+)
 
 import feedload
 from feedload import loads, mount
 from feedload.cli.group import main
-from feedload.config import example_config_path
+from feedload.config import example_config_path, parse_config
 from feedload.solver import equilibrium
 from feedload.testing import kinematics
 
 EXAMPLE_PATH = str(example_config_path())
 EXAMPLE = make_config()
+SMALL_MOUNT = parse_config(SMALL_MOUNT_TEXT)  # the sweeps' config: the example, narrow grid
 RHO_V2 = 18.0 * 3.5**2  # example chain: rho v^2 = 18 kg/m * (3.5 m/s)^2 = 220.5 N (exact)
 
 GUIDE_KEYS = {"angle_deg", "energy_J", "friction_N", "load_N", "n_minima", "energy_gap_J",
@@ -174,15 +183,15 @@ def test_point_attitude_file_is_the_reported_shape(tmp_path, suffix):
 # ----------------------------------------------------------------------------- sweep
 
 
-def run_sweep_cli(out, *extra):
-    return invoke("sweep", EXAMPLE_PATH, "-o", out, "--train", "-10:10:5", "--elev", "0:20:10",
+def run_sweep_cli(config, out, *extra):
+    return invoke("sweep", config, "-o", out, "--train", "-10:10:5", "--elev", "0:20:10",
                   "--quiet", *extra)
 
 
 @pytest.fixture(scope="module")
-def sweep_dir(tmp_path_factory):
+def sweep_dir(tmp_path_factory, small_mount):
     out = tmp_path_factory.mktemp("sweep") / "out"
-    result = run_sweep_cli(out, "--jobs", "2")
+    result = run_sweep_cli(small_mount, out, "--jobs", "2")
     assert result.exit_code == 0, result.output
     no_traceback(result)
     return out
@@ -221,7 +230,7 @@ def test_sweep_parquet_metadata(sweep_dir):
         meta = json.loads(pq.read_schema(sweep_dir / name).metadata[b"feedload"])
         assert meta["feedload_version"] == feedload.__version__
         assert meta["load_model"] == "paper"
-        assert meta["config"] == EXAMPLE_TEXT  # the config text as read
+        assert meta["config"] == SMALL_MOUNT_TEXT  # the config text as read
         assert isinstance(meta["units"], dict) and meta["units"]
     units = json.loads(pq.read_schema(sweep_dir / "loadmap.parquet").metadata[b"feedload"])
     assert units["units"]["total_load_N"] == "N" and units["units"]["train_deg"] == "deg"
@@ -231,7 +240,7 @@ def test_sweep_parquet_metadata(sweep_dir):
 
 def test_sweep_values_agree_with_the_library(sweep_dir):
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet")
-    problems = mount.problems(EXAMPLE)
+    problems = mount.problems(SMALL_MOUNT)
     friction = {}
     for name, angles in (("lower", SWEEP_TRAIN), ("upper", SWEEP_ELEV)):
         frame = pd.read_parquet(sweep_dir / f"{name}.parquet")
@@ -260,7 +269,7 @@ def test_sweep_cells_agree_with_evaluate_direction_off_the_lattice(sweep_dir):
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet").set_index(
         ["train_deg", "elevation_deg"])
     for train, elev in ((-10.0, 0.0), (-5.0, 10.0), (5.0, 20.0), (10.0, 10.0)):
-        library = mount.evaluate_direction(EXAMPLE, train, elev)
+        library = mount.evaluate_direction(SMALL_MOUNT, train, elev)
         cell = loadmap.loc[(train, elev)]
         assert cell.total_load_N == pytest.approx(library["total_load_N"], rel=1e-9)
         assert cell.lower_load_N == pytest.approx(library["lower"]["load_N"], rel=1e-9)
@@ -270,28 +279,28 @@ def test_sweep_cells_agree_with_evaluate_direction_off_the_lattice(sweep_dir):
 def test_sweep_cell_at_train_zero_agrees_with_evaluate_direction(sweep_dir):
     loadmap = pd.read_parquet(sweep_dir / "loadmap.parquet").set_index(
         ["train_deg", "elevation_deg"])
-    library = mount.evaluate_direction(EXAMPLE, 0.0, 0.0)
+    library = mount.evaluate_direction(SMALL_MOUNT, 0.0, 0.0)
     assert loadmap.loc[(0.0, 0.0)].lower_load_N == pytest.approx(library["lower"]["load_N"],
                                                                  rel=1e-9)
 
 
-def test_sweep_refuses_to_overwrite_without_the_flag(sweep_dir):
+def test_sweep_refuses_to_overwrite_without_the_flag(sweep_dir, small_mount):
     before = (sweep_dir / "loadmap.parquet").stat().st_mtime_ns
-    result = run_sweep_cli(sweep_dir, "--jobs", "1")
+    result = run_sweep_cli(small_mount, sweep_dir, "--jobs", "1")
     assert result.exit_code != 0
     assert "--overwrite" in result.output
     no_traceback(result)
     assert (sweep_dir / "loadmap.parquet").stat().st_mtime_ns == before  # untouched
-    result = run_sweep_cli(sweep_dir, "--jobs", "1", "--overwrite")
+    result = run_sweep_cli(small_mount, sweep_dir, "--jobs", "1", "--overwrite")
     assert result.exit_code == 0, result.output
 
 
-def test_sweep_results_do_not_depend_on_jobs(tmp_path, monkeypatch):
+def test_sweep_results_do_not_depend_on_jobs(tmp_path, monkeypatch, small_mount):
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     maps = []
     for jobs in (1, 2):
         out = tmp_path / f"jobs{jobs}"
-        result = run_sweep_cli(out, "--jobs", jobs)
+        result = run_sweep_cli(small_mount, out, "--jobs", jobs)
         assert result.exit_code == 0, result.output
         maps.append(pd.read_parquet(out / "loadmap.parquet"))
     # the solver's contract: the result does not depend on the thread count -- exactly

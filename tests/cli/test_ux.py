@@ -4,7 +4,8 @@ Checks the surface of issue 17 that can be checked by a program: the options of 
 command (introspected from the click commands), the exit codes of an interrupted run and
 of a usage error, the JSON lines of ``--log-json``, the run metadata of ``summary.json``,
 the colours of the branches and the shared curvature scale of the report's attitude
-pictures. One small sweep of the example (3 x 2 cells) serves the tests that need files.
+pictures. One small sweep of the small mount (3 x 2 cells) serves the tests that need
+files.
 """
 
 from __future__ import annotations
@@ -153,10 +154,10 @@ def test_overall_total_adds_batches_and_estimates_parts_not_started(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def small_sweep(tmp_path_factory):
-    """A 3 x 2 sweep of the example, given with --config, logged as JSON lines."""
+def small_sweep(tmp_path_factory, small_mount):
+    """A 3 x 2 sweep of the small mount, given with --config, logged as JSON lines."""
     out = tmp_path_factory.mktemp("ux") / "sweep"
-    result = CliRunner().invoke(main, ["sweep", "--config", EXAMPLE, "-o", str(out),
+    result = CliRunner().invoke(main, ["sweep", "--config", small_mount, "-o", str(out),
                                        "--train", "-20:20:20", "--elev", "0:30:30",
                                        "--log-json"])
     assert result.exit_code == 0, result.output
@@ -181,12 +182,12 @@ def test_log_json_lines_parse_and_end_with_the_result(small_sweep):
     assert len(written) == len(wrote) == expected
 
 
-def test_summary_json_names_version_time_config_and_grid(small_sweep):
+def test_summary_json_names_version_time_config_and_grid(small_sweep, small_mount):
     out, _ = small_sweep
     summary = json.loads((out / "summary.json").read_text())
     assert summary["feedload_version"] == feedload.__version__
     assert pd.Timestamp(summary["created_utc"]).tzinfo is not None
-    assert summary["config"] == EXAMPLE
+    assert summary["config"] == small_mount
     assert summary["grid_deg"] == {
         "train": {"start": -20.0, "stop": 20.0, "step": 20.0, "count": 3},
         "elevation": {"start": 0.0, "stop": 30.0, "step": 30.0, "count": 2}}
@@ -197,7 +198,7 @@ def test_summary_json_names_version_time_config_and_grid(small_sweep):
 # ----------------------------------------------------------------------------- pictures
 
 
-def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
+def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep, small_mount):
     out, _ = small_sweep
     result = invoke("report", out, "--at", "20,30", "--at=-20,0", "--limit", 400, "-q")
     assert result.exit_code == 0, result.output
@@ -218,7 +219,7 @@ def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
     loads = pd.read_parquet(out / "loadmap.parquet")["total_load_N"]
     above = int((loads > 400).sum())
     assert (f"FAIL</span>: {above} of 6 cells" in html) if above else ("PASS" in html)
-    assert EXAMPLE in html   # the config is named
+    assert small_mount in html   # the config is named
     # train 0 of the example: the lowest minimum and its mirror image tie (gap round-off)
     lower = pd.read_parquet(out / "lower.parquet").set_index("angle_deg")
     assert abs(lower.loc[0.0, "energy_gap_J"]) < 1e-9
@@ -291,9 +292,10 @@ def test_branch_switches_are_found_where_the_reported_branch_changes(tmp_path):
     assert (switch.from_branch, switch.to_branch, switch.load_jump_N) == (3, 5, 5.5)
 
 
-def test_study_variant_summary_carries_the_run_metadata_and_logs_json(tmp_path):
+def test_study_variant_summary_carries_the_run_metadata_and_logs_json(tmp_path,
+                                                                       small_mount):
     out = tmp_path / "study"
-    result = invoke("study", "--config", EXAMPLE, "--vary", "chain.speed=3", "--train",
+    result = invoke("study", "--config", small_mount, "--vary", "chain.speed=3", "--train",
                     "0:0:1", "--elev", "0:0:1", "--jobs", 1, "-o", out, "--log-json")
     assert result.exit_code == 0, result.output
     events = [json.loads(line) for line in result.stderr.splitlines()]
@@ -307,11 +309,11 @@ def test_study_variant_summary_carries_the_run_metadata_and_logs_json(tmp_path):
 
 
 @pytest.mark.cold_cache  # the first run must solve
-def test_a_warm_sweep_still_reports_its_progress(tmp_path):
+def test_a_warm_sweep_still_reports_its_progress(tmp_path, small_mount):
     # the second run finds both guides in the (per-test) solve cache: it must still say so,
     # not go silent, and end with the same result line
     def run(name):
-        result = CliRunner().invoke(main, ["sweep", EXAMPLE, "-o", str(tmp_path / name),
+        result = CliRunner().invoke(main, ["sweep", small_mount, "-o", str(tmp_path / name),
                                            "--train", "0:10:10", "--elev", "0:10:10",
                                            "--log-json"])
         assert result.exit_code == 0, result.output

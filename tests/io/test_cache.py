@@ -15,10 +15,17 @@ import os
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import config_text, count_solves, make_config
+from conftest import (
+    SMALL_MOUNT_CHANGES,
+    SMALL_MOUNT_PATH,
+    STRIP_CHANGES,
+    config_text,
+    count_solves,
+    make_config,
+)
 
 from feedload.cli.group import main
-from feedload.config import GridAxis, example_config_path
+from feedload.config import GridAxis
 from feedload.io import cache
 from feedload.mount import problems, search_range
 from feedload.solver import equilibrium
@@ -77,9 +84,10 @@ def _lower(changes=None):
 def test_round_trip_is_exact_with_folds_failures_and_limits():
     """A branch set with folds, several minima per angle, stops in contact and unreachable
     angles comes back from the data-only arrays field for field, bit for bit."""
-    _, problem = _lower({"guides.lower.limits": {"twist": 3.0}})
-    angles = np.arange(-180.0, 181.0, 30.0)
-    branches = equilibrium.solve_branches(problem, angles, search_range_deg=(-180, 180))
+    # the buckled strip on 8 deg bending stops: folds, up to 9 minima, stops in contact
+    _, problem = _lower({**STRIP_CHANGES, "guides.lower.limits": {"bend_y": 8.0}})
+    angles = np.arange(-40.0, 41.0, 10.0)
+    branches = equilibrium.solve_branches(problem, angles, search_range_deg=(-40, 40))
     assert branches.folds and any(len(m) > 1 for m in branches.minima)
     assert any(s.active_limits for s in branches.solutions if s.success)
     arrays = cache.branches_to_arrays(branches, problem.n_joints)
@@ -87,15 +95,16 @@ def test_round_trip_is_exact_with_folds_failures_and_limits():
     same(cache.branches_from_arrays(arrays), _as_cached(branches))
     # failed solutions (no shape) too: an angle the guide cannot reach
     far = make_config({"guides.lower.end.position": [3.0, 0.0, 1.8]})
-    refused = equilibrium.solve_branches(problems(far)["lower"], [0.0, 10.0])
+    unreachable = problems(far)["lower"]
+    refused = equilibrium.solve_branches(unreachable, [0.0, 10.0])
     assert not refused.solutions[0].success
-    same(cache.branches_from_arrays(cache.branches_to_arrays(refused, problem.n_joints)),
+    same(cache.branches_from_arrays(cache.branches_to_arrays(refused, unreachable.n_joints)),
          refused)
 
 
 def test_bad_entries_are_recomputed_never_trusted(monkeypatch):
     solved = count_solves(monkeypatch)
-    config, problem = _lower()
+    config, problem = _lower(SMALL_MOUNT_CHANGES)
     options = {"folds": False, "search_range_deg": search_range(config, "lower")}
     store = cache.BranchCache()
     first = cache.cached_branches(problem, [30.0], **options)
@@ -134,7 +143,7 @@ def test_remembered_entries_are_read_once_and_checked_again_when_rewritten(monke
     # and a bad one is still solved again, never trusted
     monkeypatch.setattr(cache, "_VERIFIED", {})
     solved = count_solves(monkeypatch)
-    config, problem = _lower()
+    config, problem = _lower(SMALL_MOUNT_CHANGES)
     options = {"folds": False, "search_range_deg": search_range(config, "lower")}
     first = cache.cached_branches(problem, [30.0], **options)
     with cache.remembered_entries():
@@ -162,7 +171,7 @@ def test_remembered_entries_are_read_once_and_checked_again_when_rewritten(monke
 
 def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
     solved = count_solves(monkeypatch)
-    base = make_config()
+    base = make_config(SMALL_MOUNT_CHANGES)
     plan = studies.plan_study(base, ["chain.speed=3.0:4.0:0.5", "load_model=paper,capstan"],
                               train=GridAxis(-40.0, 40.0, 20.0),
                               elevation=GridAxis(0.0, 30.0, 15.0))
@@ -175,23 +184,24 @@ def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
 def test_changed_guide_is_solved_again_the_other_reused(monkeypatch):
     solved = count_solves(monkeypatch)
     train, elevation = GridAxis(-40.0, 40.0, 20.0), GridAxis(0.0, 30.0, 15.0)
-    first = sweeps.run_sweep(make_config(), train=train, elevation=elevation, workers=1)
+    first = sweeps.run_sweep(make_config(SMALL_MOUNT_CHANGES), train=train,
+                             elevation=elevation, workers=1)
     assert sorted(solved) == ["lower", "upper"]
-    again = sweeps.run_sweep(make_config({"chain.speed": 4.0, "load_model": "capstan"}),
+    again = sweeps.run_sweep(make_config({**SMALL_MOUNT_CHANGES, "chain.speed": 4.0,
+                                          "load_model": "capstan"}),
                              train=train, elevation=elevation, workers=1)
     assert sorted(solved) == ["lower", "upper"]
     assert again.guides["lower"]["energy_J"].equals(first.guides["lower"]["energy_J"])
-    stiffer = make_config({"guides.upper.stiffness.twist": 30.0})
+    stiffer = make_config({**SMALL_MOUNT_CHANGES, "guides.upper.stiffness.twist": 30.0})
     sweeps.run_sweep(stiffer, train=train, elevation=elevation, workers=1)
     assert sorted(solved) == ["lower", "upper", "upper"]
 
 
 def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
-    example = example_config_path()
     runs = {}
     for label, extra in (("cold", ()), ("warm", ()), ("off", ("--no-cache",))):
         out = tmp_path / label
-        result = invoke("sweep", example, "-o", out, *GRID, "--quiet", *extra)
+        result = invoke("sweep", SMALL_MOUNT_PATH, "-o", out, *GRID, "--quiet", *extra)
         assert result.exit_code == 0, result.output
         runs[label] = out
     for name in TABLES:
@@ -204,7 +214,8 @@ def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
         s.pop("checksum")      # and the checksum over them (feedload.io.SEAL)
     assert summaries[0] == summaries[1] == summaries[2]
     # point: cold, warm and without the cache print the same bytes
-    points = [invoke("point", "--train", 20, "--elev", 25, "--json", *extra)
+    points = [invoke("point", "--config", SMALL_MOUNT_PATH, "--train", 20, "--elev", 25,
+                     "--json", *extra)
               for extra in ((), (), ("--no-cache",))]
     assert all(p.exit_code == 0 for p in points)
     assert points[0].output == points[1].output == points[2].output

@@ -34,17 +34,17 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from conftest import count_solves, error_lines, no_traceback
+from conftest import SMALL_MOUNT_PATH, SMALL_MOUNT_TEXT, count_solves, error_lines, no_traceback
 
 from feedload import io
 from feedload.cli.group import main
-from feedload.config import example_config_path, parse_config
+from feedload.config import parse_config
 from feedload.io import outdir, sweepdir
 from feedload.solver import equilibrium
 from feedload.viz.plots import png_run_id
 from feedload.workflows.sweep import run_sweep
 
-EXAMPLE = str(example_config_path())
+MOUNT = SMALL_MOUNT_PATH   # the example with a narrow grid: quick solves
 OLD_GRID = ("--train", "-20:20:20", "--elev", "0:20:20")   # 3 x 2 cells
 NEW_GRID = ("--train", "-20:20:10", "--elev", "0:20:10")   # 5 x 3 cells
 SET = sweepdir.SWEEP_FILES
@@ -56,7 +56,7 @@ def invoke(*args):
 
 
 def sweep(out, *options):
-    return invoke("sweep", EXAMPLE, "-o", out, "--jobs", 1, "--quiet", *options)
+    return invoke("sweep", MOUNT, "-o", out, "--jobs", 1, "--quiet", *options)
 
 
 def one_error(result, code, *fragments):
@@ -187,7 +187,7 @@ def test_plot_report_and_study_refuse_files_of_two_runs(references, tmp_path):
 
 def test_study_resume_refuses_a_variant_of_two_runs(tmp_path):
     out = tmp_path / "study"
-    args = ["study", EXAMPLE, "--vary", "chain.speed=3.5", "--train", "0:0:1", "--elev",
+    args = ["study", MOUNT, "--vary", "chain.speed=3.5", "--train", "0:0:1", "--elev",
             "0:10:10", "--jobs", 1, "-o", out]
     assert invoke(*args).exit_code == 0
     (variant,) = (out / "variants").iterdir()
@@ -247,9 +247,10 @@ def test_a_full_disk_keeps_the_old_set_and_resume_finishes(references, tmp_path,
         shutil.copytree(old, out)
         before = set_bytes(out)
         if disk is not None:
-            # room for the checkpoint (about 70 kB) and the lock, not for the new set
-            # (about 100 kB) as well
-            fill(disk, leave=150_000)
+            # room for the checkpoint (about 70 kB, written when the guides are solved
+            # rather than read from the solve cache) and the lock, not for the new set
+            # (about 120 kB in 4 kB blocks)
+            fill(disk, leave=100_000)
         else:
             fail_on_table(monkeypatch, 1)
         result = sweep(out, *NEW_GRID, "--overwrite")
@@ -313,7 +314,7 @@ def test_the_report_of_an_earlier_set_goes_with_it(references, tmp_path):
 def test_a_second_sweep_into_a_running_ones_directory_is_refused(tmp_path):
     out = tmp_path / "busy"
     first = subprocess.Popen(
-        [sys.executable, "-m", "feedload", "sweep", EXAMPLE, "-o", str(out), "--train",
+        [sys.executable, "-m", "feedload", "sweep", MOUNT, "-o", str(out), "--train",
          "-20:20:1", "--elev", "-10:85:0.05", "--jobs", "1", "--quiet"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     lock = out / outdir.LOCK_NAME
@@ -357,7 +358,7 @@ def test_a_lock_left_by_a_dead_run_is_taken_over_with_a_notice(tmp_path):
 def test_a_study_into_a_locked_directory_is_refused(tmp_path):
     out = tmp_path / "study"
     with outdir.claim(out) as lock:                    # a live holder: this process
-        result = invoke("study", EXAMPLE, "--vary", "chain.speed=3.5", "--train", "0:0:1",
+        result = invoke("study", MOUNT, "--vary", "chain.speed=3.5", "--train", "0:0:1",
                         "--elev", "0:0:1", "--jobs", 1, "-o", out)
         one_error(result, 2, "in use by another feedload run", f"pid {os.getpid()}")
         assert lock.path.exists()
@@ -425,7 +426,7 @@ def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references
 def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeypatch):
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # what is counted is the checkpoint's reuse
     from feedload.config import parse_range
-    config = parse_config(example_config_path().read_text())
+    config = parse_config(SMALL_MOUNT_TEXT)
     grid = {"train": parse_range("-10:10:10", "--train"),
             "elevation": parse_range("0:10:10", "--elev"), "workers": 1}
     store = io.Checkpoint(tmp_path)

@@ -12,11 +12,9 @@ from conftest import no_traceback
 
 from feedload import io
 from feedload.cli.group import main
-from feedload.config import example_config_path
 from feedload.io import schema
 from feedload.io.sweepdir import SCHEMA_TABLE
 
-EXAMPLE_PATH = str(example_config_path())
 #: a column whose name ends in a unit suffix carries that unit
 SUFFIX_UNITS = {"_N": "N", "_Nm": "N m", "_J": "J", "_deg": "deg", "_m": "m", "_rad": "rad",
                 "_s": "s"}
@@ -27,14 +25,15 @@ def invoke(*args):
 
 
 @pytest.fixture(scope="module")
-def written(tmp_path_factory):
-    """A sweep (both models, folds and envelope) and a slew, as the CLI writes them."""
+def written(tmp_path_factory, small_mount):
+    """A sweep (both models, folds and envelope) and a slew of the small mount, as the CLI
+    writes them."""
     root = tmp_path_factory.mktemp("schema")
-    result = invoke("sweep", EXAMPLE_PATH, "-o", root / "sweep", "--train", "-10:10:5",
+    result = invoke("sweep", small_mount, "-o", root / "sweep", "--train", "-10:10:5",
                     "--elev", "0:20:10", "--model", "both", "--quiet", "--jobs", "2")
     assert result.exit_code == 0, result.output
     no_traceback(result)
-    result = invoke("path", EXAMPLE_PATH, "--train-waypoints", "0", "--elev-waypoints",
+    result = invoke("path", small_mount, "--train-waypoints", "0", "--elev-waypoints",
                     "0:20", "--steps", "3", "--model", "both", "-o", root / "slew.parquet")
     assert result.exit_code == 0, result.output
     return root

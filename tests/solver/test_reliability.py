@@ -847,11 +847,12 @@ def _same_outputs(a, b):
     assert summaries[0] == summaries[1]
 
 
-def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypatch):
+def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypatch,
+                                                              small_mount):
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     killed = tmp_path / "killed"
     process = subprocess.Popen(
-        [sys.executable, "-m", "feedload", "sweep", EXAMPLE_PATH, "-o", str(killed),
+        [sys.executable, "-m", "feedload", "sweep", small_mount, "-o", str(killed),
          *KILL_GRID, "--jobs", "2", "--quiet"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     chunk = killed / ".feedload-checkpoint" / "lower.npz"
@@ -879,7 +880,7 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
 
     # resume in this process, counting which guides are solved again
     solved = count_solves(monkeypatch)
-    result = invoke("sweep", EXAMPLE_PATH, "-o", killed, *KILL_GRID, "--jobs", 2, "--quiet",
+    result = invoke("sweep", small_mount, "-o", killed, *KILL_GRID, "--jobs", 2, "--quiet",
                     "--resume")
     assert result.exit_code == 0, result.output
     assert "taking over the lock of a run that is gone" in result.output
@@ -888,18 +889,19 @@ def test_sweep_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypa
     assert not [p for p in killed.iterdir() if p.name.endswith(".part")]
 
     reference = tmp_path / "reference"
-    result = invoke("sweep", EXAMPLE_PATH, "-o", reference, *KILL_GRID, "--jobs", 2,
+    result = invoke("sweep", small_mount, "-o", reference, *KILL_GRID, "--jobs", 2,
                     "--quiet")
     assert result.exit_code == 0, result.output
     _same_outputs(killed, reference)
 
 
-def test_sweeps_with_one_and_two_jobs_write_identical_bytes(tmp_path, monkeypatch):
+def test_sweeps_with_one_and_two_jobs_write_identical_bytes(tmp_path, monkeypatch,
+                                                           small_mount):
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # every run solves (a cache hit is vacuous)
     outputs = []
     for jobs in (1, 2):
         out = tmp_path / f"jobs{jobs}"
-        result = invoke("sweep", EXAMPLE_PATH, "-o", out, "--train", "-40:40:10",
+        result = invoke("sweep", small_mount, "-o", out, "--train", "-40:40:10",
                         "--elev", "0:30:10", "--jobs", jobs, "--quiet")
         assert result.exit_code == 0, result.output
         outputs.append(out)

@@ -19,20 +19,19 @@ from click.testing import CliRunner
 from PIL import Image
 
 from feedload.cli.group import main
-from feedload.config import example_config_path, parse_config
+from feedload.config import parse_config
 from feedload.io import SEAL, read_metadata, write_json, write_table
 from feedload.loads import circle_curvature
 from feedload.testing.kinematics import axis_rotation
 from feedload.viz import plots
 
-EXAMPLE = str(example_config_path())
 STANDARD = {"loadmap.png": "loadmap", "lower_vs_train.png": "guide",
             "upper_vs_elevation.png": "guide"}
 
 
-def sweep(directory, *options):
-    """``feedload sweep EXAMPLE -o directory --quiet --plots`` plus ``options``."""
-    result = CliRunner().invoke(main, ["sweep", EXAMPLE, "-o", str(directory), "--quiet",
+def sweep(config, directory, *options):
+    """``feedload sweep config -o directory --quiet --plots`` plus ``options``."""
+    result = CliRunner().invoke(main, ["sweep", config, "-o", str(directory), "--quiet",
                                        "--plots", *options])
     assert result.exit_code == 0, result.output
     return Path(directory)
@@ -96,17 +95,17 @@ def check_report(directory):
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
-    return sweep(tmp_path_factory.mktemp("tiny") / "out", "--train", "-20:20:10",
+def tiny(tmp_path_factory, small_mount):
+    """A 5 x 3 sweep of the small mount, with its pictures."""
+    return sweep(small_mount, tmp_path_factory.mktemp("tiny") / "out", "--train", "-20:20:10",
                  "--elev", "0:20:10", "--jobs", "1")
 
 
 @pytest.fixture(scope="module")
-def example(tmp_path_factory):
-    """The example's full 1 deg sweep, with the time its pictures take."""
+def example(tmp_path_factory, example_sweep):
+    """A copy of the example's full 1 deg sweep, with its pictures and the time they take."""
     directory = tmp_path_factory.mktemp("example") / "out"
-    result = CliRunner().invoke(main, ["sweep", EXAMPLE, "-o", str(directory), "--quiet"])
-    assert result.exit_code == 0, result.output
+    shutil.copytree(example_sweep[0], directory)
     started = time.process_time()
     written = plots.make_plots(directory)
     return directory, written, time.process_time() - started
@@ -158,8 +157,8 @@ def test_example_report(example):
                                      ("--train", "45:45:1", "--elev", "0:20:10"),
                                      ("--train", "45:45:1", "--elev", "30:30:1")],
                          ids=["single-elevation", "single-train", "single-cell"])
-def test_single_angle_axis(tmp_path, options):
-    directory = sweep(tmp_path / "out", *options, "--jobs", "1")
+def test_single_angle_axis(tmp_path, small_mount, options):
+    directory = sweep(small_mount, tmp_path / "out", *options, "--jobs", "1")
     check_standard_plots(directory)
     check_report(directory)
 
