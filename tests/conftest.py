@@ -3,6 +3,11 @@
 Every test config starts from the packaged example (``naval30.yaml``, read with
 ``yaml.safe_load``), changes a few fields and goes back through :func:`parse_config`, so that
 the tests exercise the same validation and frame construction as a user's file.
+
+Also here: the session's solve cache, shared by the xdist workers; the small mount (the
+example with a narrow grid) for the tests of the CLI and the files; the example's full 1 deg
+sweep (``example_sweep``); the buckled strip (``strip_changes``, ``strip_guide``); and
+``count_solves``, which counts the real solves of a test.
 """
 
 from __future__ import annotations
@@ -200,9 +205,10 @@ def solve_cache(request, tmp_path_factory, monkeypatch):
 
 
 # ----------------------------------------------------------------------------- the strip
-# A buckled strip (tests/solver/test_branches.py, tests/test_trust.py): a straight guide of
-# 13 pieces whose end is pushed in by 10 %, so that it has two mirror-image minima that fold
-# as the end turns about the y axis.
+# A buckled strip (tests/solver/test_branches.py and test_folds.py, tests/workflows/
+# test_envelope.py, tests/io/test_cache.py): a straight guide of 13 pieces whose end is pushed
+# in by 10 %, so that it has two mirror-image minima that fold as the end turns about the
+# y axis.
 N_PIECES, PIECE = 13, 0.08
 LENGTH = (N_PIECES - 1) * PIECE                 # straight length L = 0.96 m
 END = [0.0, 0.0, 0.9 * LENGTH]                  # 10 % end shortening: buckled
@@ -227,23 +233,35 @@ def strip_changes(end, train=(-40, 40, 1)) -> dict:
 
 STRIP_CHANGES = strip_changes(END)
 STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
+
+
+def strip_guide(changes: dict | None = None):
+    """The strip's GuideProblem (the config's lower guide), with ``changes`` to its config."""
+    from feedload.mount import problems
+
+    return problems(make_config({**STRIP_CHANGES, **(changes or {})}))["lower"]
 SWEEP_DEG = np.arange(-40.0, 41.0, 1.0)
 
 
-def count_solves(monkeypatch) -> list:
-    """Record the guide of every real solve (a solve cache's or a checkpoint's miss): the
-    list fills as the workflows call the solver."""
+@pytest.fixture
+def count_solves(monkeypatch):
+    """``count_solves()`` -> a list that fills with the guide of every real solve from then on
+    (a solve cache's or a checkpoint's miss), as the workflows call the solver."""
     from feedload.solver import equilibrium
-    solved = []
-    real = equilibrium.solve_branches
 
-    def counting(problem, *args, **kwargs):
-        solved.append(problem.name)
-        return real(problem, *args, **kwargs)
+    def start() -> list:
+        solved = []
+        real = equilibrium.solve_branches
 
-    monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
-    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
-    return solved
+        def counting(problem, *args, **kwargs):
+            solved.append(problem.name)
+            return real(problem, *args, **kwargs)
+
+        monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
+        monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
+        return solved
+
+    return start
 
 
 # ----------------------------------------------------------------------------- the mounts

@@ -18,10 +18,9 @@ from click.testing import CliRunner
 from conftest import (
     SMALL_MOUNT_CHANGES,
     SMALL_MOUNT_PATH,
-    STRIP_CHANGES,
     config_text,
-    count_solves,
     make_config,
+    strip_guide,
 )
 
 from feedload.cli.group import main
@@ -85,7 +84,7 @@ def test_round_trip_is_exact_with_folds_failures_and_limits():
     """A branch set with folds, several minima per angle, stops in contact and unreachable
     angles comes back from the data-only arrays field for field, bit for bit."""
     # the buckled strip on 8 deg bending stops: folds, up to 9 minima, stops in contact
-    _, problem = _lower({**STRIP_CHANGES, "guides.lower.limits": {"bend_y": 8.0}})
+    problem = strip_guide({"guides.lower.limits": {"bend_y": 8.0}})
     angles = np.arange(-40.0, 41.0, 10.0)
     branches = equilibrium.solve_branches(problem, angles, search_range_deg=(-40, 40))
     assert branches.folds and any(len(m) > 1 for m in branches.minima)
@@ -102,8 +101,8 @@ def test_round_trip_is_exact_with_folds_failures_and_limits():
          refused)
 
 
-def test_bad_entries_are_recomputed_never_trusted(monkeypatch):
-    solved = count_solves(monkeypatch)
+def test_bad_entries_are_recomputed_never_trusted(count_solves):
+    solved = count_solves()
     config, problem = _lower(SMALL_MOUNT_CHANGES)
     options = {"folds": False, "search_range_deg": search_range(config, "lower")}
     store = cache.BranchCache()
@@ -137,12 +136,13 @@ def test_bad_entries_are_recomputed_never_trusted(monkeypatch):
     assert cache.branches_key(problem, [30.0], seeds=96, workers=7, **options) == key
 
 
-def test_remembered_entries_are_read_once_and_checked_again_when_rewritten(monkeypatch):
+def test_remembered_entries_are_read_once_and_checked_again_when_rewritten(count_solves,
+                                                                           monkeypatch):
     # a study's variant (remembered_entries) gets one branch set per unchanged entry; an
     # entry rewritten under it (another size, time or inode) is read and checked again,
     # and a bad one is still solved again, never trusted
     monkeypatch.setattr(cache, "_VERIFIED", {})
-    solved = count_solves(monkeypatch)
+    solved = count_solves()
     config, problem = _lower(SMALL_MOUNT_CHANGES)
     options = {"folds": False, "search_range_deg": search_range(config, "lower")}
     first = cache.cached_branches(problem, [30.0], **options)
@@ -169,8 +169,8 @@ def test_remembered_entries_are_read_once_and_checked_again_when_rewritten(monke
         assert solved == ["lower", "lower"]
 
 
-def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
-    solved = count_solves(monkeypatch)
+def test_chain_only_study_solves_each_guide_once(count_solves, tmp_path):
+    solved = count_solves()
     base = make_config(SMALL_MOUNT_CHANGES)
     plan = studies.plan_study(base, ["chain.speed=3.0:4.0:0.5", "load_model=paper,capstan"],
                               train=GridAxis(-40.0, 40.0, 20.0),
@@ -181,8 +181,8 @@ def test_chain_only_study_solves_each_guide_once(monkeypatch, tmp_path):
     assert sorted(solved) == ["lower", "upper"]
 
 
-def test_changed_guide_is_solved_again_the_other_reused(monkeypatch):
-    solved = count_solves(monkeypatch)
+def test_changed_guide_is_solved_again_the_other_reused(count_solves):
+    solved = count_solves()
     train, elevation = GridAxis(-40.0, 40.0, 20.0), GridAxis(0.0, 30.0, 15.0)
     first = sweeps.run_sweep(make_config(SMALL_MOUNT_CHANGES), train=train,
                              elevation=elevation, workers=1)
@@ -227,7 +227,7 @@ def test_cli_results_identical_with_and_without_cache(tmp_path, monkeypatch):
     assert cache.BranchCache().entries() == []
 
 
-def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
+def test_point_after_a_sweep_takes_the_sweeps_answer(count_solves, tmp_path):
     """A point on the sweep's grid reads the sweep's branch set (the same minimum and branch
     id as the sweep's table at that angle), which also gives its reach from the assembly
     (on the grid too): it solves nothing. Off the grid it solves (and keeps) its own."""
@@ -237,7 +237,7 @@ def test_point_after_a_sweep_takes_the_sweeps_answer(monkeypatch, tmp_path):
     path.write_text(text)
     result = invoke("sweep", path, "-o", tmp_path / "out", "--quiet")
     assert result.exit_code == 0, result.output
-    solved = count_solves(monkeypatch)
+    solved = count_solves()
     args = ["point", "--config", path, "--train", 20, "--elev", 15, "--json"]
     point = invoke(*args)
     assert point.exit_code == 0, point.output

@@ -34,7 +34,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
-from conftest import SMALL_MOUNT_PATH, SMALL_MOUNT_TEXT, count_solves, error_lines, no_traceback
+from conftest import SMALL_MOUNT_PATH, SMALL_MOUNT_TEXT, error_lines, no_traceback
 
 from feedload import io
 from feedload.cli.group import main
@@ -207,7 +207,7 @@ def test_study_resume_refuses_a_variant_of_two_runs(tmp_path):
 
 @pytest.mark.cold_cache  # counts the solves a resume makes
 def test_a_write_that_fails_part_way_keeps_the_old_set_and_resume_finishes(
-        references, tmp_path, monkeypatch):
+        count_solves, references, tmp_path, monkeypatch):
     """ENOSPC on the third table of the new set (a patched writer: deterministic)."""
     old, new = references
     out = tmp_path / "out"
@@ -227,7 +227,7 @@ def test_a_write_that_fails_part_way_keeps_the_old_set_and_resume_finishes(
     assert drawn.exit_code == 0, drawn.output         # the old set is whole and readable
 
     monkeypatch.undo()
-    solved = count_solves(monkeypatch)
+    solved = count_solves()
     resumed = sweep(out, *NEW_GRID, "--resume")
     assert resumed.exit_code == 0, resumed.output
     assert solved == []                               # every solve came from the checkpoint
@@ -401,8 +401,8 @@ def crafted_npz(path, marker):
 
 
 @pytest.mark.cold_cache  # counts the solves a resume makes
-def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references, tmp_path,
-                                                                      monkeypatch):
+def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(count_solves, references,
+                                                                      tmp_path):
     _, new = references
     out = tmp_path / "out"
     marker = tmp_path / "pwned"
@@ -414,7 +414,7 @@ def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references
     (checkpoint / "lower.pkl").write_bytes(pickle.dumps(Payload(marker)))
     crafted_npz(checkpoint / "upper.npz", marker)
     (checkpoint / "lower.npz").write_bytes(b"PK\x03\x04 not really a zip")
-    solved = count_solves(monkeypatch)
+    solved = count_solves()
     result = sweep(out, *NEW_GRID, "--resume")
     assert result.exit_code == 0, result.output
     assert not marker.exists()
@@ -423,7 +423,7 @@ def test_crafted_and_damaged_checkpoints_never_run_and_are_recomputed(references
     assert not checkpoint.exists()
 
 
-def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeypatch):
+def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(count_solves, tmp_path, monkeypatch):
     monkeypatch.setenv("FEEDLOAD_NO_CACHE", "1")  # what is counted is the checkpoint's reuse
     from feedload.config import parse_range
     config = parse_config(SMALL_MOUNT_TEXT)
@@ -440,7 +440,7 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(tmp_path, monkeyp
     monkeypatch.setattr(store, "save", recording)
     first = run_sweep(config, checkpoint=store, **grid)
     assert sorted(p.name for p in store.directory.glob("*.npz")) == ["lower.npz", "upper.npz"]
-    solved = count_solves(monkeypatch)
+    solved = count_solves()
     again = run_sweep(config, checkpoint=store, **grid)
     assert solved == []                                     # both taken from the store
     for name in ("loadmap", "branches", "attitudes"):

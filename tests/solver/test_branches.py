@@ -29,6 +29,7 @@ from conftest import (
     STRIP_TEXT,
     SWEEP_DEG,
     make_config,
+    strip_guide,
 )
 
 from feedload.cli.group import main
@@ -51,7 +52,7 @@ EXAMPLE_WRENCH_MIRROR = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 @pytest.fixture(scope="module")
 def strip_problem():
-    return problems(parse_config(STRIP_TEXT))["lower"]
+    return strip_guide()
 
 
 @pytest.fixture(scope="module")
