@@ -3,13 +3,23 @@
 Every test config starts from the packaged example (``naval30.yaml``, read with
 ``yaml.safe_load``), changes a few fields and goes back through :func:`parse_config`, so that
 the tests exercise the same validation and frame construction as a user's file.
+
+Also here: the session's solve cache, shared by the xdist workers; the small mount (the
+example with a narrow grid) for the tests of the CLI and the files; the example's full 1 deg
+sweep (``example_sweep``); the buckled strip (``strip_changes``, ``strip_guide``); and
+``count_solves``, which counts the real solves of a test.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import fcntl
+import functools
 import os
+import shutil
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,16 +115,82 @@ def error_lines(result):
     return [line for line in result.output.splitlines() if line.startswith("Error:")]
 
 
+#: the session's solve cache, shared by the xdist workers (the controller makes it)
+SHARED_CACHE = "feedload_shared_cache"
+SHARED_CACHE_KEY = pytest.StashKey[str]()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    """xdist: every worker gets the controller's solve cache directory."""
+    node.workerinput[SHARED_CACHE] = os.environ["FEEDLOAD_CACHE_DIR"]
+
+
 def pytest_configure(config):
-    """One solve cache for the whole session (per xdist worker), never the user's: fixtures of
-    module or session scope run before the per-test fixture below, so it is set here."""
-    os.environ["FEEDLOAD_CACHE_DIR"] = tempfile.mkdtemp(prefix="feedload-test-cache-")
+    """One solve cache for the whole session, shared by the xdist workers, never the user's:
+    fixtures of module or session scope run before the per-test fixture below, so it is set
+    here. A worker solves a guide under a lock on its key while the others wait for the
+    entry, instead of solving it again (:func:`locked_cached_branches`)."""
+    worker = getattr(config, "workerinput", None)
+    if worker is not None and SHARED_CACHE in worker:
+        directory = worker[SHARED_CACHE]
+    else:
+        directory = tempfile.mkdtemp(prefix="feedload-test-cache-")
+        config.stash[SHARED_CACHE_KEY] = directory
+    os.environ["FEEDLOAD_CACHE_DIR"] = directory
     os.environ["FEEDLOAD_NO_CACHE"] = "0"
+    if worker is not None or getattr(config.option, "dist", "no") == "no":
+        _lock_shared_solves(Path(directory))  # the xdist controller runs no tests
+        _write_small_mount(Path(directory))
     config.addinivalue_line(
         "markers", "cold_cache: the test starts from an empty solve cache of its own")
     config.addinivalue_line(
         "markers", "slow: a long comparison (SLSQP oracle, refinement ladder); "
-                   "`make test-fast` leaves these out")
+                   "`make test` leaves these out, `make test-all` runs them")
+
+
+def pytest_unconfigure(config):
+    """The controller (or a run without xdist) removes the session's solve cache."""
+    directory = config.stash.get(SHARED_CACHE_KEY, None)
+    if directory is not None:
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def file_lock(path: Path):
+    """An exclusive lock on ``path`` (fcntl.flock) for the block; released when the block
+    ends, by an exception too, or when the process dies."""
+    with open(path, "a+b") as handle:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
+def _lock_shared_solves(shared: Path):
+    """Make :func:`feedload.io.cache.cached_branches` take a lock on its key in the shared
+    cache, so that one worker solves a guide and the others then read its entry. A test's
+    own cache (``cold_cache``) is left as it is; subprocesses solve without the lock."""
+    from feedload.io import cache
+    from feedload.workflows import slew, sweep
+
+    real = cache.cached_branches
+    locks = shared / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+
+    @functools.wraps(real)
+    def locked_cached_branches(problem, angles_deg, cache="default", solver=None, **options):
+        store = _default_cache() if cache == "default" else cache
+        if store is None or store.directory != shared / "branches":
+            return real(problem, angles_deg, cache=store, solver=solver, **options)
+        key = _branches_key(problem, angles_deg, **options)
+        with file_lock(locks / f"{key}.lock"):
+            return real(problem, angles_deg, cache=store, solver=solver, **options)
+
+    _default_cache, _branches_key = cache.default_cache, cache.branches_key
+    for module in (cache, slew, sweep):
+        module.cached_branches = locked_cached_branches
 
 
 @pytest.fixture(autouse=True)
@@ -129,9 +205,10 @@ def solve_cache(request, tmp_path_factory, monkeypatch):
 
 
 # ----------------------------------------------------------------------------- the strip
-# A buckled strip (tests/solver/test_branches.py, tests/test_trust.py): a straight guide of
-# 13 pieces whose end is pushed in by 10 %, so that it has two mirror-image minima that fold
-# as the end turns about the y axis.
+# A buckled strip (tests/solver/test_branches.py and test_folds.py, tests/workflows/
+# test_envelope.py, tests/io/test_cache.py): a straight guide of 13 pieces whose end is pushed
+# in by 10 %, so that it has two mirror-image minima that fold as the end turns about the
+# y axis.
 N_PIECES, PIECE = 13, 0.08
 LENGTH = (N_PIECES - 1) * PIECE                 # straight length L = 0.96 m
 END = [0.0, 0.0, 0.9 * LENGTH]                  # 10 % end shortening: buckled
@@ -156,20 +233,77 @@ def strip_changes(end, train=(-40, 40, 1)) -> dict:
 
 STRIP_CHANGES = strip_changes(END)
 STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
+
+
+def strip_guide(changes: dict | None = None):
+    """The strip's GuideProblem (the config's lower guide), with ``changes`` to its config."""
+    from feedload.mount import problems
+
+    return problems(make_config({**STRIP_CHANGES, **(changes or {})}))["lower"]
 SWEEP_DEG = np.arange(-40.0, 41.0, 1.0)
 
 
-def count_solves(monkeypatch) -> list:
-    """Record the guide of every real solve (a solve cache's or a checkpoint's miss): the
-    list fills as the workflows call the solver."""
+@pytest.fixture
+def count_solves(monkeypatch):
+    """``count_solves()`` -> a list that fills with the guide of every real solve from then on
+    (a solve cache's or a checkpoint's miss), as the workflows call the solver."""
     from feedload.solver import equilibrium
-    solved = []
-    real = equilibrium.solve_branches
 
-    def counting(problem, *args, **kwargs):
-        solved.append(problem.name)
-        return real(problem, *args, **kwargs)
+    def start() -> list:
+        solved = []
+        real = equilibrium.solve_branches
 
-    monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
-    monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
-    return solved
+        def counting(problem, *args, **kwargs):
+            solved.append(problem.name)
+            return real(problem, *args, **kwargs)
+
+        monkeypatch.setattr("feedload.io.cache.solve_branches", counting)
+        monkeypatch.setattr("feedload.workflows.sweep.solve_branches", counting)
+        return solved
+
+    return start
+
+
+# ----------------------------------------------------------------------------- the mounts
+#: the example with a narrow grid: its search ranges (mount.search_range) are the grid's, so
+#: a solve of it takes a second where the example's +-180 deg multi-start takes a minute;
+#: for the tests of the CLI and the files, not of the example's physics
+SMALL_MOUNT_CHANGES = {"grid.train": {"start": -20.0, "stop": 20.0, "step": 10.0},
+                       "grid.elevation": {"start": 0.0, "stop": 30.0, "step": 10.0}}
+SMALL_MOUNT_TEXT = config_text(SMALL_MOUNT_CHANGES)
+#: path of the small mount's config file, in the session's solve cache directory (set by
+#: pytest_configure, before the test modules import it)
+SMALL_MOUNT_PATH = ""
+
+
+def _write_small_mount(directory: Path):
+    """Write the small mount's config file (atomically: every worker writes the same)."""
+    global SMALL_MOUNT_PATH
+    path = directory / "small-mount.yaml"
+    handle, name = tempfile.mkstemp(dir=directory, suffix=".part")
+    with os.fdopen(handle, "w", encoding="utf-8") as stream:
+        stream.write(SMALL_MOUNT_TEXT)
+    os.replace(name, path)
+    SMALL_MOUNT_PATH = str(path)
+
+
+@pytest.fixture(scope="session")
+def small_mount() -> str:
+    """Path of the small mount's config file (:data:`SMALL_MOUNT_TEXT`)."""
+    return SMALL_MOUNT_PATH
+
+
+@pytest.fixture(scope="session")
+def example_sweep(tmp_path_factory):
+    """The example's full 1 deg sweep (``feedload sweep`` of configs' example, 361 x 96
+    cells), made once per session (per xdist worker; the shared solve cache solves it once)
+    for every test that reads it: (directory, the CLI's result)."""
+    from click.testing import CliRunner
+
+    from feedload.cli.group import main
+
+    directory = tmp_path_factory.mktemp("example-sweep") / "out"
+    result = CliRunner().invoke(main, ["sweep", str(example_config_path()), "-o",
+                                       str(directory), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return directory, result
