@@ -177,7 +177,7 @@ def test_plot_command_with_directions(tiny, tmp_path):
     assert not (directory / "report.html").exists()
 
 
-def test_a_new_set_of_pictures_leaves_none_of_the_old_one(tiny, tmp_path):
+def test_a_new_set_of_pictures_leaves_none_of_the_old_one(tiny, small_mount, tmp_path):
     # an --at picture, and a guide picture of a guide renamed since, belong to the earlier
     # set: the next `plot`, or a new `sweep --plots`, leaves only its own pictures
     directory = _copy(tiny, tmp_path / "copy")
@@ -197,7 +197,7 @@ def test_a_new_set_of_pictures_leaves_none_of_the_old_one(tiny, tmp_path):
         "notes.png"}
     result = CliRunner().invoke(main, ["plot", str(directory), "--at", "10,20", "-j", "1"])
     assert result.exit_code == 0, result.output
-    sweep(directory, "--train", "-20:20:10", "--elev", "0:20:10", "--jobs", "1",
+    sweep(small_mount, directory, "--train", "-20:20:10", "--elev", "0:20:10", "--jobs", "1",
           "--overwrite")
     assert not (plots_dir / "attitude_T10_E20.png").exists()
     check_standard_plots(directory)
