@@ -1,4 +1,5 @@
-"""The load map's totals per load model: which column holds each, its label, its extremes.
+"""The load map's totals per load model: which column holds each, its label, its extremes,
+and the design value (the design envelope's worst cell, and the cells above a limit).
 
 A sweep with ``--model both`` holds two totals per cell; every summary, report line, plot
 and study line shows each, labelled. Light: pandas only, so that plots and reports can use
@@ -37,3 +38,152 @@ def load_extremes(loadmap, model) -> dict:
                     "elevation_deg": float(loadmap.at[index, "elevation_deg"]),
                     "model": model}
     return out
+
+
+# ----------------------------------------------------------------------------- design value
+# The design value is the worst load over the branches the guides can reach from the
+# assembly (the design envelope, feedload.workflows.envelope), not the lowest-branch map:
+# a guide keeps its branch until the branch folds, so it may sit on a higher-loaded one.
+
+#: what the design value is, in words (summaries, report, pictures)
+DESIGN_LABEL = "design value: the worst load over the branches the guides can reach"
+#: what the lowest-branch map is, in words, where it stands beside the design value
+LOWEST_LABEL = "lowest-branch map (each guide on its lowest minimum; not the design value)"
+
+
+def envelope_load_column(model, models) -> str:
+    """Load map column of a load model's design envelope [N]: ``envelope_total_load_N``
+    for a single model; with both, ``envelope_paper_total_load_N`` and
+    ``envelope_tension_N``."""
+    if len(models) > 1:
+        return "envelope_paper_total_load_N" if model == "paper" else "envelope_tension_N"
+    return "envelope_total_load_N"
+
+
+def design_values(loadmap, model, models) -> pd.Series | None:
+    """Each cell's design value [N] for ``model`` (NaN where the cell or its envelope
+    failed), or None when the map has no envelope (a sweep without folds)."""
+    column = envelope_load_column(model, models)
+    if column not in loadmap:
+        return None
+    good = loadmap["ok"].astype(bool)
+    if "envelope_ok" in loadmap:
+        good &= loadmap["envelope_ok"].astype(bool)
+    return pd.to_numeric(loadmap[column], errors="coerce").where(good)
+
+
+def _optional_int(value):
+    return None if value is None or pd.isna(value) else int(value)
+
+
+def _model_design(loadmap, model, models, worst) -> dict:
+    """One model's design value: load [N], cell [deg], branches, the lowest-branch load
+    there [N]; ``worst``: the envelope summary's ``max`` of the model (None: from the map)."""
+    values = design_values(loadmap, model, models)
+    if values is None or values.isna().all():
+        return {}
+    if worst:
+        train, elevation = worst["train_deg"], worst["elevation_deg"]
+        branches = {"lower": worst.get("lower_branch"), "upper": worst.get("upper_branch")}
+        at = loadmap.index[(loadmap["train_deg"] == train)
+                           & (loadmap["elevation_deg"] == elevation)]
+        index = at[0] if len(at) else values.idxmax()
+    else:
+        index = values.idxmax()
+        train = float(loadmap.at[index, "train_deg"])
+        elevation = float(loadmap.at[index, "elevation_deg"])
+        branches = {name: (_optional_int(loadmap.at[index, f"envelope_{name}_branch"])
+                           if model == models[0] and f"envelope_{name}_branch" in loadmap
+                           else None) for name in ("lower", "upper")}
+    lowest = pd.to_numeric(loadmap[model_load_column(model)], errors="coerce") \
+        if model_load_column(model) in loadmap else None
+    return {"load_N": float(values[index]), "train_deg": float(train),
+            "elevation_deg": float(elevation), "branches": branches,
+            "lowest_branch_load_N": (None if lowest is None or pd.isna(lowest[index])
+                                     else float(lowest[index]))}
+
+
+def design_load(loadmap, models, envelope=None) -> dict:
+    """The design value of a sweep, as ``summary.json`` holds it under ``design_load``.
+
+    Parameters
+    ----------
+    loadmap : DataFrame  The sweep's map, with the envelope columns when it has them
+    models : sequence of 'paper' / 'capstan'  The first is the headline model
+    envelope : dict or None  The summary's ``envelope`` (its worst cells and ``complete``);
+        None: read from the map alone (an older summary), or no envelope
+
+    Returns
+    -------
+    dict with ``available`` (the sweep has an envelope), ``model`` (the headline's),
+    ``load_N`` [N], ``train_deg``, ``elevation_deg`` [deg], ``branches`` (``lower``,
+    ``upper``), ``lowest_branch_load_N`` [N] (the lowest-branch map at that cell),
+    ``complete`` (every fold's landing was known), ``models`` (the same per model) and
+    ``note``. Without an envelope ``load_N`` is null and ``lowest_branch_max`` holds the
+    lowest-branch maximum, which is not the design value.
+    """
+    models = list(models)
+    headline = models[0]
+    available = design_values(loadmap, headline, models) is not None
+    if not available:
+        lowest = load_extremes(loadmap, headline).get("max")
+        return {"available": False, "model": headline, "load_N": None, "train_deg": None,
+                "elevation_deg": None, "branches": None, "lowest_branch_load_N": None,
+                "complete": False, "models": {},
+                "lowest_branch_max": lowest,
+                "note": "no design envelope (the sweep ran without folds): the design value "
+                        "is not available; the lowest-branch maximum is not it"}
+    figures = (envelope or {}).get("models") or {}
+    per_model = {model: _model_design(loadmap, model, models,
+                                      (figures.get(model) or {}).get("max"))
+                 for model in models}
+    complete = bool((envelope or {}).get("complete", True))
+    top = per_model[headline]
+    note = None
+    if not top:
+        note = "no cell has a design value: every cell or its envelope failed"
+    elif not complete:
+        note = ("the envelope is incomplete: a fold's landing was not known and assumed "
+                "(summary.json envelope.guides.*.assumed)")
+    return {"available": True, "model": headline,
+            "load_N": top.get("load_N"), "train_deg": top.get("train_deg"),
+            "elevation_deg": top.get("elevation_deg"), "branches": top.get("branches"),
+            "lowest_branch_load_N": top.get("lowest_branch_load_N"),
+            "complete": complete, "models": per_model, "note": note}
+
+
+def design_headline(design: dict) -> str:
+    """The design value in one line (the first line of ``sweep``'s summary)."""
+    model = design.get("model", "?")
+    if not design.get("available"):
+        lowest = design.get("lowest_branch_max")
+        return (f"design value ({model}): NOT AVAILABLE (no design envelope: the sweep ran "
+                "without folds)" + (
+                    f"; lowest-branch max, not the design value: {lowest['load_N']:.4f} N "
+                    f"at train {lowest['train_deg']:g} deg, elevation "
+                    f"{lowest['elevation_deg']:g} deg" if lowest else ""))
+    if design.get("load_N") is None:
+        return f"design value ({model}): NOT AVAILABLE ({design.get('note')})"
+    branches = design.get("branches") or {}
+    return (f"design value ({model}, worst over the reachable branches): "
+            f"{design['load_N']:.4f} N at train {design['train_deg']:g} deg, elevation "
+            f"{design['elevation_deg']:g} deg (lower branch {branches.get('lower')}, upper "
+            f"branch {branches.get('upper')})"
+            + ("" if design.get("complete") else
+               "; INCOMPLETE envelope: a fold's landing was not known and was assumed"))
+
+
+def cells_above(loadmap, limit, model, models):
+    """The cells whose design value exceeds ``limit`` [N], largest first, and the count of
+    cells without a design value: (DataFrame with ``train_deg``, ``elevation_deg``,
+    ``design_load_N``; int), or None when the map has no envelope."""
+    values = design_values(loadmap, model, models)
+    if values is None:
+        return None
+    table = pd.DataFrame({"train_deg": loadmap["train_deg"].to_numpy(dtype=float),
+                          "elevation_deg": loadmap["elevation_deg"].to_numpy(dtype=float),
+                          "design_load_N": values.to_numpy(dtype=float)})
+    unknown = int(table["design_load_N"].isna().sum())
+    above = table[table["design_load_N"] > limit].sort_values(
+        ["design_load_N", "train_deg", "elevation_deg"], ascending=[False, True, True])
+    return above.reset_index(drop=True), unknown

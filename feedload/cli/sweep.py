@@ -109,16 +109,16 @@ def _sweep_summary(summary, out) -> str:
     heading = (f"grid: {grid['train']} train x {grid['elevation']} elevation = "
                f"{grid['cells']} cells ({solves['lower']} + {solves['upper']} attitude solves); "
                f"model {', '.join(summary['models'])}")
-    lines = [heading,
-             f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
+    lines = _design_lines(summary) + [
+        heading, f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
     extremes = summary.get("load_extremes") or {}
     for model in summary["models"]:
         for key in ("max", "min"):
             extreme = extremes.get(model, {}).get(key)
             if extreme:
-                lines.append(f"{key} total load ({model}): {extreme['load_N']:.4f} N at train "
-                             f"{extreme['train_deg']:g} deg, elevation "
-                             f"{extreme['elevation_deg']:g} deg")
+                lines.append(f"lowest-branch {key} total load ({model}; not the design value): "
+                             f"{extreme['load_N']:.4f} N at train {extreme['train_deg']:g} deg, "
+                             f"elevation {extreme['elevation_deg']:g} deg")
     bistable = summary["bistable_angles"]
     lines.append(f"angles with more than one minimum: lower {bistable['lower']}, "
                  f"upper {bistable['upper']}")
@@ -157,6 +157,21 @@ def _sweep_summary(summary, out) -> str:
         lines.append(f"  ... {len(summary['failed_points']) - 20} more in summary.json")
     lines += [f"wrote {out / name}" for name in _written(summary)]
     return "\n".join(lines)
+
+
+def _design_lines(summary) -> list:
+    """The design value first: the headline model's, then each other model's."""
+    from feedload.loadmap import design_headline
+    design = summary["design_load"]
+    lines = [design_headline(design)]
+    for model, figures in (design.get("models") or {}).items():
+        if model != design["model"] and figures:
+            branches = figures["branches"]
+            lines.append(f"design value ({model}): {figures['load_N']:.4f} N at train "
+                         f"{figures['train_deg']:g} deg, elevation "
+                         f"{figures['elevation_deg']:g} deg (lower branch "
+                         f"{branches['lower']}, upper branch {branches['upper']})")
+    return lines
 
 
 def _envelope_lines(envelope) -> list:

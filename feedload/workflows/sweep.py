@@ -18,7 +18,7 @@ from feedload import __version__, loads
 from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
-from feedload.loadmap import load_extremes
+from feedload.loadmap import design_load, load_extremes
 from feedload.mount import (
     GUIDES,
     MountLoads,
@@ -394,6 +394,9 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     summary["solver_options"] = options.as_dict()
     if envelope is not None:
         summary["envelope"] = envelope.summary
+    # the headline: first in summary.json, as on stdout
+    summary = {"design_load": design_load(loadmap, models, None if envelope is None
+                                          else envelope.summary), **summary}
     from feedload.io.sweepdir import run_id
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
                        summary=summary, branches=branch_table,
