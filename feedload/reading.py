@@ -1,5 +1,5 @@
-"""What a sweep's tables say, read off them without solving: the largest load's direction,
-each model's extremes, where a guide's reported branch switches, and one direction's
+"""What a sweep's tables say, read off them without solving: the design value and its
+direction, the largest lowest-branch load's direction, each model's extremes, where a guide's reported branch switches, and one direction's
 stored shapes and loads.
 
 Light (numpy and pandas) and free of the solver, so that the pictures, the report and the
@@ -15,7 +15,14 @@ import numpy as np
 import pandas as pd
 
 from feedload.io.sweepdir import GUIDES, SweepData
-from feedload.loadmap import load_extremes, model_load_column
+from feedload.loadmap import (
+    cells_above,
+    design_load,
+    design_values,
+    envelope_load_column,
+    load_extremes,
+    model_load_column,
+)
 
 #: an energy gap to the next minimum below this [J] is a tie: two minima of equal energy
 #: (mirror images, say) whose gap is round-off, possibly below 0 (the value of
@@ -57,8 +64,33 @@ def model_extremes(data: SweepData, model) -> dict:
     return load_extremes(data.loadmap, model)
 
 
+def sweep_design(data: SweepData) -> dict:
+    """The sweep's design value (``summary.json`` ``design_load``; from the map and the
+    envelope summary for a summary without it): see :func:`feedload.loadmap.design_load`."""
+    stored = data.summary.get("design_load")
+    if stored:
+        return stored
+    return design_load(data.loadmap, data.models, data.summary.get("envelope"))
+
+
+def design_direction(data: SweepData):
+    """(train, elevation, load) [deg, deg, N] of the design value (the envelope's worst
+    cell, headline model), or None when the sweep has none."""
+    design = sweep_design(data)
+    if design.get("load_N") is None:
+        return None
+    return design["train_deg"], design["elevation_deg"], design["load_N"]
+
+
+def headline_direction(data: SweepData):
+    """(train, elevation, load) of the design value, or, for a sweep without an envelope,
+    of the largest lowest-branch load; None when no cell solved."""
+    return design_direction(data) or max_direction(data)
+
+
 def max_direction(data: SweepData):
-    """(train, elevation, load) [deg, deg, N] of the largest total load, or None."""
+    """(train, elevation, load) [deg, deg, N] of the largest lowest-branch total load (not
+    the design value: :func:`design_direction`), or None."""
     extreme = data.summary.get("max_total_load")
     if extreme:
         return extreme["train_deg"], extreme["elevation_deg"], extreme["load_N"]
@@ -139,16 +171,39 @@ def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
             column = model_load_column(model)
             if column in cell:
                 out[model] = float(cell[column].iloc[0])
+        out.update(_cell_design(data, cell.iloc[0]))
     return out
 
 
+def _cell_design(data: SweepData, cell) -> dict:
+    """A cell's design value for an attitude picture: {'design': {model: load [N]},
+    'design_branches': {guide: branch}, 'lowest_branches': {guide: branch}}, or {}."""
+    models = data.models
+    column = envelope_load_column(models[0], models)
+    if column not in cell.index or ("envelope_ok" in cell.index and not cell["envelope_ok"]):
+        return {}
+    design = {m: float(cell[envelope_load_column(m, models)]) for m in models
+              if envelope_load_column(m, models) in cell.index}
+    branches = {name: (None if pd.isna(cell.get(f"envelope_{name}_branch"))
+                       else int(cell[f"envelope_{name}_branch"])) for name in GUIDES}
+    lowest = {}
+    for name in GUIDES:
+        frame = data.guides[name]
+        angle = cell["train_deg"] if data.moves_with(name) == "train" else cell["elevation_deg"]
+        rows = frame[np.isclose(frame["angle_deg"].to_numpy(dtype=float), angle, atol=1e-9)]
+        value = rows["branch_id"].iloc[0] if len(rows) and "branch_id" in rows else None
+        lowest[name] = None if value is None or pd.isna(value) else int(value)
+    return {"design": design, "design_branches": branches, "lowest_branches": lowest}
+
+
 def attitude_directions(data: SweepData, at=()) -> list:
-    """(train, elevation) [deg] of a sweep's attitude pictures: the largest load's
-    direction first, then each of ``at`` not yet named; none without a config."""
+    """(train, elevation) [deg] of a sweep's attitude pictures: the design value's
+    direction first (:func:`headline_direction`), then each of ``at`` not yet named; none
+    without a config."""
     if data.config is None:
         return []
     directions = []
-    extreme = max_direction(data)
+    extreme = headline_direction(data)
     if extreme is not None:
         directions.append((extreme[0], extreme[1]))
     for train_deg, elevation_deg in at:
@@ -165,3 +220,66 @@ def stored_attitude(data: SweepData, train_deg, elevation_deg) -> Attitude:
     return Attitude(train_deg, elevation_deg,
                     shapes_from_table(data.attitudes, data.config, train_deg, elevation_deg),
                     direction_loads(data, train_deg, elevation_deg))
+
+
+@dataclass
+class LimitCheck:
+    """A design limit checked against the design value of every cell (``report --limit``).
+
+    ``verdict``: 'PASS', 'FAIL', 'NOT SHOWN' (no cell above, but some cells have no design
+    value) or 'NOT CHECKED' (the sweep has no envelope). ``above``: the cells above the
+    limit, largest first (``train_deg``, ``elevation_deg``, ``design_load_N``).
+    """
+
+    limit_N: float
+    model: str
+    verdict: str
+    cells: int
+    above: pd.DataFrame
+    unknown: int
+    largest_N: float | None
+    complete: bool
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict == "PASS"
+
+    def text(self) -> str:
+        """The verdict in one line (plain text)."""
+        limit, model = f"{self.limit_N:g} N", self.model
+        if self.verdict == "NOT CHECKED":
+            return (f"NOT CHECKED: the sweep has no design envelope (it ran without folds), so "
+                    f"the design value is not available; {limit} was not checked")
+        if self.verdict == "FAIL":
+            top = self.above.iloc[0]
+            text = (f"FAIL: {len(self.above)} of {self.cells} cells have a design value "
+                    f"({model} model) above {limit} (largest {top['design_load_N']:.4f} N "
+                    f"at train {top['train_deg']:g} deg, elevation {top['elevation_deg']:g} "
+                    "deg)")
+        elif self.verdict == "NOT SHOWN":
+            text = (f"NOT SHOWN: no cell's design value ({model} model) exceeds {limit}, but "
+                    f"{self.unknown} of {self.cells} cells have no design value")
+        else:
+            text = (f"PASS: the design value ({model} model) of every one of the {self.cells} "
+                    f"cells is at most {limit} (largest {self.largest_N:.4f} N)")
+        if not self.complete:
+            text += ("; the envelope is incomplete: a fold's landing was not known and was "
+                     "assumed (any branch present past it)")
+        return text
+
+
+def check_limit(data: SweepData, limit) -> LimitCheck:
+    """Compare ``limit`` [N] with each cell's design value (headline model)."""
+    models = data.models
+    model = models[0]
+    found = cells_above(data.loadmap, limit, model, models)
+    cells = len(data.loadmap)
+    complete = bool((data.summary.get("envelope") or {}).get("complete", True))
+    if found is None:
+        empty = pd.DataFrame(columns=["train_deg", "elevation_deg", "design_load_N"])
+        return LimitCheck(float(limit), model, "NOT CHECKED", cells, empty, cells, None, False)
+    above, unknown = found
+    values = design_values(data.loadmap, model, models)
+    largest = None if values.isna().all() else float(values.max())
+    verdict = "FAIL" if len(above) else "NOT SHOWN" if unknown else "PASS"
+    return LimitCheck(float(limit), model, verdict, cells, above, unknown, largest, complete)

@@ -133,8 +133,9 @@ at_option = click.option("--at", "at", multiple=True, metavar="TRAIN,ELEV",
                          "direction [deg] (repeatable; --at=-30,10 for a negative train).")
 limit_option = click.option("--limit", type=float, default=None, metavar="N",
                             help="Design limit of the total load [N]: a dashed line on the "
-                            "load map (or study plot); the report says pass or fail and lists "
-                            "the cells above it.")
+                            "maps (or study plot); the report checks each cell's design value "
+                            "(the envelope) against it, lists the cells above it and exits 1 "
+                            "unless it passes.")
 
 
 def parse_limit(value):

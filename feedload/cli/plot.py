@@ -30,7 +30,8 @@ def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None
     writes: a sweep into the same directory meanwhile is refused, and so is this while
     one runs. The attitudes are solved where the sweep's tables lack them
     (:mod:`feedload.workflows.attitude`), then drawn. Exits 1 when a guide failed at a
-    direction asked for with ``--at`` (each reason printed).
+    direction asked for with ``--at`` (each reason printed), and for ``report --limit``
+    unless the verdict is PASS (printed with the cells above the limit).
     """
     from feedload.io import outdir
     from feedload.io.sweepdir import read_sweep
@@ -69,9 +70,28 @@ def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None
     for train, elevation, guide, reason in notes:
         click.echo(f"attitude at train {train:g} deg, elevation {elevation:g} deg: {guide} "
                    f"guide failed: {reason}")
+    failed = report and limit is not None and not _limit_verdict(data, limit)
     asked = {(float(t), float(e)) for t, e in at}
-    if any((train, elevation) in asked for train, elevation, _, _ in notes):
+    if failed or any((train, elevation) in asked for train, elevation, _, _ in notes):
         sys.exit(1)
+
+
+#: cells above the design limit listed on stdout (the report lists the largest too)
+LIMIT_LINES = 50
+
+
+def _limit_verdict(data, limit) -> bool:
+    """Print ``report --limit``'s verdict and the cells above the limit; True on PASS."""
+    from feedload.reading import check_limit
+    check = check_limit(data, limit)
+    click.echo(check.text())
+    for row in check.above.head(LIMIT_LINES).itertuples():
+        click.echo(f"  train {row.train_deg:g} deg, elevation {row.elevation_deg:g} deg: "
+                   f"{row.design_load_N:.4f} N ({row.design_load_N - limit:+.4f} N)")
+    if len(check.above) > LIMIT_LINES:
+        click.echo(f"  ... {len(check.above) - LIMIT_LINES} more (loadmap.parquet holds them "
+                   "all)")
+    return check.passed
 
 
 def _counted(step, total):
@@ -95,7 +115,7 @@ def _counted(step, total):
 @log_json_option
 def plot(directory, at, jobs, limit=None, quiet=False, log_json=False):
     """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
-    study.parquet): DIR/study-max_total_load_N.png."""
+    study.parquet): DIR/study-design_load_N.png, the design value against each varied field."""
     limit = parse_limit(limit)
     if (Path(directory) / "study.parquet").exists() and not at:
         from feedload.viz.study import plot_study

@@ -28,6 +28,10 @@ from feedload.cli.plot import draw
 @quiet_option
 @log_json_option
 def report(directory, at, jobs, limit=None, quiet=False, log_json=False):
-    """Write DIR/report.html: one self-contained file for a design review."""
+    """Write DIR/report.html: one self-contained file for a design review.
+
+    With --limit N, each cell's design value (the worst load over the branches the guides
+    can reach) is checked against N: the verdict and the cells above are printed, and the
+    command exits 1 unless it is PASS."""
     draw(Path(directory), at, parse_jobs(jobs), report=True, quiet=quiet, log_json=log_json,
           limit=parse_limit(limit))

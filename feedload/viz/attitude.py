@@ -63,7 +63,9 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     train_deg, elevation_deg : float  Firing direction [deg]
     shapes : dict  guide name -> per-piece table (columns of ``attitudes.parquet``) or None
     path : output PNG
-    loads : dict or None  guide name -> load [N] (and 'total'), shown in the title
+    loads : dict or None  guide name -> load [N], each model's total, and the cell's
+        design value (``design``, ``design_branches``, ``lowest_branches``:
+        :func:`feedload.reading.direction_loads`), shown in the title
     run_id : str or None  Run id of the sweep drawn from (kept in the PNG)
     curvature_max : float or None  Top of the curvature colour scale [1/m], shared by the
         pictures shown together; None: this picture's largest curvature
@@ -181,6 +183,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
             title += "\npaper-model load: " + ", ".join(parts)
         if loads.get("capstan") is not None:
             title += f"\ncapstan load (belt tension at the automat): {loads['capstan']:.1f} N"
+        title += _design_title(loads)
     reasons = (loads or {}).get("failed") or {}
     for name in GUIDES:
         if name not in drawn:
@@ -190,6 +193,25 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
                                           80)
     fig.suptitle(title, fontsize=12)
     return save_png(fig, path, {CURVATURE_KEY: f"{top:.12g}"}, run_id=run_id)
+
+
+def _design_title(loads) -> str:
+    """Title lines for the design value at the cell, and which shapes are drawn: the
+    pictures draw the lowest minima, which the design value's branches may not be."""
+    design = loads.get("design")
+    if not design:
+        return ""
+    branches = loads.get("design_branches") or {}
+    lowest = loads.get("lowest_branches") or {}
+    values = ", ".join(f"{model} {value:.1f} N" for model, value in design.items())
+    text = (f"\ndesign value (worst over the reachable branches): {values}, lower branch "
+            f"{branches.get('lower')}, upper branch {branches.get('upper')}")
+    if any(branches.get(n) != lowest.get(n) for n in GUIDES):
+        text += (f"\nshapes drawn: the lowest minima (lower branch {lowest.get('lower')}, "
+                 f"upper branch {lowest.get('upper')}), not the design value's branches")
+    else:
+        text += "\nshapes drawn: the lowest minima, which are the design value's branches"
+    return text
 
 
 def _screen_labels(ax, labels, train_axis):

@@ -1,4 +1,6 @@
-"""``loadmap.png``: the total load over train (x) and elevation (y), a panel per load model.
+"""``loadmap.png``: the lowest-branch total load over train (x) and elevation (y), a panel
+per load model. It is each guide on its lowest minimum, not the design value (the worst
+load over the branches the guides can reach, ``envelope.png``).
 
 Heatmap, labelled contour lines, colour bar [N], the maximum marked and annotated, failed
 cells hatched, and a dashed line where a guide's reported branch switches. A grid with a
@@ -19,7 +21,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from feedload.io.sweepdir import GUIDES, SweepData
-from feedload.loadmap import model_load_column
+from feedload.loadmap import cells_above, model_load_column
 from feedload.reading import branch_switches, model_extremes
 from feedload.viz.figure import (
     BAD_COLOUR,
@@ -84,13 +86,25 @@ def plot_loadmap(data: SweepData, path, limit=None) -> Path:
             _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes)
             if limit is not None:
                 ax.axhline(limit, color=LIMIT_COLOUR, lw=2, ls="--",
-                           label=f"design limit {limit:g} N")
+                           label=limit_label(data, model, limit))
                 ax.legend(fontsize=9, loc="best")
         failed = int((~ok).sum())
-        title = (f"Feed load map ({model} model): {train.size} train x {elevation.size} "
-                 "elevation angles" + (f", {failed} failed cells" if failed else ""))
+        title = (f"Lowest-branch load map ({model} model; not the design value): "
+                 f"{train.size} train x {elevation.size} elevation angles"
+                 + (f", {failed} failed cells" if failed else ""))
         ax.set_title(title, fontsize=13)
     return save_png(fig, path, run_id=data.run_id)
+
+
+def limit_label(data: SweepData, model, limit) -> str:
+    """The legend of a design limit [N]: the cells whose design value is above it (the
+    cells of ``report --limit``); without an envelope, the lowest-branch cells, so named."""
+    found = cells_above(data.loadmap, limit, model, data.models)
+    if found is not None:
+        return f"design limit {limit:g} N ({len(found[0])} cells of the design value above)"
+    values = data.loadmap[model_load_column(model)].where(data.loadmap["ok"].astype(bool))
+    return (f"design limit {limit:g} N ({int((values > limit).sum())} lowest-branch cells "
+            "above; no design value)")
 
 
 def _extreme_point(extremes, key):
@@ -175,12 +189,12 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
         ax.plot([t], [e], marker="*", ms=17, mfc="#ff3b3b", mec="white", mew=1.2, ls="none",
                 zorder=7, clip_on=False)
         cliff = _beside_switch(switches, t, e)
-        annotate_point(ax, t, e, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
+        annotate_point(ax, t, e, f"lowest-branch max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
                         + (f"\nbeside a branch switch of the\n{cliff} guide: the load "
                            "jumps here" if cliff else ""),
                         ax.get_xlim(), ax.get_ylim())
         handles.append(Line2D([], [], marker="*", ms=13, mfc="#ff3b3b", mec="white", ls="none",
-                              label=f"maximum {load:.1f} N"))
+                              label=f"lowest-branch maximum {load:.1f} N"))
     low = extremes.get("min")
     if low:
         ax.plot([low["train_deg"]], [low["elevation_deg"]], marker="v", ms=9, mfc="white",
@@ -193,11 +207,10 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
             ax.contour(train, elevation, np.ma.masked_invalid(values.T), levels=[limit],
                        colors=LIMIT_COLOUR, linewidths=2.0, linestyles="--", zorder=6)
         handles.append(Line2D([], [], color=LIMIT_COLOUR, lw=2, ls="--",
-                              label=f"design limit {limit:g} N "
-                                    f"({int((values > limit).sum())} cells above)"))
+                              label=limit_label(data, model, limit)))
     if handles and len(data.models) > 1:
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1),
-                  ncol=len(handles), fontsize=9, frameon=False)
+                  ncol=min(len(handles), 2), fontsize=9, frameon=False)
     elif handles:
         fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3),
                    fontsize=9, frameon=False)
@@ -363,10 +376,10 @@ def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
         t, e, load = extreme
         at = t if along_train else e
         ax.plot([at], [load], marker="*", ms=17, mfc="#ff3b3b", mec="black", ls="none",
-                zorder=7, label=f"maximum {load:.1f} N", clip_on=False)
+                zorder=7, label=f"lowest-branch maximum {load:.1f} N", clip_on=False)
         ax.margins(y=0.25)
         cliff = _beside_switch(switches, t, e)
-        annotate_point(ax, at, load, f"max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
+        annotate_point(ax, at, load, f"lowest-branch max {load:.1f} N\ntrain {t:g}°, elev. {e:g}°"
                         + (f"\nbeside a branch switch of the\n{cliff} guide: the load "
                            "jumps here" if cliff else ""),
                         ax.get_xlim(), ax.get_ylim())

@@ -9,10 +9,12 @@ passes them in.
 
 Pictures (PNG, fixed pixel sizes, see :data:`feedload.viz.figure.SIZES`), one module each:
 
-- ``loadmap.png`` (:mod:`feedload.viz.loadmap`): total load over train and elevation;
+- ``loadmap.png`` (:mod:`feedload.viz.loadmap`): the lowest-branch total load over train and
+  elevation (not the design value);
 - ``<guide>_vs_<angle>.png`` (:mod:`feedload.viz.guide`): each guide's load and energy
   against its angle;
-- ``envelope.png`` (:mod:`feedload.viz.envelope`, when the sweep has the design envelope);
+- ``envelope.png`` (:mod:`feedload.viz.envelope`, when the sweep has the design envelope):
+  the design value over the map, and its excess over the lowest-branch map;
 - ``attitude_T{train}_E{elev}.png`` (:mod:`feedload.viz.attitude`): both guides in 3D.
 
 They are written into ``DIR/plots/`` as one set (:func:`feedload.io.atomic_set`): a new
@@ -57,13 +59,14 @@ def make_plots(directory, attitudes=None, data: SweepData | None = None, notes=N
     ----------
     directory : path  Written by ``feedload sweep``
     attitudes : list of feedload.reading.Attitude or None  The attitude pictures to draw
-        (:func:`feedload.workflows.attitude.sweep_attitudes`); None: the largest load's
+        (:func:`feedload.workflows.attitude.sweep_attitudes`); None: the design value's
         direction, read from the sweep's tables
     data : SweepData or None  The sweep, when read already
     notes : list or None  Receives (train, elevation [deg], guide, reason) per guide that
         failed in an attitude picture
     progress : callable(stage, done, total) or None  Called as each picture is drawn
-    limit : float or None  Design limit of the total load [N], drawn on the load map
+    limit : float or None  Design limit of the total load [N], drawn on the maps; the
+        cells above it are counted on the design value
 
     Returns
     -------
@@ -89,7 +92,7 @@ def make_plots(directory, attitudes=None, data: SweepData | None = None, notes=N
             plot_guide(data, name, staged.path(guide_plot_name(data, name)))
             drew(f"{name} guide picture")
         if "envelope_excess_N" in data.loadmap:
-            plot_envelope(data, staged.path("envelope.png"))
+            plot_envelope(data, staged.path("envelope.png"), limit=limit)
             drew("envelope")
         top = max([shapes_curvature_max(data.config, a.shapes, a.train_deg)
                    for a in attitudes] + [0.0])

@@ -1,7 +1,8 @@
 """``report.html``: one self-contained file for a design review of a sweep.
 
-It holds the config, the summary (load extremes and where they occur, failed points,
-bistable ranges, folds), every picture of ``DIR/plots/`` embedded as base64 PNG, and tables
+It holds the config, the summary (the design value first: the worst load over the branches
+the guides can reach; then the lowest-branch extremes, failed points, bistable ranges,
+folds), every picture of ``DIR/plots/`` embedded as base64 PNG, and tables
 of the per-guide results. It uses no network, no script and no external file: any browser
 opens it from disk.
 """
@@ -20,8 +21,15 @@ import pandas as pd
 from feedload import __version__
 from feedload.io import write_text
 from feedload.io.sweepdir import GUIDES, read_sweep
-from feedload.loadmap import MODEL_LABELS
-from feedload.reading import TIE_GAP_J, attitude_directions, max_direction, model_extremes
+from feedload.loadmap import LOWEST_LABEL, MODEL_LABELS
+from feedload.reading import (
+    TIE_GAP_J,
+    attitude_directions,
+    check_limit,
+    headline_direction,
+    model_extremes,
+    sweep_design,
+)
 from feedload.text import format_value, is_flag
 from feedload.viz.attitude import CURVATURE_KEY, attitude_name
 from feedload.viz.figure import png_run_id
@@ -108,10 +116,42 @@ def _fresh_plots(directory, data) -> bool:
     names = ["loadmap.png"] + [guide_plot_name(data, name) for name in GUIDES]
     if "envelope_excess_N" in data.loadmap:
         names.append("envelope.png")
-    extreme = max_direction(data)
+    extreme = headline_direction(data)
     if extreme is not None and data.config is not None:
         names.append(attitude_name(extreme[0], extreme[1]))
     return all(_drawn_from(plots / n, data) for n in names)
+
+
+def _design_rows(data) -> list[tuple[str, str]]:
+    """The design value per model (the headline first), its cell, branches, completeness."""
+    design = sweep_design(data)
+    if not design.get("available"):
+        lowest = design.get("lowest_branch_max")
+        return [("design value", "<span class='bad'>not available</span>: the sweep has no "
+                 "design envelope (it ran without folds)"
+                 + (f"; the lowest-branch maximum, which is not the design value, is "
+                    f"{lowest['load_N']:.4f} N" if lowest else ""))]
+    rows = []
+    for model in data.models:
+        figures = (design.get("models") or {}).get(model) or {}
+        if not figures:
+            rows.append((f"design value ({MODEL_LABELS[model]})",
+                         "<span class='bad'>none</span>: no cell has one"))
+            continue
+        branches = figures.get("branches") or {}
+        text = (f"<b>{figures['load_N']:.4f} N</b> at train {figures['train_deg']:g} deg, "
+                f"elevation {figures['elevation_deg']:g} deg, lower guide on branch "
+                f"{branches.get('lower')}, upper guide on branch {branches.get('upper')}")
+        if figures.get("lowest_branch_load_N") is not None:
+            text += (f" (the lowest-branch map shows {figures['lowest_branch_load_N']:.4f} N "
+                     "there)")
+        rows.append((f"design value: worst load over the reachable branches "
+                     f"({MODEL_LABELS[model]})", text))
+    rows.append(("design envelope complete",
+                 "yes" if design.get("complete") else
+                 "<span class='bad'>no</span>: a fold's landing was not known and was assumed "
+                 "(any branch present past it)"))
+    return rows
 
 
 def _summary_rows(data) -> list[tuple[str, str]]:
@@ -125,7 +165,7 @@ def _summary_rows(data) -> list[tuple[str, str]]:
         return (f"{values[0]:g} .. {values[-1]:g} deg, step {np.min(np.diff(values)):g} deg "
                 f"({values.size} angles)")
 
-    rows = [("config", _e(summary.get("config", "(not recorded: a sweep of an older "
+    rows = _design_rows(data) + [("config", _e(summary.get("config", "(not recorded: a sweep of an older "
                                                 "feedload)"))),
             ("load model", _e(data.model or "?")),
             ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),
@@ -142,8 +182,8 @@ def _summary_rows(data) -> list[tuple[str, str]]:
             if extreme:
                 where = (f"at train {extreme['train_deg']:g} deg, "
                          f"elevation {extreme['elevation_deg']:g} deg")
-                rows.append((f"{word} total load ({MODEL_LABELS[model]})",
-                             f"<b>{extreme['load_N']:.4f} N</b> {where}"))
+                rows.append((f"{word} total load, {LOWEST_LABEL} ({MODEL_LABELS[model]})",
+                             f"{extreme['load_N']:.4f} N {where}"))
     for name in GUIDES:
         frame = data.guides[name]
         good = frame[frame["ok"].astype(bool)]
@@ -191,33 +231,27 @@ LIMIT_ROWS = 50
 
 
 def _limit_section(data, limit) -> str:
-    """Pass or fail against the design limit [N], with the cells that exceed it."""
+    """Pass or fail of each cell's design value against the design limit [N], with the
+    cells above it (:func:`feedload.reading.check_limit`)."""
     if limit is None:
         return ""
-    loadmap = data.loadmap
-    ok = loadmap["ok"].astype(bool)
-    load = pd.to_numeric(loadmap["total_load_N"], errors="coerce")
-    above = loadmap[ok & (load > limit)].assign(limit_load=load).sort_values("limit_load",
-                                                                        ascending=False)
-    unknown = int((~ok).sum())
-    if len(above):
-        verdict = (f"<span class='bad'>FAIL</span>: {len(above)} of {len(loadmap)} cells "
-                   f"exceed {limit:g} N (largest {above['limit_load'].iloc[0]:.4f} N)")
-    elif unknown:
-        verdict = (f"<span class='bad'>NOT SHOWN</span>: no solved cell exceeds {limit:g} N, "
-                   f"but {unknown} cells failed and have no load")
-    else:
-        verdict = (f"<span class='good'>PASS</span>: every one of the {len(loadmap)} cells "
-                   f"is at most {limit:g} N (largest {load.max():.4f} N)")
+    check = check_limit(data, limit)
+    word, rest = check.text().split(":", 1)
+    verdict = f"<span class='{'good' if check.passed else 'bad'}'>{_e(word)}</span>:{_e(rest)}"
+    above = check.above
     rows = "".join(f"<tr><td>{r.train_deg:g}</td><td>{r.elevation_deg:g}</td>"
-                   f"<td>{r.limit_load:.4f}</td><td>{r.limit_load - limit:+.4f}</td></tr>"
+                   f"<td>{r.design_load_N:.4f}</td><td>{r.design_load_N - limit:+.4f}</td></tr>"
                    for r in above.head(LIMIT_ROWS).itertuples())
     table = ("" if not len(above) else
              "<div class='scroll'><table><tr><th>train [deg]</th><th>elevation [deg]</th>"
-             f"<th>total load [N]</th><th>over the limit [N]</th></tr>{rows}</table></div>"
+             f"<th>design value ({_e(check.model)}) [N]</th><th>over the limit [N]</th></tr>"
+             f"{rows}</table></div>"
              + (f"<p class='note'>The {LIMIT_ROWS} largest of {len(above)} shown; "
                 "loadmap.parquet holds them all.</p>" if len(above) > LIMIT_ROWS else ""))
-    return (f"<h2>Design limit {limit:g} N</h2><p>{verdict}.</p>{table}")
+    return (f"<h2>Design limit {limit:g} N</h2><p>{verdict}.</p>"
+            "<p class='note'>Checked against each cell's design value: the worst load over the "
+            "branches the guides can reach from the assembly (envelope.png), not the "
+            f"lowest-branch map.</p>{table}")
 
 
 def _folds_table(folds) -> str:
@@ -371,23 +405,28 @@ def _guide_table(data, name) -> str:
 def _figures(data, directory) -> str:
     plots = Path(directory) / "plots"
     captions = {
-        "loadmap.png": "Total load over the train x elevation grid: colour and labelled "
-                       "contour lines in N, the largest load starred, failed cells hatched"
-                       + ("; one panel per load model." if len(data.models) > 1 else "."),
+        "envelope.png": (
+            "Top: the design value over the train x elevation grid, the worst load over the "
+            "branches the guides can reach from the assembly, its largest cell starred. "
+            "Bottom: the design value minus the lowest-branch total: red where a reachable "
+            "branch loads the mechanism more than the lowest minimum, blue where the lowest "
+            "minimum is a branch the guides cannot reach."),
+        "loadmap.png": "Lowest-branch map (each guide on its lowest minimum; not the design "
+                       "value): total load over the train x elevation grid, colour and "
+                       "labelled contour lines in N, its largest load starred, failed cells "
+                       "hatched" + ("; one panel per load model." if len(data.models) > 1
+                                    else "."),
     }
     for name in GUIDES:
         captions[guide_plot_name(data, name)] = (
             f"{name.capitalize()} guide: load and elastic energy of the reported (lowest) "
             f"minimum against {data.moves_with(name)}, with every other minimum or branch the "
             "sweep found, bistable ranges and folds where known.")
-    captions["envelope.png"] = (
-        "Design envelope minus the lowest-branch total: red where a branch the guides can "
-        "reach from the assembly loads the mechanism more than the lowest minimum, blue where "
-        "the lowest minimum is a branch they cannot reach; the worst reachable cell starred.")
     order = list(captions)
     attitudes = sorted(p.name for p in plots.glob("attitude_T*_E*.png")
                        if _drawn_from(p, data))
-    extreme = max_direction(data)
+    extreme = headline_direction(data)
+    design = sweep_design(data).get("load_N") is not None
     first = attitude_name(extreme[0], extreme[1]) if extreme else None
     if first in attitudes:
         attitudes.remove(first)
@@ -402,8 +441,11 @@ def _figures(data, directory) -> str:
             label = file_name[len("attitude_"):-len(".png")].replace("T", "train ", 1) \
                 .replace("_E", " deg, elevation ", 1) + " deg"
             caption = (f"Attitude of both guides at {label} (ship frame, equal axis scales)"
-                       + (": the direction of the largest total load." if file_name == first
-                          else "."))
+                       + ((": the design value's cell (the shapes drawn are the lowest "
+                           "minima there; the title names the design value's branches)."
+                           if design else ": the direction of the largest lowest-branch "
+                           "load (the sweep has no design value).")
+                          if file_name == first else "."))
         parts.append(f"<figure><img alt='{_e(file_name)}' src='{_png_data_uri(path)}'>"
                      f"<figcaption>{_e(caption)}</figcaption></figure>")
     return "".join(parts) or "<p>No pictures.</p>"

@@ -13,9 +13,12 @@ from feedload.viz.figure import new_figure
 
 #: axis names with units of the study columns and of the fields most often varied
 AXIS_NAMES = {
-    "max_total_load_N": "largest total load [N]", "min_total_load_N": "smallest total load [N]",
-    "paper_max_total_load_N": "largest total load, paper model [N]",
-    "capstan_max_total_load_N": "largest belt tension, capstan model [N]",
+    "design_load_N": "design value: worst load over the reachable branches [N]",
+    "paper_design_load_N": "design value, paper model [N]",
+    "capstan_design_load_N": "design value, capstan model [N]",
+    "max_total_load_N": "largest lowest-branch total load [N]", "min_total_load_N": "smallest total load [N]",
+    "paper_max_total_load_N": "largest lowest-branch total load, paper model [N]",
+    "capstan_max_total_load_N": "largest lowest-branch belt tension, capstan model [N]",
     "chain.speed": "chain speed v [m/s]", "chain.linear_density": "chain density rho [kg/m]",
     "chain.friction": "friction coefficient f [-]",
     "chain.fixed_guide_force": "fixed guide force F_f [N]",
@@ -35,12 +38,14 @@ def axis_name(column: str) -> str:
     return f"{column} [{unit}]" if unit else column
 
 
-def plot_study(directory, metric="max_total_load_N", output=None, limit=None) -> list[Path]:
+def plot_study(directory, metric="design_load_N", output=None, limit=None) -> list[Path]:
     """Draw ``metric`` of a study against each varied field, and a 2D map when two vary.
 
     Reads ``directory/study.parquet`` and writes ``study-<metric>.png`` there (or to
     ``output``); returns the written paths. ``limit``: a design limit of
-    the metric [N], drawn as a line. With both load models, each model's maximum is drawn.
+    the metric [N], drawn as a line. With both load models, each model's value is drawn
+    (of the design value, or of the lowest-branch maximum). The default metric is the
+    design value: the worst load over the branches the guides can reach.
     """
     directory = Path(directory)
     path = directory / "study.parquet"
@@ -56,10 +61,12 @@ def plot_study(directory, metric="max_total_load_N", output=None, limit=None) ->
     panels = len(fields) + (1 if two_d else 0)
     figure = new_figure((4.2 * panels, 3.6))
     axes = figure.subplots(1, panels, squeeze=False)
-    # with both models, the maximum of each (the metric column holds the first model's)
-    models = [(f"{m}_max_total_load_N", f"{m} model") for m in ("paper", "capstan")
-              if metric == "max_total_load_N" and f"{m}_max_total_load_N" in table
-              and table[f"{m}_max_total_load_N"].notna().any()]
+    # with both models, each one's (the metric column holds the first model's)
+    per_model = {"design_load_N": "{}_design_load_N", "max_total_load_N": "{}_max_total_load_N"}
+    pattern = per_model.get(metric)
+    models = [(pattern.format(m), f"{m} model") for m in ("paper", "capstan")
+              if pattern and pattern.format(m) in table
+              and table[pattern.format(m)].notna().any()]
     curves = models if len(models) == 2 else [(metric, None)]
     for ax, name in zip(axes[0], fields):
         others = [f for f in fields if f != name]

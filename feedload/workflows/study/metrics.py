@@ -11,8 +11,17 @@ from feedload.text import jsonable
 
 #: the study.parquet columns after ``variant_id``, ``index`` and the varied fields
 METRIC_DOC = {
-    "max_total_load_N": "largest total load over the map (the run's load model; capstan: "
-                        "the tension at the automat)",
+    "design_load_N": "the design value: the worst load over the branches the guides can "
+                     "reach from the assembly (the envelope's largest cell, headline model); "
+                     "null when the sweep has no envelope",
+    "design_train_deg": "train angle of that cell",
+    "design_elevation_deg": "elevation angle of that cell",
+    "design_complete": "every fold's landing on the way was known (false: the envelope "
+                       "assumed one)",
+    "paper_design_load_N": "with both load models: the design value in the paper model",
+    "capstan_design_load_N": "with both load models: the design value in the capstan model",
+    "max_total_load_N": "largest lowest-branch total load over the map, not the design value "
+                        "(the run's load model; capstan: the tension at the automat)",
     "max_load_train_deg": "train angle of that cell",
     "max_load_elevation_deg": "elevation angle of that cell",
     "min_total_load_N": "smallest total load", "min_load_train_deg": "where",
@@ -42,6 +51,10 @@ METRIC_DOC = {
 }
 
 
+def _number(value) -> float:
+    return math.nan if value is None else float(value)
+
+
 def _argmax(values: np.ndarray) -> int | None:
     finite = np.where(np.isfinite(values), values, -np.inf)
     return int(np.argmax(finite)) if np.isfinite(finite).any() else None
@@ -49,10 +62,18 @@ def _argmax(values: np.ndarray) -> int | None:
 
 def variant_metrics(result) -> dict:
     """The study metrics of one :class:`feedload.workflows.sweep.SweepResult` (the columns
-    of :data:`METRIC_DOC`), as JSON-ready values. Not the design envelope: the extremes of
-    the variant's maps."""
+    of :data:`METRIC_DOC`), as JSON-ready values: the design value first (the summary's
+    ``design_load``), then the extremes of the variant's lowest-branch maps."""
     summary, loadmap = result.summary, result.loadmap
-    row = {}
+    design = summary.get("design_load") or {}
+    row = {"design_load_N": _number(design.get("load_N")),
+           "design_train_deg": _number(design.get("train_deg")),
+           "design_elevation_deg": _number(design.get("elevation_deg")),
+           "design_complete": bool(design.get("complete", False))}
+    if len(result.models) > 1:
+        for model in result.models:
+            figures = (design.get("models") or {}).get(model) or {}
+            row[f"{model}_design_load_N"] = _number(figures.get("load_N"))
     for key in ("max", "min"):
         extreme = summary.get(f"{key}_total_load") or {}
         row[f"{key}_total_load_N"] = extreme.get("load_N", math.nan)

@@ -1,4 +1,4 @@
-"""The study as text: a variant's values, its largest load, and the table of all rows."""
+"""The study as text: a variant's values, its design value, and the table of all rows."""
 
 from __future__ import annotations
 
@@ -15,24 +15,33 @@ def values_text(values: dict) -> str:
 
 
 def max_load_text(row, models) -> str:
-    """'max total load 410.76 N', or with several models each labelled: 'max total load
-    (paper) 410.76 N, (capstan) 1019.90 N'."""
+    """The design value first, then the lowest-branch maximum: 'design value (paper)
+    412.60 N; lowest-branch max (paper) 411.51 N', with several models each labelled."""
     def load(key):
         return format_value(row.get(key), ".2f")
 
     if len(models) == 1:
-        return f"max total load ({models[0]}) {load('max_total_load_N')} N"
-    return "max total load " + ", ".join(
-        f"({model}) {load(f'{model}_max_total_load_N')} N" for model in models)
+        return (f"design value ({models[0]}) {load('design_load_N')} N; lowest-branch max "
+                f"({models[0]}) {load('max_total_load_N')} N")
+    return ("design value " + ", ".join(f"({model}) {load(f'{model}_design_load_N')} N"
+                                        for model in models)
+            + "; lowest-branch max " + ", ".join(
+                f"({model}) {load(f'{model}_max_total_load_N')} N" for model in models))
 
 
 def format_table(plan: Plan, table: pd.DataFrame) -> str:
-    """The study as a text table: varied values, load extremes and where, failures."""
+    """The study as a text table: varied values, the design value and where, the
+    lowest-branch extremes, failures."""
     columns = [("variant", "variant_id", "")]
     columns += [(f, f, "g") for f in plan.fields]
-    columns += [("max load [N]", "max_total_load_N", ".2f"),
-                ("at train/elev [deg]", None, ""),
-                ("min load [N]", "min_total_load_N", ".2f")]
+    columns += [("design value [N]", "design_load_N", ".2f"),
+                ("at train/elev [deg]", ("design_train_deg", "design_elevation_deg"), "")]
+    if "capstan_design_load_N" in table:
+        columns += [("paper design [N]", "paper_design_load_N", ".2f"),
+                    ("capstan design [N]", "capstan_design_load_N", ".2f")]
+    columns += [("lowest-branch max [N]", "max_total_load_N", ".2f"),
+                ("at train/elev [deg]", ("max_load_train_deg", "max_load_elevation_deg"), ""),
+                ("lowest-branch min [N]", "min_total_load_N", ".2f")]
     if "capstan_max_total_load_N" in table:
         columns += [("paper max [N]", "paper_max_total_load_N", ".2f"),
                     ("capstan max [N]", "capstan_max_total_load_N", ".2f")]
@@ -44,9 +53,9 @@ def format_table(plan: Plan, table: pd.DataFrame) -> str:
     for record in table.to_dict("records"):
         line = []
         for _, key, spec in columns:
-            if key is None:
-                line.append(f"{format_value(record.get('max_load_train_deg'), 'g')}/"
-                            f"{format_value(record.get('max_load_elevation_deg'), 'g')}")
+            if isinstance(key, tuple):
+                line.append(f"{format_value(record.get(key[0]), 'g')}/"
+                            f"{format_value(record.get(key[1]), 'g')}")
             else:
                 line.append(format_value(record.get(key), spec))
         cells.append(line)
