@@ -75,7 +75,8 @@ def test_both_models_show_each_models_extremes(model_sweeps):
             assert got["load_N"] == pytest.approx(expected["load_N"], rel=1e-12)
             assert (got["train_deg"], got["elevation_deg"]) == (
                 expected["train_deg"], expected["elevation_deg"])
-            line = (f"{key} total load ({model}): {expected['load_N']:.4f} N at train "
+            line = (f"lowest-branch {key} total load ({model}; not the design value): "
+                    f"{expected['load_N']:.4f} N at train "
                     f"{expected['train_deg']:g} deg, elevation {expected['elevation_deg']:g} deg")
             assert line in both_out
     # the capstan tension is more than twice the paper load here (1019.90 vs 410.76 N)
@@ -90,7 +91,9 @@ def test_both_models_in_the_report_and_the_load_map(model_sweeps):
     html = (both_dir / "report.html").read_text()
     for model in ("paper", "capstan"):
         extreme = no_nan_json((model_sweeps[model][0] / "summary.json").read_text())
-        assert f"<b>{extreme['max_total_load']['load_N']:.4f} N</b>" in html
+        # the design value in bold, the lowest-branch maximum beside it
+        assert f"<b>{extreme['design_load']['load_N']:.4f} N</b>" in html
+        assert f"{extreme['max_total_load']['load_N']:.4f} N at train" in html
     assert "paper model: lower load + upper load" in html
     assert "capstan model: belt tension at the automat" in html
     # one panel per model: the picture is twice as tall as a one-model map

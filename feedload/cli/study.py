@@ -66,7 +66,8 @@ from feedload.config import (
 def study(config_path, varies, sample, seed, output_dir, backend, scheduler, jobs, unit,
           train_range, elev_range, model, summary_only, resume, overwrite, quiet,
           log_json=False):
-    """Run a sweep per variant of CONFIG and tabulate the envelope (DIR/study.parquet)."""
+    """Run a sweep per variant of CONFIG and tabulate its design value, the envelope's worst
+    load, with the lowest-branch extremes (DIR/study.parquet)."""
     from feedload.workflows import study as studies
     train = parse_grid_range(train_range, "--train")
     elevation = parse_grid_range(elev_range, "--elev")

@@ -205,7 +205,10 @@ def test_summary_json_names_version_time_config_and_grid(small_sweep):
 def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
     out, _ = small_sweep
     result = invoke("report", out, "--at", "20,30", "--at=-20,0", "--limit", 400, "-q")
-    assert result.exit_code == 0, result.output
+    # the limit is checked against the design value (the envelope); exit 1 unless PASS
+    loadmap = pd.read_parquet(out / "loadmap.parquet")
+    above = int((loadmap["envelope_total_load_N"].where(loadmap["envelope_ok"]) > 400).sum())
+    assert result.exit_code == (1 if above else 0), result.output
     pictures = sorted((out / "plots").glob("attitude_T*_E*.png"))
     assert len(pictures) >= 2
     scales = {attitude_scale(p) for p in pictures}
@@ -220,8 +223,6 @@ def test_report_attitudes_share_one_curvature_scale_and_limit(small_sweep):
         tops.append(shapes_curvature_max(data.config, shapes, train))
     assert scales.pop() == pytest.approx(max(tops), rel=1e-9)
     html = (out / "report.html").read_text()
-    loads = pd.read_parquet(out / "loadmap.parquet")["total_load_N"]
-    above = int((loads > 400).sum())
     assert (f"FAIL</span>: {above} of 6 cells" in html) if above else ("PASS" in html)
     assert EXAMPLE in html   # the config is named
     # train 0 of the example: the lowest minimum and its mirror image tie (gap round-off)

@@ -134,7 +134,7 @@ def _copy(directory, target):
 def test_tiny_sweep_plots_and_report(tiny):
     attitude, = check_standard_plots(tiny)
     summary = json.loads((tiny / "summary.json").read_text())
-    best = summary["max_total_load"]
+    best = summary["design_load"]   # the attitude picture is of the design value's cell
     assert attitude.name == f"attitude_T{best['train_deg']:g}_E{best['elevation_deg']:g}.png"
     text = check_report(tiny)
     assert f"{best['load_N']:.4f} N" in text
@@ -192,7 +192,7 @@ def test_a_new_set_of_pictures_leaves_none_of_the_old_one(tiny, tmp_path):
     assert result.exit_code == 0, result.output
     drawn = {p.name for p in plots_dir.iterdir()}
     summary = json.loads((directory / "summary.json").read_text())
-    best = summary["max_total_load"]
+    best = summary["design_load"]
     assert drawn == set(STANDARD) | {
         "envelope.png", f"attitude_T{best['train_deg']:g}_E{best['elevation_deg']:g}.png",
         "notes.png"}

@@ -470,8 +470,9 @@ def test_pictures_and_report_show_the_envelope(tmp_path):
     out = tmp_path / "out"
     result = _sweep(out, "-j", "1", "--plots")
     assert result.exit_code == 0, result.output
-    with Image.open(out / "plots" / "envelope.png") as image:
-        assert image.size == pixel_size("loadmap")
+    with Image.open(out / "plots" / "envelope.png") as image:   # the design value above its excess
+        width, height = pixel_size("loadmap")
+        assert image.size == (width, 2 * height)
     summary = json.loads((out / "summary.json").read_text())["envelope"]
     worst = summary["models"]["paper"]["max"]
     html = (out / "report.html").read_text(encoding="utf-8")

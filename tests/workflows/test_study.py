@@ -447,8 +447,8 @@ def test_plot_study_draws_each_field_and_the_2d_map(study_2x3, tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert path.stat().st_size > 10_000
     result = ok(invoke("plot", out))  # `feedload plot` on a study directory
-    assert result.output.strip() == f"wrote {out / 'study-max_total_load_N.png'}"
-    assert (out / "study-max_total_load_N.png").stat().st_size > 10_000
+    assert result.output.strip() == f"wrote {out / 'study-design_load_N.png'}"
+    assert (out / "study-design_load_N.png").stat().st_size > 10_000
 
 
 def test_a_variant_that_raises_is_reported_and_left_for_resume(base, tmp_path, monkeypatch):

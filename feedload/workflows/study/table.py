@@ -36,9 +36,8 @@ def format_table(plan: Plan, table: pd.DataFrame) -> str:
     columns += [(f, f, "g") for f in plan.fields]
     columns += [("design value [N]", "design_load_N", ".2f"),
                 ("at train/elev [deg]", ("design_train_deg", "design_elevation_deg"), "")]
-    if "capstan_design_load_N" in table:
-        columns += [("paper design [N]", "paper_design_load_N", ".2f"),
-                    ("capstan design [N]", "capstan_design_load_N", ".2f")]
+    if "capstan_design_load_N" in table:   # with both models: the headline's is paper's
+        columns += [("capstan design [N]", "capstan_design_load_N", ".2f")]
     columns += [("lowest-branch max [N]", "max_total_load_N", ".2f"),
                 ("at train/elev [deg]", ("max_load_train_deg", "max_load_elevation_deg"), ""),
                 ("lowest-branch min [N]", "min_total_load_N", ".2f")]
