@@ -180,7 +180,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
         if loads.get("paper") is not None:
             parts.append(f"total {loads['paper']:.1f} N")
         if parts:
-            title += "\npaper-model load: " + ", ".join(parts)
+            title += "\npaper-model load of the shapes drawn: " + ", ".join(parts)
         if loads.get("capstan") is not None:
             title += f"\ncapstan load (belt tension at the automat): {loads['capstan']:.1f} N"
         title += _design_title(loads)
@@ -204,14 +204,14 @@ def _design_title(loads) -> str:
     branches = loads.get("design_branches") or {}
     lowest = loads.get("lowest_branches") or {}
     values = ", ".join(f"{model} {value:.1f} N" for model, value in design.items())
-    text = (f"\ndesign value (worst over the reachable branches): {values}, lower branch "
-            f"{branches.get('lower')}, upper branch {branches.get('upper')}")
+    text = (f"design value (worst over the reachable branches): {values} with the lower "
+            f"guide on branch {branches.get('lower')}, the upper on {branches.get('upper')}")
     if any(branches.get(n) != lowest.get(n) for n in GUIDES):
-        text += (f"\nshapes drawn: the lowest minima (lower branch {lowest.get('lower')}, "
-                 f"upper branch {lowest.get('upper')}), not the design value's branches")
+        drawn = (f"shapes drawn: the lowest minima (lower branch {lowest.get('lower')}, upper "
+                 f"branch {lowest.get('upper')}), not the design value's branches")
     else:
-        text += "\nshapes drawn: the lowest minima, which are the design value's branches"
-    return text
+        drawn = "shapes drawn: the lowest minima, which are the design value's branches"
+    return "\n" + textwrap.fill(text, 90) + "\n" + textwrap.fill(drawn, 90)
 
 
 def _screen_labels(ax, labels, train_axis):
