@@ -80,8 +80,9 @@ class SweepResult:
         lowest minimum, its loads [N] and certificate (schema table ``guide``)
     attitudes : DataFrame  One row per guide, angle and piece: centres [m], axes, joints
         [deg], [m] (schema table ``attitudes``; empty without attitudes)
-    summary : dict  What ``summary.json`` holds (grid, wall time [s], extremes [N], failed
-        points, folds, bistable ranges, envelope)
+    summary : dict  What ``summary.json`` holds: first the design value
+        (``design_load``, :func:`feedload.loadmap.design_load`), then grid, wall time [s],
+        lowest-branch extremes [N], failed points, folds, bistable ranges, envelope
     branches : DataFrame  Every minimum at every angle, with its branch id
     run_id : str  Digest of the inputs (:func:`feedload.io.sweepdir.run_id`)
     witness : DataFrame or None  The slew [deg], [s] to the worst envelope cell
