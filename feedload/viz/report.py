@@ -165,8 +165,9 @@ def _summary_rows(data) -> list[tuple[str, str]]:
         return (f"{values[0]:g} .. {values[-1]:g} deg, step {np.min(np.diff(values)):g} deg "
                 f"({values.size} angles)")
 
-    rows = _design_rows(data) + [("config", _e(summary.get("config", "(not recorded: a sweep of an older "
-                                                "feedload)"))),
+    config = summary.get("config", "(not recorded: a sweep of an older feedload)")
+    rows = _design_rows(data) + [
+            ("config", _e(config)),
             ("load model", _e(data.model or "?")),
             ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),
             ("train", axis_text(train)), ("elevation", axis_text(elevation))]
