@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,9 @@ from conftest import LENGTH, config_text, strip_changes
 
 from feedload.cli.group import main
 from feedload.config import parse_config
+from feedload.io.sweepdir import SweepData
 from feedload.loadmap import cells_above, design_headline, design_load
+from feedload.reading import check_limit
 from feedload.workflows.study import format_table, max_load_text, variant_metrics
 from feedload.workflows.sweep import run_sweep
 
@@ -166,6 +169,9 @@ def test_both_models_and_no_envelope():
     line = design_headline(design)
     assert "NOT AVAILABLE" in line and "lowest-branch max, not the design value" in line
     assert cells_above(bare.loadmap, 1.0, "paper", ("paper",)) is None
+    check = check_limit(SweepData(Path("."), bare.loadmap, bare.guides, bare.summary, {}), 1.0)
+    assert check.verdict == "NOT CHECKED" and not check.passed
+    assert "design value is not available" in check.text()
 
 
 def test_an_incomplete_envelope_says_so():
@@ -178,3 +184,10 @@ def test_an_incomplete_envelope_says_so():
     assert not design["complete"] and "INCOMPLETE" in design_headline(design)
     above, unknown = cells_above(loadmap, 11.5, "paper", ("paper",))
     assert list(above["design_load_N"]) == [12.0] and unknown == 1
+    # no cell above, one without a design value: not shown to pass
+    data = SweepData(Path("."), loadmap, {}, {"models": ["paper"],
+                                               "envelope": {"complete": False}}, {})
+    check = check_limit(data, 12.5)
+    assert check.verdict == "NOT SHOWN" and not check.passed
+    assert "1 of 2 cells have no design value" in check.text()
+    assert "envelope is incomplete" in check.text()
