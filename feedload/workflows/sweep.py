@@ -18,7 +18,7 @@ from feedload import __version__, loads
 from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
-from feedload.loadmap import load_extremes
+from feedload.loadmap import design_load, load_extremes
 from feedload.mount import (
     GUIDES,
     MountLoads,
@@ -80,8 +80,9 @@ class SweepResult:
         lowest minimum, its loads [N] and certificate (schema table ``guide``)
     attitudes : DataFrame  One row per guide, angle and piece: centres [m], axes, joints
         [deg], [m] (schema table ``attitudes``; empty without attitudes)
-    summary : dict  What ``summary.json`` holds (grid, wall time [s], extremes [N], failed
-        points, folds, bistable ranges, envelope)
+    summary : dict  What ``summary.json`` holds: first the design value
+        (``design_load``, :func:`feedload.loadmap.design_load`), then grid, wall time [s],
+        lowest-branch extremes [N], failed points, folds, bistable ranges, envelope
     branches : DataFrame  Every minimum at every angle, with its branch id
     run_id : str  Digest of the inputs (:func:`feedload.io.sweepdir.run_id`)
     witness : DataFrame or None  The slew [deg], [s] to the worst envelope cell
@@ -394,6 +395,9 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     summary["solver_options"] = options.as_dict()
     if envelope is not None:
         summary["envelope"] = envelope.summary
+    # the headline: first in summary.json, as on stdout
+    summary = {"design_load": design_load(loadmap, models, None if envelope is None
+                                          else envelope.summary), **summary}
     from feedload.io.sweepdir import run_id
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
                        summary=summary, branches=branch_table,
