@@ -169,3 +169,37 @@ import feedload.workflows.slew, feedload.workflows.sweep, feedload.solver.equili
 print(json.dumps({"heavy": [m for m in ("numba",) if m in sys.modules]}))
 """)
     assert seen["heavy"] == []
+
+
+def _private_parts(dotted):
+    """The leading-underscore parts of a dotted path (dunders excepted)."""
+    return [part for part in dotted.split(".") if part.startswith("_")
+            and not (part.startswith("__") and part.endswith("__"))]
+
+
+def test_no_module_imports_another_packages_private_names():
+    # a name (or module) with a leading underscore is private to its package: another
+    # package reaches it only through a public name
+    import ast
+    from pathlib import Path
+
+    import feedload
+    root = Path(feedload.__file__).resolve().parent
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        module = "feedload." + ".".join(path.relative_to(root).with_suffix("").parts)
+        package = module.rsplit(".", 1)[0] if path.name != "__init__.py" \
+            else module.removesuffix(".__init__")
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom) or not (node.module or "").startswith(
+                    "feedload"):
+                continue
+            for alias in node.names:
+                source = f"{node.module}.{alias.name}"
+                private = _private_parts(source)
+                if not private:
+                    continue
+                owner = source[:source.index(private[0])].rstrip(".")
+                if not (package == owner or package.startswith(owner + ".")):
+                    found.append(f"{path.relative_to(root)}:{node.lineno} imports {source}")
+    assert not found, found

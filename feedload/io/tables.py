@@ -49,7 +49,7 @@ def write_table(frame: pd.DataFrame, path, metadata: dict, table: str | None = N
             import pyarrow.parquet as pq
             meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
             # one thread below a million values: there a conversion pool costs more than it
-            # saves (a variant's five tables: about 3 ms)
+            # saves
             arrow = pa.Table.from_pandas(frame, preserve_index=False, nthreads=(
                 1 if frame.size < 1_000_000 else None))
             schema_meta = dict(arrow.schema.metadata or {})

@@ -4,7 +4,7 @@ A sweep's tables and envelope mix two kinds of value: those of the guide's shape
 (joint angles, centres, branches, which branches the assembly reaches) and those of the
 belt (``chain``, ``gravity``, ``load_model``). The variants of a study that vary only the
 belt share one GuideBranches per guide (:func:`feedload.io.cache.remembered_entries`), so
-each variant need build only the belt's part; :func:`chain_free` keeps the other.
+each variant need build only the belt's part; :func:`per_branch_set` keeps the other.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ _PARTS: dict = {}
 _LOCK = threading.Lock()
 
 
-def chain_free(problem, branches, part, build):
+def per_branch_set(problem, branches, part, build):
     """``build()``, a value that depends on ``branches`` (a GuideBranches of guide
     ``problem``) and on ``part`` alone, not on the belt: built on the first call for this
     branch set and part, and the same object returned while the branch set lives.

@@ -39,7 +39,7 @@ from feedload import loads
 from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range
 from feedload.solver import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import solution_centres
-from feedload.workflows.derived import chain_free
+from feedload.workflows.derived import per_branch_set
 from feedload.workflows.point import solve_guides
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
@@ -212,7 +212,7 @@ def fold_step(fold) -> dict:
 
 def reach_record(reach: GuideReach) -> dict:
     """A guide's reachable branches for summary.json (lists of its own: a sweep's reach
-    may be shared, :func:`feedload.workflows.derived.chain_free`)."""
+    may be shared, :func:`feedload.workflows.derived.per_branch_set`)."""
     return {
         "assembly_angle_deg": reach.assembly_deg,
         "start_angle_deg": (None if reach.start_index is None
@@ -266,9 +266,9 @@ def guide_envelope(config, problem, branches, frictions, angles_deg,
     ``frictions`` is the friction [N] of every minimum, per angle
     (:func:`feedload.workflows.sweep.minimum_frictions`)."""
     # the assembly angle is not the belt's: a study of chain.* reaches the same branches
-    reach = chain_free(problem, branches, ("reach", float(assembly_deg)),
+    reach = per_branch_set(problem, branches, ("reach", float(assembly_deg)),
                        lambda: reachable_branches(branches, angles_deg, assembly_deg))
-    candidates = chain_free(problem, branches, ("candidates", float(assembly_deg)),
+    candidates = per_branch_set(problem, branches, ("candidates", float(assembly_deg)),
                             lambda: _candidates(problem, branches, reach))
     entry = guide_entry_load(config, problem.name)
     best, best_branch = np.full(len(branches.minima), np.nan), []

@@ -38,7 +38,7 @@ from feedload.solver import (
 from feedload.solver.options import resolve as resolve_options
 from feedload.solver.pieces import curvature_sums, fold_centres, solution_centres, solution_shapes
 from feedload.status import Status
-from feedload.workflows.derived import chain_free
+from feedload.workflows.derived import per_branch_set
 from feedload.workflows.envelope import sweep_envelope
 
 #: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
@@ -121,8 +121,8 @@ def _checkpointed(stored, problem, angles) -> GuideBranches | None:
     """The guide solve in a checkpoint piece, or None when it is not this guide's.
 
     A piece holds the solve cache's arrays of the branch set
-    (:func:`feedload.io.cache.branches_to_arrays`: numbers and text only, and written in a
-    few milliseconds where the objects themselves took 0.4 s a guide)."""
+    (:func:`feedload.io.cache.branches_to_arrays`: numbers and text only, far quicker to
+    write than the objects themselves; docs/performance.md)."""
     if not isinstance(stored, dict):
         return None
     try:
@@ -215,7 +215,7 @@ def guide_frame(config, problem, branches, frictions) -> tuple[pd.DataFrame, lis
     and their centres (n, 3) [m] (None where the guide failed); ``frictions`` is
     :func:`minimum_frictions` of the branch set."""
     solutions = branches.solutions
-    shape, centres, solved = chain_free(problem, branches, "guide",
+    shape, centres, solved = per_branch_set(problem, branches, "guide",
                                          lambda: _guide_shape_frame(problem, solutions))
     frame = shape.copy()
     if solved:
@@ -382,7 +382,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                 frames[name][column] = values
         for column, values in envelope.cell_columns.items():
             loadmap[column] = values
-    attitudes = (pd.concat([chain_free(probs[name], branches[name], "attitudes",
+    attitudes = (pd.concat([per_branch_set(probs[name], branches[name], "attitudes",
                                         lambda n=name: attitude_frame(probs[n], solutions[n]))
                             for name in GUIDES], ignore_index=True)
                  if with_attitudes else pd.DataFrame())
@@ -471,7 +471,7 @@ def _branch_shape_frame(problem, branches) -> tuple[pd.DataFrame, list]:
 def branch_frame(config, problem, branches, frictions) -> pd.DataFrame:
     """Every minimum at every angle: guide, branch id, energy, friction, load, certificate;
     ``frictions`` is :func:`minimum_frictions` of the branch set."""
-    shape, minima = chain_free(problem, branches, "branches",
+    shape, minima = per_branch_set(problem, branches, "branches",
                                 lambda: _branch_shape_frame(problem, branches))
     if not minima:
         return pd.DataFrame()
@@ -491,7 +491,7 @@ def _fold_curvatures(problem, fold) -> tuple:
 
 def fold_records(config, problem, branches) -> list[dict]:
     """The folds of a branch set as the summary lists them (:func:`fold_record`)."""
-    curvatures = chain_free(problem, branches, "folds", lambda: [
+    curvatures = per_branch_set(problem, branches, "folds", lambda: [
         _fold_curvatures(problem, fold) for fold in branches.folds])
     return [fold_record(config, problem, fold, curvature)
             for fold, curvature in zip(branches.folds, curvatures)]

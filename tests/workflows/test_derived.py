@@ -17,15 +17,15 @@ def test_a_part_is_built_once_per_branch_set_and_dropped_with_it():
         builds.append(tag)
         return [tag]
 
-    one = derived.chain_free(problem, first, "table", lambda: build("first"))
-    again = derived.chain_free(problem, first, "table", lambda: build("not built"))
-    other = derived.chain_free(problem, second, "table", lambda: build("second"))
+    one = derived.per_branch_set(problem, first, "table", lambda: build("first"))
+    again = derived.per_branch_set(problem, first, "table", lambda: build("not built"))
+    other = derived.per_branch_set(problem, second, "table", lambda: build("second"))
     assert one is again and one == ["first"] and other == ["second"]
     assert builds == ["first", "second"]
     # another part of the same branch set, and the same part of the other guide, are apart
-    assert derived.chain_free(problem, first, "reach", lambda: build("reach")) == ["reach"]
+    assert derived.per_branch_set(problem, first, "reach", lambda: build("reach")) == ["reach"]
     upper = SimpleNamespace(name="upper")
-    assert derived.chain_free(upper, first, "table", lambda: build("upper")) == ["upper"]
+    assert derived.per_branch_set(upper, first, "table", lambda: build("upper")) == ["upper"]
     held = len(derived._PARTS)
     del first
     gc.collect()

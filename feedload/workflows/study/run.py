@@ -38,9 +38,8 @@ class StudyOutcome:
 
 #: a study of at most this many pending variants whose guides are all shared runs them in
 #: its own process (unit 'auto', local workers): each is then a cache read, its loads and
-#: its files, about 0.08 s (feedload.workflows.derived), and starting worker processes
-#: costs more. Measured on 2 cores with the example's chain.speed: 33 variants 6.6 to 7.4 s
-#: in process against 8.4 to 9.4 s on 2 workers; at 65 they were even (10.8 against 11.0 s).
+#: its files (feedload.workflows.derived), and starting worker processes costs more
+#: (measured in docs/performance.md)
 SMALL_SHARED_STUDY = 64
 
 
