@@ -40,9 +40,11 @@ def free_coordinates(x, lo, hi) -> np.ndarray:
     return (x > lo + margin_lo) & (x < hi - margin_hi)
 
 
-def _kinematics(problem, x, target_R, target_r):
-    """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N)."""
-    screws = pieces.chain_screws(problem, np.reshape(x, (-1, 4)), target_R, target_r)
+def _kinematics(problem, x, target):
+    """Residual (6,): position [m], skew part of R_t^T R_end [-]; Jacobian (6, N), against
+    ``target`` (a :class:`feedload.solver.kernels.Target` of one pose)."""
+    target_R, target_r = target
+    screws = pieces.chain_screws(problem, np.reshape(x, (-1, 4)), target)
     frames, centres, jac = screws.frames, screws.centres, screws.jacobian
     A = target_R.T @ frames[-1]
     skew = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
@@ -68,8 +70,8 @@ def closest_pose(problem, angle_rad, warm_starts=(), seed=0):
     Returns (position error [m], rotation error [rad], joints (n-1, 4)) of the best of
     several bounded least-squares solves (position scaled by the guide's length).
     """
-    target_R, target_r = problem.targets([angle_rad])
-    target_R, target_r = target_R[0], target_r[0]
+    targets = problem.targets([angle_rad])
+    target = kernels.Target(targets.R[0], targets.r[0])
     lo, hi = _bounds(problem)
     scale = np.array([1.0 / problem.length] * 3 + [1.0] * 3)
     rng = np.random.default_rng(seed)
@@ -82,10 +84,10 @@ def closest_pose(problem, angle_rad, warm_starts=(), seed=0):
         x0 = np.clip(x0, lo, hi)
 
         def fun(x):
-            return scale * _kinematics(problem, x, target_R, target_r)[0]
+            return scale * _kinematics(problem, x, target)[0]
 
         def jac(x):
-            return scale[:, None] * _kinematics(problem, x, target_R, target_r)[1]
+            return scale[:, None] * _kinematics(problem, x, target)[1]
 
         result = least_squares(fun, x0, jac=jac, bounds=(lo, hi), xtol=1e-15, ftol=1e-15,
                                gtol=1e-15, max_nfev=200)
@@ -104,21 +106,21 @@ def bounded_minimum(problem, angle_rad, x0):
     Returns (wrench (6,), joints (n-1, 4)) or None when it does not converge to a point
     that Newton can polish onto the end pose.
     """
-    target_R, target_r = problem.targets([angle_rad])
-    target_R, target_r = target_R[0], target_r[0]
+    targets = problem.targets([angle_rad])
+    target = kernels.Target(targets.R[0], targets.r[0])
     k = np.tile(problem.stiffness, problem.n_joints)
     lo, hi = _bounds(problem)
     bounds = [(a if np.isfinite(a) else None, b if np.isfinite(b) else None)
               for a, b in zip(lo, hi)]
     constraint = {"type": "eq",
-                  "fun": lambda x: _kinematics(problem, x, target_R, target_r)[0],
-                  "jac": lambda x: _kinematics(problem, x, target_R, target_r)[1]}
+                  "fun": lambda x: _kinematics(problem, x, target)[0],
+                  "jac": lambda x: _kinematics(problem, x, target)[1]}
     result = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), np.clip(np.ravel(x0), lo, hi),
                       jac=lambda x: k * x, method="SLSQP", bounds=bounds,
                       constraints=[constraint],
                       options={"maxiter": SLSQP_MAX_ITERATIONS, "ftol": 1e-15})
     x = np.clip(result.x, lo, hi)
-    residual, jac, trace = _kinematics(problem, x, target_R, target_r)
+    residual, jac, trace = _kinematics(problem, x, target)
     if trace <= 1.0 or np.abs(residual).max() > 1e-5:
         return None
     # the wrench that balances the free coordinates: J_free^T lam = k q_free
@@ -126,9 +128,8 @@ def bounded_minimum(problem, angle_rad, x0):
     if free.sum() < 6:
         return None
     lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
-    lam0[3:] = target_R @ lam0[3:]  # the skew rows measure rotation in the target frame
-    status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0,
-                                       kernels.Target(target_R, target_r), 40)
+    lam0[3:] = target.R @ lam0[3:]  # the skew rows measure rotation in the target frame
+    status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0, target, 40)
     if status != kernels.CONVERGED or np.abs(q.ravel() - x).max() > 1e-4:
         return None
     return lam, q

@@ -20,26 +20,24 @@ from feedload.solver.records import CERTIFIED_POSE_TOL, Minimum, Search
 from feedload.solver.results import GuideSolution
 
 
-def batch_certificates(problem, q, lam, index, target_R, target_r):
-    """A Certificate per equilibrium of (B, n-1, 4), (B, 6) whose targets are
-    ``target_R[index]``, ``target_r[index]``, and the piece frames (B, n, 3, 3) and
-    centres (B, n, 3) [m] computed on the way."""
+def batch_certificates(problem, q, lam, index, targets):
+    """A Certificate per equilibrium of (B, n-1, 4), (B, 6) whose targets are the
+    ``index``-th poses of ``targets`` (a batch :class:`feedload.solver.kernels.Target`), and
+    the piece frames (B, n, 3, 3) and centres (B, n, 3) [m] computed on the way."""
     rows = np.empty((index.size, kernels.CERT_SIZE))
     frames = np.empty((index.size, problem.n_pieces, 3, 3))
     centres = np.empty((index.size, problem.n_pieces, 3))
-    kernels.certify_batch(problem.arrays, q, lam, index, kernels.Target(target_R, target_r),
-                          rows, frames, centres)
+    kernels.certify_batch(problem.arrays, q, lam, index, targets, rows, frames, centres)
     return kernels.Certificate.from_rows(rows), frames, centres
 
 
 def certificate_at(problem, angle, lam, q):
     """The full certificate of one equilibrium at ``angle`` [rad] (a batch of one: a
     process then loads one certificate kernel, not two)."""
-    target_R, target_r = problem.targets([angle])
     one = np.ascontiguousarray  # the layout the kernel is compiled for
     certificates, _, _ = batch_certificates(
         problem, one(q, dtype=float)[None], one(lam, dtype=float)[None],
-        np.zeros(1, dtype=np.int64), target_R, target_r)
+        np.zeros(1, dtype=np.int64), problem.targets([angle]))
     return certificates[0]
 
 
@@ -115,12 +113,12 @@ def _chunk_solutions(problem, requested, chunk, keyed, nodes, branch_of):
     out = [[] for _ in chunk]
     if not items:
         return out
-    target_R, target_r = problem.targets(np.radians(requested[chunk]))
+    targets = problem.targets(np.radians(requested[chunk]))
     minima = [nodes.minima[i][k] for _, i, k in items]
     joints = np.array([m.joints for m in minima])
     certificates, frames, centres = batch_certificates(
         problem, joints, np.array([m.wrench for m in minima]),
-        np.array([position for position, _, _ in items]), target_R, target_r)
+        np.array([position for position, _, _ in items]), targets)
     # an unlimited slide: pieces that stretch or shrink by more than 5 % are not guides
     unlimited = not np.isfinite(problem.upper[3]) or not np.isfinite(problem.lower[3])
     slides = (np.abs(joints[:, :, 3]).max(axis=1) if unlimited else np.zeros(len(items)))

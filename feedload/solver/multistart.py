@@ -78,15 +78,15 @@ def anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
     Returns a SearchHit per minimum, lowest energy first, with how many of the starts
     converged to it (``direct_starts``; ``coarse_starts`` 0).
     """
-    target_R, target_r = problem.targets([angle])
+    targets = problem.targets([angle])
     count = seeds.shape[0]
     lam = np.empty_like(seeds)
     q = np.empty((count, problem.n_joints, 4))
     status = np.empty(count, dtype=np.int64)
     iterations = np.empty(count, dtype=np.int64)
     index = np.zeros(count, dtype=np.int64)
-    kernels.newton_batch(problem.arrays, seeds, index, kernels.Target(target_R, target_r),
-                         max_iterations, lam, q, status, iterations)
+    kernels.newton_batch(problem.arrays, seeds, index, targets, max_iterations, lam, q,
+                         status, iterations)
     # certify each distinct equilibrium once: many starts reach the same one
     unique, hits = [], []
     for b in np.flatnonzero(status == kernels.CONVERGED):
@@ -99,7 +99,7 @@ def anchor_search(problem, angle, seeds, max_iterations) -> list[SearchHit]:
             hits.append(1)
     unique = np.array(unique, dtype=np.int64)
     certificates, _, _ = batch_certificates(problem, q[unique], lam[unique], index[unique],
-                                            target_R, target_r)
+                                            targets)
     found = [SearchHit(minimum=Minimum(cert.energy_J, lam[b].copy(), q[b].copy(),
                                        int(iterations[b])),
                        direct_starts=hits[k], coarse_starts=0)

@@ -47,15 +47,15 @@ def piece_frames(problem, joints):
             centres.reshape(*batch, problem.n_pieces, 3))
 
 
-def chain_screws(problem, joints, target_R=None, target_r=None) -> kernels.Screws:
+def chain_screws(problem, joints, target=None) -> kernels.Screws:
     """The kinematics the search differentiates of one shape (n-1, 4), a
     :class:`feedload.solver.kernels.Screws`: frames, centres, every coordinate's world axis
-    and pivot, the end pose's Jacobian, and the end-pose residual against the target
-    ``target_R`` (3, 3), ``target_r`` (3,) [m] (None: the end pose at guide angle 0)."""
+    and pivot, the end pose's Jacobian, and the end-pose residual against ``target``, a
+    :class:`feedload.solver.kernels.Target` of R (3, 3), r (3,) [m] (None: the end pose at
+    guide angle 0)."""
     q = np.ascontiguousarray(joints, dtype=float)
     screws = kernels.empty_screws(problem.n_joints)
-    target_R = problem.end_R if target_R is None else target_R
-    target_r = problem.end_r if target_r is None else target_r
+    target_R, target_r = (problem.end_R, problem.end_r) if target is None else target
     target = kernels.Target(np.ascontiguousarray(target_R, dtype=float),
                             np.ascontiguousarray(target_r, dtype=float))
     kernels.shape_screws(problem.arrays, q, target, screws)

@@ -26,7 +26,15 @@ from conftest import example_data, make_config
 from scipy.optimize import least_squares, minimize
 
 from feedload.mount import problems
-from feedload.solver import bounded, multistart, resolution, same_shape, solve_branches, solve_guide
+from feedload.solver import (
+    bounded,
+    kernels,
+    multistart,
+    resolution,
+    same_shape,
+    solve_branches,
+    solve_guide,
+)
 from feedload.solver.certify import WEAK_SUPPORT
 from feedload.solver.options import SolverOptions
 from feedload.testing.kinematics import forward_kinematics
@@ -168,8 +176,8 @@ def _bounded_slsqp(problem, angle_rad, starts):
     k = np.tile(problem.stiffness, problem.n_joints)
     lo, hi = np.tile(problem.lower, problem.n_joints), np.tile(problem.upper, problem.n_joints)
     constraint = {"type": "eq",
-                  "fun": lambda x: bounded._kinematics(problem, x, target_R[0], target_r[0])[0],
-                  "jac": lambda x: bounded._kinematics(problem, x, target_R[0], target_r[0])[1]}
+                  "fun": lambda x: bounded._kinematics(problem, x, kernels.Target(target_R[0], target_r[0]))[0],
+                  "jac": lambda x: bounded._kinematics(problem, x, kernels.Target(target_R[0], target_r[0]))[1]}
     best = np.inf
     for x0 in starts:
         result = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), x0, jac=lambda x: k * x,
