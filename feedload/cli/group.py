@@ -37,7 +37,8 @@ def _compile_notice_listener():
             with self.lock:
                 if not self.shown:
                     self.shown = True
-                    click.echo(COMPILE_NOTICE, err=True)
+                    from feedload.cli.progress import notice
+                    notice(COMPILE_NOTICE)
 
         def on_end(self, ev):
             pass

@@ -10,7 +10,9 @@ label naming the stage that is running.
 With ``log_json`` the same events go to stderr as JSON lines instead, one object per
 line: ``{"event": "progress", "command", "stage", "done", "total", "elapsed_s"}`` (at most
 every ``JSON_INTERVAL_S`` and at each stage change), ``{"event": "wrote", "path"}`` per
-file written and ``{"event": "result", ...}`` with the run's summary at the end.
+file written and ``{"event": "result", ...}`` with the run's summary at the end. A notice
+from outside the command's own flow (numba's first compile, :func:`notice`) is then a
+``{"event": "notice", "message"}`` line, so that stderr holds JSON lines only.
 """
 
 from __future__ import annotations
@@ -23,6 +25,20 @@ from feedload.text import jsonable
 
 #: shortest time between two JSON progress lines of the same stage [s]
 JSON_INTERVAL_S = 0.5
+
+#: the open Progress of this process that logs JSON lines, if any (see :func:`notice`)
+_json_log = None
+
+
+def notice(message):
+    """Tell the user ``message`` on stderr: as a JSON ``notice`` line while a command logs
+    JSON lines, else as the plain line."""
+    log = _json_log
+    if log is not None and not log._closed:
+        log.event("notice", message=message)
+    else:
+        sys.stderr.write(message + "\n")
+        sys.stderr.flush()
 
 
 class Progress:
@@ -57,6 +73,9 @@ class Progress:
         self._last_json = 0.0
         self._bar = None
         self._closed = False
+        if log_json:
+            global _json_log
+            _json_log = self
 
     # -------------------------------------------------------------- estimates
 

@@ -61,3 +61,35 @@ def test_no_compile_notice_on_a_warm_cache():
                               timeout=900)
         assert done.returncode == 0, done.stderr
     assert COMPILE_NOTICE not in done.stderr
+
+
+def test_with_json_lines_the_compile_notice_is_a_json_line(capsys):
+    # --log-json promises JSON lines only on stderr: the notice of a real compile, which
+    # comes from numba's event and not from the command, must be one of them
+    import io
+    import json
+
+    from numba import njit
+    from numba.core import event
+
+    from feedload.cli import group as cli_group
+    from feedload.cli.progress import Progress
+
+    registered = cli_group._NOTICE
+    if registered is not None:
+        event.unregister("numba:compile", registered)
+    listener = cli_group._compile_notice_listener()
+    event.register("numba:compile", listener)
+    stream = io.StringIO()
+    progress = Progress("sweep", log_json=True, stream=stream)
+    try:
+        _plus_one.__module__ = "feedload._compile_probe_json"
+        njit(_plus_one)(1)
+    finally:
+        progress.close()
+        event.unregister("numba:compile", listener)
+        if registered is not None:
+            event.register("numba:compile", registered)
+    lines = [json.loads(line) for line in stream.getvalue().splitlines()]
+    assert {"event": "notice", "command": "sweep", "message": COMPILE_NOTICE} in lines
+    assert COMPILE_NOTICE not in capsys.readouterr().err
