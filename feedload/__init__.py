@@ -9,7 +9,7 @@ nothing in the interpreter (no environment variables, no matplotlib backend).
 
 from __future__ import annotations
 
-import importlib
+from feedload.lazy import lazy_names
 
 #: public name -> module (under feedload) that defines it
 _EXPORTS = {
@@ -71,14 +71,4 @@ def _version() -> str:
 __version__ = _version()
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'feedload' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value  # once imported, an ordinary attribute
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _EXPORTS)

@@ -115,6 +115,33 @@ def error_lines(result):
     return [line for line in result.output.splitlines() if line.startswith("Error:")]
 
 
+def invoke(*args):
+    """``feedload ARGS`` in process (click's CliRunner), every argument as text."""
+    from click.testing import CliRunner
+
+    from feedload.cli.group import main
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def one_line_error(result, *fragments):
+    """Exit code 2, no traceback, exactly one ``Error:`` line holding every fragment."""
+    assert result.exit_code == 2, result.output
+    no_traceback(result)
+    (line,) = error_lines(result)
+    for fragment in fragments:
+        assert fragment in line, line
+    return line
+
+
+def no_nan_json(text):
+    """json.loads that fails on NaN / Infinity (which json.dumps writes for float NaN)."""
+    import json
+
+    def refuse(constant):
+        raise AssertionError(f"{constant} in JSON output")
+    return json.loads(text, parse_constant=refuse)
+
+
 #: the session's solve cache, shared by the xdist workers (the controller makes it)
 SHARED_CACHE = "feedload_shared_cache"
 SHARED_CACHE_KEY = pytest.StashKey[str]()

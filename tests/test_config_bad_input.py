@@ -10,33 +10,17 @@ import copy
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
 from conftest import (
     config_text,
-    error_lines,
     example_data,
+    invoke,
     no_traceback,
+    one_line_error,
 )
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from feedload.cli.group import main
 from feedload.config import ConfigError, parse_config
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line_error(result, *fragments):
-    """Exit code 2, no traceback, exactly one ``Error:`` line holding every fragment."""
-    assert result.exit_code == 2, result.output
-    no_traceback(result)
-    (line,) = error_lines(result)
-    for fragment in fragments:
-        assert fragment in line, line
-    return line
-
 
 DEGENERATE = [
     ({"guides.upper.start.normal": [0, 0, 2]}, "guides.upper.start.normal",

@@ -5,14 +5,7 @@ config error line.
 from __future__ import annotations
 
 import pytest
-from click.testing import CliRunner
-from conftest import error_lines, no_traceback
-
-from feedload.cli.group import main
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
+from conftest import error_lines, invoke, no_traceback
 
 
 @pytest.mark.parametrize("depth", [200, 1000, 100_000])

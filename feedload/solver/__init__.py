@@ -11,7 +11,7 @@ records of ``problem``, ``results`` and ``records``.
 
 from __future__ import annotations
 
-import importlib
+from feedload.lazy import lazy_names
 
 #: public name -> module (under feedload.solver) that defines it
 _EXPORTS = {
@@ -31,14 +31,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_names(__name__, _EXPORTS)

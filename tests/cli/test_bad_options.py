@@ -8,30 +8,14 @@ import os
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 from conftest import (
-    error_lines,
-    no_traceback,
+    invoke,
+    one_line_error,
 )
 
-from feedload.cli.group import main
 from feedload.config import example_config_path
 
 EXAMPLE_PATH = str(example_config_path())
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line_error(result, *fragments):
-    """Exit code 2, no traceback, exactly one ``Error:`` line holding every fragment."""
-    assert result.exit_code == 2, result.output
-    no_traceback(result)
-    (line,) = error_lines(result)
-    for fragment in fragments:
-        assert fragment in line, line
-    return line
 
 
 @pytest.mark.parametrize("option, value, hint", [

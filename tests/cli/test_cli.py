@@ -16,12 +16,12 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from click.testing import CliRunner
 from conftest import (
     EXAMPLE_TEXT,
     SMALL_MOUNT_TEXT,
     config_text,
     error_lines,
+    invoke,
     make_config,
     no_traceback,
     pose,
@@ -29,7 +29,6 @@ from conftest import (
 
 import feedload
 from feedload import loads, mount
-from feedload.cli.group import main
 from feedload.config import example_config_path, parse_config
 from feedload.solver import equilibrium
 from feedload.testing import kinematics
@@ -53,10 +52,6 @@ SWEEP_FILES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.p
                "summary.json")
 SWEEP_TRAIN = [-10.0, -5.0, 0.0, 5.0, 10.0]  # --train -10:10:5, inclusive
 SWEEP_ELEV = [0.0, 10.0, 20.0]  # --elev 0:20:10
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def turn(point, axis_point, axis_direction, angle_deg):

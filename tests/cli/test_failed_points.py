@@ -4,31 +4,17 @@ study on a sweep whose upper guide fails at 150 and 300 deg.
 
 from __future__ import annotations
 
-import json
 import re
 
 import pytest
-from click.testing import CliRunner
-from conftest import no_traceback
+from conftest import invoke, no_nan_json, no_traceback
 
-from feedload.cli.group import main
 from feedload.config import example_config_path
 
 EXAMPLE_PATH = str(example_config_path())
 
 
 NAN_WORD = re.compile(r"\bnan\b", re.IGNORECASE)
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def no_nan_json(text):
-    """json.loads that fails on NaN / Infinity (which json.dumps writes for float NaN)."""
-    def refuse(constant):
-        raise AssertionError(f"{constant} in JSON output")
-    return json.loads(text, parse_constant=refuse)
 
 
 @pytest.fixture(scope="module")

@@ -7,18 +7,12 @@ from __future__ import annotations
 
 import re
 
-from click.testing import CliRunner
-from conftest import no_traceback
+from conftest import invoke, no_traceback
 
-from feedload.cli.group import main
 from feedload.config import example_config_path
 
 EXAMPLE_PATH = str(example_config_path())
 SMALL_GRID = ("--train", "-20:20:10", "--elev", "0:20:10")   # the grid
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def test_sweep_never_prints_a_negative_release(tmp_path):

@@ -5,30 +5,15 @@ reference is the separate ``--model paper`` and ``--model capstan`` runs of the 
 
 from __future__ import annotations
 
-import json
-
 import pytest
-from click.testing import CliRunner
-from conftest import no_traceback
+from conftest import invoke, no_nan_json, no_traceback
 
-from feedload.cli.group import main
 from feedload.config import example_config_path
 
 EXAMPLE_PATH = str(example_config_path())
 
 
 SMALL_GRID = ("--train", "-20:20:10", "--elev", "0:20:10")   # the issue's grid
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def no_nan_json(text):
-    """json.loads that fails on NaN / Infinity (which json.dumps writes for float NaN)."""
-    def refuse(constant):
-        raise AssertionError(f"{constant} in JSON output")
-    return json.loads(text, parse_constant=refuse)
 
 
 @pytest.fixture(scope="module")

@@ -5,17 +5,11 @@ and an enormous grid is refused with the numbers before any solve.
 from __future__ import annotations
 
 import pytest
-from click.testing import CliRunner
-from conftest import error_lines, no_traceback
+from conftest import error_lines, invoke, no_traceback
 
-from feedload.cli.group import main
 from feedload.config import example_config_path
 
 EXAMPLE_PATH = str(example_config_path())
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def test_jobs_above_the_cores_is_capped_with_a_notice(tmp_path):

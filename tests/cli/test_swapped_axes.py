@@ -5,14 +5,7 @@ refused before any solve, by every command and in the config (docs/model.md sect
 from __future__ import annotations
 
 import pytest
-from click.testing import CliRunner
-from conftest import config_text, error_lines, no_traceback
-
-from feedload.cli.group import main
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
+from conftest import config_text, error_lines, invoke, no_traceback
 
 
 @pytest.fixture()

@@ -10,20 +10,13 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 from conftest import (
     SMALL_MOUNT_CHANGES,
     config_text,
+    invoke,
     no_traceback,
     pose,
 )
-
-from feedload.cli.group import main
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
 
 UPPER_START = np.array([0.10, 0.0, 1.80])
 

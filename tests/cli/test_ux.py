@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
-from conftest import no_traceback
+from conftest import invoke, no_traceback
 from matplotlib import colors as mcolors
 
 import feedload
@@ -35,10 +35,6 @@ from feedload.workflows.attitude import sweep_attitude
 
 EXAMPLE = str(example_config_path())
 CONFIG_COMMANDS = ("point", "sweep", "path", "validate", "study")
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def options(command):

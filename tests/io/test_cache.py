@@ -16,16 +16,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 from conftest import (
     SMALL_MOUNT_CHANGES,
     SMALL_MOUNT_PATH,
     config_text,
+    invoke,
     make_config,
     strip_guide,
 )
 
-from feedload.cli.group import main
 from feedload.config import GridAxis
 from feedload.io import cache
 from feedload.mount import problems, search_range
@@ -39,10 +38,6 @@ pytestmark = pytest.mark.cold_cache
 
 TABLES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
           "branches.parquet")
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def same(a, b):
@@ -264,8 +259,9 @@ def test_the_key_digests_every_solver_module_and_what_the_solver_imports():
     assert solver <= set(cache.SOLVER_SOURCES)
     assert all((package / name).is_file() for name in cache.SOLVER_SOURCES)
     # every other feedload module the solver imports shapes its results (and is in the
-    # key), or only names what was stored: the status, derived on reading, and the errors
-    read_only = {"status.py", "errors.py"}
+    # key), or only names what was stored: the status, derived on reading, and the errors;
+    # or only loads names on first use (the lazy namespaces)
+    read_only = {"status.py", "errors.py", "lazy.py"}
     imported = set()
     for name in solver:
         for node in ast.walk(ast.parse((package / name).read_text(encoding="utf-8"))):

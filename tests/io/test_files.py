@@ -33,11 +33,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from click.testing import CliRunner
-from conftest import SMALL_MOUNT_PATH, SMALL_MOUNT_TEXT, error_lines, no_traceback
+from conftest import SMALL_MOUNT_PATH, SMALL_MOUNT_TEXT, error_lines, invoke, no_traceback
 
 from feedload import io
-from feedload.cli.group import main
 from feedload.config import parse_config
 from feedload.io import data, outdir, sweepdir
 from feedload.solver import equilibrium
@@ -49,10 +47,6 @@ OLD_GRID = ("--train", "-20:20:20", "--elev", "0:20:20")   # 3 x 2 cells
 NEW_GRID = ("--train", "-20:20:10", "--elev", "0:20:10")   # 5 x 3 cells
 SET = sweepdir.SWEEP_FILES
 ENOSPC = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def sweep(out, *options):

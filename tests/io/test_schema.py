@@ -7,21 +7,15 @@ import re
 
 import pandas as pd
 import pytest
-from click.testing import CliRunner
-from conftest import no_traceback
+from conftest import invoke, no_traceback
 
 from feedload import io
-from feedload.cli.group import main
 from feedload.io import schema
 from feedload.io.sweepdir import SCHEMA_TABLE
 
 #: a column whose name ends in a unit suffix carries that unit
 SUFFIX_UNITS = {"_N": "N", "_Nm": "N m", "_J": "J", "_deg": "deg", "_m": "m", "_rad": "rad",
                 "_s": "s"}
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 @pytest.fixture(scope="module")

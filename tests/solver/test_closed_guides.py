@@ -10,16 +10,15 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 from conftest import (
     config_text,
+    invoke,
     make_config,
     no_traceback,
     pose,
 )
 
 from feedload import mount
-from feedload.cli.group import main
 from feedload.solver import equilibrium, kernels
 from feedload.testing import kinematics
 
@@ -33,10 +32,6 @@ K_Y = 30.0  # example bend_y stiffness [N m/rad] (theta)
 
 
 POSE_TOL = 1e-9  # docs/model.md section 4: what counts as holding the end pose [m], [rad]
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def lower_problem(**fields):

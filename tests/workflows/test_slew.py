@@ -9,15 +9,9 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
-from conftest import error_lines, no_traceback
+from conftest import error_lines, invoke, no_traceback
 
-from feedload.cli.group import main
 from feedload.workflows.slew import TrajectoryError, check_trajectory
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 @pytest.mark.parametrize("rows, row, words", [

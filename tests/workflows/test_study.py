@@ -20,10 +20,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from click.testing import CliRunner
-from conftest import config_text, example_data
+from conftest import config_text, example_data, invoke
 
-from feedload.cli.group import main
 from feedload.config import ConfigError, example_config_path, parse_config
 from feedload.viz.study import plot_study
 from feedload.workflows import study as studies
@@ -38,10 +36,6 @@ MAP_FILES = ("loadmap", "lower", "upper", "attitudes")
 # the config's whole grid range, so this keeps every sweep small
 SMALL_GRID = {"grid.train": {"start": -30, "stop": 30, "step": 30},
               "grid.elevation": {"start": 0, "stop": 60, "step": 30}}
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def ok(result):

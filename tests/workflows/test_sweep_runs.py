@@ -14,16 +14,10 @@ import time
 
 import pandas as pd
 import pyarrow.parquet as pq
-from click.testing import CliRunner
-
-from feedload.cli.group import main
+from conftest import invoke
 
 SWEEP_NAMES = ("loadmap.parquet", "lower.parquet", "upper.parquet", "attitudes.parquet",
                "branches.parquet")
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 # upper guide on a 0.02 deg grid (4751 angles): several seconds of solving after the

@@ -35,7 +35,7 @@ imported on the first use of one of its names (a plain import, safe across threa
 that a process answered from the solve cache never loads numba.
 """
 
-import importlib
+from feedload.lazy import lazy_names
 
 #: public name -> submodule that defines it; each submodule is imported on first use of
 #: one of its names, so that importing this package compiles or loads nothing
@@ -78,14 +78,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value  # once imported, an ordinary attribute
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_names(__name__, _EXPORTS)
