@@ -123,14 +123,20 @@ def invoke(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
 
 
-def one_line_error(result, *fragments):
-    """Exit code 2, no traceback, exactly one ``Error:`` line holding every fragment."""
-    assert result.exit_code == 2, result.output
+def one_error(result, code, *fragments):
+    """Exit ``code``, no traceback, exactly one ``Error:`` line holding every fragment."""
+    assert result.exit_code == code, result.output
     no_traceback(result)
     (line,) = error_lines(result)
     for fragment in fragments:
         assert fragment in line, line
     return line
+
+
+def one_line_error(result, *fragments):
+    """Exit code 2 (a bad option or config), no traceback, exactly one ``Error:`` line
+    holding every fragment."""
+    return one_error(result, 2, *fragments)
 
 
 def no_nan_json(text):

@@ -4,6 +4,7 @@ cache.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 
@@ -22,22 +23,33 @@ def _minus_two(x):
     return x - 2
 
 
-def test_compile_notice_is_printed_once_on_a_real_compile(capsys):
-    # Fresh njit functions compile on their first call (no cache): numba fires
-    # 'numba:compile'. For one of a module named feedload.* the notice goes to stderr,
-    # once; a second such compile adds nothing; a function of another module prints none.
-    from numba import njit
+@contextlib.contextmanager
+def fresh_listener():
+    """A new compile-notice listener, the CLI's own (registered by earlier commands in this
+    process) set aside meanwhile."""
     from numba.core import event
 
     from feedload.cli import group as cli_group
-
-    # the CLI's own listener (registered by earlier commands in this process) is set aside
     registered = cli_group._NOTICE
     if registered is not None:
         event.unregister("numba:compile", registered)
     listener = cli_group._compile_notice_listener()
     event.register("numba:compile", listener)
     try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)
+        if registered is not None:
+            event.register("numba:compile", registered)
+
+
+def test_compile_notice_is_printed_once_on_a_real_compile(capsys):
+    # Fresh njit functions compile on their first call (no cache): numba fires
+    # 'numba:compile'. For one of a module named feedload.* the notice goes to stderr,
+    # once; a second such compile adds nothing; a function of another module prints none.
+    from numba import njit
+
+    with fresh_listener():
         _plus_one.__module__ = "not_feedload_probe"
         njit(_plus_one)(1)
         assert COMPILE_NOTICE not in capsys.readouterr().err
@@ -45,10 +57,6 @@ def test_compile_notice_is_printed_once_on_a_real_compile(capsys):
             function.__module__ = "feedload._compile_probe"
             njit(function)(3)
         assert capsys.readouterr().err.count(COMPILE_NOTICE) == 1
-    finally:
-        event.unregister("numba:compile", listener)
-        if registered is not None:
-            event.register("numba:compile", registered)
 
 
 def test_no_compile_notice_on_a_warm_cache():
@@ -70,26 +78,13 @@ def test_with_json_lines_the_compile_notice_is_a_json_line(capsys):
     import json
 
     from numba import njit
-    from numba.core import event
 
-    from feedload.cli import group as cli_group
     from feedload.cli.progress import Progress
 
-    registered = cli_group._NOTICE
-    if registered is not None:
-        event.unregister("numba:compile", registered)
-    listener = cli_group._compile_notice_listener()
-    event.register("numba:compile", listener)
     stream = io.StringIO()
-    progress = Progress("sweep", log_json=True, stream=stream)
-    try:
+    with fresh_listener(), Progress("sweep", log_json=True, stream=stream):
         _plus_one.__module__ = "feedload._compile_probe_json"
         njit(_plus_one)(1)
-    finally:
-        progress.close()
-        event.unregister("numba:compile", listener)
-        if registered is not None:
-            event.register("numba:compile", registered)
     lines = [json.loads(line) for line in stream.getvalue().splitlines()]
     assert {"event": "notice", "command": "sweep", "message": COMPILE_NOTICE} in lines
     assert COMPILE_NOTICE not in capsys.readouterr().err

@@ -33,7 +33,12 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from conftest import SMALL_MOUNT_PATH, SMALL_MOUNT_TEXT, error_lines, invoke, no_traceback
+from conftest import (
+    SMALL_MOUNT_PATH,
+    SMALL_MOUNT_TEXT,
+    invoke,
+    one_error,
+)
 
 from feedload import io
 from feedload.config import parse_config
@@ -51,16 +56,6 @@ ENOSPC = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
 def sweep(out, *options):
     return invoke("sweep", MOUNT, "-o", out, "--jobs", 1, "--quiet", *options)
-
-
-def one_error(result, code, *fragments):
-    """Exit ``code``, no traceback, one ``Error:`` line holding every fragment."""
-    assert result.exit_code == code, result.output
-    no_traceback(result)
-    (line,) = error_lines(result)
-    for fragment in fragments:
-        assert fragment in line, line
-    return line
 
 
 def set_bytes(directory):
