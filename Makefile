@@ -12,6 +12,8 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip -q
 	$(BIN)/pip install -e '.[test]' -q
+	@# compile the numba kernels once, here, so that no later command or test waits for it
+	$(BIN)/python -m feedload point --train 45 --elev 30 --no-cache > /dev/null
 	touch $(STAMP)
 
 # every kind of test (physics, an SLSQP comparison, CLI, io, plots) but the long ones
