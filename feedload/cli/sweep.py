@@ -133,10 +133,12 @@ def _sweep_summary(summary, out) -> str:
         lines.append(f"{name} guide bistable (more than one minimum) over [deg]: {text}")
     folds = summary.get("folds", [])
     stalled = sum(bool(fold.get("stalled")) for fold in folds)
-    lines.append(f"folds (a branch ends, the guide snaps): {len(folds) - stalled}"
+    edges = sum(bool(fold.get("reach_edge")) for fold in folds)
+    lines.append(f"folds (a branch ends, the guide snaps): {len(folds) - stalled - edges}"
+                 + (f"; branches that end at the edge of the reach: {edges}" if edges else "")
                  + (f"; continuations that stalled (not folds): {stalled}" if stalled else ""))
     for fold in folds:
-        if fold.get("stalled"):
+        if fold.get("stalled") or fold.get("reach_edge"):
             lines.append(f"  {fold['guide']} guide at {fold['angle_deg']:.3f} deg moving "
                          f"{fold['moving']}: branch {fold['branch_id']}: {fold['message']}")
             continue

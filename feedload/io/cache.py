@@ -228,6 +228,7 @@ def branches_to_arrays(branches: GuideBranches, n_joints: int) -> dict[str, np.n
                                          dtype=float).reshape(F, n_joints, 4)
     out["fold_has_after"] = np.array([f.joints_after is not None for f in folds], dtype=bool)
     out["fold_stalled"] = np.array([f.stalled for f in folds], dtype=bool)
+    out["fold_reach_edge"] = np.array([f.reach_edge for f in folds], dtype=bool)
     out["fold_centres_before"] = np.array(
         [np.zeros((n_joints + 1, 3)) if f.centres_before is None else f.centres_before
          for f in folds], dtype=float).reshape(F, n_joints + 1, 3)
@@ -307,6 +308,7 @@ def branches_from_arrays(arrays) -> GuideBranches:
                   joints_after=(a["fold_joints_after"][i].copy() if a["fold_has_after"][i]
                                 else None),
                   message=str(a["fold_message"][i]), stalled=bool(a["fold_stalled"][i]),
+                  reach_edge=bool(a["fold_reach_edge"][i]),
                   centres_before=(a["fold_centres_before"][i].copy()
                                   if a["fold_has_centres"][i] else None),
                   centres_after=(a["fold_centres_after"][i].copy()

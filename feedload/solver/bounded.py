@@ -10,7 +10,9 @@ decide what is true:
   tolerance is the angle refused as unreachable, with that error in the message.
 - :func:`bounded_minimum`: the energy minimum inside the limits (SLSQP with bounds),
   warm-started from a neighbouring angle's solution or the closest pose, then polished by
-  Newton on the wrench so that the end pose holds to round-off, and certified.
+  Newton on the wrench (or, where that fails, by the active-set Newton in the joint
+  coordinates of :mod:`feedload.solver.active_set`) so that the end pose holds to
+  round-off, and certified.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares, minimize
 
-from feedload.solver import kernels, pieces
+from feedload.solver import active_set, kernels, pieces
 
 #: an end-pose error (max of metres and radians) above this, with every start of the
 #: bounded least squares, is shown unreachable (1e3 times the 1e-9 pose tolerance)
@@ -28,6 +30,8 @@ CLOSEST_POSE_RANDOM_STARTS = 4
 #: standard deviation of the random start rotations, as a fraction of each limit [-]
 START_SPREAD = 0.5
 SLSQP_MAX_ITERATIONS = 500
+#: rounds of SLSQP_MAX_ITERATIONS before a bounded minimum is given up
+SLSQP_ROUNDS = 10
 
 
 def free_coordinates(x, lo, hi) -> np.ndarray:
@@ -73,7 +77,6 @@ def closest_pose(problem, angle_rad, warm_starts=(), seed=0):
     targets = problem.targets([angle_rad])
     target = kernels.Target(targets.R[0], targets.r[0])
     lo, hi = _bounds(problem)
-    scale = np.array([1.0 / problem.length] * 3 + [1.0] * 3)
     rng = np.random.default_rng(seed)
     spread = np.where(np.isfinite(hi), START_SPREAD * np.minimum(hi, -lo), 0.1)
     spread[3::4] = 0.0
@@ -81,30 +84,60 @@ def closest_pose(problem, angle_rad, warm_starts=(), seed=0):
     starts += [rng.normal(0.0, 1.0, lo.size) * spread for _ in range(CLOSEST_POSE_RANDOM_STARTS)]
     best = None
     for x0 in starts:
-        x0 = np.clip(x0, lo, hi)
-
-        def fun(x):
-            return scale * _kinematics(problem, x, target)[0]
-
-        def jac(x):
-            return scale[:, None] * _kinematics(problem, x, target)[1]
-
-        result = least_squares(fun, x0, jac=jac, bounds=(lo, hi), xtol=1e-15, ftol=1e-15,
-                               gtol=1e-15, max_nfev=200)
-        errors = pose_errors(problem, angle_rad, result.x)
+        x = _fit_pose(problem, target, x0)
+        errors = pose_errors(problem, angle_rad, x)
         if best is None or max(errors) < max(best[:2]):
-            best = (errors[0], errors[1], result.x.reshape(-1, 4))
+            best = (errors[0], errors[1], x.reshape(-1, 4))
         if max(best[:2]) <= 1e-12:
             break
     return best
 
 
+def _fit_pose(problem, target, x0):
+    """A shape inside the limits whose end is as close to ``target`` as the bounded least
+    squares from ``x0`` gets (position scaled by the guide's length); flat (N,)."""
+    lo, hi = _bounds(problem)
+    scale = np.array([1.0 / problem.length] * 3 + [1.0] * 3)
+
+    def fun(x):
+        return scale * _kinematics(problem, x, target)[0]
+
+    def jac(x):
+        return scale[:, None] * _kinematics(problem, x, target)[1]
+
+    return least_squares(fun, np.clip(np.ravel(x0), lo, hi), jac=jac, bounds=(lo, hi),
+                         xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200).x
+
+
+def descend_within_limits(problem, angle_rad, joints):
+    """Where a guide with stops goes from the shape ``joints`` (n-1, 4) with its end moved
+    to the pose at ``angle_rad`` [rad]: the shape is first brought onto that pose inside the
+    limits (bounded least squares from it: the nearest such shape), then the energy is
+    minimised inside the limits from there (:func:`bounded_minimum`).
+
+    Returns (wrench (6,), joints (n-1, 4), energy of the start shape on the pose [J]) or
+    None when the start cannot be brought onto the pose or no minimum is polished.
+    """
+    targets = problem.targets([angle_rad])
+    target = kernels.Target(targets.R[0], targets.r[0])
+    start = _fit_pose(problem, target, joints)
+    if max(pose_errors(problem, angle_rad, start)) > UNREACHABLE_ERROR:
+        return None
+    found = bounded_minimum(problem, angle_rad, start)
+    if found is None:
+        return None
+    return found[0], found[1], problem.elastic_energy(start.reshape(-1, 4))
+
+
 def bounded_minimum(problem, angle_rad, x0):
     """Energy minimum inside the limits from ``x0`` (SLSQP, bounds, analytic derivatives),
-    polished by Newton on the wrench.
+    polished by Newton on the wrench or, where that fails, by the active-set Newton in
+    the joint coordinates.
 
-    Returns (wrench (6,), joints (n-1, 4)) or None when it does not converge to a point
-    that Newton can polish onto the end pose.
+    SLSQP runs in rounds of SLSQP_MAX_ITERATIONS, each from the last one's point, until a
+    polish succeeds (its tolerance is never met at round-off; near a snap on the stops it
+    can need thousands of iterations to settle the active set). Returns (wrench (6,),
+    joints (n-1, 4)) or None.
     """
     targets = problem.targets([angle_rad])
     target = kernels.Target(targets.R[0], targets.r[0])
@@ -115,11 +148,21 @@ def bounded_minimum(problem, angle_rad, x0):
     constraint = {"type": "eq",
                   "fun": lambda x: _kinematics(problem, x, target)[0],
                   "jac": lambda x: _kinematics(problem, x, target)[1]}
-    result = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), np.clip(np.ravel(x0), lo, hi),
-                      jac=lambda x: k * x, method="SLSQP", bounds=bounds,
-                      constraints=[constraint],
-                      options={"maxiter": SLSQP_MAX_ITERATIONS, "ftol": 1e-15})
-    x = np.clip(result.x, lo, hi)
+    x = np.clip(np.ravel(x0), lo, hi)
+    for _ in range(SLSQP_ROUNDS):
+        result = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), x, jac=lambda x: k * x,
+                          method="SLSQP", bounds=bounds, constraints=[constraint],
+                          options={"maxiter": SLSQP_MAX_ITERATIONS, "ftol": 1e-15})
+        x = np.clip(result.x, lo, hi)
+        polished = _polish(problem, target, x, k, lo, hi)
+        if polished is not None or result.success:
+            return polished
+    return None
+
+
+def _polish(problem, target, x, k, lo, hi):
+    """(wrench, joints) of the equilibrium that the bounded point ``x`` (flat) approximates,
+    holding the end pose to round-off, or None."""
     residual, jac, trace = _kinematics(problem, x, target)
     if trace <= 1.0 or np.abs(residual).max() > 1e-5:
         return None
@@ -130,6 +173,11 @@ def bounded_minimum(problem, angle_rad, x0):
     lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
     lam0[3:] = target.R @ lam0[3:]  # the skew rows measure rotation in the target frame
     status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0, target, 40)
-    if status != kernels.CONVERGED or np.abs(q.ravel() - x).max() > 1e-4:
+    if status == kernels.CONVERGED and np.abs(q.ravel() - x).max() <= 1e-4:
+        return lam, q
+    # a guide pulled taut: the shooting's basin is too small; polish in the joint coordinates
+    # (SLSQP leaves a coordinate on its stop only to about its own tolerance)
+    polished = active_set.solve(problem, target, x.reshape(-1, 4), lam0, on_stop=1e-7)
+    if polished is None or np.abs(polished[1].ravel() - x).max() > 1e-4:
         return None
-    return lam, q
+    return polished[0], polished[1]

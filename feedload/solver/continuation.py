@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from feedload.solver import kernels
+from feedload.solver import active_set, kernels
 from feedload.solver._parallel import run_tasks
 from feedload.solver.options import DEFAULT_OPTIONS
 from feedload.solver.records import SAME_MINIMUM_TOL, Minimum, Search, WalkEnd, WalkResult, WalkTask
@@ -37,13 +37,28 @@ def walk(problem, angles_rad, begin, stop, lam, q, max_joint_step_rad,
     order = np.flatnonzero(out.valid)
     if stop < begin:
         order = order[::-1]  # in walk order
-    if last_only:
-        order = order[-1:]
+    indices = order.tolist()
     minima = [Minimum(energy, out.lam[i].copy(), out.q[i].copy(), iterations)
               for i, energy, iterations in zip(order, out.cert[order, kernels.CERT_ENERGY].tolist(),
                                                out.iterations[order].tolist())]
-    return WalkResult(last + first, (order + first).tolist(), minima, float(out.end[0]),
-                      int(out.end[1]), out.end_lam, out.end_q)
+    end_angle, reason, end_lam, end_q = float(out.end[0]), int(out.end[1]), out.end_lam, out.end_q
+    if reason == kernels.WALK_FOLD and problem.has_limits:
+        # on a guide with stops the shooting can stall where the branch goes on (a guide
+        # pulled taut): follow it on in the joint coordinates, across contact changes
+        direction = 1 if stop >= begin else -1
+        goals = np.arange(last + direction, stop + direction, direction)
+        more, end_angle, reason, end_lam, end_q = active_set.walk_on(
+            problem, angles_rad[goals], end_angle, end_lam, end_q, settings.max_joint_step,
+            settings.max_halvings)
+        for position, minimum in more:
+            indices.append(int(goals[position]))
+            minima.append(minimum)
+        if more:
+            last = int(goals[more[-1][0]])
+    if last_only:
+        indices, minima = indices[-1:], minima[-1:]
+    return WalkResult(last + first, [i + first for i in indices], minima, end_angle,
+                      reason, end_lam, end_q)
 
 
 def seed_branches(search: Search, anchor_index, searched):

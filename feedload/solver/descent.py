@@ -70,13 +70,16 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
 
     Parameters
     ----------
-    problem : feedload.solver.GuideProblem  (joint limits are not applied here)
+    problem : feedload.solver.GuideProblem  With joint limits the descent is made inside
+        them (:func:`_descend_within_limits`)
     angle_rad : float  Guide angle [rad]
     joints : array_like (n-1, 4)  Starting shape, need not satisfy the end pose
     options : feedload.solver.options.SolverOptions or None  ``descent_iterations``,
         ``descent_backtracks`` and ``polish_iterations`` (None: the defaults)
     """
     options = DEFAULT_OPTIONS if options is None else options
+    if problem.has_limits:
+        return _descend_within_limits(problem, angle_rad, joints)
     targets = problem.targets([angle_rad])
     start = np.array(joints, dtype=float).reshape(-1, 4)
     q = np.empty_like(start)
@@ -94,6 +97,31 @@ def descend(problem, angle_rad, joints, options=None) -> DescentResult:
         result.message = (f"descent ended {result.energy_J - result.start_energy_J:.3g} J "
                           "above its start (Newton's polish left the basin)")
     return result
+
+
+def _descend_within_limits(problem, angle_rad, joints) -> DescentResult:
+    """:func:`descend` for a guide with stops: the energy minimised inside the limits from
+    the start shape brought onto the end pose
+    (:func:`feedload.solver.bounded.descend_within_limits`, bounded SLSQP), certified."""
+    from feedload.solver import bounded  # scipy.optimize: loaded where a stopped guide snaps
+    from feedload.solver.certify import certified_minimum
+
+    found = bounded.descend_within_limits(problem, angle_rad, joints)
+    failed = DescentResult(False, np.array(joints, dtype=float).reshape(-1, 4),
+                           np.full(6, np.nan), float("nan"), 0,
+                           "descent inside the joint limits found no certified minimum")
+    if found is None:
+        return failed
+    lam, q, start_energy = found
+    minimum = certified_minimum(problem, angle_rad, lam, q, 0)
+    if minimum is None:
+        return failed
+    if minimum.energy_J > start_energy + 1e-12 * max(1.0, abs(start_energy)):
+        failed.message = (f"descent inside the joint limits ended "
+                          f"{minimum.energy_J - start_energy:.3g} J above its start")
+        return failed
+    return DescentResult(True, minimum.joints, minimum.wrench, minimum.energy_J, 0, "",
+                         start_energy)
 
 
 @njit(cache=True, nogil=True)

@@ -83,6 +83,11 @@ def located_folds(search: Search, branch_of, continued=None, refined=None) -> li
             continue
         candidates.append((end, branch, beyond, (end.last, end.direction,
                                                  float(end.angle_rad), end.node)))
+    for end, _, _, key in candidates:
+        if end.reason == kernels.WALK_REACH_EDGE and key not in refined:
+            # the walk found the edge of the reach already: nothing past it to refine
+            refined[key] = FineWalk(float(end.angle_rad), end.wrench, end.joints, None, False,
+                                    reach_edge=True)
     missing = list({key: (end, beyond, key) for end, _, beyond, key in candidates
                     if key not in refined}.values())
     for (_, _, key), result in zip(missing, run_tasks(
@@ -105,7 +110,7 @@ def located_folds(search: Search, branch_of, continued=None, refined=None) -> li
                and abs(f.angle_deg - angle_deg) < 1e-3 for f in found):
             continue
         found.append(LocatedFold(angle_deg, branch, end.direction, fine.wrench, fine.joints,
-                                 beyond, end.node, fine.stalled, fine.snap))
+                                 beyond, end.node, fine.stalled, fine.snap, fine.reach_edge))
     return found
 
 
@@ -131,6 +136,8 @@ def refine_walk_end(problem, start, stop, lam, q, step, options=None) -> FineWal
         if walked.last == fine.size - 1 and walked.reason == kernels.WALK_DONE \
                 and walked.minima:
             return FineWalk(*end, walked.reached, False)
+        if walked.reason == kernels.WALK_REACH_EDGE:
+            return FineWalk(*end, None, False, reach_edge=True)
         past = past_fold(float(np.degrees(walked.end_angle_rad)), direction)
         if walked.reason != kernels.WALK_FOLD or (past - stop) * direction >= 0:
             return FineWalk(*end, None, False)
@@ -154,6 +161,8 @@ def land_past_fold(search: Search, fold: LocatedFold):
     problem, options = search.problem, search.options
     angle_deg = fold.angle_deg
     past = past_fold(angle_deg, fold.direction)
+    if fold.reach_edge:
+        return reach_edge_landing(problem, fold.joints, angle_deg, fold.direction), None
     if fold.snap is not None:
         landing = dataclasses.replace(fold.snap)  # the refinement made this very descent
     else:
@@ -172,6 +181,20 @@ def land_past_fold(search: Search, fold: LocatedFold):
     walked = walk(problem, path, 0, path.size - 1, landing.wrench, landing.joints,
                   search.step, options, last_only=True)
     return landing, (walked.reached if walked.last == path.size - 1 else None)
+
+
+def reach_edge_landing(problem, joints, angle_deg, direction):
+    """The DescentResult of a branch that ends at the edge of the guide's reach at
+    ``angle_deg`` [deg]: none, with the reason."""
+    from feedload.solver.descent import DescentResult  # the record only; nothing compiles
+    energy = problem.elastic_energy(joints)
+    return DescentResult(
+        success=False, joints=joints, wrench=np.full(6, np.nan), energy_J=float("nan"),
+        iterations=0, start_energy_J=energy,
+        message=(f"the guide's reach ends at {angle_deg:.3f} deg moving "
+                 f"{'up' if direction > 0 else 'down'}: just past it no shape inside the "
+                 "joint limits holds the end pose (bounded least squares), so the branch "
+                 "has nowhere to go; the mount cannot turn further with the guide on it"))
 
 
 def follow_folds(search: Search):
@@ -231,6 +254,6 @@ def fold_records(search: Search, branch_of, landings, refined) -> list[Fold]:
         fold_list.append(Fold(fold.angle_deg, fold.direction, branch_of[fold.node], landed,
                               before, landing.energy_J, fold.joints,
                               landing.joints if landing.success else None, message,
-                              fold.stalled))
+                              fold.stalled, fold.reach_edge))
     fold_list.sort(key=lambda f: (f.branch_id, f.angle_deg))
     return fold_list

@@ -79,7 +79,8 @@ class WalkResult(NamedTuple):
     indices: list           #: grid indices of the points reached, in walk order [-]
     minima: list            #: the Minimum reached at each of those points
     end_angle_rad: float    #: angle where the walk ended [rad]
-    reason: int             #: how it ended: kernels.WALK_DONE, WALK_FOLD or WALK_UNSTABLE
+    reason: int             #: how it ended: kernels.WALK_DONE, WALK_FOLD, WALK_UNSTABLE
+                            #: or WALK_REACH_EDGE
     end_wrench: np.ndarray  #: (6,) wrench where it ended, force [N] then moment [N m]
     end_joints: np.ndarray  #: (n-1, 4) joints where it ended [rad] and [m]
 
@@ -124,7 +125,7 @@ class WalkEnd(NamedTuple):
     last: int               #: grid index of the last point reached [-]
     direction: int          #: +1 walking to larger angles, -1 to smaller
     angle_rad: float        #: angle where it ended [rad]
-    reason: int             #: kernels.WALK_FOLD or WALK_UNSTABLE
+    reason: int             #: kernels.WALK_FOLD, WALK_UNSTABLE or WALK_REACH_EDGE
     wrench: np.ndarray      #: (6,) wrench there, force [N] then moment [N m]
     joints: np.ndarray      #: (n-1, 4) joints there [rad] and [m]
     node: tuple             #: node (grid index, minimum number) of the last point
@@ -139,6 +140,7 @@ class FineWalk(NamedTuple):
     reached: Minimum | None   #: the minimum at the goal: the branch goes on, no fold
     stalled: bool             #: ended without a snap or a loss of stability
     snap: object = None       #: the DescentResult past a snap, where the guide lands
+    reach_edge: bool = False  #: the branch ends at the edge of the guide's reach
 
 
 class LocatedFold(NamedTuple):
@@ -153,6 +155,7 @@ class LocatedFold(NamedTuple):
     node: tuple             #: node (grid index, minimum number) the branch ends at
     stalled: bool           #: no snap seen: the continuation stalls (not followed on)
     snap: object = None     #: the descent past it, when the fine walk made it (FineWalk)
+    reach_edge: bool = False  #: past it no shape inside the limits holds the end pose
 
     @property
     def key(self) -> tuple:

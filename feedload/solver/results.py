@@ -118,6 +118,9 @@ class Fold:
     message : str  Notes on the landing
     stalled : bool  No fold seen: the continuation stalls here (Newton on the end wrench
         fails) without a snap or a loss of stability; the branch is not followed further
+    reach_edge : bool  The branch ends at the edge of the guide's reach: just past it no
+        shape inside the joint limits holds the end pose, so there is nothing to land on
+        (the mount cannot turn further with the guide on this branch)
     centres_before, centres_after : ndarray (n, 3) or None  Piece centres [m] of the two
         shapes (:func:`feedload.solver.pieces.with_shapes`)
     """
@@ -132,6 +135,7 @@ class Fold:
     joints_after: np.ndarray | None
     message: str = ""
     stalled: bool = False
+    reach_edge: bool = False
     centres_before: np.ndarray | None = field(default=None, repr=False)
     centres_after: np.ndarray | None = field(default=None, repr=False)
 

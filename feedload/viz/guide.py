@@ -56,7 +56,7 @@ def plot_guide(data: SweepData, name, path) -> Path:
     # folds keep their number in summary.json's list (the report's fold table uses it too)
     # a stalled continuation is no fold: not drawn as one (the report lists it)
     folds = [(number, f) for number, f in enumerate(data.summary.get("folds") or [], start=1)
-             if f.get("guide") == name and not f.get("stalled")]
+             if f.get("guide") == name and not f.get("stalled") and not f.get("reach_edge")]
     # shaded: where the guide has more minima than at its other angles (all or none: no
     # shading, it would say nothing)
     count = (pd.to_numeric(frame["n_minima"], errors="coerce").to_numpy(dtype=float)

@@ -220,7 +220,12 @@ def _summary_rows(data) -> list[tuple[str, str]]:
     folds = summary.get("folds")
     if folds is not None:
         stalled = sum(bool(fold.get("stalled")) for fold in folds)
-        text = f"{len(folds) - stalled} (table below)" if len(folds) > stalled else "none"
+        edges = sum(bool(fold.get("reach_edge")) for fold in folds)
+        snaps = len(folds) - stalled - edges
+        text = f"{snaps} (table below)" if snaps else "none"
+        if edges:
+            text += (f"; {edges} branch{'es' * (edges != 1)} end{'s' * (edges == 1)} at the "
+                     "edge of the guide's reach (nothing to land on)")
         if stalled:
             text += f"; {stalled} continuation{'s' * (stalled != 1)} stalled (not folds)"
         rows.append(("folds", text))

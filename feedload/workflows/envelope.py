@@ -16,6 +16,9 @@ branch ends (a fold). The rule, applied to the branches and folds of a sweep
 The angle axes do not wrap: a train range of -180..180 is an arc with stops at both ends
 (the lower guide would wind a further turn otherwise), just as ``feedload path`` moves.
 
+A branch that ends at the edge of the guide's reach (``Fold.reach_edge``: past it no shape
+inside the joint limits holds the end pose) has no landing and needs none; it is noted.
+
 Where a fold's landing is unknown (the descent failed, or reached a minimum that no branch
 of the sweep holds) the envelope assumes, conservatively, that the guide may land on every
 branch present at the first swept angle past the fold, and says so (``complete`` False).
@@ -156,6 +159,13 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
         branch = queue.popleft()
         for fold in branches.folds:
             if fold.branch_id != branch:
+                continue
+            if getattr(fold, "reach_edge", False):
+                # no shape past it at all: nothing to land on, and nothing to assume
+                notes.append(f"branch {branch} ends at the edge of the guide's reach at "
+                             f"{fold.angle_deg:.3f} deg moving "
+                             f"{'up' if fold.direction > 0 else 'down'}: past it no shape "
+                             "inside the joint limits holds the end pose")
                 continue
             if fold.lands_on_branch_id is not None:
                 landings = [int(fold.lands_on_branch_id)]

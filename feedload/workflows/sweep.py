@@ -513,6 +513,7 @@ def fold_record(config, problem, fold, curvatures) -> dict:
         "load_before_N": before, "load_after_N": after,
         "load_jump_N": None if after is None else after - before,
         "message": fold.message, "stalled": bool(getattr(fold, "stalled", False)),
+        "reach_edge": bool(getattr(fold, "reach_edge", False)),
     }
 
 

@@ -36,6 +36,11 @@ WALK_FOLD = 1
 WALK_UNSTABLE = 2
 
 
+# (set by the Python walk on a guide with stops, never by the kernel) the branch runs
+# into the edge of the guide's reach: past it no shape inside the limits holds the pose
+WALK_REACH_EDGE = 3
+
+
 # slots of the certificate row that certify_one writes (CERT_SIZE floats); the kernels
 # write them by these names and Python code reads them through Certificate
 CERT_ENERGY = 0           # elastic energy E [J]
