@@ -64,6 +64,13 @@ def pose_errors(problem, angle_rad, joints):
     return float(np.linalg.norm(centres[-1] - target_r[0])), float(np.linalg.norm(rot))
 
 
+def unreachable_message(position_error, rotation_error) -> str:
+    """Why an angle is refused when :func:`closest_pose` misses its end pose by more than
+    ``UNREACHABLE_ERROR``: position [m] and rotation [rad] of that miss."""
+    return ("unreachable within joint limits: the closest end pose inside the limits misses "
+            f"by {position_error:.3g} m, {rotation_error:.3g} rad (bounded least squares)")
+
+
 def closest_pose(problem, angle_rad, warm_starts=(), seed=0):
     """Smallest end-pose error reachable inside the joint limits.
 

@@ -50,9 +50,7 @@ def stops_last_resort(search: Search, lookup, refused):
                                   WalkTask(index, grid.size - 1, minimum)])
             continue
         if worst > bounded.UNREACHABLE_ERROR:
-            messages[angle] = (
-                f"unreachable within joint limits: the closest end pose inside the limits "
-                f"misses by {pos_err:.3g} m, {rot_err:.3g} rad (bounded least squares)")
+            messages[angle] = bounded.unreachable_message(pos_err, rot_err)
         else:
             messages[angle] = (
                 f"no certified minimum found inside the limits, although a configuration "

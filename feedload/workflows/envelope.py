@@ -116,6 +116,15 @@ def branch_presence(branches, count) -> dict:
     return present
 
 
+def fitted_index(angles_deg, assembly_deg, among=None) -> int:
+    """The swept angle that stands for the assembly angle ``assembly_deg`` [deg]: the index
+    of the nearest of ``angles_deg`` [deg] (the earlier one on a tie), among the indices
+    ``among`` (default: every angle). The sweep and ``feedload validate`` both take it."""
+    angles = np.asarray(angles_deg, dtype=float)
+    among = range(angles.size) if among is None else among
+    return min(among, key=lambda i: (abs(angles[i] - assembly_deg), i))
+
+
 def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
     """The closure of the reach rule (module docstring) from the assembly angle.
 
@@ -132,7 +141,7 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
     if not solved:
         return GuideReach(angles, float(assembly_deg), None, [], [], sorted(present), {}, {},
                           present, notes=["no minimum at any swept angle"])
-    start = min(solved, key=lambda i: (abs(angles[i] - assembly_deg), i))
+    start = fitted_index(angles, assembly_deg, solved)
     if not angles.min() <= assembly_deg <= angles.max():
         notes.append(f"assembly angle {assembly_deg:g} deg lies outside the swept range "
                      f"{angles.min():g}..{angles.max():g} deg: the guide is taken as fitted at "
