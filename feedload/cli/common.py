@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
@@ -23,7 +24,14 @@ def load_or_usage_error(path) -> object:
 
 
 def warn(text):
-    click.echo(f"warning: {text}", err=True)
+    """A ``warning:`` line on stderr; with --log-json a JSON ``warning`` line instead, as
+    the progress lines (stderr then holds JSON lines only)."""
+    ctx = click.get_current_context(silent=True)
+    if ctx is not None and ctx.params.get("log_json"):
+        click.echo(json.dumps({"event": "warning", "command": ctx.info_name,
+                               "message": text}), err=True)
+    else:
+        click.echo(f"warning: {text}", err=True)
 
 
 def warn_outside_grid(config, what, train=(), elevation=()):

@@ -102,6 +102,10 @@ class _Command(click.Command):
         from feedload.errors import FeedloadError, os_reason
         try:
             return super().invoke(ctx)
+        except KeyboardInterrupt:
+            # as Abort, which click passes on untouched: for KeyboardInterrupt it would
+            # write a blank line to stderr first, which is not a JSON line (--log-json)
+            raise click.Abort() from None
         except FeedloadError as err:
             if err.exit_code == 2:
                 raise click.UsageError(str(err), ctx=ctx) from None
@@ -131,6 +135,8 @@ class FeedloadGroup(click.Group):
             return super().main(args, prog_name, complete_var, standalone_mode, **extra)
         argv = list(sys.argv[1:] if args is None else args)
         command = next((a for a in argv if a in self.commands), None)
+        from feedload.cli import progress
+        progress.forget_json_log()
         try:
             code = super().main(argv, prog_name or "feedload", complete_var,
                                 standalone_mode=False, **extra)
@@ -144,8 +150,10 @@ class FeedloadGroup(click.Group):
         except (click.Abort, KeyboardInterrupt):
             hint = ("; run the same command with --resume to continue (finished work is kept)"
                     if command in RESUMABLE else "")
-            click.echo(f"\nfeedload {command or ''}: interrupted{hint}".replace(" :", ":"),
-                       err=True)
+            message = f"feedload {command or ''}: interrupted{hint}".replace(" :", ":")
+            # with --log-json the last line says so as JSON (stderr holds JSON lines only)
+            if not progress.interrupted(message):
+                click.echo(f"\n{message}", err=True)
             sys.exit(INTERRUPTED)
         sys.exit(code if isinstance(code, int) else 0)
 

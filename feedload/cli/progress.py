@@ -10,7 +10,10 @@ label naming the stage that is running.
 With ``log_json`` the same events go to stderr as JSON lines instead, one object per
 line: ``{"event": "progress", "command", "stage", "done", "total", "elapsed_s"}`` (at most
 every ``JSON_INTERVAL_S`` and at each stage change), ``{"event": "wrote", "path"}`` per
-file written and ``{"event": "result", ...}`` with the run's summary at the end. A notice
+file written and ``{"event": "result", ...}`` with the run's summary at the end. A run
+stopped by Ctrl-C ends with ``{"event": "interrupted", "command", "message", "stage",
+"done", "elapsed_s"}`` instead, and a part stopped by Ctrl-C or an error writes no
+``"stage": "done"`` line (a monitor must not record the run as finished). A notice
 from outside the command's own flow (numba's first compile, :func:`notice`) is then a
 ``{"event": "notice", "message"}`` line, so that stderr holds JSON lines only.
 """
@@ -39,6 +42,22 @@ def notice(message):
     else:
         sys.stderr.write(message + "\n")
         sys.stderr.flush()
+
+
+def interrupted(message) -> bool:
+    """Say on this command's JSON lines, if it writes any, that Ctrl-C stopped it, with
+    ``message``; False when it writes none (the caller prints ``message`` instead)."""
+    if _json_log is None:
+        return False
+    _json_log.interrupted(message)
+    return True
+
+
+def forget_json_log():
+    """A new command starts: the JSON lines of an earlier one (in this process) are not
+    its own."""
+    global _json_log
+    _json_log = None
 
 
 class Progress:
@@ -173,9 +192,17 @@ class Progress:
         else:
             print(line, flush=True)
 
-    def close(self):
-        """End the display; with JSON lines, a last progress line with the actual total."""
-        if self.log_json and self.done and not self._closed:
+    def interrupted(self, message):
+        """With JSON lines, the ``interrupted`` line: ``message`` and where the run was
+        when Ctrl-C came."""
+        self.event("interrupted", message=message, stage=self.stage, done=self.done,
+                   elapsed_s=round(time.monotonic() - self.start, 3))
+
+    def close(self, stopped=None):
+        """End the display; with JSON lines, a last progress line with the actual total,
+        unless the run was ``stopped`` by an exception (Ctrl-C, an error): it did not
+        finish, and the command group says why (:func:`interrupted`, an ``Error:`` line)."""
+        if self.log_json and self.done and not self._closed and stopped is None:
             self.event("progress", stage="done", done=self.done, total=self.done,
                        elapsed_s=round(time.monotonic() - self.start, 3))
         self._closed = True
@@ -186,5 +213,5 @@ class Progress:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, traceback):
+        self.close(stopped=exc)

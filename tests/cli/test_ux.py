@@ -127,6 +127,56 @@ def test_ctrl_c_exits_130_and_says_resume_continues(monkeypatch, tmp_path):
     assert "interrupted" in result.output and "--resume" not in result.output
 
 
+def test_an_interrupted_sweep_logs_interrupted_and_never_done(monkeypatch, tmp_path):
+    # Ctrl-C in the middle of the solve: a monitor that reads --log-json must see the run
+    # stopped where it was, not finished (issue 27: it read {"stage": "done"} first)
+    def solve_then_ctrl_c(config, progress=None, **kwargs):
+        for done in (1, 2, 3):
+            progress("lower", "multi-start", done, 3)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("feedload.workflows.sweep.run_sweep", solve_then_ctrl_c)
+    result = invoke("sweep", EXAMPLE, "-o", tmp_path / "o", "--train", "0:1:1",
+                    "--elev", "0:0:1", "--log-json")
+    assert result.exit_code == INTERRUPTED
+    events = [json.loads(line) for line in result.stderr.splitlines()]  # JSON lines only
+    assert [e["event"] for e in events] == ["progress", "interrupted"]
+    assert not any(e.get("stage") == "done" for e in events)
+    last = events[-1]
+    assert (last["command"], last["stage"], last["done"]) == ("sweep",
+                                                              "lower guide: multi-start", 3)
+    assert "--resume" in last["message"]
+
+
+def test_sigint_to_a_running_point_ends_its_json_lines_with_interrupted():
+    # the real thing: SIGINT to `feedload point --log-json` once its first progress line
+    # is out (the example's solve takes a minute, --no-cache: it must solve)
+    import os
+    import signal
+    import subprocess
+    import sys
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        filter(None, [str(root), os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.Popen([sys.executable, "-m", "feedload", "point", "--train", "45",
+                             "--elev", "30", "--log-json", "--no-cache"], cwd=root, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        while not lines or json.loads(lines[-1])["event"] != "progress":
+            lines.append(proc.stderr.readline())
+            assert lines[-1], "point ended before its first progress line"
+        proc.send_signal(signal.SIGINT)
+        rest = proc.communicate(timeout=120)[1]
+    finally:
+        proc.kill()
+    assert proc.returncode == INTERRUPTED
+    events = [json.loads(line) for line in lines + rest.splitlines()]
+    assert events[-1]["event"] == "interrupted", events[-1]
+    assert events[-1]["message"] == "feedload point: interrupted"
+    assert not any(e.get("stage") == "done" or e["event"] == "result" for e in events)
+
+
 # ----------------------------------------------------------------------------- progress
 
 
