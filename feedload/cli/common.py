@@ -51,6 +51,15 @@ def warn_outside_grid(config, what, train=(), elevation=()):
                   "may differ from the config's sweep")
 
 
+def warn_slips(config, grid=None, fitted_on_grid=True):
+    """One ``warning:`` line on stderr per number of the config that is most likely a
+    slip (:func:`feedload.workflows.reach.sanity_warnings`; ``grid``: the swept axes when
+    they are not the config's)."""
+    from feedload.workflows.reach import sanity_warnings
+    for text in sanity_warnings(config, grid, fitted_on_grid=fitted_on_grid):
+        warn(text)
+
+
 def check_grid(config, train, elevation, model):
     """Refuse, before any solve, a grid whose load map would not fit in memory."""
     from feedload.mount import models_for

@@ -15,6 +15,7 @@ from feedload.cli.common import (
     load_or_usage_error,
     refuse_existing,
     warn_outside_grid,
+    warn_slips,
     wrote,
 )
 from feedload.cli.group import main
@@ -66,6 +67,7 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
     config = load_or_usage_error(config_path)
     check_model(config, model, config_path)
     warn_outside_grid(config, "--train/--elev:", [train], [elev])
+    warn_slips(config, fitted_on_grid=False)  # point solves at the assembly angle itself
     from feedload.io import check_writable
     for target, option in ((attitude, "--attitude"), (plot_path, "--plot")):
         if target is not None:

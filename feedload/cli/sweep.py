@@ -6,7 +6,13 @@ import sys
 
 import click
 
-from feedload.cli.common import check_grid, check_model, load_or_usage_error, warn_outside_grid
+from feedload.cli.common import (
+    check_grid,
+    check_model,
+    load_or_usage_error,
+    warn_outside_grid,
+    warn_slips,
+)
 from feedload.cli.group import main
 from feedload.cli.options import (
     cache_option,
@@ -53,6 +59,8 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     check_grid(config, train, elevation, model)
     warn_outside_grid(config, "grid override:", train.values() if train else (),
                        elevation.values() if elevation else ())
+    warn_slips(config, {axis: (value, f"--{option}") for axis, value, option in
+                        (("train", train, "train"), ("elevation", elevation, "elev")) if value})
     out = outdir.check_not_a_file(output_dir)
     progress = Progress("sweep", parts=2, quiet=quiet, log_json=log_json)
     with outdir.claim(out, notify=lambda line: click.echo(line, err=True)):

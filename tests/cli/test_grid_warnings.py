@@ -25,9 +25,13 @@ def test_sweep_never_prints_a_negative_release(tmp_path):
         match = re.search(r"releases (\S+) J", line)
         if match:
             assert float(match.group(1)) >= 0.0, line
-    # the override reaches past the config's grid.elevation (-10..85): one warning line
+    # the override reaches past the config's grid.elevation (-10..85): one warning line;
+    # and it leaves out the assembly elevation 0, so the guides are taken as fitted at 80
     warnings = [x for x in result.stderr.splitlines() if x.startswith("warning:")]
-    assert len(warnings) == 1 and "grid.elevation" in warnings[0] and "-10..85" in warnings[0]
+    assert len(warnings) == 2 and "grid.elevation" in warnings[0] and "-10..85" in warnings[0]
+    assert warnings[1].startswith("warning: assembly.elevation: 0 deg is not on --elev "
+                                  "(80..120 step 10 deg): the sweep takes the guides as "
+                                  "fitted at 80 deg"), warnings[1]
 
 
 def test_grid_override_inside_the_grid_gives_no_warning(tmp_path):
