@@ -160,6 +160,22 @@ def test_a_guide_unreachable_at_the_assembly_is_refused(tmp_path):
                            "at 1 of the 7 elevation angles checked"), line
 
 
+def test_the_example_on_tight_stops_is_warned_beyond_its_reach(tmp_path):
+    # the example's upper guide on the stops of tests/solver/test_search.py (STOPS): solved
+    # there, and checked against SLSQP, up to elevation 58 deg, "beyond 58 deg the end is
+    # out of reach" inside the limits (the fittings stay 0.77 m apart at most, within the
+    # 0.88 m + 11 x 1 mm the slide allows)
+    code, out, err = validate(tmp_path, config_text({
+        "guides.upper.limits": {"bend_x": 14.4, "bend_y": 13.2, "twist": 20.0,
+                                "axial": [-0.001, 0.001]},
+        "grid.elevation": {"start": 50.0, "stop": 65.0, "step": 15.0},
+        "assembly": {"train": 0.0, "elevation": 50.0}}))
+    assert code == 0 and errors_of(err) == []
+    (line,) = [w for w in warnings_of(out) if "guides.upper.limits" in w]
+    assert ("cannot hold its end pose inside its joint limits at elevation 65 deg (1 of 2 "
+            "angles checked; reachable at the assembly, 50 deg)") in line
+
+
 @pytest.mark.slow  # point's solve of the user's two guides: about a minute
 def test_validate_warns_where_point_refuses(tmp_path):
     path = tmp_path / "mount.yaml"
