@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
@@ -23,7 +24,14 @@ def load_or_usage_error(path) -> object:
 
 
 def warn(text):
-    click.echo(f"warning: {text}", err=True)
+    """A ``warning:`` line on stderr; with --log-json a JSON ``warning`` line instead, as
+    the progress lines (stderr then holds JSON lines only)."""
+    ctx = click.get_current_context(silent=True)
+    if ctx is not None and ctx.params.get("log_json"):
+        click.echo(json.dumps({"event": "warning", "command": ctx.info_name,
+                               "message": text}), err=True)
+    else:
+        click.echo(f"warning: {text}", err=True)
 
 
 def warn_outside_grid(config, what, train=(), elevation=()):
@@ -41,6 +49,15 @@ def warn_outside_grid(config, what, train=(), elevation=()):
                   f"({axis.start:g}..{axis.stop:g} deg): minima are searched over "
                   f"{min(lo, axis.start):g}..{max(hi, axis.stop):g} deg instead, so results "
                   "may differ from the config's sweep")
+
+
+def warn_slips(config, grid=None, fitted_on_grid=True):
+    """One ``warning:`` line on stderr per number of the config that is most likely a
+    slip (:func:`feedload.workflows.reach.sanity_warnings`; ``grid``: the swept axes when
+    they are not the config's)."""
+    from feedload.workflows.reach import sanity_warnings
+    for text in sanity_warnings(config, grid, fitted_on_grid=fitted_on_grid):
+        warn(text)
 
 
 def check_grid(config, train, elevation, model):

@@ -6,7 +6,13 @@ import sys
 
 import click
 
-from feedload.cli.common import check_grid, check_model, load_or_usage_error, warn_outside_grid
+from feedload.cli.common import (
+    check_grid,
+    check_model,
+    load_or_usage_error,
+    warn_outside_grid,
+    warn_slips,
+)
 from feedload.cli.group import main
 from feedload.cli.options import (
     cache_option,
@@ -53,6 +59,8 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     check_grid(config, train, elevation, model)
     warn_outside_grid(config, "grid override:", train.values() if train else (),
                        elevation.values() if elevation else ())
+    warn_slips(config, {axis: (value, f"--{option}") for axis, value, option in
+                        (("train", train, "train"), ("elevation", elevation, "elev")) if value})
     out = outdir.check_not_a_file(output_dir)
     progress = Progress("sweep", parts=2, quiet=quiet, log_json=log_json)
     with outdir.claim(out, notify=lambda line: click.echo(line, err=True)):
@@ -84,11 +92,11 @@ def _sweep_into(out, checkpoint, config, progress, resume, **options):
         checkpoint.clear()
     try:
         checkpoint.start({"config": config.source_text})
-        with progress:
+        with progress:  # its "done" line once the set is written, not before
             result = run_sweep(config, progress=progress.sweep(), checkpoint=checkpoint,
                                **options)
-        result.summary.update(run_metadata(config, options["train"], options["elevation"]))
-        write_sweep(out, result, config.source_text)
+            result.summary.update(run_metadata(config, options["train"], options["elevation"]))
+            write_sweep(out, result, config.source_text)
     except OutputError as err:
         raise OutputError(f"{err}; once it can be written, the same command with --resume "
                           "reuses the finished solves") from None
