@@ -1,6 +1,7 @@
 """What a sweep's tables say, read off them without solving: the design value and its
-direction, the largest lowest-branch load's direction, each model's extremes, where a guide's reported branch switches, and one direction's
-stored shapes and loads.
+direction, the largest lowest-branch load's direction, each model's extremes, where a
+guide's reported branch switches, the witness slew as a reader shows it, and one
+direction's stored shapes and loads.
 
 Light (numpy and pandas) and free of the solver, so that the pictures, the report and the
 workflows share it: :mod:`feedload.viz` draws what this module reads, and
@@ -23,6 +24,7 @@ from feedload.loadmap import (
     load_extremes,
     model_load_column,
 )
+from feedload.text import distinct_waypoints
 
 #: an energy gap to the next minimum below this [J] is a tie: two minima of equal energy
 #: (mirror images, say) whose gap is round-off, possibly below 0
@@ -134,6 +136,44 @@ def branch_switches(data: SweepData) -> list[BranchSwitch]:
             found.append(BranchSwitch(name, data.moves_with(name), angle[i], angle[i + 1],
                                       int(ids[i]), int(ids[i + 1]), load[i + 1] - load[i]))
     return found
+
+
+@dataclass
+class WitnessGuide:
+    """One guide's part of the witness slew (summary.json ``envelope.witness_slew``), as
+    a reader shows it.
+
+    ``waypoints_deg``: the guide's axis from the assembly to the worst cell [deg], a
+    waypoint equal to the one before left out. ``folds``: per fold the summary's step
+    (``angle_deg``, ``moving``, ``from_branch``, ``to_branch``, ``landing``), with the
+    branch landed on filled in where a summary written before it was recorded has none (the
+    next fold's branch, or the branch the slew ends on) and ``landing`` 'assumed' there.
+    """
+
+    guide: str
+    axis: str
+    waypoints_deg: list
+    folds: list
+    note: str = ""
+
+
+def witness_guides(envelope) -> list[WitnessGuide]:
+    """The witness slew of an envelope summary, per guide; [] without one."""
+    route = (envelope or {}).get("witness_slew") or {}
+    out = []
+    for name, guide in (route.get("guides") or {}).items():
+        points = distinct_waypoints(guide.get("waypoints_deg", []))
+        steps = [dict(step) for step in guide.get("folds", [])]
+        ends_on = (route.get("branches") or {}).get(name)
+        for k, step in enumerate(steps):
+            step.setdefault("landing", "descent" if step.get("to_branch") is not None
+                            else "assumed")
+            if step.get("to_branch") is None:
+                step["to_branch"] = (steps[k + 1].get("from_branch") if k + 1 < len(steps)
+                                     else ends_on)
+        out.append(WitnessGuide(name, guide.get("axis", ""), points, steps,
+                                guide.get("note", "")))
+    return out
 
 
 def shapes_from_table(attitudes, config, train_deg, elevation_deg):

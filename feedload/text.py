@@ -1,5 +1,5 @@
 """Values as text: a table cell for people (:func:`format_value`), JSON-ready data
-(:func:`jsonable`).
+(:func:`jsonable`), a route's waypoints each shown once (:func:`distinct_waypoints`).
 
 The command-line tables (``feedload point``, ``feedload study``), the HTML report and the
 JSON lines and files all show results of the same kinds (numpy scalars and arrays, NaN for
@@ -60,3 +60,19 @@ def jsonable(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+#: two angles closer than this [deg] are one waypoint: far below any grid step or fold
+#: resolution, far above the round-off of an angle in degrees
+SAME_ANGLE_DEG = 1e-9
+
+
+def distinct_waypoints(angles_deg) -> list:
+    """``angles_deg`` [deg] as floats, each equal to the one before it (to
+    :data:`SAME_ANGLE_DEG`) left out: a route that shows, and a slew that takes, every
+    waypoint once."""
+    out = []
+    for angle in angles_deg:
+        if not out or abs(float(angle) - out[-1]) > SAME_ANGLE_DEG:
+            out.append(float(angle))
+    return out

@@ -29,6 +29,7 @@ from feedload.reading import (
     headline_direction,
     model_extremes,
     sweep_design,
+    witness_guides,
 )
 from feedload.text import format_value, is_flag
 from feedload.viz.attitude import CURVATURE_KEY, attitude_name
@@ -277,6 +278,16 @@ def _folds_table(folds) -> str:
             f"<div class='scroll'><table>{head}{''.join(body)}</table></div>")
 
 
+def _witness_fold(step) -> str:
+    """One fold of a witness in words (plain text)."""
+    landed = ("a branch not recorded" if step.get("to_branch") is None
+              else f"branch {step['to_branch']}")
+    return (f"fold at {step['angle_deg']:g} deg moving {step['moving']} from branch "
+            f"{step['from_branch']} to {landed}"
+            + (" (landing assumed: not found by the descent)"
+               if step.get("landing") == "assumed" else ""))
+
+
 def _envelope_section(envelope) -> str:
     """The design envelope: reachable branches per guide, the worst load, its witness."""
     if not envelope:
@@ -327,14 +338,11 @@ def _envelope_section(envelope) -> str:
     route = envelope.get("witness_slew")
     if route and route.get("guides"):
         steps = []
-        for name, guide in route["guides"].items():
-            folds = "; ".join(f"fold at {f['angle_deg']:g} deg moving {f['moving']} from "
-                              f"branch {f['from_branch']} to {f['to_branch']}"
-                              for f in guide["folds"]) or "no fold"
-            steps.append(f"{_e(name)} guide ({_e(guide['axis'])}): waypoints "
-                         f"{_e(' → '.join(f'{w:g}' for w in guide['waypoints_deg']))} deg "
-                         f"({_e(folds)})" + (f". {_e(guide['note'])}" if guide.get("note")
-                                               else ""))
+        for guide in witness_guides(envelope):
+            folds = "; ".join(_witness_fold(f) for f in guide.folds) or "no fold"
+            steps.append(f"{_e(guide.guide)} guide ({_e(guide.axis)}): waypoints "
+                         f"{_e(' → '.join(f'{w:g}' for w in guide.waypoints_deg))} deg "
+                         f"({_e(folds)})" + (f". {_e(guide.note)}" if guide.note else ""))
         parts.append(
             "<p><b>Witness slew</b> (<code>witness_slew.csv</code>, "
             f"{route['points']} points; run it with <code>feedload path --trajectory "

@@ -39,6 +39,7 @@ from feedload import loads
 from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range
 from feedload.solver import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import solution_centres
+from feedload.text import distinct_waypoints
 from feedload.workflows.derived import per_branch_set
 from feedload.workflows.point import solve_guides
 
@@ -201,13 +202,24 @@ def _branches_past(fold, angles, present):
     return sorted(b for b, where in present.items() if where[index] and b != fold.branch_id)
 
 
-def fold_step(fold) -> dict:
-    """One step of a witness, as summary.json lists it."""
-    return {"angle_deg": round(float(fold.angle_deg), 4),
-            "moving": "up" if fold.direction > 0 else "down",
-            "from_branch": int(fold.branch_id),
-            "to_branch": None if fold.lands_on_branch_id is None
-            else int(fold.lands_on_branch_id)}
+def witness_landings(reach: GuideReach, branch) -> list:
+    """The branch the guide is on after each fold of ``branch``'s witness: the next fold's
+    branch, and ``branch`` after the last. Where a fold's landing is not known the envelope
+    assumed one (:func:`reachable_branches`); this is the one the witness goes on with."""
+    folds = reach.witness[branch]
+    return [int(f.branch_id) for f in folds[1:]] + ([int(branch)] if folds else [])
+
+
+def witness_steps(reach: GuideReach, branch) -> list:
+    """The folds of ``branch``'s witness as summary.json lists them: where, which way, from
+    and to which branch, and whether that landing was found (``landing``: 'descent') or
+    assumed for a fold whose landing is not known ('assumed')."""
+    return [{"angle_deg": round(float(fold.angle_deg), 4),
+             "moving": "up" if fold.direction > 0 else "down",
+             "from_branch": int(fold.branch_id),
+             "to_branch": landed,
+             "landing": "descent" if fold.lands_on_branch_id is not None else "assumed"}
+            for fold, landed in zip(reach.witness[branch], witness_landings(reach, branch))]
 
 
 def reach_record(reach: GuideReach) -> dict:
@@ -221,7 +233,7 @@ def reach_record(reach: GuideReach) -> dict:
         "reachable_branches": list(reach.reachable),
         "unreachable_stable_branches": list(reach.unreachable),
         "witness": {str(b): {"start_branch": reach.witness_start[b],
-                             "folds": [fold_step(f) for f in reach.witness[b]]}
+                             "folds": witness_steps(reach, b)}
                     for b in reach.reachable},
         "complete": reach.complete,
         "assumed": list(reach.assumed),
@@ -473,7 +485,8 @@ def guide_route(reach: GuideReach, branch, target_deg) -> list:
 
     For each fold of the branch's witness the guide moves to the first swept angle past the
     fold where the branch it lands on has a minimum (or just past the fold), then to the
-    target.
+    target. A waypoint equal to the one before it (the target is the first angle past the
+    last fold) is left out: every leg moves.
     """
     angles = reach.angles_deg
     # where the envelope takes the guide as fitted (the assembly, or the swept angle nearest)
@@ -487,17 +500,15 @@ def guide_route(reach: GuideReach, branch, target_deg) -> list:
             if reach.sole_lowest[i] == start and reach.present[start][between].all():
                 points = [float(angles[i])]
                 break
-    for fold in reach.witness[branch]:
-        landed = fold.lands_on_branch_id
+    for fold, landed in zip(reach.witness[branch], witness_landings(reach, branch)):
         past = np.flatnonzero(angles * fold.direction > fold.angle_deg * fold.direction)
         choices = sorted(past, key=lambda i: abs(angles[i] - fold.angle_deg))
         waypoint = fold.angle_deg + 2 * fold.direction * FOLD_RESOLUTION_DEG
-        if choices and (landed is None or reach.present.get(int(landed),
-                                                            np.zeros(1, bool))[choices[0]]):
+        if choices and reach.present.get(landed, np.zeros(angles.size, bool))[choices[0]]:
             waypoint = float(angles[choices[0]])
         points.append(waypoint)
     points.append(float(target_deg))
-    return points
+    return distinct_waypoints(points)
 
 
 def _leg(a, b, step):
@@ -535,7 +546,7 @@ def witness_slew(config, guides, worst, axes):
         points = routes[name]
         waypoints[name] = {"axis": axis, "waypoints_deg": [round(p, 6) for p in points],
                            "start_branch": reach.witness_start[branch[name]],
-                           "folds": [fold_step(f) for f in reach.witness[branch[name]]]}
+                           "folds": witness_steps(reach, branch[name])}
         if reach.witness_start[branch[name]] != reach.start_branches[0]:
             twin = reach.witness_start[branch[name]]
             waypoints[name]["note"] = (
@@ -553,6 +564,10 @@ def witness_slew(config, guides, worst, axes):
     import pandas as pd
     table = pd.DataFrame(rows, columns=["train_deg", "elevation_deg"])
     travel = np.abs(np.diff(table.to_numpy(), axis=0)).max(axis=1)
+    # every leg moves (guide_route); a row that still repeats the one before is the same
+    # point twice and goes, since feedload path takes time_s strictly increasing
+    keep = np.concatenate([[True], travel > 0])
+    table, travel = table[keep].reset_index(drop=True), travel[keep[1:]]
     # nominal slew rate 1 deg/s on the axis that moves
     table.insert(0, "time_s", np.concatenate([[0.0], np.cumsum(travel)]))
     route["guides"] = waypoints
