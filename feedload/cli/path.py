@@ -58,7 +58,13 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     import pandas as pd
 
     from feedload.io import file_metadata, write_table
-    from feedload.workflows.slew import TrajectoryError, check_trajectory, run_path, slew
+    from feedload.workflows.slew import (
+        TrajectoryError,
+        check_trajectory,
+        path_summary,
+        run_path,
+        slew,
+    )
     if Path(output).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
     if trajectory is not None:
@@ -98,19 +104,35 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
                          progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text), table="path")
-    snaps = table[table["snap"]]
-    click.echo(f"{len(table)} points; snaps at {len(snaps)}")
+    brief = path_summary(table)
+    count = brief["snaps"]
+    click.echo(f"{brief['points']} points, {count} snap{'' if count == 1 else 's'}"
+               + (":" if count else ""))
+    for snap in brief["snap_rows"]:
+        row = table.iloc[snap["row"] - 1]
+        load = (_loads(row) if row["ok"] else f"failed: {row['message']}")
+        click.echo(f"  {' and '.join(snap['guides'])} guide snapped arriving at "
+                   f"{_place(snap)}: {load}")
+    for name, top in brief["max_load"].items():
+        if top is not None:
+            click.echo(f"largest {_LABELS[name]} along the path: {top['load_N']:.6f} N at "
+                       f"{_place(top)}"
+                       + ("" if brief["end"]["complete"] else "; over the solved rows only"))
+    end = brief["end"]
+    if end["complete"]:
+        click.echo(f"the path ends at {_place(end['solved'])}: {_loads(table.iloc[-1])}")
+    else:
+        stop = end["stops_at"]
+        click.echo(f"the path does not reach its end (row {brief['points']}): it stops at "
+                   f"{_place(stop)}: {stop['message']}")
+        rows = (f"row {stop['row']} is" if stop["row"] == brief["points"]
+                else f"rows {stop['row']}..{brief['points']} are")
+        click.echo(f"  {rows} not solved; "
+                   + ("no row solved" if end["solved"] is None else
+                      f"the last solved is {_place(end['solved'])}: "
+                      f"{_loads(table.iloc[end['solved']['row'] - 1])}"))
     wrote(progress, output)
-    progress.result({"points": len(table), "snaps": len(snaps),
-                     "failed_points": int((~table["ok"]).sum()), "output": str(output)})
-    columns = {"paper": "paper_total_load_N", "capstan": "tension_N"}
-    shown = [m for m in ("paper", "capstan") if columns[m] in table]
-    for row in snaps.to_dict("records"):
-        which = [g for g in ("lower", "upper") if row[f"{g}_snap"]]
-        load = (", ".join(f"total load ({m}) {row[columns[m]]:.3f} N" for m in shown)
-                if row["ok"] else f"failed: {row['message']}")
-        click.echo(f"  snap ({', '.join(which)} guide) reaching train {row['train_deg']:g} "
-                   f"deg, elevation {row['elevation_deg']:g} deg: {load}")
+    progress.result({**brief, "output": str(output)})
     failed = table[~table["ok"]]
     if len(failed):
         click.echo(f"failed points: {len(failed)}")
@@ -120,3 +142,21 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         if len(failed) > 20:
             click.echo(f"  ... {len(failed) - 20} more in {output}")
         sys.exit(1)
+
+
+#: how the summary lines name each model's load
+_LABELS = {"paper": "total load (paper)", "capstan": "belt tension at the automat (capstan)"}
+
+
+def _place(where) -> str:
+    """A row of the path in words: number, then time and angles."""
+    time = "" if where.get("time_s") is None else f"time {where['time_s']:g} s, "
+    return (f"row {where['row']} ({time}train {where['train_deg']:g} deg, elevation "
+            f"{where['elevation_deg']:g} deg)")
+
+
+def _loads(row) -> str:
+    """The loads of a solved row, each model's."""
+    from feedload.workflows.slew import LOAD_COLUMNS
+    return ", ".join(f"{_LABELS[m]} {row[c]:.6f} N" for m, c in LOAD_COLUMNS.items()
+                     if c in row.index)

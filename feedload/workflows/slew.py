@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from feedload.io.cache import cached_branches
+from feedload.io.schema import apply_dtypes
 from feedload.mount import (
     GUIDES,
     guide_angle,
@@ -39,7 +40,12 @@ MAX_SNAPS_PER_STEP = 8
 
 @dataclass
 class GuideTrack:
-    """One guide along a path: per point its shape, branch and whether it snapped."""
+    """One guide along a path: per point its shape, the end wrench that holds it, its
+    branch and whether it snapped.
+
+    ``wrench`` is the solve's own (F, M) [N, N m]: on a joint at a stop the springs do not
+    balance it (the stop carries the rest), so it cannot be recovered from the shape.
+    """
 
     joints: list
     energy_J: np.ndarray
@@ -47,6 +53,11 @@ class GuideTrack:
     snap: np.ndarray
     ok: np.ndarray
     message: list
+    wrench: list = None
+
+    def __post_init__(self):
+        if self.wrench is None:
+            self.wrench = [None] * len(self.joints)
 
 
 def slew(waypoints_train, waypoints_elevation, steps):
@@ -98,7 +109,7 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
         track.message[0] = first.message
         return _fail_rest(track, 0, problem, angles)
     lam, q = first.wrench.copy(), first.joints.copy()
-    track.joints[0], track.energy_J[0], track.ok[0] = q, first.energy_J, True
+    track.joints[0], track.wrench[0], track.energy_J[0], track.ok[0] = q, lam, first.energy_J, True
     step = np.radians(3.0)
     for i in range(1, count):
         current, goal = np.radians(angles[i - 1]), np.radians(angles[i])
@@ -131,7 +142,7 @@ def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None)
             track.message[i] = "too many snaps between two path points"
         if track.message[i]:
             return _fail_rest(track, i, problem, angles)
-        track.joints[i], track.ok[i] = q, True
+        track.joints[i], track.wrench[i], track.ok[i] = q, lam, True
         track.energy_J[i] = problem.elastic_energy(q)
         if progress is not None:
             progress("following the path", i, count - 1)
@@ -153,20 +164,20 @@ def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None,
     """Give each tracked shape the branch id of the sweep over the path's angle range.
 
     The branches are those of :func:`feedload.solver.equilibrium.solve_branches` on a 1 deg grid
-    covering the path (searched over ``search_range_deg`` too); a shape is continued to
-    the nearest grid angle and matched there.
+    covering the path (searched over ``search_range_deg`` too); a shape is continued, from
+    the wrench that holds it, to the nearest grid angle and matched there. A solved point
+    whose shape matches nothing there (the walk to the grid angle stalls at a stop) keeps
+    the branch of the point before when it was continued from it without a snap: that is
+    what a branch is (minima joined by continuation, docs/solver.md "Terms").
     """
     angles = np.asarray(angles_deg, dtype=float)
     lo, hi = np.floor(angles.min()), np.ceil(angles.max())
     grid = np.arange(lo, hi + 0.5, 1.0)
     branches = cached_branches(problem, grid, workers=workers, folds=False,
                                search_range_deg=search_range_deg, progress=progress)
-    for i, (angle, joints) in enumerate(zip(angles, track.joints)):
-        if joints is None:
+    for i, (angle, joints, wrench) in enumerate(zip(angles, track.joints, track.wrench)):
+        if joints is None or not track.ok[i]:
             continue
-        k = np.tile(problem.stiffness, problem.n_joints)
-        wrench = np.linalg.lstsq(pieces.pose_jacobian(problem, joints).T, k * joints.ravel(),
-                                 rcond=None)[0]
         # continue the shape to the nearest grid angle (or, past a fold, the next nearest)
         # and compare joint by joint with the minima there
         for nearest in np.argsort(np.abs(grid - angle), kind="stable")[:2]:
@@ -176,10 +187,13 @@ def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None,
                 continue
             shape = walked.reached.joints
             match = [m.branch_id for m in branches.minima[nearest]
-                     if same_shape(m.joints, shape, max(1e-5, 100 * SAME_MINIMUM_TOL))]
+                     if m.branch_id is not None
+                     and same_shape(m.joints, shape, max(1e-5, 100 * SAME_MINIMUM_TOL))]
             if match:
-                track.branch_id[i] = match[0]
+                track.branch_id[i] = int(match[0])
                 break
+        if track.branch_id[i] is None and i > 0 and track.ok[i - 1] and not track.snap[i]:
+            track.branch_id[i] = track.branch_id[i - 1]
     return track
 
 
@@ -294,6 +308,68 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     out["total_load_N"] = mount.total_load_N
     out["ok"] = mount.ok
     out["message"] = ["" if mount.message is None else mount.message[i] for i in range(len(out))]
+    # the schema's dtypes: branch ids nullable integers (a CSV cell 3, or empty), not floats
+    return apply_dtypes(out, "path")
+
+
+#: the load columns of a path table, by model
+LOAD_COLUMNS = {"paper": "paper_total_load_N", "capstan": "tension_N"}
+
+
+def _where(table, index) -> dict:
+    """Row ``index`` of a path table: its number (from 1, as a trajectory's rows are
+    counted), time [s] (None without one) and angles [deg]."""
+    row = table.iloc[index]
+    return {"row": int(index) + 1,
+            "time_s": float(row["time_s"]) if "time_s" in table else None,
+            "train_deg": float(row["train_deg"]), "elevation_deg": float(row["elevation_deg"])}
+
+
+def path_summary(table: pd.DataFrame) -> dict:
+    """What a path run says in brief (JSON-ready): the points, the snaps, the largest load
+    of each model along the solved rows and where, and where the path ends.
+
+    Parameters
+    ----------
+    table : DataFrame  :func:`run_path`'s
+
+    Returns
+    -------
+    dict: ``points``; ``snaps`` (count) and ``snap_rows`` (each a row's place, which guides
+    snapped, ``total_load_N`` or None where the row failed); ``failed_points``;
+    ``max_load``: model -> {``load_N`` [N], row, ``time_s``, ``train_deg``,
+    ``elevation_deg``} over the solved rows (None when none solved); ``end``: the last row's
+    place and ``total_load_N`` when every row solved (``complete`` True), else the last
+    solved row (None when none) with ``complete`` False and ``stops_at`` the first failed
+    row with its message
+    """
+    ok = table["ok"].to_numpy(dtype=bool)
+    snaps = np.flatnonzero(table["snap"].to_numpy(dtype=bool))
+    out = {"points": len(table), "snaps": int(snaps.size), "failed_points": int((~ok).sum())}
+    out["snap_rows"] = [
+        {**_where(table, i),
+         "guides": [g for g in GUIDES if bool(table[f"{g}_snap"].iloc[i])],
+         "total_load_N": float(table["total_load_N"].iloc[i]) if ok[i] else None}
+        for i in snaps]
+    out["max_load"] = {}
+    for model, column in LOAD_COLUMNS.items():
+        if column not in table:
+            continue
+        values = np.where(ok, table[column].to_numpy(dtype=float), np.nan)
+        if np.isfinite(values).any():
+            top = int(np.nanargmax(values))
+            out["max_load"][model] = {"load_N": float(values[top]), **_where(table, top)}
+        else:
+            out["max_load"][model] = None
+    solved = np.flatnonzero(ok)
+    complete = bool(ok.all())
+    last = len(table) - 1 if complete else (int(solved[-1]) if solved.size else None)
+    end = {"complete": complete, "solved": None if last is None else {
+        **_where(table, last), "total_load_N": float(table["total_load_N"].iloc[last])}}
+    if not complete:
+        first = int(np.flatnonzero(~ok)[0])
+        end["stops_at"] = {**_where(table, first), "message": str(table["message"].iloc[first])}
+    out["end"] = end
     return out
 
 
