@@ -264,6 +264,14 @@ def strip_changes(end, train=(-40, 40, 1)) -> dict:
     }
 
 
+def asymmetric_strip(offset_x=0.03, train=(-40, 40, 2), assembly_train=36.0) -> dict:
+    """Config changes of the buckled strip with its end moved off the axis by ``offset_x``
+    [m] (tests/workflows/test_envelope.py describes its two bows and their folds)."""
+    return {**strip_changes([offset_x, 0.0, 0.9 * LENGTH], train),
+            "grid.elevation": {"start": 20, "stop": 40, "step": 10},
+            "assembly": {"train": assembly_train, "elevation": 30.0}}
+
+
 STRIP_CHANGES = strip_changes(END)
 STRIP_TEXT = config_text(STRIP_CHANGES)        # upper guide, chain, elevation axis: example's
 
@@ -304,6 +312,29 @@ def count_solves(monkeypatch):
 SMALL_MOUNT_CHANGES = {"grid.train": {"start": -20.0, "stop": 20.0, "step": 10.0},
                        "grid.elevation": {"start": 0.0, "stop": 30.0, "step": 10.0}}
 SMALL_MOUNT_TEXT = config_text(SMALL_MOUNT_CHANGES)
+#: the mount of issue 27 (a user's): a 32-piece lower guide, and a 14-piece upper guide with
+#: joint stops whose continuation stalls near elevation -9.3 and 65.3 deg; its train grid
+#: narrowed to -30..30 deg so that the lower guide solves in seconds (the upper guide's
+#: full range, with its stalls, takes about two minutes)
+ISSUE_27_CHANGES = {
+    "guides.lower.pieces": 32,
+    "guides.lower.piece_length": 0.06,
+    "guides.lower.end": pose([0.10, 0, 1.62], [0, 0, 1], [1, 0, 0]),
+    "guides.upper.pieces": 14,
+    "guides.upper.piece_length": 0.07,
+    "guides.upper.limits": {"bend_x": 25, "bend_y": 25, "twist": 15,
+                            "axial": [-0.001, 0.001]},
+    "guides.upper.start": pose([0.10, 0, 1.62], [0, 0, 1], [1, 0, 0]),
+    "guides.upper.end": pose([-0.15, 0.30, 2.35], [0, -0.6, 0.8], [1, 0, 0]),
+    "grid.train": {"start": -30.0, "stop": 30.0, "step": 15.0},
+    "grid.elevation": {"start": -10.0, "stop": 80.0, "step": 15.0},
+    "assembly": {"train": 30.0, "elevation": 20.0},
+}
+#: issue 27's mount over elevation 50..60 deg, where its upper guide comes onto its stops
+#: (none at 50, more from 57 deg on) and solves in a second
+ISSUE_27_STOPS_CHANGES = {**ISSUE_27_CHANGES,
+                          "grid.elevation": {"start": 50.0, "stop": 60.0, "step": 2.0},
+                          "assembly": {"train": 30.0, "elevation": 52.0}}
 #: path of the small mount's config file, in the session's solve cache directory (set by
 #: pytest_configure, before the test modules import it)
 SMALL_MOUNT_PATH = ""

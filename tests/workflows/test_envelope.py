@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
-from conftest import LENGTH, config_text, error_lines, no_traceback, strip_changes
+from conftest import asymmetric_strip, config_text, error_lines, no_traceback
 from PIL import Image
 
 from feedload.cli.group import main
@@ -44,14 +44,6 @@ from feedload.viz.figure import pixel_size
 from feedload.workflows.envelope import guide_route, reachable_branches
 from feedload.workflows.slew import follow, run_path, slew
 from feedload.workflows.sweep import run_sweep
-
-
-def asymmetric_strip(offset_x=0.03, train=(-40, 40, 2), assembly_train=36.0):
-    """The buckled strip with its end moved off the axis by ``offset_x`` [m]."""
-    return {**strip_changes([offset_x, 0.0, 0.9 * LENGTH], train),
-            "grid.elevation": {"start": 20, "stop": 40, "step": 10},
-            "assembly": {"train": assembly_train, "elevation": 30.0}}
-
 
 STRIP_TEXT = config_text(asymmetric_strip())
 STRIP = parse_config(STRIP_TEXT)
