@@ -383,4 +383,17 @@ def test_cli_path_writes_snaps(tmp_path, strip_folds):
     snapped = df.loc[df["lower_snap"], "train_deg"].tolist()
     assert snapped == [float(np.ceil(up.angle_deg)), float(np.floor(down.angle_deg))]
     assert df["snap"].sum() == 2 and not df["upper_snap"].any()
-    assert "snaps at 2" in result.output
+    # the count is a count, and each snap names its row (from 1) and its angles in deg:
+    # the way out starts at -40 deg (row 1), the way back at 40 deg (row 81)
+    out_row = int(np.ceil(up.angle_deg)) + 40 + 1
+    back_row = 81 + 40 - int(np.floor(down.angle_deg))
+    assert "161 points, 2 snaps:\n" in result.output
+    for row, train in ((out_row, np.ceil(up.angle_deg)), (back_row, np.floor(down.angle_deg))):
+        assert (f"  lower guide snapped arriving at row {row} (train {train:g} deg, elevation "
+                "30 deg): total load (paper) ") in result.output
+    # the largest load along the slew, where, and the end
+    top = df["total_load_N"].idxmax()
+    assert (f"largest total load (paper) along the path: {df['total_load_N'].max():.6f} N at "
+            f"row {top + 1} (train {df['train_deg'][top]:g} deg, elevation 30 deg)"
+            ) in result.output
+    assert "the path ends at row 161 (train -40 deg, elevation 30 deg)" in result.output
