@@ -149,6 +149,8 @@ class Guide:
 
     ``start`` is the pose of the first piece; ``end`` the pose of the last one at angle 0,
     which turns with the ``moves_with`` axis (``'train'`` or ``'elevation'``).
+    ``min_bend_radius`` [m] is the tightest bend the links and rounds take (None: not
+    checked); it does not enter the solve, only the bend check of the results.
     """
 
     name: str
@@ -159,6 +161,7 @@ class Guide:
     start: Pose
     end: Pose
     limits: Limits | None = None
+    min_bend_radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -292,6 +295,7 @@ OPTIONAL_FIELDS = {
     ("load_model",): Config.load_model, ("gravity",): list(STANDARD_GRAVITY),
     ("assembly",): {}, **{("assembly", f.name): f.default for f in dataclasses.fields(Assembly)},
     ("guides", "*", "limits"): {},
+    ("guides", "*", "min_bend_radius"): Guide.min_bend_radius,
     **{("guides", "*", "limits", f.name): f.default for f in dataclasses.fields(Limits)},
 }
 
@@ -413,6 +417,8 @@ _any_number = _number()
 _positive = _number(lambda x: x > 0, "must be > 0")
 _non_negative = _number(lambda x: x >= 0, "must be >= 0")
 _angle_limit = _number(lambda x: 0 < x <= 180, "must be > 0 and <= 180 [deg]")
+_bend_radius = _number(lambda x: x > 0, "must be a radius > 0 [m] (leave it out for no bend "
+                                         "check)")
 
 
 def _pieces(value, path):
@@ -513,8 +519,9 @@ def _guide(name: str):
         "start": _pose,
         "end": _pose,
         "limits": _optional(_limits),
+        "min_bend_radius": _optional(_bend_radius),
     }
-    return _section(Guide, spec, optional=("limits",), name=name)
+    return _section(Guide, spec, optional=("limits", "min_bend_radius"), name=name)
 
 
 _TOP = {

@@ -141,6 +141,7 @@ def test_optional_fields_table_holds_what_parsing_fills_in():
             for guide in ("lower", "upper"):  # limits with every field: each one's default
                 data["guides"][guide]["limits"] = {"bend_x": 30.0, "bend_y": 30.0,
                                                    "twist": 30.0, "axial": [-0.01, 0.01]}
+                data["guides"][guide]["min_bend_radius"] = 0.3
             data.setdefault("assembly", {"train": 0.0, "elevation": 0.0})
             node = data
             for key in path[:-1]:
@@ -274,7 +275,8 @@ BAD = [
     pytest.param(
         _rename_stiffness,
         f"{LOWER}.stifness",
-        "unknown key; allowed: end, limits, moves_with, piece_length, pieces, start,",
+        "unknown key; allowed: end, limits, min_bend_radius, moves_with, piece_length, "
+        "pieces, start,",
         id="unknown-key",
     ),
     pytest.param(
@@ -322,6 +324,14 @@ BAD = [
         id="negative-friction",
     ),
     pytest.param(setter("chain.speed", 0), "chain.speed", "must be > 0, got 0", id="zero-speed"),
+    # the bend limit is a radius: > 0, and the message says so and how to turn it off
+    *[pytest.param(
+        setter("guides.upper.min_bend_radius", value), "guides.upper.min_bend_radius",
+        f"must be a radius > 0 [m] (leave it out for no bend check), got {shown}",
+        id=f"min-bend-radius-{shown}") for value, shown in ((0, "0"), (-0.2, "-0.2"))],
+    pytest.param(
+        setter("guides.lower.min_bend_radius", "tight"), "guides.lower.min_bend_radius",
+        "must be a number, got 'tight'", id="min-bend-radius-text"),
     pytest.param(
         setter(f"{LOWER}.pieces", 2),
         f"{LOWER}.pieces",
