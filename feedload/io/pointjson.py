@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from feedload.fittings import finite_or_none, fitting_reactions, tightest_bend
 
-def guide_fields(solution, friction_N=None, load_N=None) -> dict:
+
+def guide_fields(solution, friction_N=None, load_N=None, centres=None) -> dict:
     """The per-guide record of ``point --json`` (and a row of ``lower``/``upper.parquet``)
     of a :class:`feedload.solver.GuideSolution` with its paper friction and load [N].
 
     A failed solution gets ``ok = False``, its ``status`` and ``message``, and None for
-    every number."""
+    every number. The reactions at both fittings and the tightest bend
+    (:mod:`feedload.fittings`) use ``centres`` (n, 3) [m], by default the solution's
+    own, which every solved shape carries; a straight guide's bend radius is None
+    (infinite)."""
     record = {
         "angle_deg": solution.angle_deg,
         "ok": bool(solution.success),
@@ -23,6 +28,8 @@ def guide_fields(solution, friction_N=None, load_N=None) -> dict:
         "stable": bool(solution.stable), "converged": bool(solution.converged),
         "iterations": int(solution.iterations),
         "reaction_force_N": None, "reaction_moment_Nm": None,
+        "start_reaction_force_N": None, "start_reaction_moment_Nm": None,
+        "min_bend_radius_m": None, "min_bend_piece": None,
         "max_joint_deg": None,
         "active_limits": [
             {"joint": j, "coordinate": c, "reaction": r} for j, c, r in solution.active_limits],
@@ -41,16 +48,33 @@ def guide_fields(solution, friction_N=None, load_N=None) -> dict:
         "position_error_m": solution.position_error_m,
         "rotation_error_rad": solution.rotation_error_rad,
         "stationarity_residual": solution.stationarity_residual,
-        # the guide pushes on its fitting with minus the wrench the fitting applies to it
-        "reaction_force_N": [float(x) for x in -solution.wrench[:3]],
-        "reaction_moment_Nm": [float(x) for x in -solution.wrench[3:]],
         "max_joint_deg": solution.max_joint_deg,
     })
+    record.update(shape_fields(solution, centres))
     return record
 
 
+def shape_fields(solution, centres=None) -> dict:
+    """The reactions at both fittings and the tightest bend of a solved
+    :class:`feedload.solver.GuideSolution` with piece centres ``centres`` (n, 3) [m]
+    (None: the solution's own), as :func:`guide_fields` holds them."""
+    centres = solution.centres if centres is None else centres
+    if centres is None:
+        raise ValueError(f"the solution at {solution.angle_deg:g} deg has no piece centres")
+    start_F, start_M, end_F, end_M = fitting_reactions(solution.wrench, centres[0],
+                                                       centres[-1])
+    radius, piece = tightest_bend(centres)
+    radius = finite_or_none(radius)
+    return {"reaction_force_N": end_F.tolist(), "reaction_moment_Nm": end_M.tolist(),
+            "start_reaction_force_N": start_F.tolist(),
+            "start_reaction_moment_Nm": start_M.tolist(),
+            "min_bend_radius_m": radius,
+            "min_bend_piece": None if radius is None else int(piece)}
+
+
 #: keys of a branch in a ``point --json`` guide record's ``branches``
-BRANCH_KEYS = ("branch_id", "energy_J", "friction_N", "load_N", "max_joint_deg")
+BRANCH_KEYS = ("branch_id", "energy_J", "friction_N", "load_N", "max_joint_deg",
+               "min_bend_radius_m")
 
 
 def point_json(result) -> dict:

@@ -49,6 +49,29 @@ def _xyz(template, unit, dtype, meaning):
 
 _GUIDE_LOAD = "paper model: F1 + F2 for the lower guide, F2 for the upper"
 
+#: what the guide puts on each fitting (docs/model.md, "The reactions at both fittings"):
+#: the end fitting's columns keep their first names, the start fitting's add ``start_``
+_REACTIONS = (
+    *_xyz("reaction_force_{}_N", "N", "float64",
+          "{} of the force the guide puts on its end fitting"),
+    *_xyz("reaction_moment_{}_Nm", "N m", "float64",
+          "{} of the moment the guide puts on its end fitting, about the end piece's "
+          "centre"),
+    *_xyz("start_reaction_force_{}_N", "N", "float64",
+          "{} of the force the guide puts on its start fitting"),
+    *_xyz("start_reaction_moment_{}_Nm", "N m", "float64",
+          "{} of the moment the guide puts on its start fitting, about the start piece's "
+          "centre"),
+)
+
+#: the tightest bend of a shape (docs/model.md, "The tightest bend")
+_BEND = (
+    _c("min_bend_radius_m", "m", "float64",
+       "smallest radius of the circles through three consecutive piece centres (empty: "
+       "straight)"),
+    _c("min_bend_piece", None, "Int64", "the middle piece of that circle, 1 ... n-2"),
+)
+
 #: table name -> its columns, in the order they are written
 TABLES: dict[str, tuple[Column, ...]] = {
     "loadmap": (
@@ -88,6 +111,9 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("envelope_lower_branch", None, "Int64", "the lower guide's branch of the envelope"),
         _c("envelope_upper_branch", None, "Int64", "the upper guide's branch of the envelope"),
         _c("envelope_ok", None, "bool", "the envelope could be computed at the cell"),
+        _c("bend_too_tight", None, "boolean",
+           "a guide bends tighter than its `min_bend_radius` at the cell (either guide's "
+           "`bend_too_tight`); empty when neither guide has a limit"),
     ),
     "guide": (
         _c("angle_deg", "deg", "float64", "the guide's angle (train or elevation)"),
@@ -117,16 +143,21 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("search_agree", None, "boolean",
            "both the direct and the coarse-twin searches reached it (empty without a twin)"),
         _c("search_weak", None, "boolean", "weakly supported: support below 3"),
-        *_xyz("reaction_force_{}_N", "N", "float64",
-              "{} of the force the guide puts on its end fitting"),
-        *_xyz("reaction_moment_{}_Nm", "N m", "float64",
-              "{} of the moment the guide puts on its end fitting, about the end piece's "
-              "centre"),
+        *_REACTIONS,
+        *_BEND,
         _c("reachable_max_load_N", "N", "float64",
            "envelope: the largest load of a branch reachable from the assembly"),
         _c("reachable_max_branch", None, "Int64", "envelope: that branch"),
         _c("reachable_branch_ids", None, "object",
            "envelope: the reachable branches at the angle (a list)"),
+        _c("reachable_min_bend_radius_m", "m", "float64",
+           "envelope: the smallest bend radius over the reachable branches at the angle "
+           "(empty: straight)"),
+        _c("reachable_min_bend_branch", None, "Int64", "envelope: that branch"),
+        _c("reachable_min_bend_piece", None, "Int64", "envelope: that radius's piece"),
+        _c("bend_too_tight", None, "boolean",
+           "the guide bends tighter than `min_bend_radius` here: over the reachable branches "
+           "(over the lowest minimum without an envelope); empty without a limit"),
     ),
     "attitudes": (
         _c("guide", None, "str", "`lower` or `upper`"),
@@ -158,6 +189,8 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("stationarity_residual", "1 (relative)", "float64",
            "relative balance of springs and end wrench"),
         _c("max_joint_deg", "deg", "float64", "largest joint rotation"),
+        *_REACTIONS,
+        *_BEND,
     ),
     "path": (
         _c("time_s", "s", "float64", "time of the point (when the trajectory gives it)"),
