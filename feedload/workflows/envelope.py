@@ -40,6 +40,7 @@ from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_ra
 from feedload.solver import FOLD_RESOLUTION_DEG, TIE_RTOL, same_shape
 from feedload.solver.pieces import solution_centres
 from feedload.workflows.derived import per_branch_set
+from feedload.workflows.fittings import GuideShapes, candidate_shapes, point_bend
 from feedload.workflows.point import solve_guides
 
 if TYPE_CHECKING:  # pandas loads where a sweep's tables are made, not for ``point``
@@ -240,6 +241,7 @@ class GuideEnvelope:
     centres: list      # per angle: list of (branch id, centres (n, 3), paper load [N])
     max_load_N: np.ndarray
     max_branch: list
+    shapes: GuideShapes | None = None  # the reachable minima's reactions and bends
 
     @property
     def ok(self) -> np.ndarray:
@@ -285,7 +287,9 @@ def guide_envelope(config, problem, branches, frictions, angles_deg,
             best_branch.append(chosen[0])
         else:
             best_branch.append(None)
-    return GuideEnvelope(reach, per_angle, best, best_branch)
+    shapes = per_branch_set(problem, branches, ("shapes", float(assembly_deg)),
+                            lambda: candidate_shapes(branches, candidates))
+    return GuideEnvelope(reach, per_angle, best, best_branch, shapes)
 
 
 @dataclass
@@ -600,7 +604,8 @@ def point_envelope(config, result, solved, reach, models) -> dict:
     ----------
     config : feedload.config.Config
     result : dict  :func:`feedload.workflows.point.evaluate_direction` (changed in place: each
-        ``branches`` entry gets ``reachable``, each guide ``reachable_max_load_N``)
+        ``branches`` entry gets ``reachable``, each guide ``reachable_max_load_N`` and the
+        bend check, :func:`feedload.workflows.fittings.point_bend`)
     solved : dict  :func:`feedload.workflows.point.solve_direction`
     reach : dict  :func:`direction_reach`
     models : tuple of 'paper' / 'capstan'
@@ -630,6 +635,8 @@ def point_envelope(config, result, solved, reach, models) -> dict:
                 same_shape(np.asarray(minimum.joints), np.asarray(m.joints), MATCH_TOL)
                 for m, _, _ in rows[name])
         result[name]["reachable_max_load_N"] = max((r[2] for r in rows[name]), default=None)
+        result[name].update(point_bend(config, name, [(int(m.branch_id), c)
+                                                      for m, c, _ in rows[name]]))
     out = {"assembly": {"train_deg": config.assembly.train,
                         "elevation_deg": config.assembly.elevation},
            "assumption": ASSUMPTION,

@@ -7,6 +7,7 @@ them. With the capstan model the tension march runs once per cell, vectorised.
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from dataclasses import dataclass
@@ -15,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from feedload import __version__, loads
+from feedload.fittings import fitting_reactions, tightest_bend
 from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
@@ -39,7 +41,8 @@ from feedload.solver.options import resolve as resolve_options
 from feedload.solver.pieces import curvature_sums, fold_centres, solution_centres, solution_shapes
 from feedload.status import Status
 from feedload.workflows.derived import per_branch_set
-from feedload.workflows.envelope import sweep_envelope
+from feedload.workflows.envelope import preference, sweep_envelope
+from feedload.workflows.fittings import ShapeChecks, lowest_shapes, sweep_shape_checks
 
 #: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
 MAX_MAP_CELLS = 20_000_000
@@ -181,16 +184,22 @@ def _guide_shape_frame(problem, solutions) -> tuple[pd.DataFrame, list, list]:
         for i, c in zip(solved, solution_centres(problem, [solutions[i] for i in solved])):
             centres[i] = c
     rows = []
-    for solution in solutions:
-        record = guide_fields(solution)
-        for key, unit_key in (("reaction_force_N", "reaction_force_{}_N"),
-                              ("reaction_moment_Nm", "reaction_moment_{}_Nm")):
+    for solution, c in zip(solutions, centres):
+        record = guide_fields(solution, centres=c)
+        for key, unit_key in VECTOR_COLUMNS:
             vector = record.pop(key) or [None, None, None]
             for axis, value in zip("xyz", vector):
                 record[unit_key.format(axis)] = value
         record["active_limits"] = json.dumps(record["active_limits"])
         rows.append(record)
     return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres, solved
+
+
+#: the vectors of a ``point --json`` guide record and the table columns they flatten into
+VECTOR_COLUMNS = (("reaction_force_N", "reaction_force_{}_N"),
+                  ("reaction_moment_Nm", "reaction_moment_{}_Nm"),
+                  ("start_reaction_force_N", "start_reaction_force_{}_N"),
+                  ("start_reaction_moment_Nm", "start_reaction_moment_{}_Nm"))
 
 
 def minimum_frictions(config, problem, branches) -> list[np.ndarray]:
@@ -382,6 +391,12 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                 frames[name][column] = values
         for column, values in envelope.cell_columns.items():
             loadmap[column] = values
+    checks = shape_checks(config, probs, branches, axes, envelope)
+    for name in GUIDES:
+        for column, values in checks.guide_columns[name].items():
+            frames[name][column] = values
+    for column, values in checks.cell_columns.items():
+        loadmap[column] = values
     attitudes = (pd.concat([per_branch_set(probs[name], branches[name], "attitudes",
                                         lambda n=name: attitude_frame(probs[n], solutions[n]))
                             for name in GUIDES], ignore_index=True)
@@ -395,6 +410,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     summary["solver_options"] = options.as_dict()
     if envelope is not None:
         summary["envelope"] = envelope.summary
+    summary.update(checks.summary)
     # the headline: first in summary.json, as on stdout
     summary = {"design_load": design_load(loadmap, models, None if envelope is None
                                           else envelope.summary), **summary}
@@ -405,6 +421,23 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                                              options)),
                        witness=None if envelope is None else envelope.witness, mount=mount,
                        **sweep_status(loadmap, solutions))
+
+
+def shape_checks(config, probs, branches, axes, envelope) -> ShapeChecks:
+    """The largest reactions at the fittings and the tightest bends of a sweep
+    (:func:`feedload.workflows.fittings.sweep_shape_checks`): over the reachable minima
+    when the sweep has an envelope, else over the lowest minima."""
+    if envelope is not None:
+        shapes = {name: envelope.guides[name].shapes for name in GUIDES}
+        prefer = {name: functools.partial(preference, envelope.guides[name].reach)
+                  for name in GUIDES}
+    else:
+        shapes = {name: per_branch_set(probs[name], branches[name], "lowest shapes",
+                                       lambda n=name: lowest_shapes(probs[n],
+                                                                    branches[n].solutions))
+                  for name in GUIDES}
+        prefer = None
+    return sweep_shape_checks(config, shapes, axes, envelope is not None, prefer)
 
 
 def cell_status(frames, pick, shape) -> np.ndarray:
@@ -450,6 +483,8 @@ def _branch_shape_frame(problem, branches) -> tuple[pd.DataFrame, list]:
     # GuideSolution.max_joint_deg, for every minimum in one call
     largest = np.degrees(np.abs(np.stack([m.joints for _, m in everything])[:, :, :3])
                          .max(axis=(1, 2)))
+    minima = [m for _, m in everything]
+    shapes = shape_columns(problem, minima)
     return pd.DataFrame({
         "guide": problem.name,
         "branch_id": [int(m.branch_id) for _, m in everything],
@@ -465,7 +500,28 @@ def _branch_shape_frame(problem, branches) -> tuple[pd.DataFrame, list]:
         "rotation_error_rad": [m.rotation_error_rad for _, m in everything],
         "stationarity_residual": [m.stationarity_residual for _, m in everything],
         "max_joint_deg": largest,
-    }), [m for _, m in everything]
+        **shapes,
+    }), minima
+
+
+def shape_columns(problem, minima) -> dict:
+    """The reactions at both fittings, flattened per axis, and the tightest bend of solved
+    minima (:mod:`feedload.fittings`), as columns of the branch table: {column: values}."""
+    centres = solution_centres(problem, minima)
+    reactions = fitting_reactions(np.stack([m.wrench for m in minima]), centres[:, 0],
+                                  centres[:, -1])
+    # fitting_reactions returns start force, start moment, end force, end moment
+    order = dict(zip(("start_reaction_force_N", "start_reaction_moment_Nm",
+                      "reaction_force_N", "reaction_moment_Nm"), reactions))
+    columns = {}
+    for key, template in VECTOR_COLUMNS:
+        for k, axis in enumerate("xyz"):
+            columns[template.format(axis)] = order[key][:, k]
+    radius, piece = tightest_bend(centres)
+    straight = ~np.isfinite(radius)
+    columns["min_bend_radius_m"] = np.where(straight, np.nan, radius)
+    columns["min_bend_piece"] = pd.arrays.IntegerArray(piece.astype(np.int64), straight)
+    return columns
 
 
 def branch_frame(config, problem, branches, frictions) -> pd.DataFrame:
