@@ -1,6 +1,6 @@
 """What a sweep's tables say, read off them without solving: the design value and its
-direction, the largest lowest-branch load's direction, each model's extremes, where a guide's reported branch switches, and one direction's
-stored shapes and loads.
+direction, the largest lowest-branch load's direction, each model's extremes, where a guide's reported branch switches, one direction's
+stored shapes and loads, and the cells where a guide bends tighter than its limit.
 
 Light (numpy and pandas) and free of the solver, so that the pictures, the report and the
 workflows share it: :mod:`feedload.viz` draws what this module reads, and
@@ -221,13 +221,67 @@ def stored_attitude(data: SweepData, train_deg, elevation_deg) -> Attitude:
                     direction_loads(data, train_deg, elevation_deg))
 
 
+#: the columns of :func:`tight_bends`
+BEND_COLUMNS = ["train_deg", "elevation_deg", "guide", "radius_m", "limit_m", "branch",
+                "piece"]
+
+
+def tight_bends(data: SweepData) -> pd.DataFrame | None:
+    """The cells where a guide can be in a shape that bends tighter than its
+    ``min_bend_radius`` (the ``bend_too_tight`` flags of the guide tables: over every
+    reachable branch, or the lowest minimum of a sweep without an envelope).
+
+    One row per cell and guide, tightest first (columns :data:`BEND_COLUMNS`: the cell
+    [deg], the guide, its smallest radius there and its limit [m], the branch and the
+    piece of that bend). None when neither guide has a limit, or the sweep has no bend
+    columns (an older feedload), or no config to read the limits from.
+    """
+    config = data.config
+    if config is None or not data.guides:
+        return None
+    found, checked = [], False
+    for name in GUIDES:
+        limit = config.guides[name].min_bend_radius
+        frame = data.guides[name]
+        if limit is None or "bend_too_tight" not in frame:
+            continue
+        checked = True
+        reachable = "reachable_min_bend_radius_m" in frame
+        radius, branch, piece = (("reachable_min_bend_radius_m", "reachable_min_bend_branch",
+                                  "reachable_min_bend_piece") if reachable else
+                                 ("min_bend_radius_m", "branch_id", "min_bend_piece"))
+        tight = frame[frame["bend_too_tight"].fillna(False).astype(bool)]
+        if not len(tight):
+            continue
+        axis = data.moves_with(name)
+        column = "train_deg" if axis == "train" else "elevation_deg"
+        rows = pd.DataFrame({column: tight["angle_deg"].to_numpy(dtype=float),
+                             "guide": name,
+                             "radius_m": tight[radius].to_numpy(dtype=float),
+                             "limit_m": float(limit),
+                             "branch": tight[branch].to_numpy(dtype=object),
+                             "piece": tight[piece].to_numpy(dtype=object)})
+        cells = data.loadmap[["train_deg", "elevation_deg"]].astype(float)
+        found.append(cells.merge(rows, on=column))
+    if not checked:
+        return None
+    if not found:
+        return pd.DataFrame(columns=BEND_COLUMNS)
+    table = pd.concat(found, ignore_index=True)[BEND_COLUMNS]
+    return table.sort_values(["radius_m", "guide", "train_deg", "elevation_deg"]) \
+        .reset_index(drop=True)
+
+
 @dataclass
 class LimitCheck:
-    """A design limit checked against the design value of every cell (``report --limit``).
+    """A design limit checked against the design value of every cell (``report --limit``),
+    and the guides' shapes against their ``min_bend_radius``.
 
-    ``verdict``: 'PASS', 'FAIL', 'NOT SHOWN' (no cell above, but some cells have no design
-    value) or 'NOT CHECKED' (the sweep has no envelope). ``above``: the cells above the
-    limit, largest first (``train_deg``, ``elevation_deg``, ``design_load_N``).
+    ``verdict``: 'PASS', 'FAIL' (a cell above the limit, or a cell where a guide can bend
+    tighter than its ``min_bend_radius``), 'NOT SHOWN' (no cell fails, but some cells have
+    no design value) or 'NOT CHECKED' (the sweep has no envelope). ``above``: the cells
+    above the limit, largest first (``train_deg``, ``elevation_deg``, ``design_load_N``).
+    ``bends``: :func:`tight_bends` (None: no bend limit given).
     """
 
     limit_N: float
@@ -238,29 +292,59 @@ class LimitCheck:
     unknown: int
     largest_N: float | None
     complete: bool
+    bends: pd.DataFrame | None = None
 
     @property
     def passed(self) -> bool:
         return self.verdict == "PASS"
 
+    @property
+    def bend_cells(self) -> int:
+        """Cells where a guide bends tighter than its ``min_bend_radius``."""
+        if self.bends is None or not len(self.bends):
+            return 0
+        return len(self.bends[["train_deg", "elevation_deg"]].drop_duplicates())
+
+    def bend_text(self) -> str:
+        """The bend check in words ('' without a bend limit)."""
+        if self.bends is None:
+            return ""
+        shape = "lowest-minimum" if self.verdict == "NOT CHECKED" else "reachable"
+        if not len(self.bends):
+            return f"no {shape} guide shape bends tighter than its min_bend_radius"
+        top = self.bends.iloc[0]
+        return (f"{self.bend_cells} of {self.cells} cells have a {shape} guide shape that "
+                f"bends tighter than its min_bend_radius (tightest: {top['guide']} guide "
+                f"{top['radius_m']:.4f} m < {top['limit_m']:g} m at train "
+                f"{top['train_deg']:g} deg, elevation {top['elevation_deg']:g} deg, branch "
+                f"{top['branch']}, piece {top['piece']})")
+
     def text(self) -> str:
         """The verdict in one line (plain text)."""
         limit, model = f"{self.limit_N:g} N", self.model
+        bends = self.bend_text()
         if self.verdict == "NOT CHECKED":
             return (f"NOT CHECKED: the sweep has no design envelope (it ran without folds), so "
-                    f"the design value is not available; {limit} was not checked")
-        if self.verdict == "FAIL":
+                    f"the design value is not available; {limit} was not checked"
+                    + (f"; {bends}" if bends else ""))
+        if self.verdict == "FAIL" and not len(self.above):
+            text = (f"FAIL: {bends}; the design value ({model} model) of every cell is at "
+                    f"most {limit}"
+                    + (f" (largest {self.largest_N:.4f} N)" if self.largest_N is not None
+                       else ""))
+        elif self.verdict == "FAIL":
             top = self.above.iloc[0]
             text = (f"FAIL: {len(self.above)} of {self.cells} cells have a design value "
                     f"({model} model) above {limit} (largest {top['design_load_N']:.4f} N "
                     f"at train {top['train_deg']:g} deg, elevation {top['elevation_deg']:g} "
-                    "deg)")
+                    "deg)" + (f"; {bends}" if bends else ""))
         elif self.verdict == "NOT SHOWN":
             text = (f"NOT SHOWN: no cell's design value ({model} model) exceeds {limit}, but "
                     f"{self.unknown} of {self.cells} cells have no design value")
         else:
             text = (f"PASS: the design value ({model} model) of every one of the {self.cells} "
-                    f"cells is at most {limit} (largest {self.largest_N:.4f} N)")
+                    f"cells is at most {limit} (largest {self.largest_N:.4f} N)"
+                    + (f"; {bends}" if bends else ""))
         if not self.complete:
             text += ("; the envelope is incomplete: a fold's landing was not known and was "
                      "assumed (any branch present past it)")
@@ -268,17 +352,22 @@ class LimitCheck:
 
 
 def check_limit(data: SweepData, limit) -> LimitCheck:
-    """Compare ``limit`` [N] with each cell's design value (headline model)."""
+    """Compare ``limit`` [N] with each cell's design value (headline model), and the
+    guides' reachable shapes with their ``min_bend_radius`` (:func:`tight_bends`)."""
     models = data.models
     model = models[0]
     found = cells_above(data.loadmap, limit, model, models)
     cells = len(data.loadmap)
     complete = bool((data.summary.get("envelope") or {}).get("complete", True))
+    bends = tight_bends(data)
     if found is None:
         empty = pd.DataFrame(columns=["train_deg", "elevation_deg", "design_load_N"])
-        return LimitCheck(float(limit), model, "NOT CHECKED", cells, empty, cells, None, False)
+        return LimitCheck(float(limit), model, "NOT CHECKED", cells, empty, cells, None, False,
+                          bends)
     above, unknown = found
     values = design_values(data.loadmap, model, models)
     largest = None if values.isna().all() else float(values.max())
-    verdict = "FAIL" if len(above) else "NOT SHOWN" if unknown else "PASS"
-    return LimitCheck(float(limit), model, verdict, cells, above, unknown, largest, complete)
+    tight = bends is not None and len(bends) > 0
+    verdict = "FAIL" if len(above) or tight else "NOT SHOWN" if unknown else "PASS"
+    return LimitCheck(float(limit), model, verdict, cells, above, unknown, largest, complete,
+                      bends)

@@ -91,6 +91,14 @@ def _limit_verdict(data, limit) -> bool:
     if len(check.above) > LIMIT_LINES:
         click.echo(f"  ... {len(check.above) - LIMIT_LINES} more (loadmap.parquet holds them "
                    "all)")
+    bends = check.bends if check.bends is not None else ()
+    for row in bends.head(LIMIT_LINES).itertuples() if len(bends) else ():
+        click.echo(f"  train {row.train_deg:g} deg, elevation {row.elevation_deg:g} deg: "
+                   f"{row.guide} guide bends to {row.radius_m:.4f} m < min_bend_radius "
+                   f"{row.limit_m:g} m (branch {row.branch}, piece {row.piece})")
+    if len(bends) > LIMIT_LINES:
+        click.echo(f"  ... {len(bends) - LIMIT_LINES} more (bend_too_tight in the guide "
+                   "tables and loadmap.parquet)")
     return check.passed
 
 

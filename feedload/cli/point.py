@@ -123,8 +123,12 @@ def _point_report(config, result) -> str:
         ("angle [deg]", "angle_deg", ".3f"), ("energy [J]", "energy_J", ".6g"),
         ("friction F2 [N]", "friction_N", ".6g"), ("load [N]", "load_N", ".6g"),
         ("minima found", "n_minima", "d"), ("energy gap to next [J]", "energy_gap_J", ".4g"),
-        ("reaction force [N]", "reaction_force_N", ""),
-        ("reaction moment [N m]", "reaction_moment_Nm", ""),
+        ("end reaction force [N]", "reaction_force_N", ""),
+        ("end reaction moment [N m]", "reaction_moment_Nm", ""),
+        ("start reaction force [N]", "start_reaction_force_N", ""),
+        ("start reaction moment [N m]", "start_reaction_moment_Nm", ""),
+        ("smallest bend radius [m]", "min_bend_radius_m", ".4g"),
+        ("  at piece", "min_bend_piece", "d"),
         ("largest joint angle [deg]", "max_joint_deg", ".4g"),
         ("end position error [m]", "position_error_m", ".2e"),
         ("end rotation error [rad]", "rotation_error_rad", ".2e"),
@@ -163,8 +167,9 @@ def _point_report(config, result) -> str:
             lines.append(f"{name} guide WEAKLY SUPPORTED: few independent starts reached "
                          "this minimum, or the coarse and direct searches disagree; a lower "
                          "minimum may exist")
-    lines += ["", ("reaction: force and moment (about the end piece's centre) that the guide "
-                   "puts on its end fitting;"),
+    lines += ["", ("reaction: force and moment that the guide puts on its end fitting (moment "
+                   "about the end piece's centre)"),
+              "  and on its start fitting (about the start piece's centre);",
               "  lower guide in the ship frame, upper in the turret frame.",
               "", f"F0 = rho v^2        {result['F0_N']:12.4f} N",
               f"F1 = F0 + F_f       {result['F1_N']:12.4f} N"]
@@ -192,6 +197,7 @@ def _point_envelope_lines(result) -> list:
         reachable = [f"{b['load_N']:.5g} N" for b in minima if b.get("reachable")]
         lines.append(f"  {name} guide: {len(reachable)} of {len(minima)} minima here reachable"
                      + (f" (loads {', '.join(reachable)})" if reachable else ""))
+        lines += _point_bend_lines(name, result[name])
     if envelope.get("paper_total_load_N") is not None:
         lines.append(f"  worst reachable total (paper)   {envelope['paper_total_load_N']:12.4f} N")
     if envelope.get("tension_N") is not None:
@@ -199,3 +205,16 @@ def _point_envelope_lines(result) -> list:
     for note in envelope["notes"]:
         lines.append(f"  note: {note}")
     return lines
+
+
+def _point_bend_lines(name, record) -> list:
+    """The bend check of one guide at the direction, when the config gives a limit."""
+    limit = record.get("min_bend_radius_limit_m")
+    if limit is None:
+        return []
+    radius = record.get("reachable_min_bend_radius_m")
+    shown = ("straight" if radius is None else
+             f"{radius:.4g} m (branch {record.get('reachable_min_bend_branch')}, piece "
+             f"{record.get('reachable_min_bend_piece')})")
+    verdict = ("BENDS TIGHTER than" if record.get("bend_too_tight") else "within")
+    return [f"    tightest reachable bend {shown}: {verdict} min_bend_radius {limit:g} m"]

@@ -3,8 +3,9 @@ per load model. It is each guide on its lowest minimum, not the design value (th
 load over the branches the guides can reach, ``envelope.png``).
 
 Heatmap, labelled contour lines, colour bar [N], the maximum marked and annotated, failed
-cells hatched, and a dashed line where a guide's reported branch switches. A grid with a
-single angle on one axis is drawn as a curve over the other axis.
+cells hatched, cells where a guide can bend tighter than its ``min_bend_radius`` cross-hatched
+(``bend_too_tight``), and a dashed line where a guide's reported branch switches. A grid with
+a single angle on one axis is drawn as a curve over the other axis.
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ IMAGE_CELLS = (1000, 600)
 CELL_LABELS = 120
 #: most blocks per axis on which scattered failed cells are hatched
 HATCH_CELLS = 300
+#: the cells where a guide bends tighter than its min_bend_radius
+TIGHT_COLOUR = "#6a3d9a"
 
 
 def load_grid(loadmap: pd.DataFrame, column="total_load_N"):
@@ -179,6 +182,8 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
         _hatch_failed(ax, train, elevation, failed, x_edges, y_edges)
         handles.append(Patch(facecolor=BAD_COLOUR, edgecolor=FAILED_COLOUR, hatch="///",
                              label=f"failed cell ({int(failed.sum())})"))
+    handles += _mark_tight_2d(ax, tight_grid(data.loadmap, train, elevation), x_edges,
+                              y_edges)
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
     switches = branch_switches(data)
@@ -323,6 +328,42 @@ def _hatch_failed(ax, train, elevation, failed, x_edges, y_edges):
                     color=FAILED_COLOUR, zorder=5)
 
 
+def tight_grid(loadmap, train, elevation):
+    """``bend_too_tight`` of the map as (N, M) flags on the grid ``train``, ``elevation``
+    [deg], or None when the map has no bend check (no ``min_bend_radius`` given)."""
+    if "bend_too_tight" not in loadmap or loadmap["bend_too_tight"].isna().all():
+        return None
+    i = np.searchsorted(train, loadmap["train_deg"].to_numpy(dtype=float))
+    j = np.searchsorted(elevation, loadmap["elevation_deg"].to_numpy(dtype=float))
+    flags = np.zeros((train.size, elevation.size), dtype=bool)
+    flags[i, j] = loadmap["bend_too_tight"].fillna(False).to_numpy(dtype=bool)
+    return flags
+
+
+def tight_label(count) -> str:
+    """The legend of the cells where a guide bends too tight."""
+    return (f"a reachable guide shape bends tighter than its min_bend_radius "
+            f"({count} cell{'s' * (count != 1)})")
+
+
+def _mark_tight_2d(ax, tight, x_edges, y_edges) -> list:
+    """Cross-hatch the cells where a guide bends too tight (on blocks of at most
+    HATCH_CELLS per axis, a block marked when any of its cells is); its legend handle."""
+    if tight is None or not tight.any():
+        return []
+    kt = max(1, int(np.ceil(tight.shape[0] / HATCH_CELLS)))
+    ke = max(1, int(np.ceil(tight.shape[1] / HATCH_CELLS)))
+    blocks = _block_any(tight, kt, ke)
+    xb = x_edges[np.minimum(np.arange(blocks.shape[0] + 1) * kt, tight.shape[0])]
+    yb = y_edges[np.minimum(np.arange(blocks.shape[1] + 1) * ke, tight.shape[1])]
+    boxes = [Rectangle((xb[i], yb[a]), xb[i + 1] - xb[i], yb[b + 1] - yb[a])
+             for i in np.flatnonzero(blocks.any(axis=1)) for a, b in runs(blocks[i])]
+    ax.add_collection(PatchCollection(boxes, facecolor="none", edgecolor=TIGHT_COLOUR,
+                                      hatch="x", linewidth=0.8, zorder=4))
+    return [Patch(facecolor="none", edgecolor=TIGHT_COLOUR, hatch="x",
+                  label=tight_label(int(tight.sum())))]
+
+
 def _blocks(array, kt, ke, fill):
     """``array`` (N, M) padded with ``fill`` and viewed as (N/kt, kt, M/ke, ke) blocks."""
     n, m = array.shape
@@ -365,6 +406,11 @@ def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
             lo_half, hi_half = half_steps(x)
             ax.axvspan(x[a] - lo_half[a], x[b] + hi_half[b], facecolor="none",
                        edgecolor=FAILED_COLOUR, hatch="///", lw=0)
+    tight = tight_grid(data.loadmap, train, elevation)
+    if tight is not None and tight.any():
+        flags = tight[:, 0] if along_train else tight[0, :]
+        ax.plot(x[flags], y[flags], ls="none", marker="X", ms=10, mfc="none",
+                mec=TIGHT_COLOUR, mew=1.8, zorder=6, label=tight_label(int(flags.sum())))
     if x.size == 1:
         ax.set_xlim(x[0] - 1, x[0] + 1)
     switches = branch_switches(data)

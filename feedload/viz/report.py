@@ -252,7 +252,77 @@ def _limit_section(data, limit) -> str:
     return (f"<h2>Design limit {limit:g} N</h2><p>{verdict}.</p>"
             "<p class='note'>Checked against each cell's design value: the worst load over the "
             "branches the guides can reach from the assembly (envelope.png), not the "
-            f"lowest-branch map.</p>{table}")
+            f"lowest-branch map.</p>{table}{_bend_table(check)}")
+
+
+def _bend_table(check) -> str:
+    """The cells where a guide bends tighter than its min_bend_radius, tightest first."""
+    bends = check.bends
+    if bends is None or not len(bends):
+        return ""
+    rows = "".join(f"<tr><td>{r.train_deg:g}</td><td>{r.elevation_deg:g}</td>"
+                   f"<td class='text'>{_e(r.guide)}</td><td>{r.radius_m:.4f}</td>"
+                   f"<td>{r.limit_m:g}</td><td>{_cell(r.branch, 'd')}</td>"
+                   f"<td>{_cell(r.piece, 'd')}</td></tr>"
+                   for r in bends.head(LIMIT_ROWS).itertuples())
+    return ("<h3>Bends tighter than min_bend_radius</h3><div class='scroll'><table><tr>"
+            "<th>train [deg]</th><th>elevation [deg]</th><th class='text'>guide</th>"
+            "<th>bend radius [m]</th><th>min_bend_radius [m]</th><th>branch</th>"
+            f"<th>piece</th></tr>{rows}</table></div>"
+            + (f"<p class='note'>The {LIMIT_ROWS} tightest of {len(bends)} shown; the guide "
+               "tables' bend_too_tight holds them all.</p>" if len(bends) > LIMIT_ROWS
+               else ""))
+
+
+def _fittings_section(summary) -> str:
+    """The largest reactions at both fittings of each guide, and its tightest bend
+    (summary.json ``fitting_reactions``, ``bend_radius``)."""
+    reactions, bends = summary.get("fitting_reactions"), summary.get("bend_radius") or {}
+    if not reactions:
+        return ""
+    rows, over = [], ""
+    for name, guide in reactions.items():
+        over = guide.get("over", over)
+        for fitting in ("start", "end"):
+            record = guide.get(fitting) or {}
+            cells = []
+            for what, unit in (("force", "N"), ("moment", "Nm")):
+                value = record.get(f"max_{what}_{unit}")
+                cells += [f"<td>{_cell(value, '.2f')}</td>",
+                          f"<td>{_cell(record.get(f'max_{what}_at_angle_deg'), 'g')}</td>",
+                          f"<td>{_cell(record.get(f'max_{what}_branch'), 'd')}</td>"]
+            rows.append(f"<tr><td class='text'>{_e(name)} ({_e(guide.get('axis'))}, "
+                        f"{_e(guide.get('frame'))} frame)</td><td class='text'>{fitting}</td>"
+                        + "".join(cells) + "</tr>")
+    table = ("<table><tr><th class='text'>guide</th><th class='text'>fitting</th>"
+             "<th>largest |F| [N]</th><th>at [deg]</th><th>branch</th>"
+             "<th>largest |M| [N m]</th><th>at [deg]</th><th>branch</th></tr>"
+             f"{''.join(rows)}</table>")
+    lines = []
+    for name in GUIDES:
+        bend = bends.get(name)
+        if not bend:
+            continue
+        text = (f"{_e(name)} guide: tightest bend "
+                + (f"{bend['min_radius_m']:.4f} m at {_e(bend['axis'])} "
+                   f"{bend['at_angle_deg']:g} deg (branch {bend['branch']}, piece "
+                   f"{bend['piece']})" if bend.get("min_radius_m") is not None
+                   else "none (straight)"))
+        limit = bend.get("min_bend_radius_limit_m")
+        if limit is not None:
+            count = bend.get("angles_below_limit") or 0
+            text += (f"; min_bend_radius {limit:g} m: "
+                     + (f"<span class='bad'>{count} angles bend tighter</span>" if count
+                        else "<span class='good'>no angle bends tighter</span>"))
+        lines.append(f"<li>{text}</li>")
+    cells = bends.get("cells_below_limit")
+    if cells is not None:
+        lines.append(f"<li>cells where a guide bends tighter than its min_bend_radius: "
+                     f"<span class='{'bad' if cells else 'good'}'>{cells}</span></li>")
+    return ("<h3>Fittings and bends</h3><p class='note'>What each guide puts on its start "
+            "and end fittings (moment about that fitting's piece centre), largest over "
+            f"{_e(over)}; and its tightest three-point bend radius over the same.</p>"
+            f"{table}<ul>{''.join(lines)}</ul>")
 
 
 def _folds_table(folds) -> str:
@@ -481,6 +551,7 @@ def render_report(directory, data=None, limit=None) -> str:
 {_failed_list(data.summary)}
 {_folds_table(data.summary.get("folds"))}
 {_envelope_section(data.summary.get("envelope"))}
+{_fittings_section(data.summary)}
 <h2>Pictures</h2>
 {_figures(data, directory)}
 <h2>Per-guide results</h2>
