@@ -201,6 +201,14 @@ class ShapeChecks:
     summary: dict          # {'fitting_reactions': ..., 'bend_radius': ...}
 
 
+def _row_preference(key, branches):
+    """``key`` (branch id -> sort key) as a sort key of a row, whose branch is
+    ``branches[row]``; None for no preference."""
+    if key is None:
+        return None
+    return lambda row: key(branches[row])
+
+
 def sweep_shape_checks(config, shapes, axes, reachable, prefer=None) -> ShapeChecks:
     """The fittings' largest reactions and the guides' tightest bends of a sweep.
 
@@ -220,9 +228,7 @@ def sweep_shape_checks(config, shapes, axes, reachable, prefer=None) -> ShapeChe
     reactions, bends = {}, {}
     for name in GUIDES:
         angles, guide = axes[moves[name]], shapes[name]
-        choose = None
-        if prefer and prefer.get(name):
-            choose = (lambda key, branch: lambda r: key(branch[r]))(prefer[name], guide.branch)
+        choose = _row_preference(prefer.get(name) if prefer else None, guide.branch)
         radius, branch, piece = tightest_per_angle(guide, angles.size, choose)
         limit = config.guides[name].min_bend_radius
         too_tight = None if limit is None else np.nan_to_num(radius, nan=np.inf) < limit
