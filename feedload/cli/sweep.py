@@ -149,6 +149,7 @@ def _sweep_summary(summary, out) -> str:
                      f"{'branch ' + str(lands) if lands is not None else 'an unknown minimum'}"
                      f"{jump}")
     lines += _envelope_lines(summary.get("envelope"))
+    lines += _fitting_lines(summary)
     lines.append(f"failed cells: {summary['failed_cells']}")
     for failure in summary["failed_points"][:20]:
         lines.append(f"  {failure['guide']} guide at {failure['angle_deg']:g} deg: "
@@ -200,4 +201,35 @@ def _envelope_lines(envelope) -> list:
                                     f"{excess['elevation_deg']:g} deg" if excess else "")
                          + f"; below it (lowest branch unreachable) at "
                            f"{figures['cells_below_lowest']} cells")
+    return lines
+
+
+def _fitting_lines(summary) -> list:
+    """Per guide, the largest force and moment on each fitting and the tightest bend (over
+    the reachable branches), and the cells that bend tighter than min_bend_radius."""
+    lines = []
+    bends = summary.get("bend_radius") or {}
+    for name, guide in (summary.get("fitting_reactions") or {}).items():
+        parts = []
+        for fitting in ("start", "end"):
+            record = guide.get(fitting) or {}
+            if record.get("max_force_N") is not None:
+                parts.append(f"{fitting} fitting |F| {record['max_force_N']:.4g} N "
+                             f"({guide['axis']} "
+                             f"{record['max_force_at_angle_deg']:g} deg), |M| "
+                             f"{record['max_moment_Nm']:.4g} N m ({guide['axis']} "
+                             f"{record['max_moment_at_angle_deg']:g} deg)")
+        bend = bends.get(name) or {}
+        if bend.get("min_radius_m") is not None:
+            parts.append(f"tightest bend {bend['min_radius_m']:.4g} m ({guide['axis']} "
+                         f"{bend['at_angle_deg']:g} deg, piece {bend['piece']})"
+                         + ("" if bend.get("min_bend_radius_limit_m") is None else
+                            f", {bend['angles_below_limit']} angles under min_bend_radius "
+                            f"{bend['min_bend_radius_limit_m']:g} m"))
+        over = ("the reachable branches" if guide.get("over", "").startswith("every minimum")
+                else "the lowest minima")
+        if parts:
+            lines.append(f"{name} guide, largest over {over}: " + "; ".join(parts))
+    if bends.get("cells_below_limit") is not None:
+        lines.append(f"cells bending tighter than min_bend_radius: {bends['cells_below_limit']}")
     return lines
