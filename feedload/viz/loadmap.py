@@ -182,8 +182,9 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
         _hatch_failed(ax, train, elevation, failed, x_edges, y_edges)
         handles.append(Patch(facecolor=BAD_COLOUR, edgecolor=FAILED_COLOUR, hatch="///",
                              label=f"failed cell ({int(failed.sum())})"))
-    handles += _mark_tight_2d(ax, tight_grid(data.loadmap, train, elevation), x_edges,
-                              y_edges)
+    tight = tight_grid(data.loadmap, train, elevation)
+    # a failed cell is hatched as failed already
+    handles += _mark_tight_2d(ax, None if tight is None else tight & ok, x_edges, y_edges)
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
     switches = branch_switches(data)
@@ -342,8 +343,7 @@ def tight_grid(loadmap, train, elevation):
 
 def tight_label(count) -> str:
     """The legend of the cells where a guide bends too tight."""
-    return (f"a reachable guide shape bends tighter than its min_bend_radius "
-            f"({count} cell{'s' * (count != 1)})")
+    return f"bends tighter than min_bend_radius ({count} cell{'s' * (count != 1)})"
 
 
 def _mark_tight_2d(ax, tight, x_edges, y_edges) -> list:
@@ -407,8 +407,8 @@ def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
             ax.axvspan(x[a] - lo_half[a], x[b] + hi_half[b], facecolor="none",
                        edgecolor=FAILED_COLOUR, hatch="///", lw=0)
     tight = tight_grid(data.loadmap, train, elevation)
-    if tight is not None and tight.any():
-        flags = tight[:, 0] if along_train else tight[0, :]
+    if tight is not None and (tight & ok).any():
+        flags = (tight & ok)[:, 0] if along_train else (tight & ok)[0, :]
         ax.plot(x[flags], y[flags], ls="none", marker="X", ms=10, mfc="none",
                 mec=TIGHT_COLOUR, mew=1.8, zorder=6, label=tight_label(int(flags.sum())))
     if x.size == 1:
