@@ -1,6 +1,7 @@
 """What a sweep's tables say, read off them without solving: the design value and its
-direction, the largest lowest-branch load's direction, each model's extremes, where a guide's reported branch switches, and one direction's
-stored shapes and loads.
+direction, the largest lowest-branch load's direction, each model's extremes, where a
+guide's reported branch switches, and one direction's stored shapes, loads and joints on
+their stops.
 
 Light (numpy and pandas) and free of the solver, so that the pictures, the report and the
 workflows share it: :mod:`feedload.viz` draws what this module reads, and
@@ -9,6 +10,7 @@ workflows share it: :mod:`feedload.viz` draws what this module reads, and
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,13 +38,16 @@ class Attitude:
     ``shapes``: guide name -> per-piece table (the columns of ``attitudes.parquet``), or None
     for a guide that failed or is not known there. ``loads``: guide name -> load [N] (None
     where not known), each model's total under its name ('paper', 'capstan'), and under
-    'failed' a {guide: reason} of the guides that failed.
+    'failed' a {guide: reason} of the guides that failed. ``stops``: guide name -> the
+    (joint 1..n-1, coordinate) pairs of its shape that rest on a joint stop (the shape's
+    ``active_limits``; empty for a guide without limits or off its stops).
     """
 
     train_deg: float
     elevation_deg: float
     shapes: dict
     loads: dict = field(default_factory=dict)
+    stops: dict = field(default_factory=dict)
 
     def failures(self) -> list:
         """(train, elevation [deg], guide, reason) per guide not drawn."""
@@ -152,6 +157,38 @@ def shapes_from_table(attitudes, config, train_deg, elevation_deg):
     return shapes
 
 
+def stop_pairs(active_limits) -> list:
+    """(joint, coordinate) pairs of an ``active_limits`` value: the guide table's JSON text
+    (records with ``joint`` and ``coordinate``) or a solution's (joint, coordinate,
+    reaction) tuples."""
+    if isinstance(active_limits, str):
+        active_limits = json.loads(active_limits or "[]")
+    pairs = []
+    for item in active_limits or ():
+        joint, coordinate = ((item["joint"], item["coordinate"]) if isinstance(item, dict)
+                             else item[:2])
+        pairs.append((int(joint), str(coordinate)))
+    return pairs
+
+
+def direction_stops(data: SweepData, train_deg, elevation_deg) -> dict:
+    """Each guide's joints on a stop at one direction, from its table's ``active_limits``
+    (the reported minimum: the shape ``attitudes.parquet`` holds there): guide name ->
+    (joint, coordinate) pairs, empty where the guide failed or the table has no column."""
+    out = {}
+    for name in GUIDES:
+        angle = (train_deg if data.moves_with(name) == "train" else elevation_deg)
+        frame = data.guides[name]
+        out[name] = []
+        if "active_limits" not in frame:
+            continue
+        rows = frame[np.isclose(frame["angle_deg"].to_numpy(dtype=float), angle, atol=1e-9)]
+        if len(rows) and bool(rows["ok"].iloc[0]):
+            value = rows["active_limits"].iloc[0]
+            out[name] = stop_pairs(None if pd.isna(value) else value)
+    return out
+
+
 def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
     """Loads [N] at one direction from the sweep's tables (None where not available)."""
     out = {}
@@ -218,7 +255,8 @@ def stored_attitude(data: SweepData, train_deg, elevation_deg) -> Attitude:
         raise ValueError(f"{data.directory}: the Parquet metadata holds no readable config")
     return Attitude(train_deg, elevation_deg,
                     shapes_from_table(data.attitudes, data.config, train_deg, elevation_deg),
-                    direction_loads(data, train_deg, elevation_deg))
+                    direction_loads(data, train_deg, elevation_deg),
+                    direction_stops(data, train_deg, elevation_deg))
 
 
 @dataclass

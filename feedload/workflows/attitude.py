@@ -12,7 +12,7 @@ The pictures never solve (:mod:`feedload.viz`): a command asks this module for t
 from __future__ import annotations
 
 from feedload.io.sweepdir import GUIDES, SweepData
-from feedload.reading import Attitude, stored_attitude
+from feedload.reading import Attitude, stop_pairs, stored_attitude
 
 
 def solved_shapes(solved) -> dict:
@@ -25,6 +25,16 @@ def solved_shapes(solved) -> dict:
         frame = attitude_frame(problem, [solution])
         shapes[name] = frame if len(frame) else None
     return shapes
+
+
+def solved_stops(solved) -> dict:
+    """Each guide's joints on a stop in :func:`feedload.workflows.point.solve_direction`'s
+    result: guide name -> (joint, coordinate) pairs (empty for a failed guide)."""
+    stops = {}
+    for name in GUIDES:
+        _, solution = solved[name]
+        stops[name] = stop_pairs(solution.active_limits) if solution.success else []
+    return stops
 
 
 def result_loads(result) -> dict:
@@ -44,7 +54,8 @@ def point_attitude(train_deg, elevation_deg, solved, result) -> Attitude:
     ``solved`` is :func:`feedload.workflows.point.solve_direction`'s result and ``result``
     :func:`feedload.workflows.point.evaluate_direction`'s.
     """
-    return Attitude(train_deg, elevation_deg, solved_shapes(solved), result_loads(result))
+    return Attitude(train_deg, elevation_deg, solved_shapes(solved), result_loads(result),
+                    solved_stops(solved))
 
 
 def sweep_attitude(data: SweepData, train_deg, elevation_deg, workers=1) -> Attitude:
@@ -58,15 +69,17 @@ def sweep_attitude(data: SweepData, train_deg, elevation_deg, workers=1) -> Atti
     from feedload.workflows.point import evaluate_direction, solve_direction
     config = data.config
     solved = solve_direction(config, train_deg, elevation_deg, workers=workers)
-    fresh = solved_shapes(solved)
+    fresh, fresh_stops = solved_shapes(solved), solved_stops(solved)
     shapes = {name: stored.shapes[name] if stored.shapes[name] is not None else fresh[name]
               for name in GUIDES}
+    stops = {name: stored.stops.get(name, []) if stored.shapes[name] is not None
+             else fresh_stops[name] for name in GUIDES}
     loads = stored.loads
     if all(loads.get(model) is None for model in data.models):
         result = evaluate_direction(config, train_deg, elevation_deg,
                                     model=data.metadata.get("load_model"), solved=solved)
         loads = result_loads(result)
-    return Attitude(train_deg, elevation_deg, shapes, loads)
+    return Attitude(train_deg, elevation_deg, shapes, loads, stops)
 
 
 def sweep_attitudes(data: SweepData, directions, workers=1, progress=None) -> list[Attitude]:
