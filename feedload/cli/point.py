@@ -92,7 +92,8 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
         from feedload.viz.attitude import plot_attitude
         from feedload.workflows.attitude import point_attitude
         drawn = point_attitude(train, elev, solved, result)
-        plot_attitude(config, train, elev, drawn.shapes, plot_path, loads=drawn.loads)
+        plot_attitude(config, train, elev, drawn.shapes, plot_path, loads=drawn.loads,
+                      stops=drawn.stops)
         wrote(progress, plot_path, err=as_json)
     if not result["ok"]:
         sys.exit(1)

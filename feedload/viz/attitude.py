@@ -13,15 +13,28 @@ from pathlib import Path
 import numpy as np
 from matplotlib import colors as mcolors
 from matplotlib.cm import ScalarMappable
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import MaxNLocator
 
 from feedload.geometry import axis_rotation, circle_curvature
 from feedload.io.sweepdir import GUIDES
-from feedload.viz.figure import SIZES, colormap, new_figure, save_png
+from feedload.viz.figure import (
+    SIZES,
+    STOP_COLOUR,
+    colormap,
+    new_figure,
+    save_png,
+    tick_locator,
+    untangle_labels,
+)
 
 #: PNG text key of an attitude picture's curvature scale top [1/m]
 CURVATURE_KEY = "feedload curvature scale max [1/m]"
+#: the marker of a joint resting on a stop: bigger than the pieces' and drawn over them
+STOP_MARKER = {"marker": "D", "ms": 7, "mfc": STOP_COLOUR, "mec": "black", "mew": 1.0,
+               "zorder": 7}
+#: its label, in the 3D panel and in the legend
+STOP_LABEL = "joint on a stop"
 
 
 def _rotation(axis, angle_deg):
@@ -47,6 +60,14 @@ def ship_frame_shape(config, name, shape, train_deg):
     return centres, directions, normals
 
 
+def stop_points(centres, stops) -> list:
+    """Where each joint of ``stops`` ((joint 1..n-1, coordinate) pairs; a joint with two
+    coordinates on stops counts once) is marked: midway between the centres of the two
+    pieces it connects, B_{j-1} and B_j (docs/model.md section 3). A list of (3,) [m]."""
+    joints = sorted({int(joint) for joint, _ in stops or ()})
+    return [0.5 * (centres[j - 1] + centres[j]) for j in joints if 1 <= j < len(centres)]
+
+
 def piece_curvature(centres) -> np.ndarray:
     """Curvature 1/r [1/m] per piece: the circle through its neighbours; 0 at both ends."""
     inner = circle_curvature(centres) if len(centres) >= 3 else np.zeros(0)
@@ -54,21 +75,33 @@ def piece_curvature(centres) -> np.ndarray:
 
 
 def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
-                  run_id=None, curvature_max=None) -> Path:
-    """3D picture of both guides at one firing direction, in the ship frame.
+                  run_id=None, curvature_max=None, stops=None) -> Path:
+    """3D picture of both guides at one firing direction, in the ship frame, written to
+    ``path`` (PNG): :func:`attitude_figure` saved, with its run id and curvature scale."""
+    fig = attitude_figure(config, train_deg, elevation_deg, shapes, loads=loads,
+                          curvature_max=curvature_max, stops=stops)
+    top = curvature_scale(config, shapes, train_deg, curvature_max)
+    return save_png(fig, path, {CURVATURE_KEY: f"{top:.12g}"}, run_id=run_id)
+
+
+def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
+                    curvature_max=None, stops=None) -> Figure:
+    """The figure of both guides at one firing direction, in the ship frame (drawn: its
+    tick and axis labels set apart).
 
     Parameters
     ----------
     config : feedload.config.Config
     train_deg, elevation_deg : float  Firing direction [deg]
     shapes : dict  guide name -> per-piece table (columns of ``attitudes.parquet``) or None
-    path : output PNG
     loads : dict or None  guide name -> load [N], each model's total, and the cell's
         design value (``design``, ``design_branches``, ``lowest_branches``:
         :func:`feedload.reading.direction_loads`), shown in the title
-    run_id : str or None  Run id of the sweep drawn from (kept in the PNG)
     curvature_max : float or None  Top of the curvature colour scale [1/m], shared by the
         pictures shown together; None: this picture's largest curvature
+    stops : dict or None  guide name -> the (joint 1..n-1, coordinate) pairs of its shape
+        that rest on a joint stop (:attr:`feedload.reading.Attitude.stops`); each such
+        joint is marked in the gap between the two pieces it connects
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     fig = new_figure(SIZES["attitude"])
@@ -81,8 +114,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
         if shapes.get(name) is not None and len(shapes[name]):
             drawn[name] = ship_frame_shape(config, name, shapes[name], train_deg)
     curvature = {name: piece_curvature(c) for name, (c, _, _) in drawn.items()}
-    top = max([float(k.max()) for k in curvature.values() if k.size] + [1e-9]
-              + ([curvature_max] if curvature_max else []))
+    top = curvature_scale(config, shapes, train_deg, curvature_max)
     norm = mcolors.Normalize(0.0, top)
     cmap = colormap("plasma")
     points = [c for c, _, _ in drawn.values()]
@@ -119,6 +151,11 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
             for vector, c in ((x_axis, "#e41a1c"), (y_axis, "#4daf4a"), (z_axis, "#377eb8")):
                 ax.quiver(*origin, *(triad * vector), color=c, lw=1.8,
                           arrow_length_ratio=0.25, zorder=6)
+    on_stop = [at for name, (centres, _, _) in drawn.items()
+               for at in stop_points(centres, (stops or {}).get(name))]
+    if on_stop:
+        ax.plot(*np.array(on_stop).T, ls="none", label=STOP_LABEL, **STOP_MARKER)
+        handles.append(Line2D([], [], ls="none", label=STOP_LABEL, **STOP_MARKER))
     fittings = []
     if "lower" in ends:
         fittings.append((ends["lower"][0], "caisson exit"))
@@ -161,8 +198,8 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     ax.set_ylabel("ship y [m]")
     ax.set_zlabel("ship z [m]")
     ax.view_init(elev=18, azim=-58)
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_locator(MaxNLocator(nbins=4))
+    for axis, bins in ((ax.xaxis, 4), (ax.yaxis, 4), (ax.zaxis, 7)):
+        axis.set_major_locator(tick_locator(bins))
     _screen_labels(ax, labels, train_axis)
     key.legend(handles=handles, loc="upper left", fontsize=9, frameon=False,
                borderaxespad=0.0)
@@ -170,6 +207,7 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
     # the bar right beside the 3D frame, under the legend (not in a far grid cell)
     bar = key.inset_axes([0.04, 0.22, 0.06, 0.42])
     colorbar = fig.colorbar(mappable, cax=bar)
+    colorbar.locator = tick_locator(6)
     colorbar.set_label("piece curvature 1/r [1/m]"
                        + ("\n(one scale for all pictures of this run)" if curvature_max
                           else ""), fontsize=10)
@@ -192,7 +230,8 @@ def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
                                           f"{reasons.get(name) or 'no solution at this angle'}",
                                           80)
     fig.suptitle(title, fontsize=12)
-    return save_png(fig, path, {CURVATURE_KEY: f"{top:.12g}"}, run_id=run_id)
+    untangle_labels(fig, [ax, bar])
+    return fig
 
 
 def _design_title(loads) -> str:
@@ -251,6 +290,12 @@ def _fmt_angle(value) -> str:
 def attitude_name(train_deg, elevation_deg) -> str:
     """File name of an attitude picture: ``attitude_T{train}_E{elev}.png``."""
     return f"attitude_T{_fmt_angle(train_deg)}_E{_fmt_angle(elevation_deg)}.png"
+
+
+def curvature_scale(config, shapes, train_deg, curvature_max=None) -> float:
+    """Top of a picture's curvature colour scale [1/m]: its shapes' largest curvature, or
+    ``curvature_max`` (shared by the pictures shown together) when larger; above 0."""
+    return max(shapes_curvature_max(config, shapes, train_deg), curvature_max or 0.0, 1e-9)
 
 
 def shapes_curvature_max(config, shapes, train_deg) -> float:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import colors as mcolors
+from matplotlib.figure import Figure
 
 from feedload.io.sweepdir import SweepData
 from feedload.loadmap import cells_above, envelope_load_column
@@ -27,7 +28,12 @@ from feedload.viz.loadmap import load_grid
 
 
 def plot_envelope(data: SweepData, path, limit=None) -> Path:
-    """``envelope.png``: the design value over the map, and its excess over the
+    """``envelope.png``: :func:`envelope_figure` saved to ``path``."""
+    return save_png(envelope_figure(data, limit=limit), path, run_id=data.run_id)
+
+
+def envelope_figure(data: SweepData, limit=None) -> Figure:
+    """The figure of the design value over the map, and its excess over the
     lowest-branch total (headline model).
 
     The top panel is the design value at each cell: the worst load over the branches the
@@ -85,7 +91,7 @@ def plot_envelope(data: SweepData, path, limit=None) -> Path:
                         f"{assembly.get('elevation_deg', 0):g}°)"
                         + (f"; above it at {cells} cells" if cells is not None else ""),
                         fontsize=12)
-    return save_png(fig, path, run_id=data.run_id)
+    return fig
 
 
 def _panel(fig, ax, train, elevation, values, cmap, norm, label, worst, limit=None,

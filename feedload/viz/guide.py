@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib import colors as mcolors
+from matplotlib.figure import Figure
 
 from feedload.io.sweepdir import SweepData
 from feedload.reading import TIE_GAP_J
@@ -18,6 +19,7 @@ from feedload.viz.figure import (
     MARKER_LIMIT,
     SIZES,
     colormap,
+    fitted_legend,
     half_steps,
     new_figure,
     runs,
@@ -31,7 +33,12 @@ def guide_plot_name(data: SweepData, name) -> str:
 
 
 def plot_guide(data: SweepData, name, path) -> Path:
-    """``<guide>_vs_<angle>.png``: a guide's load and energy against its angle."""
+    """``<guide>_vs_<angle>.png``: :func:`guide_figure` saved to ``path``."""
+    return save_png(guide_figure(data, name), path, run_id=data.run_id)
+
+
+def guide_figure(data: SweepData, name) -> Figure:
+    """The figure of a guide's load and energy against its angle."""
     frame = data.guides[name].sort_values("angle_deg")
     axis_name = data.moves_with(name)
     angle = frame["angle_deg"].to_numpy(dtype=float)
@@ -129,13 +136,12 @@ def plot_guide(data: SweepData, name, path) -> Path:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             legend.setdefault(label, handle)
     if legend:
-        fig.legend(legend.values(), legend.keys(), loc="outside lower center",
-                   ncol=min(len(legend), 6 if len(legend) <= 12 else 4), fontsize=9,
-                   frameon=False)
+        fitted_legend(fig, legend.values(), legend.keys(), 6 if len(legend) <= 12 else 4,
+                      loc="outside lower center", fontsize=9, frameon=False)
     fig.suptitle(f"{name.capitalize()} guide against {axis_name} "
                  f"({angle.size} angles, {int((frame['n_minima'] > 1).sum()) if 'n_minima' in frame else 0} "
                  "with more than one minimum)", fontsize=13)
-    return save_png(fig, path, run_id=data.run_id)
+    return fig
 
 
 def branch_colours(count) -> list:

@@ -3,8 +3,9 @@ per load model. It is each guide on its lowest minimum, not the design value (th
 load over the branches the guides can reach, ``envelope.png``).
 
 Heatmap, labelled contour lines, colour bar [N], the maximum marked and annotated, failed
-cells hatched, and a dashed line where a guide's reported branch switches. A grid with a
-single angle on one axis is drawn as a curve over the other axis.
+cells hatched, and a line where a guide's reported branch switches (each guide in its own
+colour and line style). A grid with a single angle on one axis is drawn as a curve over the
+other axis.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 import pandas as pd
 from matplotlib import colors as mcolors
 from matplotlib.collections import PatchCollection
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
@@ -29,9 +31,10 @@ from feedload.viz.figure import (
     LIMIT_COLOUR,
     MARKER_LIMIT,
     SIZES,
-    SWITCH_COLOUR,
+    SWITCH_STYLES,
     annotate_point,
     colormap,
+    fitted_legend,
     half_steps,
     model_label,
     new_figure,
@@ -67,7 +70,13 @@ def load_grid(loadmap: pd.DataFrame, column="total_load_N"):
 
 
 def plot_loadmap(data: SweepData, path, limit=None) -> Path:
-    """``loadmap.png``: total load over train (x) and elevation (y), a panel per model.
+    """``loadmap.png``: :func:`loadmap_figure` saved to ``path``."""
+    return save_png(loadmap_figure(data, limit=limit), path, run_id=data.run_id)
+
+
+def loadmap_figure(data: SweepData, limit=None) -> Figure:
+    """The load map's figure: total load over train (x) and elevation (y), a panel per
+    model.
 
     ``limit``: a design limit of the total load [N], drawn as a contour line (a level line
     on a map drawn as a curve).
@@ -93,7 +102,7 @@ def plot_loadmap(data: SweepData, path, limit=None) -> Path:
                  f"{train.size} train x {elevation.size} elevation angles"
                  + (f", {failed} failed cells" if failed else ""))
         ax.set_title(title, fontsize=13)
-    return save_png(fig, path, run_id=data.run_id)
+    return fig
 
 
 def limit_label(data: SweepData, model, limit) -> str:
@@ -208,12 +217,13 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
                        colors=LIMIT_COLOUR, linewidths=2.0, linestyles="--", zorder=6)
         handles.append(Line2D([], [], color=LIMIT_COLOUR, lw=2, ls="--",
                               label=limit_label(data, model, limit)))
+    labels = [h.get_label() for h in handles]
     if handles and len(data.models) > 1:
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1),
-                  ncol=min(len(handles), 2), fontsize=9, frameon=False)
+        fitted_legend(ax, handles, labels, 2, loc="upper center", bbox_to_anchor=(0.5, -0.1),
+                      fontsize=9, frameon=False)
     elif handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3),
-                   fontsize=9, frameon=False)
+        fitted_legend(fig, handles, labels, 3, loc="outside lower center", fontsize=9,
+                      frameon=False)
     ax.set_xlabel("train [deg]", fontsize=11)
     ax.set_ylabel("elevation [deg]", fontsize=11)
     ax.xaxis.set_major_locator(MaxNLocator(nbins=12, steps=[1, 2, 2.5, 3, 5, 10]))
@@ -231,45 +241,66 @@ def _label_format(levels) -> str:
 
 
 def _draw_switches(ax, switches, along=None) -> list:
-    """Dashed lines on the load map where a guide's reported branch switches (a jump).
+    """Lines on the load map where a guide's reported branch switches (a jump), one
+    labelled collection per guide in that guide's style (:data:`SWITCH_STYLES`): across
+    the map at a train angle (vertical) or an elevation (horizontal).
 
     ``along``: the x axis's angle name of a map drawn as a curve (None: a 2D map).
+    Returns the collections drawn, for the legend.
     """
     if along is not None:
         switches = [replace(w, axis="train") for w in switches if w.axis == along]
-    handles = []
+    drawn = []
     for guide in GUIDES:
         mine = [w for w in switches if w.guide == guide]
-        for w in mine:
-            line = ax.axvline if w.axis == "train" else ax.axhline
-            line(w.at_deg, color=SWITCH_COLOUR, lw=1.4, ls=(0, (5, 3)), zorder=5)
-        # one label per group of switches closer than 4 % of the axis (they would overlap)
-        groups = []
-        for w in sorted(mine, key=lambda w: w.at_deg):
-            low, high = ax.get_xlim() if w.axis == "train" else ax.get_ylim()
-            if groups and w.at_deg - groups[-1][-1].at_deg < 0.04 * abs(high - low):
-                groups[-1].append(w)
+        if not mine:
+            continue
+        style = SWITCH_STYLES[guide]
+        label = f"{guide} guide's reported branch switches ({len(mine)}; load jump there)"
+        for axis in ("train", "elevation"):
+            at = [w.at_deg for w in mine if w.axis == axis]
+            if not at:
+                continue
+            # across the whole frame: axes fraction 0..1 on the other axis
+            if axis == "train":
+                lines = ax.vlines(at, 0, 1, transform=ax.get_xaxis_transform(),
+                                  colors=style["color"], linestyles=style["ls"], lw=1.4,
+                                  zorder=5, label=label)
             else:
-                groups.append([w])
-        for group in groups if len(groups) <= 12 else []:
-            w = group[0]
-            at = float(np.mean([g.at_deg for g in group]))
-            text = ("→".join([str(w.from_branch)] + [str(g.to_branch) for g in group]) + "\n"
-                    + ", ".join(f"{g.load_jump_N:+.2f}" for g in group) + " N")
-            x, y = (at, 1.0) if w.axis == "train" else (1.0, at)
-            ax.annotate(text, (x, y),
-                        xycoords=("data", "axes fraction") if w.axis == "train"
-                        else ("axes fraction", "data"), xytext=(0, -3),
-                        textcoords="offset points", ha="center" if w.axis == "train" else "right",
-                        va="top" if w.axis == "train" else "center", fontsize=7.5,
-                        color="black", zorder=8,
-                        bbox={"boxstyle": "round,pad=0.15", "fc": "white",
-                              "ec": SWITCH_COLOUR, "alpha": 0.85})
-        if mine:
-            handles.append(Line2D([], [], color=SWITCH_COLOUR, lw=1.4, ls=(0, (5, 3)),
-                                  label=f"{guide} guide's reported branch switches "
-                                        f"({len(mine)}; load jump there)"))
-    return handles
+                lines = ax.hlines(at, 0, 1, transform=ax.get_yaxis_transform(),
+                                  colors=style["color"], linestyles=style["ls"], lw=1.4,
+                                  zorder=5, label=label)
+            drawn.append(lines)
+            label = None    # one legend entry per guide
+        _label_switches(ax, mine, style["color"])
+    return drawn
+
+
+def _label_switches(ax, mine, colour):
+    """The branches and the load jump beside one guide's switches, one label per group of
+    switches closer than 4 % of the axis (they would overlap); none beyond 12 groups."""
+    groups = []
+    for w in sorted(mine, key=lambda w: (w.axis, w.at_deg)):
+        low, high = ax.get_xlim() if w.axis == "train" else ax.get_ylim()
+        if groups and groups[-1][-1].axis == w.axis \
+                and w.at_deg - groups[-1][-1].at_deg < 0.04 * abs(high - low):
+            groups[-1].append(w)
+        else:
+            groups.append([w])
+    for group in groups if len(groups) <= 12 else []:
+        w = group[0]
+        at = float(np.mean([g.at_deg for g in group]))
+        text = ("→".join([str(w.from_branch)] + [str(g.to_branch) for g in group]) + "\n"
+                + ", ".join(f"{g.load_jump_N:+.2f}" for g in group) + " N")
+        x, y = (at, 1.0) if w.axis == "train" else (1.0, at)
+        ax.annotate(text, (x, y),
+                    xycoords=("data", "axes fraction") if w.axis == "train"
+                    else ("axes fraction", "data"), xytext=(0, -3),
+                    textcoords="offset points", ha="center" if w.axis == "train" else "right",
+                    va="top" if w.axis == "train" else "center", fontsize=7.5,
+                    color="black", zorder=8,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": colour,
+                          "alpha": 0.85})
 
 
 def _beside_switch(switches, train_deg, elevation_deg):
@@ -368,9 +399,8 @@ def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
     if x.size == 1:
         ax.set_xlim(x[0] - 1, x[0] + 1)
     switches = branch_switches(data)
-    for handle in _draw_switches(ax, switches, along="train" if along_train else "elevation"):
-        ax.plot([], [], color=handle.get_color(), ls=handle.get_linestyle(),
-                label=handle.get_label())   # into the axes legend
+    # labelled: the axes legend below shows them
+    _draw_switches(ax, switches, along="train" if along_train else "elevation")
     extreme = _extreme_point(extremes, "max")
     if extreme is not None:
         t, e, load = extreme

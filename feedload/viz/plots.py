@@ -102,6 +102,7 @@ def make_plots(directory, attitudes=None, data: SweepData | None = None, notes=N
             plot_attitude(data.config, attitude.train_deg, attitude.elevation_deg,
                           attitude.shapes,
                           staged.path(attitude_name(attitude.train_deg, attitude.elevation_deg)),
-                          loads=attitude.loads, curvature_max=top, run_id=data.run_id)
+                          loads=attitude.loads, curvature_max=top, run_id=data.run_id,
+                          stops=attitude.stops)
             drew("attitude pictures")
     return [out / name for name in names]
