@@ -142,14 +142,19 @@ def design_load(loadmap, models, envelope=None) -> dict:
     note = None
     if not top:
         note = "no cell has a design value: every cell or its envelope failed"
-    elif not complete:
+    known = (figures.get("paper") or {}).get("known_landings_max_N")
+    if top and not complete:
         note = ("the envelope is incomplete: a fold's landing was not known and assumed "
                 "(summary.json envelope.guides.*.assumed)")
+        if known is not None:
+            note += (f"; counting only the folds whose landing is known, the worst paper "
+                     f"load is {known:.4f} N")
     return {"available": True, "model": headline,
             "load_N": top.get("load_N"), "train_deg": top.get("train_deg"),
             "elevation_deg": top.get("elevation_deg"), "branches": top.get("branches"),
             "lowest_branch_load_N": top.get("lowest_branch_load_N"),
-            "complete": complete, "models": per_model, "note": note}
+            "complete": complete, "known_landings_load_N": None if complete else known,
+            "models": per_model, "note": note}
 
 
 def design_headline(design: dict) -> str:
@@ -170,7 +175,10 @@ def design_headline(design: dict) -> str:
             f"{design['elevation_deg']:g} deg (lower branch {branches.get('lower')}, upper "
             f"branch {branches.get('upper')})"
             + ("" if design.get("complete") else
-               "; INCOMPLETE envelope: a fold's landing was not known and was assumed"))
+               "; INCOMPLETE envelope: a fold's landing was not known and was assumed"
+               + ("" if design.get("known_landings_load_N") is None else
+                  f" (without the assumed landings the worst paper load is "
+                  f"{design['known_landings_load_N']:.4f} N)")))
 
 
 def cells_above(loadmap, limit, model, models):

@@ -313,9 +313,9 @@ SMALL_MOUNT_CHANGES = {"grid.train": {"start": -20.0, "stop": 20.0, "step": 10.0
                        "grid.elevation": {"start": 0.0, "stop": 30.0, "step": 10.0}}
 SMALL_MOUNT_TEXT = config_text(SMALL_MOUNT_CHANGES)
 #: the mount of issue 27 (a user's): a 32-piece lower guide, and a 14-piece upper guide with
-#: joint stops whose continuation stalls near elevation -9.3 and 65.3 deg; its train grid
-#: narrowed to -30..30 deg so that the lower guide solves in seconds (the upper guide's
-#: full range, with its stalls, takes about two minutes)
+#: joint stops, pulled taut against its slide stops towards the edge of its reach at
+#: 66.06 deg elevation (where the shooting used to stall, near -9.3 and 65.3 deg); its
+#: train grid narrowed to -30..30 deg so that the lower guide solves in seconds
 ISSUE_27_CHANGES = {
     "guides.lower.pieces": 32,
     "guides.lower.piece_length": 0.06,

@@ -151,3 +151,31 @@ def _walks(search: Search, tasks) -> list:
     for k, walked in zip(descending, run(descending)):
         results[k] = walked
     return results
+
+
+#: a grid angle and one a full turn on [deg] (to round-off) give the guide one end pose
+FULL_TURN_DEG = 360.0
+
+
+def share_full_turns(search: Search, rounds=2):
+    """Give grid angles a full turn apart (the same end pose: train -180 and +180) the same
+    minima: a minimum found at one and not at the other is put there too and walked on
+    from there across the grid; repeated while that finds new ones (``rounds`` at most)."""
+    grid_deg = np.degrees(search.grid)
+    pairs = [(i, int(j)) for i, angle in enumerate(grid_deg.tolist())
+             for j in np.flatnonzero(np.abs(grid_deg - angle - FULL_TURN_DEG) <= 1e-9)]
+    nodes = search.nodes
+    for _ in range(rounds):
+        tasks = []
+        for a, b in pairs:
+            for here, there in ((a, b), (b, a)):
+                for minimum in list(nodes.minima[here]):
+                    if any(kernels.same_shape(minimum.joints, other.joints, SAME_MINIMUM_TOL)
+                           for other in nodes.minima[there]):
+                        continue
+                    nodes.node(there, minimum)
+                    tasks += [WalkTask(there, 0, minimum),
+                              WalkTask(there, search.grid.size - 1, minimum)]
+        if not tasks:
+            return
+        continue_branches(search, tasks)

@@ -25,7 +25,7 @@ import numpy as np
 from feedload.solver import pieces
 from feedload.solver._branch_graph import BranchGraph
 from feedload.solver.certify import requested_solutions
-from feedload.solver.continuation import continue_branches, seed_branches
+from feedload.solver.continuation import continue_branches, seed_branches, share_full_turns
 from feedload.solver.folds import fold_records, follow_folds
 from feedload.solver.multistart import anchor_angles, multi_start
 from feedload.solver.options import SolverOptions
@@ -121,6 +121,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
     support, tasks = seed_branches(search, anchor_index, searched)
     continue_branches(search, tasks, anchor_index,
                       [[hit.minimum for hit in found] for found in searched])
+    share_full_turns(search)
     stop_messages = {}
     if problem.has_limits:
         stop_messages = stops_last_resort(search, lookup_index(grid_deg), refused)

@@ -84,6 +84,9 @@ class GuideReach:
     present : dict int -> ndarray of bool  Where (per swept angle) each branch has a minimum
     assumed : list of str  Folds whose landing is not known, and what was assumed
     notes : list of str
+    known : list of int or None  When some landing was assumed: the branches reachable
+        through folds whose landing is known only (what the envelope would be without
+        the assumption); None when nothing was assumed
     sole_lowest : list of int or None  Per swept angle: the branch of the lowest minimum when
         no other minimum ties with it (where a slew that starts there starts)
     """
@@ -100,6 +103,7 @@ class GuideReach:
     assumed: list = field(default_factory=list)
     notes: list = field(default_factory=list)
     sole_lowest: list = field(default_factory=list)
+    known: list | None = None  # reachable through folds of known landing only (None: all)
 
     @property
     def complete(self) -> bool:
@@ -165,6 +169,7 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
     witness = {b: [] for b in starts}
     witness_start = {b: b for b in starts}
     assumed = []
+    known = set(starts)  # reached through folds whose landing is known
     queue = deque(starts)
     while queue:
         branch = queue.popleft()
@@ -189,6 +194,8 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
                     "land on any branch present past it: "
                     + (", ".join(map(str, landings)) or "none")
                     + " (a minimum that no branch holds is not in the envelope)")
+            if fold.lands_on_branch_id is not None and branch in known:
+                known.add(int(fold.lands_on_branch_id))
             for landed in landings:
                 if landed not in witness:
                     witness[landed] = witness[branch] + [fold]
@@ -202,8 +209,19 @@ def reachable_branches(branches, angles_deg, assembly_deg) -> GuideReach:
             len(minima) == 1
             or minima[1].energy_J > minima[0].energy_J * (1 + TIE_RTOL) + 1e-300)
         sole.append(int(minima[0].branch_id) if unique else None)
+    # a branch first reached through an assumed landing can hand a known landing on: close
+    # the known set over the folds once more
+    grew = True
+    while grew:
+        grew = False
+        for fold in branches.folds:
+            if fold.branch_id in known and fold.lands_on_branch_id is not None \
+                    and int(fold.lands_on_branch_id) not in known:
+                known.add(int(fold.lands_on_branch_id))
+                grew = True
     return GuideReach(angles, float(assembly_deg), start, starts, reachable, unreachable,
-                      witness, witness_start, present, assumed, notes, sole)
+                      witness, witness_start, present, assumed, notes, sole,
+                      None if not assumed else sorted(known))
 
 
 def preference(reach: GuideReach, branch) -> tuple:
@@ -390,6 +408,18 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
         totals["capstan"], pairs["capstan"] = _capstan_envelope(config, guides, axes, shape,
                                                                 cell_ok)
     headline = models[0]
+    known_max = None
+    if "paper" in models and any(g.reach.known is not None for g in guides.values()):
+        # what the paper design value would be without the assumed landings: how much the
+        # assumption can change it
+        known_total = np.zeros(shape)
+        for name, g in guides.items():
+            allowed = set(g.reach.reachable if g.reach.known is None else g.reach.known)
+            best = np.array([max((load for b, _, load in rows if b in allowed),
+                                 default=np.nan) for rows in g.centres])
+            known_total = known_total + best[pick[name]]
+        known_total = np.where(cell_ok, known_total, np.nan)
+        known_max = float(np.nanmax(known_total)) if np.isfinite(known_total).any() else None
     lowest = loadmap["total_load_N"].to_numpy(dtype=float).reshape(shape)
     cells = {"envelope_total_load_N": totals[headline].ravel()}
     if len(models) > 1:
@@ -410,6 +440,8 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
         summary["models"][model] = _model_summary(
             totals[model], lowest if model == headline else None, pairs[model], axes,
             guides)
+    if "paper" in models and not summary["complete"]:
+        summary["models"]["paper"]["known_landings_max_N"] = known_max
     witness = None
     worst = summary["models"][headline].get("max")
     if worst is not None:

@@ -397,3 +397,16 @@ def test_cli_path_writes_snaps(tmp_path, strip_folds):
             f"row {top + 1} (train {df['train_deg'][top]:g} deg, elevation 30 deg)"
             ) in result.output
     assert "the path ends at row 161 (train -40 deg, elevation 30 deg)" in result.output
+
+
+def test_train_minus_and_plus_180_give_one_set_of_minima():
+    # train -180 and +180 turn the lower guide's end to one pose, so the minima there are
+    # one set (issue 27: a new user's mount reported 8 and 9); the shapes must match to the
+    # search's own same-minimum tolerance and the energies to round-off
+    problem = problems(make_config())["lower"]
+    branches = solve_branches(problem, np.arange(-180.0, 181.0, 15.0))
+    first, last = branches.minima[0], branches.minima[-1]
+    assert len(first) == len(last) >= 2
+    for a in first:
+        assert any(np.abs(a.joints - b.joints).max() < 1e-6
+                   and a.energy_J == pytest.approx(b.energy_J, rel=1e-9) for b in last)

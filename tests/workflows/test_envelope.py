@@ -497,3 +497,48 @@ def test_unknown_landing_is_assumed_and_flagged():
     assert reach.reachable == [0, 1, 2] and reach.unreachable == [3]
     assert not reach.complete and "landing not known" in reach.assumed[0]
     assert reach.witness[2] == [fold] and reach.reachable_at(3) == [1, 2]
+
+
+def test_known_landings_bound_what_an_assumed_landing_can_add():
+    # Reference: the reach rule by hand on a graph of three branches. From angle 2 the
+    # guide is on branch 0; branch 0's fold at 0.7 (moving down) has no known landing, so
+    # the envelope assumes branch 1, present at 0, and branch 1 folds at 2.5 onto branch 2
+    # (known). Without the assumption only branch 0 is reachable: the envelope's
+    # known-only set, from which summary.json's known_landings_max_N is computed.
+    from types import SimpleNamespace
+
+    from feedload.solver import Fold, GuideBranches
+
+    def minimum(branch, energy):
+        return SimpleNamespace(branch_id=branch, energy_J=energy)
+
+    minima = [[minimum(1, 1.0)], [minimum(0, 0.5), minimum(1, 1.0)],
+              [minimum(0, 0.5), minimum(1, 1.0)], [minimum(0, 0.5), minimum(2, 0.8)],
+              [minimum(2, 0.8)]]
+    down = Fold(0.7, -1, 0, None, 1.2, float("nan"), np.zeros((2, 4)), None, "failed")
+    up = Fold(2.5, 1, 1, 2, 1.1, 0.2, np.zeros((2, 4)), None, "")
+    graph = GuideBranches(solutions=[m[0] for m in minima], minima=minima, folds=[down, up])
+    reach = reachable_branches(graph, [0.0, 1.0, 2.0, 3.0, 4.0], 2.0)
+    assert reach.reachable == [0, 1, 2] and not reach.complete
+    assert reach.known == [0]
+    # with the landing known (onto branch 1) nothing is assumed, and known is not needed
+    down.lands_on_branch_id = 1
+    reach = reachable_branches(graph, [0.0, 1.0, 2.0, 3.0, 4.0], 2.0)
+    assert reach.complete and reach.known is None and reach.reachable == [0, 1, 2]
+
+
+def test_a_reach_edge_needs_no_assumed_landing():
+    # a branch that ends where the end pose leaves the guide's reach has nothing past it:
+    # the envelope notes it and stays complete
+    from types import SimpleNamespace
+
+    from feedload.solver import Fold, GuideBranches
+
+    minima = [[SimpleNamespace(branch_id=0, energy_J=1.0)] for _ in range(3)] + [[]]
+    edge = Fold(2.06, 1, 0, None, 1.0, float("nan"), np.zeros((2, 4)), None,
+                "the guide's reach ends", reach_edge=True)
+    graph = GuideBranches(solutions=[m[0] if m else None for m in minima], minima=minima,
+                          folds=[edge])
+    reach = reachable_branches(graph, [0.0, 1.0, 2.0, 3.0], 0.0)
+    assert reach.complete and reach.reachable == [0]
+    assert any("edge of the guide's reach" in note for note in reach.notes)

@@ -13,12 +13,10 @@ The mounts: the example on a coarse grid; the small mount of tests/conftest.py; 
 example with the joint stops of tests/solver/test_limits.py on its upper guide (limited
 between about -10 and 15 deg elevation); the asymmetric strip of
 tests/workflows/test_envelope.py, the one whose witness holds a fold; and the mount of
-issue 27 (tests/conftest.py: stops on the upper guide, whose continuation stalls near -9.3
-and 65.3 deg elevation), over elevation 50..60 deg, where it comes onto its stops, and
-over its whole range. Today no witness crosses a stall (a stalled branch is not followed
-past it, so nothing beyond is reachable); once the solver continues across stops one may,
-and a mount with stops whose replay then stops at a stall xfails with
-:data:`STALL_REASON` (strict=False) instead of failing.
+issue 27 (tests/conftest.py: stops on the upper guide, pulled taut towards the edge of its
+reach at 66.06 deg elevation), over elevation 50..60 deg, where it comes onto its stops,
+and over its whole range. On every mount with stops no branch stalls (the continuation
+crosses changes of stop contact, docs/solver.md), so the design value is complete.
 """
 
 from __future__ import annotations
@@ -51,9 +49,6 @@ from feedload.workflows.slew import check_trajectory, run_path
 
 DESIGN_TOL_N = 1e-9   # module docstring: the same minima by two code paths
 
-#: the failure the solver side is fixing (continuation across joint stops)
-STALL_REASON = "continuation across stops (issue 27 item 3)"
-
 #: name -> (config changes, has joint stops, sweep exit code)
 MOUNTS = {
     "example": ({"grid.train": {"start": -180.0, "stop": 180.0, "step": 30.0},
@@ -65,13 +60,13 @@ MOUNTS = {
     "strip": (asymmetric_strip(), False, 0),
     "issue 27, 50..60 deg": (ISSUE_27_STOPS_CHANGES, True, 0),
     # exit 1: elevation 80 deg is out of reach within the stops (the bounded least squares
-    # misses by 0.08 m) and -10 deg has no certified minimum yet (the solver side)
+    # misses by 0.08 m); the upper guide's branch ends at the edge of its reach at 66.06 deg
     "issue 27": (ISSUE_27_CHANGES, True, 1),
 }
 
 
 #: from a cold solve cache the example (its +-180 deg search, and path's own 1 deg grid
-#: over the witness) takes about 25 s, issue 27's upper guide over its stalls about 2 min
+#: over the witness) takes about 25 s, issue 27's over its whole range about as long
 SLOW = {"example", "issue 27"}
 
 
@@ -100,10 +95,11 @@ def test_witness_slew_replayed_by_path_ends_at_the_design_value(swept, tmp_path)
     assert points.iloc[-1]["train_deg"] == design["train_deg"]
     assert points.iloc[-1]["elevation_deg"] == design["elevation_deg"]
 
+    # no branch of a mount with stops stalls (issue 27 item 3): the design value is complete
+    assert design["complete"], summary["envelope"]
+    assert not [f for f in summary["folds"] if f["stalled"]], summary["folds"]
     table = run_path(parse_config(config.read_text(encoding="utf-8")), points)
-    stalled = [m for m in table["message"] if "continuation stalls" in m]
-    if MOUNTS[name][1] and stalled and not table["ok"].iloc[-1]:
-        pytest.xfail(STALL_REASON)   # the solver side's, not the witness's or path's
+    assert not [m for m in table["message"] if "continuation stalls" in m]
     assert table["ok"].all(), table.loc[~table["ok"], "message"].tolist()
     assert abs(table["total_load_N"].iloc[-1] - design["load_N"]) <= DESIGN_TOL_N
     # every solved row names both guides' branches
