@@ -429,6 +429,20 @@ class LimitCheck:
         return text
 
 
+def _design_cell_first(above, design):
+    """``above`` with the design value's own cell first where it ties with the largest
+    (mirror twins differ in round-off): the verdict then names the cell the headline does."""
+    if not len(above) or design.get("load_N") is None:
+        return above
+    top = float(above["design_load_N"].iloc[0])
+    same = (above["train_deg"] == design.get("train_deg")) & \
+        (above["elevation_deg"] == design.get("elevation_deg")) & \
+        (above["design_load_N"] >= top - 1e-9 * abs(top))
+    if not same.any():
+        return above
+    return pd.concat([above[same], above[~same]]).reset_index(drop=True)
+
+
 def check_limit(data: SweepData, limit) -> LimitCheck:
     """Compare ``limit`` [N] with each cell's design value (headline model), and the
     guides' reachable shapes with their ``min_bend_radius`` (:func:`tight_bends`)."""
@@ -443,6 +457,7 @@ def check_limit(data: SweepData, limit) -> LimitCheck:
         return LimitCheck(float(limit), model, "NOT CHECKED", cells, empty, cells, None, False,
                           bends)
     above, unknown = found
+    above = _design_cell_first(above, data.summary.get("design_load") or {})
     values = design_values(data.loadmap, model, models)
     largest = None if values.isna().all() else float(values.max())
     tight = bends is not None and len(bends) > 0

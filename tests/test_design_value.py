@@ -107,6 +107,10 @@ def test_report_limit_checks_the_design_value(swept, offset):
     else:
         assert result.exit_code == 1, result.output
         assert f"FAIL: {len(expected)} of {len(loadmap)} cells" in result.output
+        # it names the headline's own cell (of mirror twins, the one the sweep names)
+        cell = summary["design_load"]
+        assert (f"(largest {design:.4f} N at train {cell['train_deg']:g} deg, elevation "
+                f"{cell['elevation_deg']:g} deg)") in result.output
         assert listed_cells(result.stdout) == expected and 0 < len(expected) <= 50
         assert "class='bad'>FAIL" in html
         for train, elevation in expected:

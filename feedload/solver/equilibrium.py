@@ -126,6 +126,7 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
     if problem.has_limits:
         stop_messages = stops_last_resort(search, lookup_index(grid_deg), refused)
     landings, refined = follow_folds(search) if folds else ({}, {})
+    share_full_turns(search)  # the landings' branches too
     branch_of = search.nodes.branch_ids()
     solutions, all_minima = requested_solutions(search, lookup_index(grid_deg), branch_of,
                                                 support, refused, stop_messages)

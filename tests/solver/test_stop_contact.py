@@ -95,6 +95,7 @@ def test_the_stops_change_contact_along_the_branch(upper):
             assert np.sign(reaction) == np.sign(value)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("angle", [65.0, 66.0])
 def test_taut_shapes_are_the_bounded_minimum(upper, angle):
     # at 65.3..66.06 deg no shooting start converges; the energies are SLSQP's with bounds
@@ -112,3 +113,26 @@ def test_taut_shapes_are_the_bounded_minimum(upper, angle):
     assert energies, [r.message for r in references]
     assert solution.energy_J <= min(energies) * (1 + 1e-7)
     assert solution.energy_J == pytest.approx(min(energies), rel=1e-7)
+
+
+@pytest.mark.slow   # about 35 s: 96 elevations, 20 folds, each landed by a bounded descent
+def test_folds_on_the_stops_are_found_with_their_landings():
+    # the example's upper guide on the stops of tests/solver/test_search.py (most joints
+    # on a stop at every elevation, out of reach past about 62 deg): before issue 27 four
+    # of its branch ends stalled (the descent past a fold ignored the stops). Now every
+    # end is a fold with a certified landing inside the limits, or the reach edge.
+    problem = problems(make_config({"guides.upper.limits": {
+        "bend_x": 14.4, "bend_y": 13.2, "twist": 20.0, "axial": [-0.001, 0.001]}}))["upper"]
+    branches = solve_branches(problem, np.arange(-10.0, 86.0, 1.0))
+    assert not [f for f in branches.folds if f.stalled], [
+        (f.angle_deg, f.message) for f in branches.folds if f.stalled]
+    snaps = [f for f in branches.folds if not f.reach_edge]
+    assert snaps and all(f.lands_on_branch_id is not None for f in snaps), [
+        (f.angle_deg, f.message) for f in snaps if f.lands_on_branch_id is None]
+    lo, hi = np.tile(problem.lower, problem.n_joints), np.tile(problem.upper, problem.n_joints)
+    for fold in snaps:
+        # the guide releases energy and lands inside its limits
+        assert fold.energy_after_J < fold.energy_before_J
+        after = np.ravel(fold.joints_after)
+        assert (after >= lo - 1e-12).all() and (after <= hi + 1e-12).all()
+    assert [f for f in branches.folds if f.reach_edge]
