@@ -144,7 +144,7 @@ def refine_walk_end(problem, start, stop, lam, q, step, options=None) -> FineWal
         from feedload.solver import descent  # compiled: loaded where a fold is met
         onward = descent.descend(problem, past, walked.end_joints, options=options)
         if not onward.success:
-            return FineWalk(*end, None, True)
+            return FineWalk(*end, None, True, onward)   # why: the descent's message
         if not same_shape(onward.joints, walked.end_joints, step):
             return FineWalk(*end, None, False, onward)   # a snap: a fold
         start, lam, q = past, onward.wrench, onward.joints
@@ -169,10 +169,15 @@ def land_past_fold(search: Search, fold: LocatedFold):
         from feedload.solver import descent  # compiled: loaded where a fold is met
         landing = descent.descend(problem, past, fold.joints, options=options)
     if fold.stalled:
+        # why it stalls: neither Newton on the end wrench nor the one in the joint
+        # coordinates (on a guide with stops) steps on, and the descent past it says
+        why = (f"the descent {FOLD_RESOLUTION_DEG:g} deg past it failed: {fold.snap.message}"
+               if fold.snap is not None and not fold.snap.success else
+               f"{options.max_stalls} stalls stepped over, each back on the branch")
         landing.success = False
         landing.message = (f"not a fold: the continuation stalls at {angle_deg:.3f} deg "
-                           "(Newton on the end wrench fails there; no snap seen), the branch "
-                           "is not followed further")
+                           f"(Newton fails there, no snap seen: {why}), the branch is not "
+                           "followed further")
         return landing, None
     if not landing.success:
         landing.message = f"descent from the fold failed: {landing.message}"
