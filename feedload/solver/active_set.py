@@ -1,5 +1,5 @@
-"""Equilibria of a guide on its stops, in the joint coordinates (docs/solver.md, "Joint
-limits": "Across changes of stop contact").
+"""Equilibria of a guide on its stops, in the joint coordinates (docs/solver.md, "Across
+changes of stop contact").
 
 Shooting on the end wrench (:mod:`feedload.solver.kernels.damped_newton`) has 6 unknowns,
 but its Jacobian grows like exp(L sqrt(T / EI)) with the guide's tension T: a guide pulled
@@ -11,10 +11,11 @@ on. The same equilibrium in the joint coordinates is well conditioned:
     q_i = stop_i                     for every coordinate held on a stop
     end pose(q) = target             (6 equations)
 
-:func:`solve` is Newton on this system for a fixed set of held coordinates (the Lagrangian
-Hessian is the certificate's analytic one), then an active-set update: a free coordinate
-that has gone past its stop is held there, a held one whose stop pulls instead of pushes
-(its reaction has the wrong sign) is released, and Newton runs again. :func:`walk_on`
+:func:`solve` is Newton on this system (the Lagrangian Hessian is the certificate's
+analytic one) with a primal active set: a step that would carry a free coordinate past its
+stop is cut there and the coordinate held; once Newton has converged, a held coordinate
+whose stop pulls instead of pushes (its reaction has the wrong sign) is released, and
+Newton runs on. :func:`walk_on`
 follows a branch with it along the angle where the compiled walk stalls, through every
 change of contact, and tells where the branch ends: a fold (stability lost, or the step
 cannot be made) or the edge of the guide's reach (past it no shape inside the limits holds
