@@ -41,9 +41,10 @@ from feedload.mount import guide_load, problems, search_range
 from feedload.solver import solve_branches
 from feedload.solver.pieces import piece_frames
 from feedload.viz.figure import pixel_size
-from feedload.workflows.envelope import guide_route, reachable_branches
+from feedload.workflows.envelope import reachable_branches
 from feedload.workflows.slew import follow, run_path, slew
 from feedload.workflows.sweep import run_sweep
+from feedload.workflows.witness import guide_route
 
 STRIP_TEXT = config_text(asymmetric_strip())
 STRIP = parse_config(STRIP_TEXT)

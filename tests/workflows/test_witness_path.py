@@ -39,13 +39,9 @@ from conftest import (
 from feedload.config import parse_config
 from feedload.solver import Fold, GuideBranches
 from feedload.viz.report import _envelope_section
-from feedload.workflows.envelope import (
-    guide_route,
-    reach_record,
-    reachable_branches,
-    witness_slew,
-)
+from feedload.workflows.envelope import reach_record, reachable_branches
 from feedload.workflows.slew import check_trajectory, run_path
+from feedload.workflows.witness import guide_route, witness_slew
 
 DESIGN_TOL_N = 1e-9   # module docstring: the same minima by two code paths
 
