@@ -24,6 +24,8 @@ _EXPORTS = {
     "mount_loads": "mount", "MountLoads": "mount", "TensionResult": "loads",
     # the train x elevation sweep
     "run_sweep": "workflows.sweep", "SweepResult": "workflows.sweep",
+    # a sweep directory: written as one set, read back whole
+    "write_sweep": "io.sweepdir", "read_sweep": "io.sweepdir", "SweepData": "io.sweepdir",
     # a slew with history
     "run_path": "workflows.slew", "slew": "workflows.slew",
     # parameter studies
@@ -43,6 +45,7 @@ __all__ = [  # noqa: RUF022 - grouped as _EXPORTS is
     "solve_point", "PointResult", "Status",
     "mount_loads", "MountLoads", "TensionResult",
     "run_sweep", "SweepResult",
+    "write_sweep", "read_sweep", "SweepData",
     "run_path", "slew",
     "plan_study", "run_study",
     "solve_branches", "GuideProblem", "GuideSolution", "GuideBranches", "Fold",

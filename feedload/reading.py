@@ -198,13 +198,15 @@ def shapes_from_table(attitudes, config, train_deg, elevation_deg):
 
 
 def stop_pairs(active_limits) -> list:
-    """(joint, coordinate) pairs of an ``active_limits`` value: the guide table's JSON text
-    (records with ``joint`` and ``coordinate``) or a solution's (joint, coordinate,
-    reaction) tuples."""
+    """(joint, coordinate) pairs of an ``active_limits`` value: the guide table's list of
+    records with ``joint`` and ``coordinate`` (JSON text in older sweeps), or
+    a solution's (joint, coordinate, reaction) tuples."""
     if isinstance(active_limits, str):
         active_limits = json.loads(active_limits or "[]")
+    elif not isinstance(active_limits, (list, tuple, np.ndarray)):
+        active_limits = ()  # a failed row's null
     pairs = []
-    for item in active_limits or ():
+    for item in active_limits:
         joint, coordinate = ((item["joint"], item["coordinate"]) if isinstance(item, dict)
                              else item[:2])
         pairs.append((int(joint), str(coordinate)))
@@ -225,7 +227,7 @@ def direction_stops(data: SweepData, train_deg, elevation_deg) -> dict:
         rows = frame[np.isclose(frame["angle_deg"].to_numpy(dtype=float), angle, atol=1e-9)]
         if len(rows) and bool(rows["ok"].iloc[0]):
             value = rows["active_limits"].iloc[0]
-            out[name] = stop_pairs(None if pd.isna(value) else value)
+            out[name] = stop_pairs(value)
     return out
 
 

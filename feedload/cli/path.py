@@ -101,7 +101,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     check_writable(output, "--output")  # now, not after the solve
     with Progress("path", parts=2, quiet=quiet, log_json=log_json) as progress:
         table = run_path(config, points, model=model, workers=parse_jobs(jobs),
-                         progress=progress.batch)
+                         progress=progress.sweep())
     model_name = "both" if model == "both" else (model or config.load_model)
     write_table(table, output, file_metadata(model_name, config.source_text), table="path")
     brief = path_summary(table)

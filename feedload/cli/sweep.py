@@ -87,7 +87,7 @@ def _sweep_into(out, checkpoint, config, progress, resume, **options):
     failed write the checkpoint stays for ``--resume``."""
     from feedload.errors import OutputError
     from feedload.io.sweepdir import write_sweep
-    from feedload.workflows.sweep import run_metadata, run_sweep
+    from feedload.workflows.sweep import run_sweep
     if not resume:
         checkpoint.clear()
     try:
@@ -95,8 +95,7 @@ def _sweep_into(out, checkpoint, config, progress, resume, **options):
         with progress:  # its "done" line once the set is written, not before
             result = run_sweep(config, progress=progress.sweep(), checkpoint=checkpoint,
                                **options)
-            result.summary.update(run_metadata(config, options["train"], options["elevation"]))
-            write_sweep(out, result, config.source_text)
+            write_sweep(out, result)
     except OutputError as err:
         raise OutputError(f"{err}; once it can be written, the same command with --resume "
                           "reuses the finished solves") from None

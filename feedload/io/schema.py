@@ -136,8 +136,9 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("converged", None, "bool", "Newton converged to the pose tolerance (certificate)"),
         _c("iterations", None, "int64", "Newton iterations that produced the minimum"),
         _c("max_joint_deg", "deg", "float64", "largest joint rotation"),
-        _c("active_limits", None, "str",
-           "joint limits in contact, JSON text: `joint`, `coordinate`, `reaction` [N m or N]"),
+        _c("active_limits", None, "object",
+           "joint limits in contact, a list of records: `joint`, `coordinate`, "
+           "`reaction` [N m or N]"),
         _c("branch_id", None, "Int64", "branch of minima the minimum belongs to"),
         _c("search_support", None, "Int64", "starts that reached the reported branch"),
         _c("search_agree", None, "boolean",

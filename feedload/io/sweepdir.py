@@ -19,6 +19,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -85,20 +86,30 @@ def stage_sweep(staged, tables: dict, summary: dict, model: str, config_text: st
                   staged.path(SUMMARY))
 
 
-def write_sweep(directory, result, config_text, extra=None) -> Path:
+def write_sweep(directory, result, config_text=None, extra=None) -> Path:
     """Write the set of a :class:`~feedload.workflows.sweep.SweepResult` into ``directory``,
-    replacing an earlier set as a whole.
+    replacing an earlier set as a whole; :func:`read_sweep` reads it back.
 
     Parameters
     ----------
+    directory : str or path-like  Created when missing
+    result : SweepResult  From :func:`feedload.run_sweep`
+    config_text : str or None  The config text to store (None: the text of the config the
+        result was solved for, ``result.config``)
     extra : dict or None  {name: callable(path)} further members written into the same
         set after the sweep's own (e.g. a cache, a table of witnesses)
+
+    Returns
+    -------
+    pathlib.Path  The directory
 
     Raises
     ------
     feedload.errors.OutputError  When a write fails; ``directory`` then keeps its earlier set
     """
     model = "both" if len(result.models) > 1 else result.models[0]
+    if config_text is None:
+        config_text = result.config.source_text
     directory = Path(directory)
     members = {}
     if getattr(result, "witness", None) is not None:
@@ -133,12 +144,20 @@ def _reason(err) -> str:
 
 
 def read_table(path) -> pd.DataFrame:
-    """A Parquet member, or :class:`SweepDirError` naming it."""
+    """A Parquet member as the sweep made it: list columns as lists, its units in
+    ``attrs['units']``; or :class:`SweepDirError` naming it."""
     try:
-        return pd.read_parquet(path)
+        frame = pd.read_parquet(path)
     except (OSError, ValueError, pa.ArrowException) as err:
         raise SweepDirError(f"{path} is not a readable Parquet file ({_reason(err)}); "
                             "run the sweep again to write it") from None
+    for name in frame.columns:
+        if frame[name].dtype == object and len(frame) and any(
+                isinstance(value, np.ndarray) for value in frame[name]):
+            frame[name] = [value.tolist() if isinstance(value, np.ndarray) else value
+                           for value in frame[name]]
+    frame.attrs["units"] = table_metadata(path).get("units", {})
+    return frame
 
 
 def table_metadata(path) -> dict:

@@ -514,7 +514,8 @@ def _model_summary(total, lowest, pair, axes, guides) -> dict:
 # ----------------------------------------------------------------------------- one direction
 
 
-def direction_reach(config, train_deg, elevation_deg, workers=1, guides=None) -> dict:
+def direction_reach(config, train_deg, elevation_deg, workers=-1, guides=None,
+                    options=None) -> dict:
     """Reachable branches at one firing direction (for ``feedload point``).
 
     Each guide's branches and folds come from :func:`feedload.workflows.point.solve_guides`
@@ -526,7 +527,8 @@ def direction_reach(config, train_deg, elevation_deg, workers=1, guides=None) ->
     dict name -> {'angle_deg', 'reach' (GuideReach), 'minima' (list of GuideSolution at
     the angle), 'reachable'}
     """
-    guides = guides or solve_guides(config, train_deg, elevation_deg, workers=workers)
+    guides = guides or solve_guides(config, train_deg, elevation_deg, workers=workers,
+                                    options=options)
     out = {}
     for name in GUIDES:
         axis_name = config.guides[name].moves_with

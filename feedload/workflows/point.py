@@ -1,14 +1,17 @@
 """One firing direction (the ``point`` command): both guides solved, their loads and the
 mount's, every minimum with its certificate.
 
-- :func:`solve_guide_at` solves one guide at one angle;
-- :func:`solve_guides` solves both guides at a direction (one solve per guide, over its
-  grid range, which also serves the reach from the assembly);
+- :func:`solve_guide_direction` is the one solve of a guide at an angle that every door
+  answers from (the config's grid of its axis, the sweep's); :func:`solve_guide_at` gives
+  its lowest minimum;
+- :func:`solve_guides` solves both guides at a direction (one solve per guide, which also
+  serves the reach from the assembly);
 - :func:`solve_point` adds the loads (:class:`PointResult`), and
   :func:`evaluate_direction` gives its ``point --json`` document.
 
-Each guide's solve takes the solver's default options
-(:class:`feedload.solver.options.SolverOptions`).
+Each takes ``options`` (:class:`feedload.solver.options.SolverOptions`; None: the
+defaults), ``workers`` (-1: every core) and ``progress``
+(:mod:`feedload.workflows.progress`), as :func:`feedload.workflows.sweep.run_sweep` does.
 """
 
 from __future__ import annotations
@@ -29,14 +32,10 @@ from feedload.mount import (
     search_range,
 )
 from feedload.solver import pieces
-from feedload.solver.equilibrium import GuideBranches, GuideProblem, GuideSolution, solve_guide
+from feedload.solver.equilibrium import GuideBranches, GuideProblem, GuideSolution
+from feedload.solver.options import resolve as resolve_options
 from feedload.status import Status, first_failure
-
-
-def solve_guide_at(config, name, angle_deg, workers=1) -> GuideSolution:
-    """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg]."""
-    return solve_guide(problems(config)[name], [angle_deg], workers=workers,
-                       search_range_deg=search_range(config, name))[0]
+from feedload.workflows.progress import for_guide
 
 
 class GuideDirection(NamedTuple):
@@ -49,60 +48,88 @@ class GuideDirection(NamedTuple):
     index: int                 #: where the direction's angle is in ``angles_deg``
 
 
-def direction_angles(config, name, angle_deg) -> np.ndarray:
-    """The angles [deg] a direction's solve answers at: the ends of the guide's grid range,
-    its assembly angle and the direction's own angle. The branches and folds do not depend
-    on them (every minimum found in the range is followed to each, and folds are located to
-    FOLD_RESOLUTION_DEG wherever they are); they are the points the envelope needs."""
-    lo, hi = search_range(config, name)
-    assembly = getattr(config.assembly, config.guides[name].moves_with)
-    return np.unique(np.round([lo, hi, assembly, float(angle_deg)], 10))
+def guide_angles(config, name, angle_deg) -> np.ndarray:
+    """The angles [deg] a guide's direction is answered at: the config's grid of the guide's
+    axis (the sweep's), with the direction's angle and the assembly angle added when they are
+    off it.
+
+    The grid's ends are the search range, so every minimum found in the range is followed
+    to each of these angles; on the grid the solve is the sweep's own, and so are its
+    minima and branch numbers."""
+    moves_with = config.guides[name].moves_with
+    grid = np.round(getattr(config.grid, moves_with).values(), 10)
+    extra = np.round([float(angle_deg), float(getattr(config.assembly, moves_with))], 10)
+    return grid if np.isin(extra, grid).all() else np.union1d(grid, extra)
 
 
-def solve_guides(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
+def solve_guide_direction(config, name, angle_deg, workers=-1, progress=None,
+                          options=None) -> GuideDirection:
+    """One guide at one angle, solved as every door solves it (:class:`GuideDirection`).
+
+    The solve is the guide's over :func:`guide_angles`, with folds, taken from the solve
+    cache when it has it (a sweep of the config's grid leaves it there) and kept there.
+    ``progress``: callable(stage, done, total) or None; ``options``: as for
+    :func:`feedload.solver.equilibrium.solve_branches`.
+    """
+    from feedload.io.cache import cached_branches
+    problem = problems(config)[name]
+    angle = round(float(angle_deg), 10)
+    angles = guide_angles(config, name, angle)
+    found = cached_branches(problem, angles, workers=workers, progress=progress,
+                            search_range_deg=search_range(config, name),
+                            options=resolve_options(options))
+    index = int(np.flatnonzero(angles == angle)[0])
+    solution = found.solutions[index]
+    solution.all_minima = found.minima[index]
+    return GuideDirection(problem, solution, found, angles, index)
+
+
+def solve_guide_at(config, name, angle_deg, workers=-1, progress=None,
+                   options=None) -> GuideSolution:
+    """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg], with every minimum
+    found there in ``all_minima`` (lowest first).
+
+    The same solve as :func:`solve_point` and ``feedload point`` make for that guide
+    (:func:`solve_guide_direction`): the same minima, branch numbers and cache.
+
+    Parameters
+    ----------
+    config : feedload.config.Config
+    name : {'lower', 'upper'}  The guide
+    angle_deg : float  The guide's angle [deg]: train for a guide that moves with train,
+        else elevation
+    workers : int or map-like callable  Threads (-1: every core); results do not depend on it
+    progress : callable(stage, done, total) or None  Called as solver work finishes
+    options : feedload.solver.options.SolverOptions, mapping or None  The solver's knobs
+    """
+    return solve_guide_direction(config, name, angle_deg, workers, progress, options).solution
+
+
+def solve_guides(config, train_deg, elevation_deg, workers=-1, progress=None,
+                 options=None) -> dict:
     """Both guides at one firing direction: name -> :class:`GuideDirection`.
 
-    One solve per guide serves the direction's minima and the reach from the assembly
-    (:func:`feedload.workflows.envelope.direction_reach`): a sweep's solve of the config's
-    grid when the solve cache has it and the direction and the assembly lie on that grid
-    (a ``point`` after a sweep gives the sweep's answer), else a solve over the grid range
-    answering at :func:`direction_angles` (cached as well). ``progress``:
+    Each guide is solved by :func:`solve_guide_direction`; one solve per guide serves the
+    direction's minima and the reach from the assembly
+    (:func:`feedload.workflows.envelope.direction_reach`). ``progress``:
     callable(guide, stage, done, total) or None, as in
     :func:`feedload.workflows.sweep.run_sweep`.
     """
-    from feedload.io.cache import cached_branches, lookup
-    probs = problems(config)
-    out = {}
-    for name in GUIDES:
-        report = None if progress is None else (
-            lambda stage, done, total, n=name: progress(n, stage, done, total))
-        moves_with = config.guides[name].moves_with
-        angle = round(float(guide_angle(config, name, train_deg, elevation_deg)), 10)
-        assembly = round(float(getattr(config.assembly, moves_with)), 10)
-        grid = np.round(getattr(config.grid, moves_with).values(), 10)
-        found = None
-        if angle in grid and assembly in grid:
-            found = lookup(probs[name], grid, search_range_deg=search_range(config, name))
-            angles = grid
-        if found is None:
-            angles = direction_angles(config, name, angle)
-            found = cached_branches(probs[name], angles, workers=workers, progress=report,
-                                    search_range_deg=search_range(config, name))
-        index = int(np.flatnonzero(angles == angle)[0])
-        solution = found.solutions[index]
-        solution.all_minima = found.minima[index]
-        out[name] = GuideDirection(probs[name], solution, found, angles, index)
-    return out
+    return {name: solve_guide_direction(
+        config, name, guide_angle(config, name, train_deg, elevation_deg), workers,
+        for_guide(progress, name), options) for name in GUIDES}
 
 
-def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
+def solve_direction(config, train_deg, elevation_deg, workers=-1, progress=None,
+                    options=None) -> dict:
     """Both guides' lowest minima at one firing direction: name -> (problem, solution).
 
     Every minimum found is in ``solution.all_minima`` (lowest first). The solve is
-    :func:`solve_guides`'s; ``progress`` as there.
+    :func:`solve_guides`'s; ``workers``, ``progress`` and ``options`` as there.
     """
     return {name: (guide.problem, guide.solution) for name, guide in
-            solve_guides(config, train_deg, elevation_deg, workers, progress).items()}
+            solve_guides(config, train_deg, elevation_deg, workers, progress,
+                         options).items()}
 
 
 @dataclass(frozen=True)
@@ -198,8 +225,8 @@ class PointResult:
     guides: dict
 
 
-def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
-                solved=None) -> PointResult:
+def solve_point(config, train_deg, elevation_deg, model=None, workers=-1, progress=None,
+                options=None, solved=None) -> PointResult:
     """Both guides solved for one firing direction, with loads and certificates.
 
     Parameters
@@ -207,7 +234,11 @@ def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
     config : feedload.config.Config
     train_deg, elevation_deg : float  Firing direction [deg]
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
-    workers : int  Threads for the solve
+    workers : int or map-like callable  Threads (-1: every core); results do not depend on it
+    progress : callable(guide, stage, done, total) or None  Called as solver work finishes
+        (:mod:`feedload.workflows.progress`)
+    options : feedload.solver.options.SolverOptions, mapping or None  The solver's knobs
+        (None: the defaults)
     solved : dict or None  The result of :func:`solve_direction`, when already at hand
 
     Returns
@@ -216,7 +247,8 @@ def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
     """
     chain = config.chain
     models = models_for(config, model)
-    solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers)
+    solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers,
+                                       progress=progress, options=options)
     probs = {name: solved[name][0] for name in GUIDES}
     solutions = {name: solved[name][1] for name in GUIDES}
     paper = {name: guide_paper_loads(config, probs[name], solutions[name]) for name in GUIDES}
@@ -262,8 +294,8 @@ def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
         **totals)
 
 
-def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=1,
-                       solved=None) -> dict:
+def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=-1,
+                       progress=None, options=None, solved=None) -> dict:
     """The ``point --json`` document of :func:`solve_point` (same parameters).
 
     Returns
@@ -275,4 +307,5 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=1,
     """
     from feedload.io import point_json
     return point_json(solve_point(config, train_deg, elevation_deg, model=model,
-                                  workers=workers, solved=solved))
+                                  workers=workers, progress=progress, options=options,
+                                  solved=solved))

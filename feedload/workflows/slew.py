@@ -33,6 +33,8 @@ from feedload.solver import (
     same_shape,
     walk,
 )
+from feedload.workflows.point import solve_guide_direction
+from feedload.workflows.progress import for_guide
 
 #: snaps allowed between two consecutive path points before the point is given up
 MAX_SNAPS_PER_STEP = 8
@@ -90,17 +92,21 @@ def slew(waypoints_train, waypoints_elevation, steps):
     return pd.DataFrame({"train_deg": points[:, 0], "elevation_deg": points[:, 1]})
 
 
-def follow(problem, angles_deg, workers=1, search_range_deg=None, progress=None) -> GuideTrack:
+def follow(problem, angles_deg, workers=-1, search_range_deg=None, progress=None,
+           start=None) -> GuideTrack:
     """Follow one guide along ``angles_deg`` [deg], starting on the lowest minimum.
 
     Between consecutive points the current shape is continued; where its branch ends the
     guide descends from the fold to the minimum it reaches, flags ``snap``, and goes on.
     ``progress``: callable(stage, done, total) or None, as for ``solve_branches``.
+    ``start``: the lowest minimum at the first angle (a GuideSolution), when solved
+    already; else it is solved at that angle alone.
     """
     from feedload.solver import descent  # numba code: compiled on the first slew, not on import
     angles = np.asarray(angles_deg, dtype=float)
-    first = cached_branches(problem, [angles[0]], workers=workers, folds=False,
-                            search_range_deg=search_range_deg, progress=progress).solutions[0]
+    first = start or cached_branches(problem, [angles[0]], workers=workers, folds=False,
+                                     search_range_deg=search_range_deg,
+                                     progress=progress).solutions[0]
     count = angles.size
     track = GuideTrack(joints=[None] * count, energy_J=np.full(count, np.nan),
                        branch_id=[None] * count, snap=np.zeros(count, bool),
@@ -160,21 +166,29 @@ def _fail_rest(track, index, problem, angles_deg):
     return track
 
 
-def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None, progress=None):
-    """Give each tracked shape the branch id of the sweep over the path's angle range.
+def label_branches(problem, angles_deg, track, workers=-1, search_range_deg=None, progress=None,
+                   solved=None):
+    """Give each tracked shape the branch id of a solve over the path's angle range.
 
-    The branches are those of :func:`feedload.solver.equilibrium.solve_branches` on a 1 deg grid
-    covering the path (searched over ``search_range_deg`` too); a shape is continued, from
-    the wrench that holds it, to the nearest grid angle and matched there. A solved point
+    The branches are ``solved`` = (GuideBranches, its angles [deg]) when given and its
+    angles cover the path (``run_path`` gives the guide's solve over the config's grid, the
+    sweep's, so that the ids are the sweep's and ``point``'s); else those of
+    :func:`feedload.solver.equilibrium.solve_branches` on a 1 deg grid covering the path
+    (searched over ``search_range_deg`` too). A shape is continued, from the wrench that
+    holds it, to the nearest solved angle and matched there. A solved point
     whose shape matches nothing there (the walk to the grid angle stalls at a stop) keeps
     the branch of the point before when it was continued from it without a snap: that is
     what a branch is (minima joined by continuation, docs/solver.md "Terms").
     """
     angles = np.asarray(angles_deg, dtype=float)
-    lo, hi = np.floor(angles.min()), np.ceil(angles.max())
-    grid = np.arange(lo, hi + 0.5, 1.0)
-    branches = cached_branches(problem, grid, workers=workers, folds=False,
-                               search_range_deg=search_range_deg, progress=progress)
+    if solved is not None and solved[1].min() <= angles.min() \
+            and angles.max() <= solved[1].max():
+        branches, grid = solved[0], np.asarray(solved[1], dtype=float)
+    else:
+        lo, hi = np.floor(angles.min()), np.ceil(angles.max())
+        grid = np.arange(lo, hi + 0.5, 1.0)
+        branches = cached_branches(problem, grid, workers=workers, folds=False,
+                                   search_range_deg=search_range_deg, progress=progress)
     for i, (angle, joints, wrench) in enumerate(zip(angles, track.joints, track.wrench)):
         if joints is None or not track.ok[i]:
             continue
@@ -250,7 +264,8 @@ def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None) -> pd.DataFrame:
+def run_path(config, points: pd.DataFrame, model=None, workers=-1, progress=None,
+             options=None) -> pd.DataFrame:
     """Loads along a path of (train_deg, elevation_deg) points, with history.
 
     Parameters
@@ -258,8 +273,15 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     config : feedload.config.Config
     points : DataFrame with ``train_deg``, ``elevation_deg`` and optionally ``time_s``
     model : {'paper', 'capstan', 'both'} or None
-    progress : callable(stage, done, total, part) or None  Called as work finishes; part
-        names the guide
+    workers : int or map-like callable  Threads (-1: every core); results do not depend on it
+    progress : callable(guide, stage, done, total) or None  Called as work finishes
+        (:mod:`feedload.workflows.progress`)
+    options : feedload.solver.options.SolverOptions, mapping or None  The solver's knobs of
+        the guides' solves (None: the defaults)
+
+    Each guide starts on the lowest minimum at the first point, from the solve ``point``
+    makes there (:func:`feedload.workflows.point.solve_guide_direction`), and its branch ids
+    are that solve's: on the config's grid, the sweep's.
 
     Returns
     -------
@@ -278,13 +300,15 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     for name in GUIDES:
         angles = guide_angle(config, name, out["train_deg"].to_numpy(),
                              out["elevation_deg"].to_numpy())
-        report = None if progress is None else (
-            lambda stage, done, total, n=name: progress(stage, done, total, f"{n} guide"))
+        report = for_guide(progress, name)
+        start = solve_guide_direction(config, name, angles[0], workers, report, options)
         track = follow(probs[name], angles, workers=workers,
-                       search_range_deg=search_range(config, name), progress=report)
+                       search_range_deg=search_range(config, name), progress=report,
+                       start=start.solution)
         tracks[name] = label_branches(probs[name], angles, track, workers=workers,
                                       search_range_deg=search_range(config, name),
-                                      progress=report)
+                                      progress=report,
+                                      solved=(start.branches, start.angles_deg))
         out[f"{name}_branch"] = pd.array(track.branch_id, dtype="Int64")
         out[f"{name}_energy_J"] = np.where(track.ok, track.energy_J, np.nan)
         out[f"{name}_load_N"] = [float(guide_loads(config, probs[name], c)) if ok else np.nan

@@ -8,7 +8,6 @@ them. With the capstan model the tension march runs once per cell, vectorised.
 from __future__ import annotations
 
 import functools
-import json
 import time
 from dataclasses import dataclass
 
@@ -43,6 +42,7 @@ from feedload.status import Status
 from feedload.workflows.derived import per_branch_set
 from feedload.workflows.envelope import preference, sweep_envelope
 from feedload.workflows.fittings import ShapeChecks, lowest_shapes, sweep_shape_checks
+from feedload.workflows.progress import for_guide
 
 #: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
 MAX_MAP_CELLS = 20_000_000
@@ -85,15 +85,22 @@ class SweepResult:
         [deg], [m] (schema table ``attitudes``; empty without attitudes)
     summary : dict  What ``summary.json`` holds: first the design value
         (``design_load``, :func:`feedload.loadmap.design_load`), then grid, wall time [s],
-        lowest-branch extremes [N], failed points, folds, bistable ranges, envelope
+        lowest-branch extremes [N], failed points, folds, bistable ranges, envelope, and
+        the run's own record (:func:`run_metadata`: ``created_utc``, ``config``,
+        ``grid_deg``) and ``run_id``
     branches : DataFrame  Every minimum at every angle, with its branch id
-    run_id : str  Digest of the inputs (:func:`feedload.io.sweepdir.run_id`)
+    run_id : str  Digest of the inputs (:func:`feedload.io.sweepdir.run_id`), also in
+        ``summary['run_id']``
     witness : DataFrame or None  The slew [deg], [s] to the worst envelope cell
     mount : MountLoads  The loads of every cell (:func:`feedload.mount.mount_loads`)
     success : bool  Every cell solved
     status : feedload.status.Status  OK; PARTIAL when some cells failed; when every cell
         failed, the status of the first failed guide angle (lower first)
     message : str  '' or how many cells failed and the first failed guide angle's reason
+    config : feedload.config.Config  What was solved (:func:`feedload.write_sweep` stores it)
+
+    Every table's ``attrs['units']`` maps its columns to their units, as the Parquet
+    files' metadata does.
     """
 
     models: tuple
@@ -108,6 +115,7 @@ class SweepResult:
     success: bool = True
     status: Status = Status.OK
     message: str = ""
+    config: object = None
 
 
 def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> dict:
@@ -190,7 +198,6 @@ def _guide_shape_frame(problem, solutions) -> tuple[pd.DataFrame, list, list]:
             vector = record.pop(key) or [None, None, None]
             for axis, value in zip("xyz", vector):
                 record[unit_key.format(axis)] = value
-        record["active_limits"] = json.dumps(record["active_limits"])
         rows.append(record)
     return schema.apply_dtypes(pd.DataFrame(rows), "guide"), centres, solved
 
@@ -314,8 +321,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     frames, centres, solutions, branches, frictions = {}, {}, {}, {}, {}
     for name in GUIDES:
         angles = axes[config.guides[name].moves_with]
-        report = None if progress is None else (
-            lambda stage, done, total, n=name: progress(n, stage, done, total))
+        report = for_guide(progress, name)
         searched = search_range(config, name)
         key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
                "config": config.source_text, "feedload_version": __version__,
@@ -414,13 +420,16 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     # the headline: first in summary.json, as on stdout
     summary = {"design_load": design_load(loadmap, models, None if envelope is None
                                           else envelope.summary), **summary}
-    from feedload.io.sweepdir import run_id
+    from feedload.io.sweepdir import SCHEMA_TABLE, run_id
+    identity = run_id(run_key(config, axes, models, with_folds, with_attitudes, options))
+    summary.update(run_metadata(config, train, elevation), run_id=identity)
+    tables = {"loadmap": loadmap, **frames, "attitudes": attitudes, "branches": branch_table}
+    for table, frame in tables.items():
+        frame.attrs["units"] = schema.units(SCHEMA_TABLE[table], frame.columns)
     return SweepResult(models=models, loadmap=loadmap, guides=frames, attitudes=attitudes,
-                       summary=summary, branches=branch_table,
-                       run_id=run_id(run_key(config, axes, models, with_folds, with_attitudes,
-                                             options)),
+                       summary=summary, branches=branch_table, run_id=identity,
                        witness=None if envelope is None else envelope.witness, mount=mount,
-                       **sweep_status(loadmap, solutions))
+                       config=config, **sweep_status(loadmap, solutions))
 
 
 def shape_checks(config, probs, branches, axes, envelope) -> ShapeChecks:

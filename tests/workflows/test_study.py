@@ -127,7 +127,7 @@ def test_study_agrees_variant_by_variant_with_separate_sweeps(study_2x3, sweeps_
                 force.idxmax()]
             assert row[f"{guide}_max_joint_deg"] == frame["max_joint_deg"].max()
             assert row[f"{guide}_bistable_fraction"] == (frame["n_minima"] > 1).mean()
-            assert row[f"{guide}_limit_active"] == (frame["active_limits"] != "[]").any()
+            assert row[f"{guide}_limit_active"] == (frame["active_limits"].map(len) > 0).any()
             assert row[f"{guide}_failed_angles"] == (~frame["ok"]).sum()
         assert row["wall_time_s"] > 0
         # the variant's config is the base with the two fields replaced

@@ -104,7 +104,7 @@ def test_witness_slew_replayed_by_path_ends_at_the_design_value(swept, tmp_path)
         # a mount with stops covers them: a stop is in contact somewhere along the witness
         upper = pd.read_parquet(out / "upper.parquet")
         on_path = upper[upper["angle_deg"].isin(points["elevation_deg"].unique())]
-        assert on_path["active_limits"].map(lambda text: json.loads(text) != []).any()
+        assert on_path["active_limits"].map(len).gt(0).any()  # a list of stop records
 
     # the same file through the command line, unchanged
     result = invoke("path", config, "--trajectory", witness, "-o", tmp_path / "slew.csv",

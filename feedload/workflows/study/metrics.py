@@ -108,7 +108,7 @@ def variant_metrics(result) -> dict:
         joints = np.where(ok, frame["max_joint_deg"].to_numpy(dtype=float), np.nan)
         row[f"{name}_max_joint_deg"] = float(np.nanmax(joints)) if ok.any() else math.nan
         row[f"{name}_limit_active"] = bool(
-            (frame.loc[ok, "active_limits"].astype(str) != "[]").any())
+            (frame.loc[ok, "active_limits"].map(len) > 0).any())
         bistable[name] = frame["n_minima"].to_numpy() > 1
         row[f"{name}_bistable_fraction"] = float(bistable[name].mean()) if len(frame) else 0.0
         row[f"{name}_failed_angles"] = int((~ok).sum())
