@@ -1,0 +1,177 @@
+"""A config as plain data and as canonical text: built from a mapping, changed by dotted
+field path, and written from its values.
+
+The canonical text is what a run stores as its config and hashes into its run id, so it
+is written from the values alone: every field given (defaults too), in the schema's order,
+floats as Python's ``repr`` (the shortest text that reads back to the same float), vectors
+as given (a direction before it was normalised). Equal values give equal text; reading the
+text back gives the same values and the same text.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import re
+from collections.abc import Mapping
+
+from feedload.config.records import OPTIONAL_FIELDS, Config
+from feedload.config.rules import ConfigError, building_at, fields, fmt
+
+
+def config_from_dict(data, source_path=None, source_text="") -> Config:
+    """The :class:`Config` of plain data ``data`` (see :meth:`Config.from_dict`)."""
+    if data is None:
+        raise ConfigError("", "the configuration is empty")
+    if isinstance(data, Mapping) and not isinstance(data, dict):
+        data = dict(data)
+    if not isinstance(data, dict):
+        raise ConfigError(
+            "",
+            "the top level must be a mapping with keys chain, mount, guides, "
+            f"grid, got {type(data).__name__} {fmt(data)}",
+        )
+    got = fields(data, "", Config.RULES, Config.OPTIONAL)
+    with building_at(""):
+        return Config(**got, source_text=source_text, source_path=source_path)
+
+
+# ----------------------------------------------------------------------------- to plain data
+
+
+def _pose(pose) -> dict:
+    return {"position": pose.position.tolist(), "direction": list(pose.given["direction"]),
+            "normal": list(pose.given["normal"])}
+
+
+def _axis(axis) -> dict:
+    return {"point": axis.point.tolist(), "direction": list(axis.given["direction"])}
+
+
+def _guide(guide) -> dict:
+    limits = guide.limits
+    s = guide.stiffness
+    return {
+        "moves_with": guide.moves_with,
+        "pieces": guide.pieces,
+        "piece_length": guide.piece_length,
+        "stiffness": {"bend_x": s.bend_x, "bend_y": s.bend_y, "twist": s.twist,
+                      "axial": s.axial},
+        "start": _pose(guide.start),
+        "end": _pose(guide.end),
+        "limits": None if limits is None else {
+            "bend_x": limits.bend_x, "bend_y": limits.bend_y, "twist": limits.twist,
+            "axial": None if limits.axial is None else list(limits.axial)},
+        "min_bend_radius": guide.min_bend_radius,
+    }
+
+
+def config_to_dict(config) -> dict:
+    """The values of ``config`` as plain data (see :meth:`Config.to_dict`)."""
+    c = config.chain
+    return {
+        "chain": {"linear_density": c.linear_density, "speed": c.speed,
+                  "friction": c.friction, "fixed_guide_force": c.fixed_guide_force},
+        "mount": {"train_axis": _axis(config.mount.train_axis),
+                  "elevation_axis": _axis(config.mount.elevation_axis)},
+        "guides": {name: _guide(config.guides[name]) for name in ("lower", "upper")},
+        "grid": {name: {"start": a.start, "stop": a.stop, "step": a.step}
+                 for name, a in (("train", config.grid.train),
+                                 ("elevation", config.grid.elevation))},
+        "load_model": config.load_model,
+        "gravity": config.gravity.tolist(),
+        "assembly": {"train": config.assembly.train, "elevation": config.assembly.elevation},
+    }
+
+
+# ----------------------------------------------------------------------------- canonical text
+
+
+def _scalar(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)  # shortest round trip; 'inf'/'nan' never get here (checked)
+    if isinstance(value, list):
+        return "[" + ", ".join(_scalar(v) for v in value) + "]"
+    text = str(value)
+    return text if re.fullmatch(r"[a-z_]+", text) else json.dumps(text)
+
+
+def _lines(node: dict, indent: int):
+    for key, value in node.items():
+        if isinstance(value, dict):
+            yield " " * indent + f"{key}:"
+            yield from _lines(value, indent + 2)
+        else:
+            yield " " * indent + f"{key}: {_scalar(value)}"
+
+
+def canonical_text(config) -> str:
+    """The canonical YAML text of ``config``'s values (see the module docstring)."""
+    return "\n".join(_lines(config_to_dict(config), 0)) + "\n"
+
+
+# ----------------------------------------------------------------------------- changes by path
+
+
+def _pattern(parts) -> tuple:
+    """A path's key in OPTIONAL_FIELDS: a guide's name as '*'."""
+    parts = tuple(parts)
+    return parts[:1] + ("*",) + parts[2:] if len(parts) > 1 and parts[0] == "guides" else parts
+
+
+def _no_such(path, prefix, key, keys) -> ConfigError:
+    where = f"{prefix} has" if prefix else "the top level has"
+    close = difflib.get_close_matches(str(key), [str(k) for k in keys], n=1)
+    hint = f" (did you mean {'.'.join(filter(None, (prefix, close[0])))}?)" if close else ""
+    return ConfigError(path, f"no such field{hint}; {where} {', '.join(map(str, keys))}")
+
+
+def _set(data: dict, path, value) -> None:
+    """Set dotted ``path`` of ``to_dict()`` data ``data`` to ``value`` in place."""
+    if not isinstance(path, str) or not path or any(not p for p in path.split(".")):
+        raise ConfigError("", f"a field path is dotted text such as chain.speed, got "
+                              f"{fmt(path)}")
+    parts = path.split(".")
+    node = data
+    for i, key in enumerate(parts):
+        prefix = ".".join(parts[:i])
+        last = i == len(parts) - 1
+        if isinstance(node, dict):
+            if key not in node:
+                raise _no_such(path, prefix, key, list(node))
+            if last:
+                node[key] = value
+            elif node[key] is None and OPTIONAL_FIELDS.get(_pattern(parts[:i + 1])) == {}:
+                # an optional section left out (limits): its fields at their defaults
+                pattern = _pattern(parts[:i + 1])
+                node[key] = {p[-1]: OPTIONAL_FIELDS[p] for p in OPTIONAL_FIELDS
+                             if p[:-1] == pattern and len(p) == len(pattern) + 1}
+            node = node[key] if not last else None
+        elif isinstance(node, list):
+            if not (key.isdigit() and int(key) < len(node)):
+                raise ConfigError(path, f"no such field: {prefix} is a list of {len(node)} "
+                                        f"numbers, components 0..{len(node) - 1}")
+            if last:
+                node[int(key)] = value
+            node = node[int(key)] if not last else None
+        else:
+            what = "not set" if node is None else "a value, not a section"
+            raise ConfigError(path, f"no such field: {prefix} is {what}")
+
+
+def with_values(config, changes) -> Config:
+    """``config`` with ``changes`` {dotted path: value} made (see :meth:`Config.with_values`)."""
+    if not isinstance(changes, Mapping):
+        raise ConfigError("", f"with_values takes a mapping {{dotted field path: value}}, got "
+                              f"{type(changes).__name__}")
+    data = config_to_dict(config)
+    for path, value in changes.items():
+        _set(data, path, value)
+    return config_from_dict(data, source_path=config.source_path,
+                            source_text=config.source_text)
