@@ -103,7 +103,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         table = run_path(config, points, model=model, workers=parse_jobs(jobs),
                          progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
-    write_table(table, output, file_metadata(model_name, config.source_text), table="path")
+    write_table(table, output, file_metadata(model_name, config.canonical_text), table="path")
     brief = path_summary(table)
     count = brief["snaps"]
     click.echo(f"{brief['points']} points, {count} snap{'' if count == 1 else 's'}"

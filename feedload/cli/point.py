@@ -108,7 +108,7 @@ def _write_point_attitude(config, solved, result, path):
     from feedload.workflows.sweep import attitude_frame
     frames = [attitude_frame(problem, [solution]) for problem, solution in solved.values()]
     write_table(pd.concat(frames, ignore_index=True), path,
-                file_metadata(result["model"], config.source_text), table="attitudes")
+                file_metadata(result["model"], config.canonical_text), table="attitudes")
 
 
 def _tie(record):

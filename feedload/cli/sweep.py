@@ -91,12 +91,12 @@ def _sweep_into(out, checkpoint, config, progress, resume, **options):
     if not resume:
         checkpoint.clear()
     try:
-        checkpoint.start({"config": config.source_text})
+        checkpoint.start({"config": config.canonical_text})
         with progress:  # its "done" line once the set is written, not before
             result = run_sweep(config, progress=progress.sweep(), checkpoint=checkpoint,
                                **options)
             result.summary.update(run_metadata(config, options["train"], options["elevation"]))
-            write_sweep(out, result, config.source_text)
+            write_sweep(out, result, config.canonical_text)
     except OutputError as err:
         raise OutputError(f"{err}; once it can be written, the same command with --resume "
                           "reuses the finished solves") from None

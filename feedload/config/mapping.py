@@ -175,3 +175,23 @@ def with_values(config, changes) -> Config:
         _set(data, path, value)
     return config_from_dict(data, source_path=config.source_path,
                             source_text=config.source_text)
+
+
+def config_origin(config) -> str:
+    """Where ``config``'s values came from, for a run's summary: the absolute path of the
+    file it was read from; that path and ``(changed in code)`` when its values are no longer
+    the file's (:meth:`Config.with_values`, ``dataclasses.replace``); ``(not read from a
+    file)`` without a path."""
+    import os
+    if not config.source_path:
+        return "(not read from a file)"
+    where = os.path.abspath(config.source_path)
+    if config.source_text:
+        from feedload.config.files import parse_config
+        try:
+            same = parse_config(config.source_text).canonical_text == canonical_text(config)
+        except ConfigError:
+            same = False
+        if not same:
+            return f"{where} (changed in code)"
+    return where

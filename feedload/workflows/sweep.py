@@ -112,7 +112,7 @@ class SweepResult:
 
 def run_key(config, axes, models, with_folds, with_attitudes, options=None) -> dict:
     """What a sweep's results depend on: its run id is the digest of this."""
-    return {"feedload_version": __version__, "config": config.source_text,
+    return {"feedload_version": __version__, "config": config.canonical_text,
             "train": [float(a) for a in axes["train"]],
             "elevation": [float(a) for a in axes["elevation"]],
             "models": list(models), "folds": bool(with_folds),
@@ -318,7 +318,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
             lambda stage, done, total, n=name: progress(n, stage, done, total))
         searched = search_range(config, name)
         key = {"guide": name, "angles": [float(a) for a in angles], "folds": with_folds,
-               "config": config.source_text, "feedload_version": __version__,
+               "config": config.canonical_text, "feedload_version": __version__,
                "search_range_deg": None if searched is None else [float(a) for a in searched],
                "solver_options": options.as_dict()}
         branches[name] = None if checkpoint is None else _checkpointed(
@@ -607,21 +607,24 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
 def run_metadata(config, train=None, elevation=None, config_name=None) -> dict:
     """What a sweep's summary.json says about the run itself.
 
-    Returns ``feedload_version``, ``created_utc`` (ISO 8601), ``config`` (its path, or
-    ``config_name``) and ``grid_deg``: per axis ``start``, ``stop``, ``step`` [deg] and
-    ``count``. ``train``, ``elevation``: the grid overrides (None: the config's grid).
+    Returns ``feedload_version``, ``created_utc`` (ISO 8601), ``config`` (its absolute
+    path, :func:`feedload.config.mapping.config_origin`, or ``config_name``),
+    ``config_sha256`` (:attr:`feedload.config.Config.sha256`, of the values solved) and
+    ``grid_deg``: per axis ``start``, ``stop``, ``step`` [deg] and ``count``. ``train``,
+    ``elevation``: the grid overrides (None: the config's grid).
     """
     import datetime
 
     from feedload import __version__
+    from feedload.config.mapping import config_origin
     axes = (("train", train or config.grid.train),
             ("elevation", elevation or config.grid.elevation))
     return {
         "feedload_version": __version__,
         "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
             timespec="seconds"),
-        "config": config_name or (str(config.source_path) if config.source_path
-                                  else "packaged example"),
+        "config": config_name or config_origin(config),
+        "config_sha256": config.sha256,
         "grid_deg": {name: {"start": axis.start, "stop": axis.stop, "step": axis.step,
                             "count": axis.count} for name, axis in axes},
     }

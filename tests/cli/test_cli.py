@@ -173,7 +173,9 @@ def test_point_attitude_file_is_the_reported_shape(tmp_path, suffix):
         atol=1e-9)
     if suffix == "parquet":
         meta = json.loads(pq.read_schema(path).metadata[b"feedload"])
-        assert meta["config"] == EXAMPLE_TEXT and meta["load_model"] == "paper"
+        # the example's values, as their canonical text
+        assert meta["config"] == parse_config(EXAMPLE_TEXT).canonical_text
+        assert meta["load_model"] == "paper"
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -226,7 +228,8 @@ def test_sweep_parquet_metadata(sweep_dir):
         meta = json.loads(pq.read_schema(sweep_dir / name).metadata[b"feedload"])
         assert meta["feedload_version"] == feedload.__version__
         assert meta["load_model"] == "paper"
-        assert meta["config"] == SMALL_MOUNT_TEXT  # the config text as read
+        # the values solved, as their canonical text (not the file's layout)
+        assert meta["config"] == parse_config(SMALL_MOUNT_TEXT).canonical_text
         assert isinstance(meta["units"], dict) and meta["units"]
     units = json.loads(pq.read_schema(sweep_dir / "loadmap.parquet").metadata[b"feedload"])
     assert units["units"]["total_load_N"] == "N" and units["units"]["train_deg"] == "deg"

@@ -10,7 +10,9 @@ files.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 from pathlib import Path
 
 import click
@@ -25,6 +27,7 @@ import feedload
 from feedload.cli.group import INTERRUPTED, main
 from feedload.cli.progress import Progress
 from feedload.config import example_config_path
+from feedload.io import read_metadata
 from feedload.io.sweepdir import SweepData, read_sweep
 from feedload.reading import branch_switches
 from feedload.solver.options import SolverOptions
@@ -238,7 +241,10 @@ def test_summary_json_names_version_time_config_and_grid(small_sweep, small_moun
     summary = json.loads((out / "summary.json").read_text())
     assert summary["feedload_version"] == feedload.__version__
     assert pd.Timestamp(summary["created_utc"]).tzinfo is not None
-    assert summary["config"] == small_mount
+    # the file's absolute path, and the SHA-256 of the config text the set stores
+    assert summary["config"] == os.path.abspath(small_mount)
+    stored = read_metadata(out / "loadmap.parquet")["config"]
+    assert summary["config_sha256"] == hashlib.sha256(stored.encode("utf-8")).hexdigest()
     assert summary["grid_deg"] == {
         "train": {"start": -20.0, "stop": 20.0, "step": 20.0, "count": 3},
         "elevation": {"start": 0.0, "stop": 30.0, "step": 30.0, "count": 2}}

@@ -455,9 +455,12 @@ def test_a_checkpoint_is_reused_only_for_its_own_key_and_guide(count_solves, tmp
     real_save("upper", keys["upper"], piece)
     run_sweep(config, checkpoint=store, **grid)
     assert solved == ["upper"]
-    # another config (one space more): no piece matches its key
-    other = parse_config(config.source_text.replace("speed: ", "speed:  ", 1))
-    assert other.source_text != config.source_text
+    # the same values in another layout (one space more): the same key, nothing solved
+    spaced = parse_config(config.canonical_text.replace("speed: ", "speed:  ", 1))
+    run_sweep(spaced, checkpoint=store, **grid)
+    assert solved == ["upper"]
+    # another config (another speed): no piece matches its key
+    other = config.with_values({"chain.speed": config.chain.speed + 0.5})
     run_sweep(other, checkpoint=store, **grid)
     assert solved == ["upper", "lower", "upper"]
 

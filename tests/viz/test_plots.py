@@ -420,7 +420,7 @@ def test_a_config_in_the_metadata_that_does_not_parse_is_a_damaged_file(tiny, tm
 def test_config_from_metadata(tiny):
     data = read_sweep(tiny)
     assert data.config is not None
-    assert data.config.source_text == parse_config(data.metadata["config"]).source_text
+    assert data.config.canonical_text == data.metadata["config"]
     assert data.moves_with("lower") == "train" and data.moves_with("upper") == "elevation"
 
 

@@ -181,7 +181,9 @@ def test_study_parquet_metadata_names_the_plan(study_2x3, base):
     meta = read_metadata(out / "study.parquet")
     assert meta["study"]["fields"] == ["chain.speed", "chain.friction"]
     assert meta["study"]["design"] == "2 x 3"
-    assert meta["config"] == Path(base).read_text()
+    # the base config's values, as their canonical text (the file's layout is not kept)
+    from feedload.config import load_config, parse_config
+    assert parse_config(meta["config"]).to_dict() == load_config(base).to_dict()
     assert meta["units"]["max_total_load_N"] == "N"
     plan = json.loads((out / "study.json").read_text())
     assert [v["id"] for v in plan["variants"]] == sorted(

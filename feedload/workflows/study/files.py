@@ -162,6 +162,6 @@ def write_study_table(out: Path, plan: Plan, table: pd.DataFrame) -> Path:
     """``out/study.parquet`` with the plan in its metadata."""
     from feedload.io import file_metadata, write_table
     extra = {"study": {k: v for k, v in plan.describe().items() if k != "config"}}
-    meta = file_metadata(plan.model_name(), plan.config.source_text, _units(table.columns),
+    meta = file_metadata(plan.model_name(), plan.config.canonical_text, _units(table.columns),
                          extra)
     return write_table(table, out / "study.parquet", meta)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from feedload.config import ConfigError, check_load_model, load_yaml, parse_config
+from feedload.config import ConfigError, check_load_model, parse_config
 from feedload.workflows.study.fields import set_field, vary_error
 from feedload.workflows.study.vary import Vary, parse_vary
 
@@ -72,7 +72,7 @@ class Plan:
         def axis(a):
             return None if a is None else [a.start, a.stop, a.step]
         return {
-            "config": self.config.source_text, "config_path": self.config.source_path,
+            "config": self.config.canonical_text, "config_path": self.config.source_path,
             "vary": [v.text for v in self.varies], "fields": self.fields,
             "design": self.design, "sample": self.sample, "seed": self.seed,
             "train": axis(self.train), "elevation": axis(self.elevation),
@@ -135,7 +135,8 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
 
     Parameters
     ----------
-    config : feedload.config.Config  The base config (its ``source_text`` is varied)
+    config : feedload.config.Config  The base config (its values,
+        :meth:`~feedload.config.Config.to_dict`, are varied)
     varies : list of Vary or str  The ``--vary`` options, in order
     sample : int or None  Latin hypercube of this many points instead of the product
     seed : int or None  The hypercube's seed (default 0)
@@ -146,7 +147,7 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
     ------
     ConfigError  (field ``'--vary'``) for a bad or repeated ``--vary``
     """
-    data = load_yaml(config.source_text)
+    data = config.to_dict()
     varies = [v if isinstance(v, Vary) else parse_vary(v, data, sampling=sample is not None)
               for v in varies]
     if not varies:

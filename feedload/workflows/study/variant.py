@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 import traceback
 
@@ -32,7 +33,8 @@ def solve_variant(variant_id, text, source_path=None, train=None, elevation=None
         metrics = variant_metrics(result)
         result.summary.update(run_metadata(
             config, train, elevation,
-            config_name=f"variants/{variant_id}/config.yaml (a variant of {source_path})"))
+            config_name=f"variants/{variant_id}/config.yaml (a variant of "
+                        f"{os.path.abspath(source_path) if source_path else 'a config'})"))
     except Exception as exc:  # noqa: BLE001 - reported per variant; the study goes on
         return {"variant_id": variant_id, "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc()}
