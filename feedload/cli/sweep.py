@@ -91,7 +91,7 @@ def _sweep_into(out, checkpoint, config, progress, resume, **options):
     if not resume:
         checkpoint.clear()
     try:
-        checkpoint.start({"config": config.source_text})
+        checkpoint.start({"config": config.canonical_text})
         with progress:  # its "done" line once the set is written, not before
             result = run_sweep(config, progress=progress.sweep(), checkpoint=checkpoint,
                                **options)

@@ -109,7 +109,7 @@ def write_sweep(directory, result, config_text=None, extra=None) -> Path:
     """
     model = "both" if len(result.models) > 1 else result.models[0]
     if config_text is None:
-        config_text = result.config.source_text
+        config_text = result.config.canonical_text
     directory = Path(directory)
     members = {}
     if getattr(result, "witness", None) is not None:

@@ -19,7 +19,6 @@ from click.testing import CliRunner
 from PIL import Image
 
 from feedload.cli.group import main
-from feedload.config import parse_config
 from feedload.io import SEAL, read_metadata, write_json, write_table
 from feedload.io.sweepdir import read_sweep
 from feedload.loads import circle_curvature
@@ -420,7 +419,7 @@ def test_a_config_in_the_metadata_that_does_not_parse_is_a_damaged_file(tiny, tm
 def test_config_from_metadata(tiny):
     data = read_sweep(tiny)
     assert data.config is not None
-    assert data.config.source_text == parse_config(data.metadata["config"]).source_text
+    assert data.config.canonical_text == data.metadata["config"]
     assert data.moves_with("lower") == "train" and data.moves_with("upper") == "elevation"
 
 
