@@ -103,34 +103,11 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         table = run_path(config, points, model=model, workers=parse_jobs(jobs),
                          progress=progress.batch)
     model_name = "both" if model == "both" else (model or config.load_model)
-    write_table(table, output, file_metadata(model_name, config.source_text), table="path")
+    write_table(table, output, file_metadata(model_name, config.source_text, None,
+                                             {"run_id": table.attrs["run_id"]}), table="path")
     brief = path_summary(table)
-    count = brief["snaps"]
-    click.echo(f"{brief['points']} points, {count} snap{'' if count == 1 else 's'}"
-               + (":" if count else ""))
-    for snap in brief["snap_rows"]:
-        row = table.iloc[snap["row"] - 1]
-        load = (_loads(row) if row["ok"] else f"failed: {row['message']}")
-        click.echo(f"  {' and '.join(snap['guides'])} guide snapped arriving at "
-                   f"{_place(snap)}: {load}")
-    for name, top in brief["max_load"].items():
-        if top is not None:
-            click.echo(f"largest {_LABELS[name]} along the path: {top['load_N']:.6f} N at "
-                       f"{_place(top)}"
-                       + ("" if brief["end"]["complete"] else "; over the solved rows only"))
-    end = brief["end"]
-    if end["complete"]:
-        click.echo(f"the path ends at {_place(end['solved'])}: {_loads(table.iloc[-1])}")
-    else:
-        stop = end["stops_at"]
-        click.echo(f"the path does not reach its end (row {brief['points']}): it stops at "
-                   f"{_place(stop)}: {stop['message']}")
-        rows = (f"row {stop['row']} is" if stop["row"] == brief["points"]
-                else f"rows {stop['row']}..{brief['points']} are")
-        click.echo(f"  {rows} not solved; "
-                   + ("no row solved" if end["solved"] is None else
-                      f"the last solved is {_place(end['solved'])}: "
-                      f"{_loads(table.iloc[end['solved']['row'] - 1])}"))
+    for line in summary_lines(brief, table):
+        click.echo(line)
     wrote(progress, output)
     progress.result({**brief, "output": str(output)})
     failed = table[~table["ok"]]
@@ -146,6 +123,39 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
 
 #: how the summary lines name each model's load
 _LABELS = {"paper": "total load (paper)", "capstan": "belt tension at the automat (capstan)"}
+
+
+def summary_lines(brief, table) -> list[str]:
+    """What ``path`` prints after the run (from :func:`path_summary`'s ``brief``): the
+    points and the snaps as a count, each snap with its guides, place and load; the peak
+    load of each model with its place; where the path ends."""
+    count = brief["snaps"]
+    lines = [f"{brief['points']} points; "
+             + (f"{count} snap{'' if count == 1 else 's'}:" if count else "no snaps")]
+    for snap in brief["snap_rows"]:
+        row = table.iloc[snap["row"] - 1]
+        load = (_loads(row) if row["ok"] else f"failed: {row['message']}")
+        lines.append(f"  {' and '.join(snap['guides'])} guide snapped arriving at "
+                     f"{_place(snap)}: {load}")
+    for name, top in brief["max_load"].items():
+        if top is not None:
+            lines.append(f"largest {_LABELS[name]} along the path: {top['load_N']:.6f} N at "
+                         f"{_place(top)}"
+                         + ("" if brief["end"]["complete"] else "; over the solved rows only"))
+    end = brief["end"]
+    if end["complete"]:
+        lines.append(f"the path ends at {_place(end['solved'])}: {_loads(table.iloc[-1])}")
+    else:
+        stop = end["stops_at"]
+        lines.append(f"the path does not reach its end (row {brief['points']}): it stops at "
+                     f"{_place(stop)}: {stop['message']}")
+        rows = (f"row {stop['row']} is" if stop["row"] == brief["points"]
+                else f"rows {stop['row']}..{brief['points']} are")
+        lines.append(f"  {rows} not solved; "
+                     + ("no row solved" if end["solved"] is None else
+                        f"the last solved is {_place(end['solved'])}: "
+                        f"{_loads(table.iloc[end['solved']['row'] - 1])}"))
+    return lines
 
 
 def _place(where) -> str:

@@ -48,6 +48,8 @@ def write_table(frame: pd.DataFrame, path, metadata: dict, table: str | None = N
             import pyarrow as pa
             import pyarrow.parquet as pq
             meta = dict(metadata, units={c: units[c] for c in frame.columns if c in units})
+            if table is not None:
+                meta["table"] = table  # its kind: what `feedload plot FILE` tells it by
             # one thread below a million values: there a conversion pool costs more than it
             # saves
             arrow = pa.Table.from_pandas(frame, preserve_index=False, nthreads=(

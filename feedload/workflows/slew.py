@@ -265,7 +265,8 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     -------
     DataFrame: ``time_s`` (when given), both angles, per guide ``branch`` id, ``energy_J``,
     ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
-    ``message``; with the capstan model also ``tension_N``.
+    ``message``; with the capstan model also ``tension_N``. ``attrs['run_id']``: the
+    path's run id (:func:`path_run_id`).
     """
     models = models_for(config, model)
     probs = problems(config)
@@ -308,8 +309,29 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     out["total_load_N"] = mount.total_load_N
     out["ok"] = mount.ok
     out["message"] = ["" if mount.message is None else mount.message[i] for i in range(len(out))]
+    out.attrs["run_id"] = path_run_id(config, out, models)
     # the schema's dtypes: branch ids nullable integers (a CSV cell 3, or empty), not floats
     return apply_dtypes(out, "path")
+
+
+def path_run_key(config, points, models, options=None) -> dict:
+    """What a path's results depend on (its run id is the digest of this, as a sweep's is
+    of :func:`feedload.workflows.sweep.run_key`): the feedload version, the config text,
+    the trajectory (its times when given, and angles [deg], exactly), the load models and
+    the solver options."""
+    from feedload import __version__
+    from feedload.solver.options import resolve as resolve_options
+    return {"feedload_version": __version__, "config": config.source_text,
+            "trajectory": {column: [float(v).hex() for v in points[column]]
+                           for column in TRAJECTORY_COLUMNS if column in points},
+            "models": list(models), "solver_options": resolve_options(options).as_dict()}
+
+
+def path_run_id(config, points, models, options=None) -> str:
+    """The run id of a path (:func:`path_run_key`), as ``feedload path`` writes it into the
+    table's metadata; :func:`run_path` puts it in the table's ``attrs['run_id']``."""
+    from feedload.io.sweepdir import run_id
+    return run_id(path_run_key(config, points, models, options))
 
 
 #: the load columns of a path table, by model

@@ -387,7 +387,7 @@ def test_cli_path_writes_snaps(tmp_path, strip_folds):
     # the way out starts at -40 deg (row 1), the way back at 40 deg (row 81)
     out_row = int(np.ceil(up.angle_deg)) + 40 + 1
     back_row = 81 + 40 - int(np.floor(down.angle_deg))
-    assert "161 points, 2 snaps:\n" in result.output
+    assert "161 points; 2 snaps:\n" in result.output
     for row, train in ((out_row, np.ceil(up.angle_deg)), (back_row, np.floor(down.angle_deg))):
         assert (f"  lower guide snapped arriving at row {row} (train {train:g} deg, elevation "
                 "30 deg): total load (paper) ") in result.output

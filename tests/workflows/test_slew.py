@@ -156,4 +156,4 @@ def test_path_output_integers_largest_load_and_an_honest_end(small_mount, tmp_pa
     end = event["end"]
     assert end["complete"] is False and end["solved"]["row"] == 2
     assert end["stops_at"]["row"] == 3 and "unreachable" in end["stops_at"]["message"]
-    assert "0 snaps" in result.stdout
+    assert "3 points; no snaps" in result.stdout
