@@ -1,4 +1,4 @@
-"""``feedload plot``: pictures of a sweep directory."""
+"""``feedload plot``: pictures of a sweep directory, a study or a slew."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from feedload.cli.group import main
 from feedload.cli.options import (
     at_option,
     cache_option,
-    dir_argument,
     jobs_option,
     limit_option,
     log_json_option,
@@ -113,8 +112,34 @@ def _counted(step, total):
     return count
 
 
+def draw_slew(table_path, at, limit, quiet=False, log_json=False):
+    """``plot SLEW.parquet``: the picture of a ``feedload path`` table, beside it as
+    SLEW.png (:mod:`feedload.viz.slew`)."""
+    from feedload.viz.slew import SlewTableError, plot_slew
+    for option, given in (("--at", at), ("--limit", limit is not None)):
+        if given:
+            raise click.UsageError(f"{option} is for a sweep directory, not a slew table")
+    if Path(table_path).suffix.lower() != ".parquet":
+        raise click.UsageError(f"{table_path}: `plot` draws a slew from its Parquet table "
+                               "(feedload path -o SLEW.parquet); a CSV has no metadata")
+    progress = Progress("plot", quiet=quiet, log_json=log_json)
+    try:
+        written = plot_slew(table_path)
+    except SlewTableError as err:
+        raise click.UsageError(str(err)) from None
+    click.echo(f"slew picture (load, branches and angles against "
+               f"{'time' if _has_time(table_path) else 'row'}, snaps marked): {written}")
+    wrote(progress, written)
+    progress.result({"written": [str(written)]})
+
+
+def _has_time(table_path) -> bool:
+    import pyarrow.parquet as pq
+    return "time_s" in pq.read_schema(table_path).names
+
+
 @main.command()
-@dir_argument
+@click.argument("directory", metavar="DIR|SLEW.parquet", type=click.Path(exists=True))
 @at_option
 @limit_option
 @jobs_option
@@ -123,8 +148,12 @@ def _counted(step, total):
 @log_json_option
 def plot(directory, at, jobs, limit=None, quiet=False, log_json=False):
     """Draw the pictures of a sweep into DIR/plots/ (no re-solve), or of a study (DIR with
-    study.parquet): DIR/study-design_load_N.png, the design value against each varied field."""
+    study.parquet): DIR/study-design_load_N.png, the design value against each varied field;
+    or of a slew (a `feedload path` Parquet file): SLEW.png beside it."""
     limit = parse_limit(limit)
+    if Path(directory).is_file():
+        draw_slew(directory, at, limit, quiet=quiet, log_json=log_json)
+        return
     if (Path(directory) / "study.parquet").exists() and not at:
         from feedload.viz.study import plot_study
         from feedload.workflows.study import StudyError
