@@ -14,13 +14,16 @@ format, fails its checksum or does not fit the problem is removed and solved aga
 
 Where: ``$FEEDLOAD_CACHE_DIR`` if set, else the platform's user cache directory
 (``platformdirs.user_cache_dir("feedload")``). ``FEEDLOAD_NO_CACHE=1`` (the CLI's
-``--no-cache``) turns it off. :func:`branches_to_arrays` and :func:`branches_from_arrays`
+``--no-cache``) turns it off. Work sent to another process (a study's dask workers) takes
+the sender's setting along (:func:`setting`, :func:`using`): the workers' own environment
+does not decide. :func:`branches_to_arrays` and :func:`branches_from_arrays`
 are the serialisation on their own, for any other data-only store of branch sets.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import functools
 import hashlib
 import inspect
@@ -65,8 +68,17 @@ _SCALARS = ("angle_deg", "energy_J", "position_error_m", "rotation_error_rad",
 _FLAGS = ("success", "stable", "converged", "search_weak")
 
 
+#: the cache setting a task brought with it ({'enabled', 'directory'}), or None: this
+#: process's environment decides (see :func:`setting` and :func:`using`)
+_TASK_SETTING = contextvars.ContextVar("feedload_cache_setting", default=None)
+
+
 def cache_directory() -> Path:
-    """Where entries live: ``$FEEDLOAD_CACHE_DIR``, else the user cache directory."""
+    """Where entries live: the running task's setting (:func:`using`), else
+    ``$FEEDLOAD_CACHE_DIR``, else the user cache directory."""
+    task = _TASK_SETTING.get()
+    if task is not None and task["directory"]:
+        return Path(task["directory"])
     override = os.environ.get("FEEDLOAD_CACHE_DIR")
     if override:
         return Path(override)
@@ -75,8 +87,37 @@ def cache_directory() -> Path:
 
 
 def enabled() -> bool:
-    """False when ``FEEDLOAD_NO_CACHE`` is set to anything but '' or '0'."""
+    """The running task's setting (:func:`using`); else False when ``FEEDLOAD_NO_CACHE``
+    is set to anything but '' or '0'."""
+    task = _TASK_SETTING.get()
+    if task is not None:
+        return bool(task["enabled"])
     return os.environ.get("FEEDLOAD_NO_CACHE", "") in ("", "0")
+
+
+def setting() -> dict:
+    """This process's cache setting as plain data, to send with work to another process or
+    machine (a dask worker has its own environment): ``enabled`` and the ``directory``
+    (absolute; None when the cache is off)."""
+    if not enabled():
+        return {"enabled": False, "directory": None}
+    return {"enabled": True, "directory": str(cache_directory().resolve())}
+
+
+@contextlib.contextmanager
+def using(task_setting):
+    """Within the block (in this thread and context), the cache is ``task_setting``
+    (:func:`setting` of the process that sent the work) whatever this process's
+    environment says; None leaves the environment in charge."""
+    if task_setting is None:
+        yield
+        return
+    token = _TASK_SETTING.set({"enabled": bool(task_setting["enabled"]),
+                               "directory": task_setting.get("directory")})
+    try:
+        yield
+    finally:
+        _TASK_SETTING.reset(token)
 
 
 # ------------------------------------------------------------------------------ key

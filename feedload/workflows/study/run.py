@@ -174,7 +174,11 @@ def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
             if booting is not None:
                 booting.join()
             if chosen == "variant":
-                calls = [((v.id, v.text), {**common, "workers": 1, "config": v.config})
+                # the cache setting goes with each task: a worker's environment (a dask
+                # worker on another machine, a loky worker started earlier) is not this one
+                from feedload.io.cache import setting
+                calls = [((v.id, v.text), {**common, "workers": 1, "config": v.config,
+                                           "cache_setting": setting()})
                          for v in pending]
                 for result in pool.imap(solve_variant, calls):
                     finish(result)

@@ -16,10 +16,20 @@ def import_variant_modules() -> None:
 
 
 def solve_variant(variant_id, text, source_path=None, train=None, elevation=None, model=None,
-                  keep_maps=True, workers=1, config=None) -> dict:
+                  keep_maps=True, workers=1, config=None, cache_setting=None) -> dict:
     """Run one variant's sweep (in a worker) and return its metrics, and its tables if
     ``keep_maps``. ``config``: ``text`` parsed, when the caller has it (else it is parsed
-    here). An exception comes back as ``{'variant_id', 'error'}``, not raised."""
+    here). ``cache_setting``: the solve cache to use (:func:`feedload.io.cache.setting` of
+    the process that sent the work; None: this process's environment). An exception comes
+    back as ``{'variant_id', 'error'}``, not raised."""
+    from feedload.io.cache import using
+    with using(cache_setting):
+        return _solve_variant(variant_id, text, source_path, train, elevation, model,
+                              keep_maps, workers, config)
+
+
+def _solve_variant(variant_id, text, source_path, train, elevation, model, keep_maps,
+                   workers, config) -> dict:
     start = time.perf_counter()
     try:
         from feedload.io.cache import remembered_entries
