@@ -104,7 +104,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
                 plan, output_dir, backend=backend or ("dask" if scheduler else "loky"),
                 scheduler=scheduler, workers=jobs if scheduler else parse_jobs(jobs), unit=unit,
                 summary_only=summary_only, resume=resume, overwrite=overwrite,
-                echo=None if quiet or log_json else progress.echo,
+                echo=None if quiet else progress.echo,
                 progress=lambda done, total: progress.step("variants", done, total))
     except studies.StudyError as err:
         raise click.UsageError(str(err)) from None
