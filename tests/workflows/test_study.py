@@ -240,6 +240,51 @@ def test_dask_local_cluster_gives_identical_study(base, study_2x3, tmp_path, mon
                                       pd.read_parquet(whole / f"{name}.parquet"))
 
 
+def _entries(directory):
+    """The solve cache entries under a cache directory (io/cache.py: branches/*.npz)."""
+    return sorted((Path(directory) / "branches").glob("*.npz"))
+
+
+def test_dask_workers_use_the_studys_cache_setting_not_their_own(base, tmp_path,
+                                                                  monkeypatch):
+    """The rule (issue 28): ``--no-cache`` means no cache on every worker, and the study's
+    cache directory is the one every worker uses. The worker processes are started with a
+    cache directory of their own in their environment, as a remote cluster's workers have;
+    so any entry found there was written by a worker that did not get the setting."""
+    distributed = pytest.importorskip("distributed")
+    ours, theirs = tmp_path / "ours", tmp_path / "theirs"
+    monkeypatch.setenv("FEEDLOAD_CACHE_DIR", str(ours))
+    # the lower guide's stiffness differs between the two variants: each variant's worker
+    # solves its own lower guide (the upper guide is shared, solved once by the study)
+    vary = ["--vary", "guides.lower.stiffness.bend_x=79,81"]
+    # two workers: joblib runs a single-job Parallel in the calling process, not on the
+    # cluster
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None,
+                                  env={"FEEDLOAD_CACHE_DIR": str(theirs),
+                                       "FEEDLOAD_NO_CACHE": "0"}) as cluster:
+        address = cluster.scheduler_address
+        off = ok(invoke("study", base, *vary, *GRID, "--scheduler", address, "--unit",
+                        "variant", "--no-cache", "-o", tmp_path / "off"))
+        assert len(ran_ids(off.output)) == 2
+        assert _entries(ours) == [] and _entries(theirs) == []
+        ok(invoke("study", base, *vary, *GRID, "--scheduler", address, "--unit", "variant",
+                  "-o", tmp_path / "on"))
+    assert _entries(theirs) == []
+    # two lower guides (one per stiffness) and the shared upper guide: three solves
+    assert len(_entries(ours)) == 3
+
+
+def test_log_json_keeps_the_variant_lines_and_quiet_drops_them(base, study_2x3, tmp_path):
+    """``--log-json`` moves the progress to JSON lines on stderr; the per-variant lines are
+    results and stay on stdout. Only ``-q`` silences them."""
+    logged = ok(invoke("study", base, *VARY, *GRID, "--log-json", "-o", tmp_path / "json"))
+    assert len(ran_ids(logged.stdout)) == len(SPEEDS) * len(FRICTIONS)
+    assert all(line.startswith("{") for line in logged.stderr.splitlines() if line.strip())
+    quiet = ok(invoke("study", base, *VARY, *GRID, "-q", "-o", tmp_path / "quiet"))
+    assert ran_ids(quiet.stdout) == []
+
+
 # ----------------------------------------------------------------------------- resume
 
 
