@@ -34,7 +34,8 @@ def colormap(name):
 
 
 #: figure size [inch] of each picture; at ``DPI`` these give the PNG size in pixels
-SIZES = {"loadmap": (11.0, 6.5), "guide": (10.0, 7.0), "attitude": (9.0, 10.0)}
+SIZES = {"loadmap": (11.0, 6.5), "guide": (10.0, 7.0), "attitude": (9.0, 10.0),
+         "slew": (10.0, 8.0)}
 #: guide angles beyond which curves are drawn without point markers
 MARKER_LIMIT = 60
 FAILED_COLOUR = "#d62728"
@@ -48,7 +49,8 @@ BAD_COLOUR = "#bdbdbd"
 
 
 def pixel_size(kind) -> tuple[int, int]:
-    """(width, height) [px] of a picture of ``kind`` ('loadmap', 'guide', 'attitude')."""
+    """(width, height) [px] of a picture of ``kind`` ('loadmap', 'guide', 'attitude',
+    'slew')."""
     width, height = SIZES[kind]
     return round(width * DPI), round(height * DPI)
 

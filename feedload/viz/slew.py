@@ -14,10 +14,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from feedload.viz.figure import FAILED_COLOUR, MARKER_LIMIT, new_figure, runs, save_png
+from feedload.viz.figure import FAILED_COLOUR, MARKER_LIMIT, SIZES, new_figure, runs, save_png
 
-#: figure size [inch] of the slew picture
-SLEW_SIZE = (10.0, 8.0)
 #: load columns of a path table, by model, and their curve labels
 LOAD_CURVES = (("paper_total_load_N", "total load (paper model) [N]"),
                ("tension_N", "belt tension at the automat (capstan model) [N]"))
@@ -78,7 +76,7 @@ def slew_figure(table: pd.DataFrame, title="") -> Figure:
     x_label = "time [s]" if timed else "row of the path (no time_s given)"
     ok = table["ok"].to_numpy(dtype=bool)
     marker = "o" if len(table) <= MARKER_LIMIT else None
-    fig = new_figure(SLEW_SIZE)
+    fig = new_figure(SIZES["slew"])
     ax_load, ax_branch, ax_angle = fig.subplots(3, 1, sharex=True, height_ratios=(3, 2, 2))
 
     for column, label in LOAD_CURVES:
@@ -126,7 +124,7 @@ def _mark_snaps(table, x, timed, axes):
     ax_load = axes[0]
     for count, i in enumerate(rows):
         for ax in axes:
-            ax.axvline(x[i], color=SNAP_COLOUR, lw=1.2, ls=":",
+            ax.axvline(x[i], color=SNAP_COLOUR, lw=1.6, ls=(0, (4, 2)),
                        label="snap" if ax is ax_load and count == 0 else None)
         if count >= SNAP_LABELS:
             continue

@@ -1,0 +1,1 @@
+../feedload/data/buckled-strip.yaml
