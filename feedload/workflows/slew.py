@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from feedload.io.cache import cached_branches
 from feedload.io import schema
+from feedload.io.cache import cached_branches
 from feedload.io.schema import apply_dtypes
 from feedload.mount import (
     GUIDES,
