@@ -24,11 +24,16 @@ def model_load_column(model) -> str:
 
 def load_extremes(loadmap, model) -> dict:
     """{'max': {...}, 'min': {...}} of a model's total load over the solved cells: load [N]
-    and where (train, elevation [deg]); {} when no cell solved."""
+    and where (train, elevation [deg]); {} when no cell solved. With the capstan model a
+    slack cell is left out (:func:`slack_mask`): its tension is not a load; {} when every
+    solved cell is slack."""
     column = model_load_column(model)
     if column not in loadmap:
         return {}
-    values = pd.to_numeric(loadmap[column], errors="coerce").where(loadmap["ok"].astype(bool))
+    good = loadmap["ok"].astype(bool)
+    if model == "capstan":
+        good &= ~slack_mask(loadmap)
+    values = pd.to_numeric(loadmap[column], errors="coerce").where(good)
     if values.isna().all():
         return {}
     out = {}
@@ -38,6 +43,64 @@ def load_extremes(loadmap, model) -> dict:
                     "elevation_deg": float(loadmap.at[index, "elevation_deg"]),
                     "model": model}
     return out
+
+
+# ----------------------------------------------------------------------------- slack belt
+# The capstan march assumes a taut belt. Where its tension drops below zero the belt is
+# slack (docs/model.md section 6): the number it gives is not a load on the mechanism, so
+# no extreme, design value or limit check is taken from such a cell, and every summary
+# says how many there are. The paper model has no tension and no slack: null there.
+
+#: what a slack cell means, in words (summary.json, sweep, path, report)
+SLACK_NOTE = ("the belt goes slack (the capstan tension drops below zero along the march): "
+              "its tension is not a load on the mechanism and is left out of the extremes, "
+              "the design value and the limit check")
+
+#: slack cells listed by name in summaries (every one is counted)
+SLACK_LISTED = 20
+
+
+def slack_column(slack, ok) -> pd.arrays.BooleanArray:
+    """A table's ``slack`` column: the capstan flag (bool array) where the cell solved,
+    null where it failed (a failed cell has no tension to be slack or taut)."""
+    import numpy as np
+    ok = np.asarray(ok, dtype=bool).ravel()
+    return pd.arrays.BooleanArray(np.asarray(slack, dtype=bool).ravel() & ok, ~ok)
+
+
+def slack_mask(table, column="slack") -> pd.Series:
+    """True where a table's ``column`` says slack (False where null, or without it)."""
+    if column not in table:
+        return pd.Series(False, index=table.index)
+    return table[column].astype("boolean").fillna(False).astype(bool)
+
+
+def slack_summary(table, model, column="slack") -> dict | None:
+    """The slack cells of a table with ``train_deg``, ``elevation_deg``, ``ok`` and
+    ``slack``, as ``summary.json`` gives them per model: None for the paper model (it has
+    no tension, so no slack) or a table without the column; else ``count``, ``solved``
+    (the cells that have a tension), ``cells`` (the first :data:`SLACK_LISTED`, in table
+    order, each ``train_deg``, ``elevation_deg`` [deg]), ``not_listed`` and ``note``."""
+    if model != "capstan" or column not in table:
+        return None
+    slack = slack_mask(table, column)
+    where = table.loc[slack, ["train_deg", "elevation_deg"]].head(SLACK_LISTED)
+    count = int(slack.sum())
+    return {"count": count, "solved": int(table["ok"].astype(bool).sum()),
+            "cells": [{"train_deg": float(t), "elevation_deg": float(e)}
+                      for t, e in where.itertuples(index=False)],
+            "not_listed": count - len(where), "note": SLACK_NOTE if count else None}
+
+
+def slack_text(record, what="cells") -> str:
+    """One line on a :func:`slack_summary` record ('' without slack): the count and the
+    cells listed."""
+    if not record or not record.get("count"):
+        return ""
+    places = ", ".join(f"({c['train_deg']:g}, {c['elevation_deg']:g})" for c in record["cells"])
+    more = f" and {record['not_listed']} more" if record.get("not_listed") else ""
+    return (f"SLACK BELT (capstan): {record['count']} of {record['solved']} solved {what}: "
+            f"{SLACK_NOTE}; (train, elevation) [deg]: {places}{more}")
 
 
 # ----------------------------------------------------------------------------- design value
@@ -142,6 +205,10 @@ def design_load(loadmap, models, envelope=None) -> dict:
     note = None
     if not top:
         note = "no cell has a design value: every cell or its envelope failed"
+        if headline == "capstan" and slack_mask(loadmap, "envelope_slack").any():
+            note = ("no cell has a design value: at every solved cell the belt goes slack "
+                    "on every pair of reachable branches (a slack belt's tension is not a "
+                    "load)")
     known = (figures.get("paper") or {}).get("known_landings_max_N")
     if top and not complete:
         note = ("the envelope is incomplete: a fold's landing was not known and assumed "

@@ -131,6 +131,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
                    + ("no row solved" if end["solved"] is None else
                       f"the last solved is {_place(end['solved'])}: "
                       f"{_loads(table.iloc[end['solved']['row'] - 1])}"))
+    _say_slack(table)
     wrote(progress, output)
     progress.result({**brief, "output": str(output)})
     failed = table[~table["ok"]]
@@ -160,3 +161,12 @@ def _loads(row) -> str:
     from feedload.workflows.slew import LOAD_COLUMNS
     return ", ".join(f"{_LABELS[m]} {row[c]:.6f} N" for m, c in LOAD_COLUMNS.items()
                      if c in row.index)
+
+
+def _say_slack(table) -> None:
+    """Say where the belt goes slack along the path (capstan model): those rows' tension is
+    not a load (the ``slack`` column)."""
+    from feedload.loadmap import slack_summary, slack_text
+    line = slack_text(slack_summary(table, "capstan"), "points")
+    if line:
+        click.echo(line + "; the largest belt tension above includes them")

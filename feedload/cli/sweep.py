@@ -117,7 +117,7 @@ def _sweep_summary(summary, out) -> str:
     heading = (f"grid: {grid['train']} train x {grid['elevation']} elevation = "
                f"{grid['cells']} cells ({solves['lower']} + {solves['upper']} attitude solves); "
                f"model {', '.join(summary['models'])}")
-    lines = _design_lines(summary) + [
+    lines = _design_lines(summary) + _slack_lines(summary) + [
         heading, f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
     extremes = summary.get("load_extremes") or {}
     for model in summary["models"]:
@@ -185,6 +185,22 @@ def _design_lines(summary) -> list:
     return lines
 
 
+def _slack_lines(summary) -> list:
+    """Where the belt goes slack (capstan model), beside the design value: those cells'
+    tension is not a load. Nothing for the paper model, which has no tension."""
+    from feedload.loadmap import slack_text
+    lines = []
+    for model, record in (summary.get("slack") or {}).items():
+        line = slack_text(record)
+        if line:
+            lines.append(line)
+        if record and record.get("envelope_count"):
+            lines.append(f"  on some pair of reachable branches the belt goes slack at "
+                         f"{record['envelope_count']} cells: their design value ({model}) "
+                         "is the largest tension over the taut pairs only, or none")
+    return lines
+
+
 def _envelope_lines(envelope) -> list:
     """The design envelope in the sweep summary: reachable branches, worst load, witness."""
     if not envelope:
@@ -205,8 +221,8 @@ def _envelope_lines(envelope) -> list:
                          f"{worst['upper_branch']})")
         if "cells_above_lowest" in figures:
             excess = figures.get("max_excess")
-            lines.append(f"envelope above the lowest-branch map at {figures['cells_above_lowest']} "
-                         "cells" + (f", by up to {excess['excess_N']:.4f} N at train "
+            lines.append(f"envelope ({model}) above the lowest-branch map at "
+                         f"{figures['cells_above_lowest']} cells" + (f", by up to {excess['excess_N']:.4f} N at train "
                                     f"{excess['train_deg']:g} deg, elevation "
                                     f"{excess['elevation_deg']:g} deg" if excess else "")
                          + f"; below it (lowest branch unreachable) at "

@@ -89,7 +89,10 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("upper_max_normal_force_N", "N", "float64",
            "capstan model: largest guide force on one piece of the upper guide"),
         _c("tension_N", "N", "float64", "capstan model: belt tension at the automat"),
-        _c("slack", None, "bool", "capstan model: the tension drops below zero somewhere"),
+        _c("slack", None, "boolean",
+           "capstan model: the tension drops below zero somewhere, so `tension_N` is not a "
+           "load (left out of the extremes, the design value and the limit check); empty "
+           "where a guide failed"),
         _c("total_load_N", "N", "float64",
            "the headline load: the config's model, or paper with `--model both`"),
         _c("ok", None, "bool", "both guides solved"),
@@ -100,7 +103,7 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("envelope_total_load_N", "N", "float64",
            "design envelope: the worst load over the branches each guide can reach from "
            "the assembly (paper: the sum of the two reachable maxima; capstan: the largest "
-           "tension over every pair of reachable branches)"),
+           "tension over every pair of reachable branches on which the belt stays taut)"),
         _c("envelope_paper_total_load_N", "N", "float64",
            "with `--model both`: the envelope in the paper model"),
         _c("envelope_tension_N", "N", "float64",
@@ -111,6 +114,10 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("envelope_lower_branch", None, "Int64", "the lower guide's branch of the envelope"),
         _c("envelope_upper_branch", None, "Int64", "the upper guide's branch of the envelope"),
         _c("envelope_ok", None, "bool", "the envelope could be computed at the cell"),
+        _c("envelope_slack", None, "boolean",
+           "capstan model: the belt goes slack on some pair of reachable branches at the "
+           "cell; the capstan envelope is the largest tension over the taut pairs only "
+           "(empty: no taut pair); empty where the envelope failed"),
         _c("bend_too_tight", None, "boolean",
            "a guide bends tighter than its `min_bend_radius` at the cell (either guide's "
            "`bend_too_tight`); empty when neither guide has a limit"),
@@ -204,6 +211,9 @@ TABLES: dict[str, tuple[Column, ...]] = {
         _c("snap", None, "bool", "either guide snapped"),
         _c("paper_total_load_N", "N", "float64", "paper model: lower + upper guide load"),
         _c("tension_N", "N", "float64", "capstan model: belt tension at the automat"),
+        _c("slack", None, "boolean",
+           "capstan model: the tension drops below zero somewhere, so `tension_N` is not a "
+           "load; empty where a guide failed"),
         _c("total_load_N", "N", "float64", "the headline load"),
         _c("ok", None, "bool", "both guides solved"),
         _c("message", None, "str", "empty, or which guide failed and why"),

@@ -357,6 +357,8 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
     Envelope
     """
     import pandas as pd
+
+    from feedload.loadmap import slack_column, slack_mask
     assembly = config.assembly
     moves = {name: config.guides[name].moves_with for name in GUIDES}
     guides = {name: guide_envelope(config, probs[name], branches[name], frictions[name],
@@ -383,9 +385,10 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
         pairs["paper"] = tuple(np.broadcast_to(
             np.array(guides[name].max_branch, dtype=object)[pick[name]], shape)
             for name in GUIDES)
+    slack = None
     if "capstan" in models:
-        totals["capstan"], pairs["capstan"] = _capstan_envelope(config, guides, axes, shape,
-                                                                cell_ok)
+        totals["capstan"], pairs["capstan"], slack = _capstan_envelope(config, guides, axes,
+                                                                       shape, cell_ok)
     headline = models[0]
     known_max = None
     if "paper" in models and any(g.reach.known is not None for g in guides.values()):
@@ -400,6 +403,15 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
         known_total = np.where(cell_ok, known_total, np.nan)
         known_max = float(np.nanmax(known_total)) if np.isfinite(known_total).any() else None
     lowest = loadmap["total_load_N"].to_numpy(dtype=float).reshape(shape)
+    # each model's lowest-branch map, to compare its envelope with; a slack cell's capstan
+    # tension is not a load (feedload.loadmap.SLACK_NOTE), so it is compared with nothing
+    lowest_of = {"paper": lowest} if "paper" in models else {}
+    if "capstan" in models:
+        lowest_of["capstan"] = np.where(
+            slack_mask(loadmap).to_numpy().reshape(shape), np.nan,
+            loadmap["tension_N"].to_numpy(dtype=float).reshape(shape))
+        if headline == "capstan":
+            lowest = lowest_of["capstan"]
     cells = {"envelope_total_load_N": totals[headline].ravel()}
     if len(models) > 1:
         cells["envelope_paper_total_load_N"] = totals["paper"].ravel()
@@ -408,6 +420,8 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
     for k, name in enumerate(GUIDES):
         cells[f"envelope_{name}_branch"] = _nullable_ints(pairs[headline][k].ravel())
     cells["envelope_ok"] = cell_ok.ravel()
+    if slack is not None:
+        cells["envelope_slack"] = slack_column(slack, cell_ok)
 
     summary = {"assumption": ASSUMPTION,
                "assembly": {"train_deg": assembly.train, "elevation_deg": assembly.elevation},
@@ -416,9 +430,8 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
                "guides": {name: reach_record(g.reach) for name, g in guides.items()},
                "models": {}}
     for model in models:
-        summary["models"][model] = _model_summary(
-            totals[model], lowest if model == headline else None, pairs[model], axes,
-            guides)
+        summary["models"][model] = _model_summary(totals[model], lowest_of[model],
+                                                  pairs[model], axes, guides)
     if "paper" in models and not summary["complete"]:
         summary["models"]["paper"]["known_landings_max_N"] = known_max
     witness = None
@@ -430,11 +443,15 @@ def sweep_envelope(config, probs, branches, frictions, axes, models, loadmap) ->
 
 
 def _capstan_envelope(config, guides, axes, shape, cell_ok):
-    """Largest capstan tension at each cell over every pair of reachable branches (the
-    lower guide on train, the upper on elevation: config.check_load_model sees to it)."""
+    """Largest capstan tension at each cell over every pair of reachable branches on which
+    the belt stays taut (the lower guide on train, the upper on elevation:
+    config.check_load_model sees to it), the pair, and where some reachable pair leaves
+    the belt slack. A slack pair's tension is not a load (feedload.loadmap.SLACK_NOTE): it
+    is not a candidate for the worst load, and a cell whose pairs are all slack has none."""
     lower, upper = guides["lower"], guides["upper"]
     widest = {name: max([len(r) for r in guides[name].centres] + [0]) for name in GUIDES}
     best = np.full(shape, -np.inf)
+    slack = np.zeros(shape, dtype=bool)
     best_pair = (np.full(shape, None, dtype=object), np.full(shape, None, dtype=object))
     for k in range(widest["lower"]):
         lower_c, lower_b, lower_has = _slot(lower, k)
@@ -444,15 +461,18 @@ def _capstan_envelope(config, guides, axes, shape, cell_ok):
             upper_c, upper_b, upper_has = _slot(upper, p)
             if not upper_has.any():
                 continue
-            _, march = capstan_tensions(config, lower_c, upper_c, axes["train"])
-            tension = np.where(lower_has[:, None] & upper_has[None, :],
+            lower_march, march = capstan_tensions(config, lower_c, upper_c, axes["train"])
+            both = lower_has[:, None] & upper_has[None, :]
+            pair_slack = both & (np.asarray(lower_march.slack) | np.asarray(march.slack))
+            slack |= pair_slack
+            tension = np.where(both & ~pair_slack,
                                np.asarray(march.exit_tension, dtype=float), -np.inf)
             better = tension > best
             best = np.where(better, tension, best)
             best_pair[0][better] = np.broadcast_to(lower_b[:, None], shape)[better]
             best_pair[1][better] = np.broadcast_to(upper_b[None, :], shape)[better]
     best = np.where(cell_ok & np.isfinite(best), best, np.nan)
-    return best, best_pair
+    return best, best_pair, slack & cell_ok
 
 
 def _slot(guide, k):

@@ -15,6 +15,7 @@ import pandas as pd
 
 from feedload.io.cache import cached_branches
 from feedload.io.schema import apply_dtypes
+from feedload.loadmap import slack_column
 from feedload.mount import (
     GUIDES,
     guide_angle,
@@ -265,7 +266,8 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     -------
     DataFrame: ``time_s`` (when given), both angles, per guide ``branch`` id, ``energy_J``,
     ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
-    ``message``; with the capstan model also ``tension_N``.
+    ``message``; with the capstan model also ``tension_N`` and ``slack`` (null where a
+    guide failed; where true the tension is not a load, feedload.loadmap.SLACK_NOTE).
     """
     models = models_for(config, model)
     probs = problems(config)
@@ -305,6 +307,7 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
         out["paper_total_load_N"] = mount.paper_total_load_N
     if "capstan" in models:
         out["tension_N"] = mount.tension_N
+        out["slack"] = slack_column(mount.slack, mount.ok)  # null where a guide failed
     out["total_load_N"] = mount.total_load_N
     out["ok"] = mount.ok
     out["message"] = ["" if mount.message is None else mount.message[i] for i in range(len(out))]

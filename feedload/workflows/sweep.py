@@ -20,7 +20,7 @@ from feedload.fittings import fitting_reactions, tightest_bend
 from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
-from feedload.loadmap import design_load, load_extremes
+from feedload.loadmap import design_load, load_extremes, slack_column, slack_mask, slack_summary
 from feedload.mount import (
     GUIDES,
     MountLoads,
@@ -374,7 +374,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
         cells["upper_tension_rise_N"] = mount.guides["upper"]["tension_rise_N"].ravel()
         cells["upper_max_normal_force_N"] = mount.guides["upper"]["max_normal_force_N"].ravel()
         cells["tension_N"] = mount.tension_N.ravel()
-        cells["slack"] = mount.slack.ravel()
+        cells["slack"] = slack_column(mount.slack, mount.ok)  # null where a guide failed
         cells["total_load_N"] = mount.total_load_N.ravel()
     cells["ok"] = mount.ok.ravel()
     cells["message"] = (mount.message.ravel() if mount.message is not None else
@@ -595,6 +595,7 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
                                 for model in models}
     for key in ("max", "min"):
         summary[f"{key}_total_load"] = summary["load_extremes"][models[0]].get(key)
+    summary["slack"] = {model: sweep_slack(loadmap, model) for model in models}
     summary["bistable_angles"] = {
         name: int((frames[name]["n_minima"] > 1).sum()) for name in GUIDES}
     summary["weakly_supported_angles"] = {
@@ -602,6 +603,17 @@ def summarise(loadmap, frames, wall_time_s, models) -> dict:
             frames[name]["search_weak"].fillna(False).astype(bool), "angle_deg"]]
         if "search_weak" in frames[name] else [] for name in GUIDES}
     return summary
+
+
+def sweep_slack(loadmap, model) -> dict | None:
+    """A model's slack cells in ``summary.json`` (:func:`feedload.loadmap.slack_summary`,
+    null for the paper model), with ``envelope_count``: the cells where the belt goes
+    slack on some pair of reachable branches (null without an envelope)."""
+    record = slack_summary(loadmap, model)
+    if record is not None:
+        record["envelope_count"] = (int(slack_mask(loadmap, "envelope_slack").sum())
+                                    if "envelope_slack" in loadmap else None)
+    return record
 
 
 def run_metadata(config, train=None, elevation=None, config_name=None) -> dict:
