@@ -53,8 +53,9 @@ def load_extremes(loadmap, model) -> dict:
 
 #: what a slack cell means, in words (summary.json, sweep, path, report)
 SLACK_NOTE = ("the belt goes slack (the capstan tension drops below zero along the march): "
-              "its tension is not a load on the mechanism and is left out of the extremes, "
-              "the design value and the limit check")
+              "its tension is not a load on the mechanism")
+#: what a sweep does with its slack cells, in words
+SLACK_LEFT_OUT = "left out of the extremes, the design value and the limit check"
 
 #: slack cells listed by name in summaries (every one is counted)
 SLACK_LISTED = 20
@@ -75,12 +76,13 @@ def slack_mask(table, column="slack") -> pd.Series:
     return table[column].astype("boolean").fillna(False).astype(bool)
 
 
-def slack_summary(table, model, column="slack") -> dict | None:
+def slack_summary(table, model, column="slack", note=SLACK_NOTE) -> dict | None:
     """The slack cells of a table with ``train_deg``, ``elevation_deg``, ``ok`` and
     ``slack``, as ``summary.json`` gives them per model: None for the paper model (it has
     no tension, so no slack) or a table without the column; else ``count``, ``solved``
     (the cells that have a tension), ``cells`` (the first :data:`SLACK_LISTED`, in table
-    order, each ``train_deg``, ``elevation_deg`` [deg]), ``not_listed`` and ``note``."""
+    order, each ``train_deg``, ``elevation_deg`` [deg]), ``not_listed`` and ``note``
+    (``note``, or null without slack)."""
     if model != "capstan" or column not in table:
         return None
     slack = slack_mask(table, column)
@@ -89,7 +91,7 @@ def slack_summary(table, model, column="slack") -> dict | None:
     return {"count": count, "solved": int(table["ok"].astype(bool).sum()),
             "cells": [{"train_deg": float(t), "elevation_deg": float(e)}
                       for t, e in where.itertuples(index=False)],
-            "not_listed": count - len(where), "note": SLACK_NOTE if count else None}
+            "not_listed": count - len(where), "note": note if count else None}
 
 
 def slack_text(record, what="cells") -> str:
@@ -100,7 +102,7 @@ def slack_text(record, what="cells") -> str:
     places = ", ".join(f"({c['train_deg']:g}, {c['elevation_deg']:g})" for c in record["cells"])
     more = f" and {record['not_listed']} more" if record.get("not_listed") else ""
     return (f"SLACK BELT (capstan): {record['count']} of {record['solved']} solved {what}: "
-            f"{SLACK_NOTE}; (train, elevation) [deg]: {places}{more}")
+            f"{record.get('note') or SLACK_NOTE}; (train, elevation) [deg]: {places}{more}")
 
 
 # ----------------------------------------------------------------------------- design value

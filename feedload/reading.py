@@ -25,6 +25,8 @@ from feedload.loadmap import (
     envelope_load_column,
     load_extremes,
     model_load_column,
+    slack_mask,
+    slack_summary,
 )
 from feedload.text import distinct_waypoints
 
@@ -68,6 +70,16 @@ def model_extremes(data: SweepData, model) -> dict:
         return {key: data.summary[f"{key}_total_load"] for key in ("max", "min")
                 if data.summary.get(f"{key}_total_load")}
     return load_extremes(data.loadmap, model)
+
+
+def sweep_slack(data: SweepData) -> dict:
+    """Per model the cells where the belt goes slack: ``summary.json``'s ``slack`` (from
+    the map for a summary without it; see :func:`feedload.loadmap.slack_summary`); None
+    for the paper model, which has no tension."""
+    stored = data.summary.get("slack")
+    if isinstance(stored, dict):
+        return {model: stored.get(model) for model in data.models}
+    return {model: slack_summary(data.loadmap, model) for model in data.models}
 
 
 def sweep_design(data: SweepData) -> dict:
@@ -359,7 +371,10 @@ class LimitCheck:
     tighter than its ``min_bend_radius``), 'NOT SHOWN' (no cell fails, but some cells have
     no design value) or 'NOT CHECKED' (the sweep has no envelope). ``above``: the cells
     above the limit, largest first (``train_deg``, ``elevation_deg``, ``design_load_N``).
-    ``bends``: :func:`tight_bends` (None: no bend limit given).
+    ``bends``: :func:`tight_bends` (None: no bend limit given). ``slack``: with the capstan
+    model, the cells where the belt goes slack on some pair of reachable branches
+    (``envelope_slack``): their tension is not a load, so such a cell never passes
+    (feedload.loadmap.SLACK_NOTE); 0 for the paper model.
     """
 
     limit_N: float
@@ -371,6 +386,7 @@ class LimitCheck:
     largest_N: float | None
     complete: bool
     bends: pd.DataFrame | None = None
+    slack: int = 0
 
     @property
     def passed(self) -> bool:
@@ -397,6 +413,14 @@ class LimitCheck:
                 f"{top['train_deg']:g} deg, elevation {top['elevation_deg']:g} deg, branch "
                 f"{top['branch']}, piece {top['piece']})")
 
+    def slack_text(self) -> str:
+        """The slack cells in words ('' without)."""
+        if not self.slack:
+            return ""
+        return (f"at {self.slack} of {self.cells} cells the belt goes slack on some pair of "
+                "reachable branches: a slack belt's tension is not a load, so the limit is "
+                "not shown to hold there")
+
     def text(self) -> str:
         """The verdict in one line (plain text)."""
         limit, model = f"{self.limit_N:g} N", self.model
@@ -418,11 +442,15 @@ class LimitCheck:
                     "deg)" + (f"; {bends}" if bends else ""))
         elif self.verdict == "NOT SHOWN":
             text = (f"NOT SHOWN: no cell's design value ({model} model) exceeds {limit}, but "
-                    f"{self.unknown} of {self.cells} cells have no design value")
+                    + "; ".join(part for part in (
+                        f"{self.unknown} of {self.cells} cells have no design value"
+                        if self.unknown else "", self.slack_text()) if part))
         else:
             text = (f"PASS: the design value ({model} model) of every one of the {self.cells} "
                     f"cells is at most {limit} (largest {self.largest_N:.4f} N)"
                     + (f"; {bends}" if bends else ""))
+        if self.slack and self.verdict != "NOT SHOWN":
+            text += f"; {self.slack_text()}"
         if not self.complete:
             text += ("; the envelope is incomplete: a fold's landing was not known and was "
                      "assumed (any branch present past it)")
@@ -461,6 +489,8 @@ def check_limit(data: SweepData, limit) -> LimitCheck:
     values = design_values(data.loadmap, model, models)
     largest = None if values.isna().all() else float(values.max())
     tight = bends is not None and len(bends) > 0
-    verdict = "FAIL" if len(above) or tight else "NOT SHOWN" if unknown else "PASS"
+    # a slack cell's tension is not a load: it cannot pass (nor fail) the limit
+    slack = int(slack_mask(data.loadmap, "envelope_slack").sum()) if model == "capstan" else 0
+    verdict = "FAIL" if len(above) or tight else "NOT SHOWN" if unknown or slack else "PASS"
     return LimitCheck(float(limit), model, verdict, cells, above, unknown, largest, complete,
-                      bends)
+                      bends, slack)

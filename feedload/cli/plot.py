@@ -70,6 +70,8 @@ def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None
     for train, elevation, guide, reason in notes:
         click.echo(f"attitude at train {train:g} deg, elevation {elevation:g} deg: {guide} "
                    f"guide failed: {reason}")
+    if report:
+        _say_slack(data)
     failed = report and limit is not None and not _limit_verdict(data, limit)
     asked = {(float(t), float(e)) for t, e in at}
     if failed or any((train, elevation) in asked for train, elevation, _, _ in notes):
@@ -78,6 +80,16 @@ def draw(directory, at, workers, report, quiet=False, log_json=False, limit=None
 
 #: cells above the design limit listed on stdout (the report lists the largest too)
 LIMIT_LINES = 50
+
+
+def _say_slack(data) -> None:
+    """A report on a sweep where the belt goes slack says so (capstan model)."""
+    from feedload.loadmap import slack_text
+    from feedload.reading import sweep_slack
+    for record in sweep_slack(data).values():
+        line = slack_text(record)
+        if line:
+            click.echo(line)
 
 
 def _limit_verdict(data, limit) -> bool:

@@ -181,7 +181,7 @@ def _point_report(config, result) -> str:
                      "= lower load + upper load")
     if "tension_N" in result:
         lines.append(f"total load (capstan){result['tension_N']:12.4f} N  "
-                     "= belt tension at the automat" + ("  SLACK BELT" if result["slack"] else ""))
+                     "= belt tension at the automat" + ("  SLACK BELT: not a load" if result["slack"] else ""))
     if not result["ok"]:
         lines.append("total load          not available: a guide failed (see above)")
     lines += _point_envelope_lines(result)
@@ -204,7 +204,11 @@ def _point_envelope_lines(result) -> list:
     if envelope.get("paper_total_load_N") is not None:
         lines.append(f"  worst reachable total (paper)   {envelope['paper_total_load_N']:12.4f} N")
     if envelope.get("tension_N") is not None:
-        lines.append(f"  worst reachable total (capstan) {envelope['tension_N']:12.4f} N")
+        lines.append(f"  worst reachable total (capstan) {envelope['tension_N']:12.4f} N"
+                     + ("  (over the taut pairs only)" if envelope.get("slack") else ""))
+    if envelope.get("slack"):
+        lines.append("  SLACK BELT on some pair of reachable branches: a slack belt's "
+                     "tension is not a load")
     for note in envelope["notes"]:
         lines.append(f"  note: {note}")
     return lines

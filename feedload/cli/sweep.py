@@ -176,6 +176,11 @@ def _design_lines(summary) -> list:
     design = summary["design_load"]
     lines = [design_headline(design)]
     for model, figures in (design.get("models") or {}).items():
+        if model != design["model"] and not figures and design.get("available"):
+            lines.append(f"design value ({model}): NOT AVAILABLE (no cell has one"
+                         + ("; at every solved cell the belt goes slack on every reachable "
+                            "pair" if ((summary.get("slack") or {}).get(model) or {}).get(
+                                "envelope_count") else "") + ")")
         if model != design["model"] and figures:
             branches = figures["branches"]
             lines.append(f"design value ({model}): {figures['load_N']:.4f} N at train "

@@ -24,7 +24,7 @@ from feedload.viz.figure import (
     new_figure,
     save_png,
 )
-from feedload.viz.loadmap import load_grid
+from feedload.viz.loadmap import SLACK_COLOUR, load_grid, mark_cells, slack_grid
 
 
 def plot_envelope(data: SweepData, path, limit=None) -> Path:
@@ -65,6 +65,8 @@ def envelope_figure(data: SweepData, limit=None) -> Figure:
     label = f"design value ({headline} model) [N]"
     _panel(fig, top_ax, train, elevation, design, colormap("viridis"),
            mcolors.Normalize(lo, hi), label, worst, limit=limit)
+    if headline == "capstan":
+        _mark_slack(top_ax, loadmap, train, elevation)
     complete = envelope.get("complete", True)
     title = ("Design value: the worst load over the branches the guides can reach"
              + ("" if complete else " (INCOMPLETE: a fold's landing was assumed)"))
@@ -92,6 +94,25 @@ def envelope_figure(data: SweepData, limit=None) -> Figure:
                         + (f"; above it at {cells} cells" if cells is not None else ""),
                         fontsize=12)
     return fig
+
+
+def _mark_slack(ax, loadmap, train, elevation) -> None:
+    """Hatch the cells where the belt goes slack on some pair of reachable branches (their
+    design value is over the taut pairs only, or none: a slack belt's tension is not a
+    load), with a legend entry."""
+    flags = slack_grid(loadmap, train, elevation, "envelope_slack")
+    if flags is None or not flags.any() or train.size < 2 or elevation.size < 2:
+        return
+    below_t, above_t = half_steps(train)
+    below_e, above_e = half_steps(elevation)
+    x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
+    y_edges = np.concatenate([elevation - below_e, [elevation[-1] + above_e[-1]]])
+    count = int(flags.sum())
+    mark_cells(ax, flags, x_edges, y_edges, SLACK_COLOUR, "\\\\", "")
+    # an empty area carries the legend entry (the axes legend lists labelled artists)
+    ax.fill_between([], [], [], facecolor="none", edgecolor=SLACK_COLOUR, hatch="\\\\",
+                    label=f"slack belt on a reachable pair: only taut pairs counted "
+                          f"({count} cell{'s' * (count != 1)})")
 
 
 def _panel(fig, ax, train, elevation, values, cmap, norm, label, worst, limit=None,

@@ -24,7 +24,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from feedload.io.sweepdir import GUIDES, SweepData
-from feedload.loadmap import cells_above, model_load_column
+from feedload.loadmap import cells_above, model_load_column, slack_mask
 from feedload.reading import branch_switches, model_extremes
 from feedload.viz.figure import (
     BAD_COLOUR,
@@ -53,6 +53,8 @@ CELL_LABELS = 120
 HATCH_CELLS = 300
 #: the cells where a guide bends tighter than its min_bend_radius
 TIGHT_COLOUR = "#6a3d9a"
+#: the cells where the belt goes slack (capstan model): no load, so no colour of the scale
+SLACK_COLOUR = "#8c510a"
 
 
 def load_grid(loadmap: pd.DataFrame, column="total_load_N"):
@@ -90,20 +92,27 @@ def loadmap_figure(data: SweepData, limit=None) -> Figure:
     axes = fig.subplots(len(models), 1, squeeze=False)
     for ax, model in zip(axes[:, 0], models):
         train, elevation, values, ok = load_grid(data.loadmap, model_load_column(model))
+        slack = slack_grid(data.loadmap, train, elevation) if model == "capstan" else None
+        if slack is not None:
+            # a slack belt's tension is not a load: off the colour scale, marked instead
+            slack &= ok
+            values = np.where(slack, np.nan, values)
         extremes = model_extremes(data, model)
         if train.size > 1 and elevation.size > 1:
             _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes,
-                        limit=limit)
+                        limit=limit, slack=slack)
         else:
-            _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes)
+            _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes, slack=slack)
             if limit is not None:
                 ax.axhline(limit, color=LIMIT_COLOUR, lw=2, ls="--",
                            label=limit_label(data, model, limit))
                 ax.legend(fontsize=9, loc="best")
         failed = int((~ok).sum())
+        slack_count = 0 if slack is None else int(slack.sum())
         title = (f"Lowest-branch load map ({model} model; not the design value): "
                  f"{train.size} train x {elevation.size} elevation angles"
-                 + (f", {failed} failed cells" if failed else ""))
+                 + (f", {failed} failed cells" if failed else "")
+                 + (f", {slack_count} slack cells" if slack_count else ""))
         ax.set_title(title, fontsize=13)
     return fig
 
@@ -127,7 +136,8 @@ def _extreme_point(extremes, key):
     return extreme["train_deg"], extreme["elevation_deg"], extreme["load_N"]
 
 
-def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, limit=None):
+def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, limit=None,
+                slack=None):
     below_t, above_t = half_steps(train)
     below_e, above_e = half_steps(elevation)
     x_edges = np.concatenate([train - below_t, [train[-1] + above_t[-1]]])
@@ -194,6 +204,8 @@ def _loadmap_2d(fig, ax, train, elevation, values, ok, data, model, extremes, li
     tight = tight_grid(data.loadmap, train, elevation)
     # a failed cell is hatched as failed already
     handles += _mark_tight_2d(ax, None if tight is None else tight & ok, x_edges, y_edges)
+    handles += mark_cells(ax, slack, x_edges, y_edges, SLACK_COLOUR, "\\\\",
+                              slack_label(0 if slack is None else int(slack.sum())))
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
     switches = branch_switches(data)
@@ -377,22 +389,45 @@ def tight_label(count) -> str:
     return f"bends tighter than min_bend_radius ({count} cell{'s' * (count != 1)})"
 
 
+def slack_grid(loadmap, train, elevation, column="slack"):
+    """``column`` (``slack``, ``envelope_slack``) of the map as (N, M) flags on the grid
+    ``train``, ``elevation`` [deg] (False where null), or None when the map has no such
+    column (the paper model)."""
+    if column not in loadmap:
+        return None
+    i = np.searchsorted(train, loadmap["train_deg"].to_numpy(dtype=float))
+    j = np.searchsorted(elevation, loadmap["elevation_deg"].to_numpy(dtype=float))
+    flags = np.zeros((train.size, elevation.size), dtype=bool)
+    flags[i, j] = slack_mask(loadmap, column).to_numpy(dtype=bool)
+    return flags
+
+
+def slack_label(count) -> str:
+    """The legend of the cells where the belt goes slack."""
+    return f"slack belt: tension is not a load ({count} cell{'s' * (count != 1)})"
+
+
 def _mark_tight_2d(ax, tight, x_edges, y_edges) -> list:
-    """Cross-hatch the cells where a guide bends too tight (on blocks of at most
-    HATCH_CELLS per axis, a block marked when any of its cells is); its legend handle."""
-    if tight is None or not tight.any():
+    """Cross-hatch the cells where a guide bends too tight; its legend handle."""
+    return mark_cells(ax, tight, x_edges, y_edges, TIGHT_COLOUR, "x",
+                          tight_label(0 if tight is None else int(tight.sum())))
+
+
+def mark_cells(ax, flags, x_edges, y_edges, colour, hatch, label) -> list:
+    """Hatch the flagged cells (on blocks of at most HATCH_CELLS per axis, a block marked
+    when any of its cells is); their legend handle."""
+    if flags is None or not flags.any():
         return []
-    kt = max(1, int(np.ceil(tight.shape[0] / HATCH_CELLS)))
-    ke = max(1, int(np.ceil(tight.shape[1] / HATCH_CELLS)))
-    blocks = _block_any(tight, kt, ke)
-    xb = x_edges[np.minimum(np.arange(blocks.shape[0] + 1) * kt, tight.shape[0])]
-    yb = y_edges[np.minimum(np.arange(blocks.shape[1] + 1) * ke, tight.shape[1])]
+    kt = max(1, int(np.ceil(flags.shape[0] / HATCH_CELLS)))
+    ke = max(1, int(np.ceil(flags.shape[1] / HATCH_CELLS)))
+    blocks = _block_any(flags, kt, ke)
+    xb = x_edges[np.minimum(np.arange(blocks.shape[0] + 1) * kt, flags.shape[0])]
+    yb = y_edges[np.minimum(np.arange(blocks.shape[1] + 1) * ke, flags.shape[1])]
     boxes = [Rectangle((xb[i], yb[a]), xb[i + 1] - xb[i], yb[b + 1] - yb[a])
              for i in np.flatnonzero(blocks.any(axis=1)) for a, b in runs(blocks[i])]
-    ax.add_collection(PatchCollection(boxes, facecolor="none", edgecolor=TIGHT_COLOUR,
-                                      hatch="x", linewidth=0.8, zorder=4))
-    return [Patch(facecolor="none", edgecolor=TIGHT_COLOUR, hatch="x",
-                  label=tight_label(int(tight.sum())))]
+    ax.add_collection(PatchCollection(boxes, facecolor="none", edgecolor=colour,
+                                      hatch=hatch, linewidth=0.8, zorder=4))
+    return [Patch(facecolor="none", edgecolor=colour, hatch=hatch, label=label)]
 
 
 def _blocks(array, kt, ke, fill):
@@ -419,7 +454,7 @@ def _block_any(flags, kt, ke):
     return _blocks(flags, kt, ke, False).any(axis=(1, 3))
 
 
-def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
+def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes, slack=None):
     """A map with one angle on an axis: the total (and guide) load along the other axis."""
     along_train = train.size > 1 or elevation.size == 1
     x = train if along_train else elevation
@@ -437,6 +472,15 @@ def _loadmap_1d(ax, train, elevation, values, ok, data, model, extremes):
             lo_half, hi_half = half_steps(x)
             ax.axvspan(x[a] - lo_half[a], x[b] + hi_half[b], facecolor="none",
                        edgecolor=FAILED_COLOUR, hatch="///", lw=0)
+    if slack is not None and slack.any():
+        flags = slack[:, 0] if along_train else slack[0, :]
+        bottom = np.nanmin(y) if np.isfinite(y).any() else 0.0
+        ax.plot(x[flags], np.full(flags.sum(), bottom), ls="none", marker="o", ms=9,
+                mfc="none", mec=SLACK_COLOUR, mew=2, label=slack_label(int(flags.sum())))
+        for a, b in runs(flags):
+            lo_half, hi_half = half_steps(x)
+            ax.axvspan(x[a] - lo_half[a], x[b] + hi_half[b], facecolor="none",
+                       edgecolor=SLACK_COLOUR, hatch="\\\\", lw=0)
     tight = tight_grid(data.loadmap, train, elevation)
     if tight is not None and (tight & ok).any():
         flags = (tight & ok)[:, 0] if along_train else (tight & ok)[0, :]

@@ -21,7 +21,7 @@ import pandas as pd
 from feedload import __version__
 from feedload.io import write_text
 from feedload.io.sweepdir import GUIDES, read_sweep
-from feedload.loadmap import LOWEST_LABEL, MODEL_LABELS
+from feedload.loadmap import LOWEST_LABEL, MODEL_LABELS, SLACK_NOTE
 from feedload.reading import (
     TIE_GAP_J,
     attitude_directions,
@@ -29,6 +29,7 @@ from feedload.reading import (
     headline_direction,
     model_extremes,
     sweep_design,
+    sweep_slack,
     witness_guides,
 )
 from feedload.text import format_value, is_flag
@@ -137,7 +138,9 @@ def _design_rows(data) -> list[tuple[str, str]]:
         figures = (design.get("models") or {}).get(model) or {}
         if not figures:
             rows.append((f"design value ({MODEL_LABELS[model]})",
-                         "<span class='bad'>none</span>: no cell has one"))
+                         "<span class='bad'>none</span>: no cell has one"
+                         + (f" ({_e(design['note'])})" if model == design.get("model")
+                            and design.get("note") else "")))
             continue
         branches = figures.get("branches") or {}
         text = (f"<b>{figures['load_N']:.4f} N</b> at train {figures['train_deg']:g} deg, "
@@ -155,6 +158,31 @@ def _design_rows(data) -> list[tuple[str, str]]:
     return rows
 
 
+def _slack_rows(data) -> list[tuple[str, str]]:
+    """Where the belt goes slack, per model that has a tension (capstan): a slack cell's
+    tension is not a load (feedload.loadmap.SLACK_NOTE)."""
+    rows = []
+    for model, record in sweep_slack(data).items():
+        if record is None:
+            continue  # the paper model has no tension, hence no slack
+        count = record.get("count", 0)
+        if not count:
+            rows.append((f"slack belt ({model} model)",
+                         f"<span class='good'>none</span>: the belt is taut at every one of "
+                         f"the {record.get('solved')} solved cells"))
+            continue
+        places = ", ".join(f"({c['train_deg']:g}, {c['elevation_deg']:g})"
+                           for c in record.get("cells", []))
+        more = f" and {record['not_listed']} more" if record.get("not_listed") else ""
+        envelope = record.get("envelope_count")
+        rows.append((f"slack belt ({model} model)",
+                     f"<span class='bad'>{count} of {record.get('solved')} solved cells</span>: "
+                     f"{_e(record.get('note') or SLACK_NOTE)}. Cells (train, elevation) [deg]: {places}{more}"
+                     + ("" if not envelope else
+                        f"; on some pair of reachable branches at {envelope} cells")))
+    return rows
+
+
 def _summary_rows(data) -> list[tuple[str, str]]:
     summary, loadmap = data.summary, data.loadmap
     train = np.unique(loadmap["train_deg"].to_numpy(dtype=float))
@@ -167,7 +195,7 @@ def _summary_rows(data) -> list[tuple[str, str]]:
                 f"({values.size} angles)")
 
     config = summary.get("config", "(not recorded: a sweep of an older feedload)")
-    rows = _design_rows(data) + [
+    rows = _design_rows(data) + _slack_rows(data) + [
             ("config", _e(config)),
             ("load model", _e(data.model or "?")),
             ("grid", f"{train.size} train x {elevation.size} elevation = {len(loadmap)} cells"),

@@ -615,13 +615,19 @@ def point_envelope(config, result, solved, reach, models) -> dict:
     if ok and "paper" in models:
         out["paper_total_load_N"] = sum(max(r[2] for r in rows[name]) for name in GUIDES)
     if ok and "capstan" in models:
-        tension = -np.inf
+        # as the sweep's envelope: the worst tension over the pairs on which the belt stays
+        # taut (a slack belt's tension is not a load); ``slack`` says some pair is slack
+        tension, slack = -np.inf, False
         for _, lower_c, _ in rows["lower"]:
             for _, upper_c, _ in rows["upper"]:
-                _, march = capstan_tensions(config, lower_c[None], upper_c[None],
-                                            [result["train_deg"]])
+                lower_march, march = capstan_tensions(config, lower_c[None], upper_c[None],
+                                                      [result["train_deg"]])
+                if bool(np.ravel(lower_march.slack)[0] or np.ravel(march.slack)[0]):
+                    slack = True
+                    continue
                 tension = max(tension, float(np.ravel(march.exit_tension)[0]))
-        out["tension_N"] = tension
+        out["tension_N"] = tension if np.isfinite(tension) else None
+        out["slack"] = slack
     out["total_load_N"] = (None if not ok else out["paper_total_load_N"]
                            if models[0] == "paper" else out["tension_N"])
     return out

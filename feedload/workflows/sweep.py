@@ -20,7 +20,15 @@ from feedload.fittings import fitting_reactions, tightest_bend
 from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
 from feedload.io.cache import branches_from_arrays, branches_to_arrays, cached_branches, lookup
-from feedload.loadmap import design_load, load_extremes, slack_column, slack_mask, slack_summary
+from feedload.loadmap import (
+    SLACK_LEFT_OUT,
+    SLACK_NOTE,
+    design_load,
+    load_extremes,
+    slack_column,
+    slack_mask,
+    slack_summary,
+)
 from feedload.mount import (
     GUIDES,
     MountLoads,
@@ -609,7 +617,7 @@ def sweep_slack(loadmap, model) -> dict | None:
     """A model's slack cells in ``summary.json`` (:func:`feedload.loadmap.slack_summary`,
     null for the paper model), with ``envelope_count``: the cells where the belt goes
     slack on some pair of reachable branches (null without an envelope)."""
-    record = slack_summary(loadmap, model)
+    record = slack_summary(loadmap, model, note=f"{SLACK_NOTE}; {SLACK_LEFT_OUT}")
     if record is not None:
         record["envelope_count"] = (int(slack_mask(loadmap, "envelope_slack").sum())
                                     if "envelope_slack" in loadmap else None)

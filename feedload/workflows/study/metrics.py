@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from feedload.loadmap import slack_mask
 from feedload.mount import GUIDES
 from feedload.text import jsonable
 
@@ -27,7 +28,8 @@ METRIC_DOC = {
     "min_total_load_N": "smallest total load", "min_load_train_deg": "where",
     "min_load_elevation_deg": "where",
     "paper_max_total_load_N": "with the capstan model (or both): largest paper-model load",
-    "capstan_max_total_load_N": "with the capstan model (or both): largest capstan tension",
+    "capstan_max_total_load_N": "with the capstan model (or both): largest capstan tension "
+                                "over the cells where the belt stays taut",
     "capstan_max_train_deg": "where", "capstan_max_elevation_deg": "where",
     "slack_cells": "with the capstan model: cells where the belt goes slack",
     "lower_max_reaction_force_N": "largest |reaction force| on the lower guide's end fitting",
@@ -83,14 +85,16 @@ def variant_metrics(result) -> dict:
         ok = loadmap["ok"].to_numpy(dtype=bool)
         paper = result.mount.paper_total_load_N  # NaN where a guide failed
         row["paper_max_total_load_N"] = float(np.nanmax(paper)) if ok.any() else math.nan
-        tension = np.where(ok, loadmap["tension_N"].to_numpy(dtype=float), np.nan)
+        slack = slack_mask(loadmap).to_numpy(dtype=bool)
+        # a slack cell's tension is not a load (feedload.loadmap.SLACK_NOTE)
+        tension = np.where(ok & ~slack, loadmap["tension_N"].to_numpy(dtype=float), np.nan)
         at = _argmax(tension)
         row["capstan_max_total_load_N"] = math.nan if at is None else float(tension[at])
         row["capstan_max_train_deg"] = (math.nan if at is None
                                         else float(loadmap["train_deg"].iloc[at]))
         row["capstan_max_elevation_deg"] = (math.nan if at is None
                                             else float(loadmap["elevation_deg"].iloc[at]))
-        row["slack_cells"] = int(loadmap["slack"].sum())
+        row["slack_cells"] = int(slack.sum())
     bistable = {}
     for name in GUIDES:
         frame = result.guides[name]
