@@ -96,6 +96,12 @@ def test_no_gravity_no_fixed_friction_needs_no_guide_force():
                        model="capstan", workers=1)
     np.testing.assert_allclose(result.loadmap["tension_N"], 220.5, rtol=1e-12)
     assert not result.loadmap["slack"].any()
+    # a taut belt everywhere: counted as no slack cell, and the extremes are its tension
+    slack = result.summary["slack"]["capstan"]
+    assert slack["count"] == 0 and slack["solved"] == len(result.loadmap) == 9
+    assert slack["cells"] == [] and slack["note"] is None
+    assert result.summary["load_extremes"]["capstan"]["max"]["load_N"] == pytest.approx(
+        220.5, rel=1e-12)
 
 
 def test_tilted_gravity_turns_into_the_turret_frame():
