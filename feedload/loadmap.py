@@ -209,8 +209,8 @@ def design_load(loadmap, models, envelope=None) -> dict:
         note = "no cell has a design value: every cell or its envelope failed"
         if headline == "capstan" and slack_mask(loadmap, "envelope_slack").any():
             note = ("no cell has a design value: at every solved cell the belt goes slack "
-                    "on every pair of reachable branches (a slack belt's tension is not a "
-                    "load)")
+                    "on every pair of reachable branches, and a slack belt's tension is not "
+                    "a load")
     known = (figures.get("paper") or {}).get("known_landings_max_N")
     if top and not complete:
         note = ("the envelope is incomplete: a fold's landing was not known and assumed "
