@@ -112,7 +112,10 @@ def max_direction(data: SweepData):
     extreme = data.summary.get("max_total_load")
     if extreme:
         return extreme["train_deg"], extreme["elevation_deg"], extreme["load_N"]
-    good = data.loadmap[data.loadmap["ok"]]
+    keep = data.loadmap["ok"].astype(bool)
+    if data.models[0] == "capstan":
+        keep &= ~slack_mask(data.loadmap)  # a slack belt's tension is not a load
+    good = data.loadmap[keep]
     if not len(good) or good["total_load_N"].isna().all():
         return None
     row = good.loc[good["total_load_N"].idxmax()]
@@ -242,7 +245,8 @@ def direction_stops(data: SweepData, train_deg, elevation_deg) -> dict:
 
 
 def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
-    """Loads [N] at one direction from the sweep's tables (None where not available)."""
+    """Loads [N] at one direction from the sweep's tables (None where not available; the
+    capstan load is None where the belt goes slack, and ``capstan_slack`` True)."""
     out = {}
     for name in GUIDES:
         angle = (train_deg if data.moves_with(name) == "train" else elevation_deg)
@@ -259,6 +263,9 @@ def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
             column = model_load_column(model)
             if column in cell:
                 out[model] = float(cell[column].iloc[0])
+            if model == "capstan" and bool(slack_mask(cell).iloc[0]):
+                out["capstan"] = None  # a slack belt's tension is not a load
+                out["capstan_slack"] = True
         out.update(_cell_design(data, cell.iloc[0]))
     return out
 
@@ -270,8 +277,10 @@ def _cell_design(data: SweepData, cell) -> dict:
     column = envelope_load_column(models[0], models)
     if column not in cell.index or ("envelope_ok" in cell.index and not cell["envelope_ok"]):
         return {}
+    # NaN: no design value there (capstan: the belt goes slack on every reachable pair)
     design = {m: float(cell[envelope_load_column(m, models)]) for m in models
-              if envelope_load_column(m, models) in cell.index}
+              if envelope_load_column(m, models) in cell.index
+              and pd.notna(cell[envelope_load_column(m, models)])}
     branches = {name: (None if pd.isna(cell.get(f"envelope_{name}_branch"))
                        else int(cell[f"envelope_{name}_branch"])) for name in GUIDES}
     lowest = {}

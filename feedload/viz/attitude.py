@@ -221,6 +221,8 @@ def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
             title += "\npaper-model load of the shapes drawn: " + ", ".join(parts)
         if loads.get("capstan") is not None:
             title += f"\ncapstan load (belt tension at the automat): {loads['capstan']:.1f} N"
+        elif loads.get("capstan_slack"):
+            title += "\ncapstan model: the belt goes slack here (its tension is not a load)"
         title += _design_title(loads)
     reasons = (loads or {}).get("failed") or {}
     for name in GUIDES:
