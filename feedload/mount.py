@@ -156,7 +156,9 @@ class MountLoads:
 
     Every array has the cells' shape (the broadcast of the inputs of :func:`mount_loads`).
     Where a cell is not ``ok`` (a guide failed there) every load is NaN and every flag
-    False: a failed cell never carries a number that looks like a load.
+    False: a failed cell never carries a number that looks like a load. A table's ``slack``
+    column is null there instead (:func:`feedload.loadmap.slack_column`): a failed cell is
+    neither slack nor taut.
 
     Attributes
     ----------
@@ -167,7 +169,8 @@ class MountLoads:
     paper_total_load_N : float array or None  Paper model, lower + upper guide load [N];
         there whenever the guides' paper loads were given, whatever the models
     tension_N : float array or None  Capstan model, belt tension at the automat [N]
-    slack : bool array or None  Capstan model: the belt goes slack in either guide
+    slack : bool array or None  Capstan model: the belt goes slack in either guide; where
+        it does, the tension is not a load (docs/model.md section 6, "Slack")
     guides : dict  Guide name -> {field of :data:`TENSION_FIELDS`: array}, capstan only:
         entry and exit tension, rise, largest normal force [N] and slack of each guide
     message : object array or None  Per cell '' or which guide failed and why; None when
