@@ -25,6 +25,8 @@ from feedload.loadmap import (
     envelope_load_column,
     load_extremes,
     model_load_column,
+    slack_mask,
+    slack_summary,
 )
 from feedload.text import distinct_waypoints
 
@@ -70,6 +72,16 @@ def model_extremes(data: SweepData, model) -> dict:
     return load_extremes(data.loadmap, model)
 
 
+def sweep_slack(data: SweepData) -> dict:
+    """Per model the cells where the belt goes slack: ``summary.json``'s ``slack`` (from
+    the map for a summary without it; see :func:`feedload.loadmap.slack_summary`); None
+    for the paper model, which has no tension."""
+    stored = data.summary.get("slack")
+    if isinstance(stored, dict):
+        return {model: stored.get(model) for model in data.models}
+    return {model: slack_summary(data.loadmap, model) for model in data.models}
+
+
 def sweep_design(data: SweepData) -> dict:
     """The sweep's design value (``summary.json`` ``design_load``; from the map and the
     envelope summary for a summary without it): see :func:`feedload.loadmap.design_load`."""
@@ -100,7 +112,10 @@ def max_direction(data: SweepData):
     extreme = data.summary.get("max_total_load")
     if extreme:
         return extreme["train_deg"], extreme["elevation_deg"], extreme["load_N"]
-    good = data.loadmap[data.loadmap["ok"]]
+    keep = data.loadmap["ok"].astype(bool)
+    if data.models[0] == "capstan":
+        keep &= ~slack_mask(data.loadmap)  # a slack belt's tension is not a load
+    good = data.loadmap[keep]
     if not len(good) or good["total_load_N"].isna().all():
         return None
     row = good.loc[good["total_load_N"].idxmax()]
@@ -232,7 +247,8 @@ def direction_stops(data: SweepData, train_deg, elevation_deg) -> dict:
 
 
 def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
-    """Loads [N] at one direction from the sweep's tables (None where not available)."""
+    """Loads [N] at one direction from the sweep's tables (None where not available; the
+    capstan load is None where the belt goes slack, and ``capstan_slack`` True)."""
     out = {}
     for name in GUIDES:
         angle = (train_deg if data.moves_with(name) == "train" else elevation_deg)
@@ -249,6 +265,9 @@ def direction_loads(data: SweepData, train_deg, elevation_deg) -> dict:
             column = model_load_column(model)
             if column in cell:
                 out[model] = float(cell[column].iloc[0])
+            if model == "capstan" and bool(slack_mask(cell).iloc[0]):
+                out["capstan"] = None  # a slack belt's tension is not a load
+                out["capstan_slack"] = True
         out.update(_cell_design(data, cell.iloc[0]))
     return out
 
@@ -260,8 +279,10 @@ def _cell_design(data: SweepData, cell) -> dict:
     column = envelope_load_column(models[0], models)
     if column not in cell.index or ("envelope_ok" in cell.index and not cell["envelope_ok"]):
         return {}
+    # NaN: no design value there (capstan: the belt goes slack on every reachable pair)
     design = {m: float(cell[envelope_load_column(m, models)]) for m in models
-              if envelope_load_column(m, models) in cell.index}
+              if envelope_load_column(m, models) in cell.index
+              and pd.notna(cell[envelope_load_column(m, models)])}
     branches = {name: (None if pd.isna(cell.get(f"envelope_{name}_branch"))
                        else int(cell[f"envelope_{name}_branch"])) for name in GUIDES}
     lowest = {}
@@ -361,7 +382,10 @@ class LimitCheck:
     tighter than its ``min_bend_radius``), 'NOT SHOWN' (no cell fails, but some cells have
     no design value) or 'NOT CHECKED' (the sweep has no envelope). ``above``: the cells
     above the limit, largest first (``train_deg``, ``elevation_deg``, ``design_load_N``).
-    ``bends``: :func:`tight_bends` (None: no bend limit given).
+    ``bends``: :func:`tight_bends` (None: no bend limit given). ``slack``: with the capstan
+    model, the cells where the belt goes slack on some pair of reachable branches
+    (``envelope_slack``): their tension is not a load, so such a cell never passes
+    (feedload.loadmap.SLACK_NOTE); 0 for the paper model.
     """
 
     limit_N: float
@@ -373,6 +397,7 @@ class LimitCheck:
     largest_N: float | None
     complete: bool
     bends: pd.DataFrame | None = None
+    slack: int = 0
 
     @property
     def passed(self) -> bool:
@@ -399,6 +424,14 @@ class LimitCheck:
                 f"{top['train_deg']:g} deg, elevation {top['elevation_deg']:g} deg, branch "
                 f"{top['branch']}, piece {top['piece']})")
 
+    def slack_text(self) -> str:
+        """The slack cells in words ('' without)."""
+        if not self.slack:
+            return ""
+        return (f"at {self.slack} of {self.cells} cells the belt goes slack on some pair of "
+                "reachable branches: a slack belt's tension is not a load, so the limit is "
+                "not shown to hold there")
+
     def text(self) -> str:
         """The verdict in one line (plain text)."""
         limit, model = f"{self.limit_N:g} N", self.model
@@ -420,11 +453,15 @@ class LimitCheck:
                     "deg)" + (f"; {bends}" if bends else ""))
         elif self.verdict == "NOT SHOWN":
             text = (f"NOT SHOWN: no cell's design value ({model} model) exceeds {limit}, but "
-                    f"{self.unknown} of {self.cells} cells have no design value")
+                    + "; ".join(part for part in (
+                        f"{self.unknown} of {self.cells} cells have no design value"
+                        if self.unknown else "", self.slack_text()) if part))
         else:
             text = (f"PASS: the design value ({model} model) of every one of the {self.cells} "
                     f"cells is at most {limit} (largest {self.largest_N:.4f} N)"
                     + (f"; {bends}" if bends else ""))
+        if self.slack and self.verdict != "NOT SHOWN":
+            text += f"; {self.slack_text()}"
         if not self.complete:
             text += ("; the envelope is incomplete: a fold's landing was not known and was "
                      "assumed (any branch present past it)")
@@ -463,6 +500,8 @@ def check_limit(data: SweepData, limit) -> LimitCheck:
     values = design_values(data.loadmap, model, models)
     largest = None if values.isna().all() else float(values.max())
     tight = bends is not None and len(bends) > 0
-    verdict = "FAIL" if len(above) or tight else "NOT SHOWN" if unknown else "PASS"
+    # a slack cell's tension is not a load: it cannot pass (nor fail) the limit
+    slack = int(slack_mask(data.loadmap, "envelope_slack").sum()) if model == "capstan" else 0
+    verdict = "FAIL" if len(above) or tight else "NOT SHOWN" if unknown or slack else "PASS"
     return LimitCheck(float(limit), model, verdict, cells, above, unknown, largest, complete,
-                      bends)
+                      bends, slack)

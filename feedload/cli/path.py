@@ -108,6 +108,7 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     brief = path_summary(table)
     for line in summary_lines(brief, table):
         click.echo(line)
+    _say_slack(table)
     wrote(progress, output)
     progress.result({**brief, "output": str(output)})
     failed = table[~table["ok"]]
@@ -139,9 +140,14 @@ def summary_lines(brief, table) -> list[str]:
                      f"{_place(snap)}: {load}")
     for name, top in brief["max_load"].items():
         if top is not None:
-            lines.append(f"largest {_LABELS[name]} along the path: {top['load_N']:.6f} N at "
+            lines.append(f"peak {_LABELS[name]} along the path: {top['load_N']:.6f} N at "
                          f"{_place(top)}"
-                         + ("" if brief["end"]["complete"] else "; over the solved rows only"))
+                         + ("" if brief["end"]["complete"] else "; over the solved rows only")
+                         + ("; over the taut points only" if name == "capstan"
+                            and brief.get("slack_points") else ""))
+        elif name == "capstan" and brief.get("slack_points"):
+            lines.append(f"peak {_LABELS[name]} along the path: none, the belt is slack at "
+                         "every solved point")
     end = brief["end"]
     if end["complete"]:
         lines.append(f"the path ends at {_place(end['solved'])}: {_loads(table.iloc[-1])}")
@@ -170,3 +176,12 @@ def _loads(row) -> str:
     from feedload.workflows.slew import LOAD_COLUMNS
     return ", ".join(f"{_LABELS[m]} {row[c]:.6f} N" for m, c in LOAD_COLUMNS.items()
                      if c in row.index)
+
+
+def _say_slack(table) -> None:
+    """Say where the belt goes slack along the path (capstan model): those rows' tension is
+    not a load (the ``slack`` column)."""
+    from feedload.loadmap import slack_summary, slack_text
+    line = slack_text(slack_summary(table, "capstan"), "points")
+    if line:
+        click.echo(line)

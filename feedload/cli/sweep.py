@@ -116,7 +116,7 @@ def _sweep_summary(summary, out) -> str:
     heading = (f"grid: {grid['train']} train x {grid['elevation']} elevation = "
                f"{grid['cells']} cells ({solves['lower']} + {solves['upper']} attitude solves); "
                f"model {', '.join(summary['models'])}")
-    lines = _design_lines(summary) + [
+    lines = _design_lines(summary) + _slack_lines(summary) + [
         heading, f"wall time: {summary['wall_time_s']:.2f} s (solve and combine)"]
     extremes = summary.get("load_extremes") or {}
     for model in summary["models"]:
@@ -175,12 +175,33 @@ def _design_lines(summary) -> list:
     design = summary["design_load"]
     lines = [design_headline(design)]
     for model, figures in (design.get("models") or {}).items():
+        if model != design["model"] and not figures and design.get("available"):
+            lines.append(f"design value ({model}): NOT AVAILABLE (no cell has one"
+                         + ("; at every solved cell the belt goes slack on every reachable "
+                            "pair" if ((summary.get("slack") or {}).get(model) or {}).get(
+                                "envelope_count") else "") + ")")
         if model != design["model"] and figures:
             branches = figures["branches"]
             lines.append(f"design value ({model}): {figures['load_N']:.4f} N at train "
                          f"{figures['train_deg']:g} deg, elevation "
                          f"{figures['elevation_deg']:g} deg (lower branch "
                          f"{branches['lower']}, upper branch {branches['upper']})")
+    return lines
+
+
+def _slack_lines(summary) -> list:
+    """Where the belt goes slack (capstan model), beside the design value: those cells'
+    tension is not a load. Nothing for the paper model, which has no tension."""
+    from feedload.loadmap import slack_text
+    lines = []
+    for model, record in (summary.get("slack") or {}).items():
+        line = slack_text(record)
+        if line:
+            lines.append(line)
+        if record and record.get("envelope_count"):
+            lines.append(f"  on some pair of reachable branches the belt goes slack at "
+                         f"{record['envelope_count']} cells: their design value ({model}) "
+                         "is the largest tension over the taut pairs only, or none")
     return lines
 
 
@@ -204,8 +225,8 @@ def _envelope_lines(envelope) -> list:
                          f"{worst['upper_branch']})")
         if "cells_above_lowest" in figures:
             excess = figures.get("max_excess")
-            lines.append(f"envelope above the lowest-branch map at {figures['cells_above_lowest']} "
-                         "cells" + (f", by up to {excess['excess_N']:.4f} N at train "
+            lines.append(f"envelope ({model}) above the lowest-branch map at "
+                         f"{figures['cells_above_lowest']} cells" + (f", by up to {excess['excess_N']:.4f} N at train "
                                     f"{excess['train_deg']:g} deg, elevation "
                                     f"{excess['elevation_deg']:g} deg" if excess else "")
                          + f"; below it (lowest branch unreachable) at "

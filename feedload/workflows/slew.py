@@ -16,6 +16,7 @@ import pandas as pd
 from feedload.io import schema
 from feedload.io.cache import cached_branches
 from feedload.io.schema import apply_dtypes
+from feedload.loadmap import slack_column
 from feedload.mount import (
     GUIDES,
     guide_angle,
@@ -288,8 +289,10 @@ def run_path(config, points: pd.DataFrame, model=None, workers=-1, progress=None
     -------
     DataFrame: ``time_s`` (when given), both angles, per guide ``branch`` id, ``energy_J``,
     ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
-    ``message``; with the capstan model also ``tension_N``. ``attrs['run_id']``: the
-    path's run id (:func:`path_run_id`).
+    ``message``; with the capstan model also ``tension_N`` and ``slack`` (null where a
+    guide failed; where true the tension is not a load, feedload.loadmap.SLACK_NOTE).
+    ``attrs['run_id']``: the path's run id (:func:`path_run_id`); ``attrs['units']``: the
+    columns' units.
     """
     models = models_for(config, model)
     probs = problems(config)
@@ -331,6 +334,7 @@ def run_path(config, points: pd.DataFrame, model=None, workers=-1, progress=None
         out["paper_total_load_N"] = mount.paper_total_load_N
     if "capstan" in models:
         out["tension_N"] = mount.tension_N
+        out["slack"] = slack_column(mount.slack, mount.ok)  # null where a guide failed
     out["total_load_N"] = mount.total_load_N
     out["ok"] = mount.ok
     out["message"] = ["" if mount.message is None else mount.message[i] for i in range(len(out))]
@@ -386,8 +390,10 @@ def path_summary(table: pd.DataFrame) -> dict:
     -------
     dict: ``points``; ``snaps`` (count) and ``snap_rows`` (each a row's place, which guides
     snapped, ``total_load_N`` or None where the row failed); ``failed_points``;
+    ``slack_points``: rows where the belt goes slack (None without the capstan model);
     ``max_load``: model -> {``load_N`` [N], row, ``time_s``, ``train_deg``,
-    ``elevation_deg``} over the solved rows (None when none solved); ``end``: the last row's
+    ``elevation_deg``}, the peak over the solved rows (the capstan tension's over the taut
+    ones), or None when there is none; ``end``: the last row's
     place and ``total_load_N`` when every row solved (``complete`` True), else the last
     solved row (None when none) with ``complete`` False and ``stops_at`` the first failed
     row with its message
@@ -400,11 +406,16 @@ def path_summary(table: pd.DataFrame) -> dict:
          "guides": [g for g in GUIDES if bool(table[f"{g}_snap"].iloc[i])],
          "total_load_N": float(table["total_load_N"].iloc[i]) if ok[i] else None}
         for i in snaps]
+    # a slack row's tension is not a load on the mechanism: the peak is over taut rows
+    slack = (table["slack"].fillna(False).to_numpy(dtype=bool) if "slack" in table
+             else np.zeros(len(table), dtype=bool))
+    out["slack_points"] = int(slack.sum()) if "slack" in table else None
     out["max_load"] = {}
     for model, column in LOAD_COLUMNS.items():
         if column not in table:
             continue
-        values = np.where(ok, table[column].to_numpy(dtype=float), np.nan)
+        counted = ok & ~slack if model == "capstan" else ok
+        values = np.where(counted, table[column].to_numpy(dtype=float), np.nan)
         if np.isfinite(values).any():
             top = int(np.nanargmax(values))
             out["max_load"][model] = {"load_N": float(values[top]), **_where(table, top)}

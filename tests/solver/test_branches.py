@@ -393,7 +393,7 @@ def test_cli_path_writes_snaps(tmp_path, strip_folds):
                 "30 deg): total load (paper) ") in result.output
     # the largest load along the slew, where, and the end
     top = df["total_load_N"].idxmax()
-    assert (f"largest total load (paper) along the path: {df['total_load_N'].max():.6f} N at "
+    assert (f"peak total load (paper) along the path: {df['total_load_N'].max():.6f} N at "
             f"row {top + 1} (train {df['train_deg'][top]:g} deg, elevation 30 deg)"
             ) in result.output
     assert "the path ends at row 161 (train -40 deg, elevation 30 deg)" in result.output

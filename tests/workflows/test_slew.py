@@ -140,7 +140,7 @@ def test_path_output_integers_largest_load_and_an_honest_end(small_mount, tmp_pa
     table = pd.read_csv(out, dtype={"lower_branch": "Int64", "upper_branch": "Int64"})
     solved = table["total_load_N"][:2]
     top = int(solved.idxmax())
-    assert (f"largest total load (paper) along the path: {solved.max():.6f} N at row "
+    assert (f"peak total load (paper) along the path: {solved.max():.6f} N at row "
             f"{top + 1} (train {table['train_deg'][top]:g} deg, elevation "
             f"{table['elevation_deg'][top]:g} deg); over the solved rows only") in result.stdout
     assert ("the path does not reach its end (row 3): it stops at row 3 (train 20 deg, "
