@@ -37,8 +37,11 @@ def run_block(code: str, tmp_path: Path) -> str:
 def test_the_readme_library_example_runs(tmp_path):
     (block,) = python_blocks(ROOT / "README.md")
     out = run_block(block, tmp_path).splitlines()
-    # its comments say what it prints: success, status, no message
-    assert "True ok" in [line.strip() for line in out]
+    # its comments say what it prints: success, status, no message; the changed speed,
+    # and a config hash that changed with it
+    lines = [line.strip() for line in out]
+    assert "True ok" in lines
+    assert "4.0 True" in lines
 
 
 @pytest.mark.slow
