@@ -15,7 +15,7 @@ from feedload.lazy import lazy_names
 _EXPORTS = {
     # configuration
     "load_config": "config", "parse_config": "config", "Config": "config",
-    "ConfigError": "config",
+    "ConfigError": "config", "GridAxis": "config",
     # one firing direction
     "solve_direction": "workflows.point", "evaluate_direction": "workflows.point",
     "solve_guide_at": "workflows.point", "solve_point": "workflows.point",
@@ -33,12 +33,12 @@ _EXPORTS = {
     "GuideBranches": "solver", "Fold": "solver",
     "SolverOptions": "solver.options",
     # errors
-    "FeedloadError": "errors",
+    "FeedloadError": "errors", "ArgumentError": "errors",
 }
 
 __all__ = [  # noqa: RUF022 - grouped as _EXPORTS is
     "__version__",
-    "load_config", "parse_config", "Config", "ConfigError",
+    "load_config", "parse_config", "Config", "ConfigError", "GridAxis",
     "solve_direction", "evaluate_direction", "solve_guide_at",
     "solve_point", "PointResult", "Status",
     "mount_loads", "MountLoads", "TensionResult",
@@ -47,7 +47,7 @@ __all__ = [  # noqa: RUF022 - grouped as _EXPORTS is
     "plan_study", "run_study",
     "solve_branches", "GuideProblem", "GuideSolution", "GuideBranches", "Fold",
     "SolverOptions",
-    "FeedloadError",
+    "FeedloadError", "ArgumentError",
 ]
 
 

@@ -224,11 +224,21 @@ class GridAxis:
     step: float
 
     def __post_init__(self):
+        # an ArgumentError (a FeedloadError and a ValueError) naming the part: a GridAxis
+        # is what run_sweep's train= and elevation= take (feedload.arguments.grid_axis)
+        import numbers
+
+        from feedload.errors import ArgumentError
         for name in ("start", "stop", "step"):
-            object.__setattr__(self, name, float(getattr(self, name)))
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                    or not math.isfinite(value):
+                raise ArgumentError(f"GridAxis {name}", f"must be a finite number [deg], got "
+                                    f"{value!r}")
+            object.__setattr__(self, name, float(value))
         problem = _axis_problem(self.start, self.stop, self.step)
         if problem:
-            raise ValueError(f"GridAxis {problem[0]}: {problem[1]}")
+            raise ArgumentError(f"GridAxis {problem[0]}", problem[1])
 
     @property
     def count(self) -> int:

@@ -36,6 +36,26 @@ class StudyError(FeedloadError):
     exit_code = 2
 
 
+class ArgumentError(FeedloadError, ValueError):
+    """An argument of a public function, or the CLI option that feeds it, outside what it
+    accepts (:mod:`feedload.arguments`); exit 2, like a bad option.
+
+    ``field`` names the argument (``'workers'``) or the option (``'--jobs'``); ``message``
+    says what is allowed and what was given, the same words whichever door it came
+    through. ``str(err)`` is ``f"{field}: {message}"``.
+    """
+
+    exit_code = 2
+
+    def __init__(self, field: str, message: str):
+        super().__init__(field, message)  # args kept so the error pickles (joblib workers)
+        self.field = field
+        self.message = message
+
+    def __str__(self) -> str:
+        return f"{self.field}: {self.message}" if self.field else self.message
+
+
 class SolverOptionError(FeedloadError):
     """A solver option (:class:`feedload.solver.options.SolverOptions`) that does not exist, or a
     value outside its range; exit 2, like a bad option."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from feedload import loads
+from feedload import arguments, loads
 from feedload.config import check_load_model
 from feedload.geometry import axis_rotation
 from feedload.solver import GuideProblem, GuideSolution, guide_problem, pieces
@@ -197,12 +197,15 @@ def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
     ----------
     config : feedload.config.Config  Its chain and gravity; the capstan model needs the
         lower guide on train and the upper on elevation (:func:`check_load_model`)
-    models : tuple of {'paper', 'capstan'}  From :func:`models_for`; the first is the headline
+    models : {'paper', 'capstan', 'both'} or sequence of {'paper', 'capstan'}  As the
+        CLI's ``--model`` ('both': paper then capstan), or the tuple of :func:`models_for`;
+        the first is the headline
     train_deg : float or array  Train angle [deg] of the cells (turns gravity for the upper
-        guide's march), broadcastable to the cells
-    ok : dict  Guide name -> bool array: the guide solved
-    load_N : dict or None  Guide name -> paper-model load of the guide [N] (NaN where it
-        failed); needed with the paper model, and given, the paper total is always made
+        guide's march), broadcastable to the cells; finite
+    ok : dict  Guide name ('lower', 'upper') -> bool or bool array: the guide solved
+    load_N : dict or None  Guide name -> paper-model load of the guide [N], a number or an
+        array (NaN where it failed); needed with the paper model, and given, the paper
+        total is always made
     centres : dict or None  Guide name -> piece centres (..., n, 3) [m] (anything where
         the guide failed); needed with the capstan model
     messages : dict or None  Guide name -> why the guide failed (str array, '' where ok)
@@ -212,8 +215,17 @@ def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
 
     Returns
     -------
-    MountLoads
+    MountLoads  Scalar inputs give arrays of shape ().
+
+    Raises
+    ------
+    feedload.errors.ArgumentError  an argument not of these forms, or the one a model
+        needs missing (one line naming it)
     """
+    models = _mount_arguments(config, models, train_deg, ok, load_N, centres, messages, shape)
+    if shape in (None, ()) and np.ndim(train_deg) == 0 and all(np.ndim(ok[g]) == 0
+                                                              for g in GUIDES):
+        return _one_cell(config, models, train_deg, ok, load_N, centres, messages)
     lower_ok = np.asarray(ok["lower"], dtype=bool)
     upper_ok = np.asarray(ok["upper"], dtype=bool)
     cell_ok = lower_ok & upper_ok
@@ -233,6 +245,47 @@ def mount_loads(config, models, train_deg, ok, load_N=None, centres=None,
     if messages is not None and not cell_ok.all():
         message = _failure_messages(ok, messages, shape)
     return MountLoads(models=tuple(models), total_load_N=headline, message=message, **out)
+
+
+def _one_cell(config, models, train_deg, ok, load_N, centres, messages) -> MountLoads:
+    """:func:`mount_loads` of one cell given by scalars: as a cell of a slew, each array of
+    shape () in the result."""
+    def one(values):
+        return None if values is None else {g: np.asarray(values[g])[None] for g in GUIDES}
+    loads_ = mount_loads(config, models, np.array([float(train_deg)]), one(ok), one(load_N),
+                         one(centres), one(messages), shape=(1,))
+
+    def scalar(value):
+        return None if value is None else np.asarray(value).reshape(())
+    return MountLoads(
+        models=loads_.models, ok=scalar(loads_.ok), total_load_N=scalar(loads_.total_load_N),
+        paper_total_load_N=scalar(loads_.paper_total_load_N),
+        tension_N=scalar(loads_.tension_N), slack=scalar(loads_.slack),
+        guides={g: {k: scalar(v) for k, v in f.items()} for g, f in loads_.guides.items()},
+        message=scalar(loads_.message))
+
+
+def _mount_arguments(config, models, train_deg, ok, load_N, centres, messages, shape):
+    """:func:`mount_loads`'s arguments checked (:mod:`feedload.arguments`); the models as
+    a tuple."""
+    if not all(hasattr(config, part) for part in ("chain", "gravity", "mount")):
+        arguments.config(config)  # only those are read: a stand-in with them will do
+    models = arguments.models(models)
+    arguments.angle_array(train_deg, "train_deg")
+    arguments.per_guide(ok, "ok", "bools (the guide solved)")
+    if load_N is not None or "paper" in models:
+        arguments.per_guide(load_N, "load_N", "paper-model loads [N] (needed with the paper "
+                            "model)")
+    if "capstan" in models:
+        if centres is None:
+            raise arguments.ArgumentError("centres", "the capstan model needs each guide's "
+                                          "piece centres: a dict {'lower': ..., 'upper': ...} "
+                                          "of arrays (..., n, 3) [m], got None")
+        arguments.centres(centres)
+    if messages is not None:
+        arguments.per_guide(messages, "messages", "str arrays ('' where the guide solved)")
+    arguments.shape(shape, "shape")
+    return models
 
 
 def _capstan_loads(config, train_deg, lower_ok, upper_ok, centres, cell_ok) -> dict:

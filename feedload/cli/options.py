@@ -5,25 +5,27 @@ from __future__ import annotations
 import functools
 
 import click
-import numpy as np
 
-from feedload.config import (
-    ConfigError,
-    parse_range,
-)
+from feedload import arguments
+from feedload.errors import ArgumentError
 from feedload.workflows import available_cores
 
 JOBS_HELP = ("Workers: threads that share the solver's work (default or -1: every core this "
              "process may use; more is capped to it, with a notice). Results do not depend on it.")
 
 
-def parse_grid_range(value, option):
-    if value is None:
-        return None
+def checked(check, value, option, *args, **kwargs):
+    """``check(value, option, ...)`` of :mod:`feedload.arguments` (the rule the library's
+    argument follows), its ArgumentError as click's bad option: the same message."""
     try:
-        return parse_range(value, option)
-    except ConfigError as err:
-        raise click.BadParameter(err.message, param_hint=option) from None
+        return check(value, option, *args, **kwargs)
+    except ArgumentError as err:
+        raise click.BadParameter(err.message, param_hint=err.field) from None
+
+
+def parse_grid_range(value, option):
+    """A grid override ``START:STOP:STEP`` [deg] (:func:`feedload.arguments.grid_axis`)."""
+    return checked(arguments.grid_axis, value, option)
 
 
 def parse_jobs(value):
@@ -31,9 +33,7 @@ def parse_jobs(value):
     cores = available_cores()
     if value is None or value == -1:
         return cores
-    if value < 1:
-        raise click.BadParameter(f"must be >= 1 (or -1 for every core), got {value}",
-                                 param_hint="--jobs")
+    value = checked(arguments.workers, value, "--jobs")
     if value > cores:
         click.echo(f"notice: --jobs {value} is more than the {cores} cores this process may "
                    f"use; using {cores}", err=True)
@@ -75,8 +75,10 @@ def config_input(required):
 
 
 jobs_option = click.option("--jobs", "-j", type=int, default=None, metavar="N", help=JOBS_HELP)
-model_option = click.option("--model", type=click.Choice(["paper", "capstan", "both"]),
-                            default=None, help="Load model (default: the config's load_model).")
+model_option = click.option(
+    "--model", default=None, metavar="[paper|capstan|both]",
+    callback=lambda ctx, param, value: checked(arguments.model, value, "--model"),
+    help="Load model (default: the config's load_model).")
 quiet_option = click.option("--quiet", "-q", is_flag=True,
                             help="No progress bar (it is drawn only when stderr is a terminal).")
 log_json_option = click.option("--log-json", "log_json", is_flag=True,
@@ -120,9 +122,8 @@ def parse_directions(ctx, param, values):
         except ValueError:
             raise click.BadParameter(f"must be TRAIN,ELEV in deg, e.g. 45,30; got {value!r}",
                                      param_hint="--at") from None
-        if not (np.isfinite(train) and np.isfinite(elev)):
-            raise click.BadParameter(f"angles must be finite, got {value!r}", param_hint="--at")
-        out.append((train, elev))
+        out.append((checked(arguments.angle, train, "--at"),
+                    checked(arguments.angle, elev, "--at")))
     return out
 
 
@@ -139,8 +140,8 @@ limit_option = click.option("--limit", type=float, default=None, metavar="N",
 
 
 def parse_limit(value):
-    if value is not None and not (np.isfinite(value) and value > 0):
-        raise click.BadParameter(f"must be a load > 0 [N], got {value:g}", param_hint="--limit")
+    if value is not None:
+        checked(arguments.positive, value, "--limit", "[N]")
     return value
 
 
@@ -152,6 +153,4 @@ def parse_waypoints(value, option):
     except ValueError:
         raise click.BadParameter(f"expected waypoints A:B[:C...] in degrees, got {value!r}",
                                  param_hint=option) from None
-    if not all(np.isfinite(points)):
-        raise click.BadParameter("waypoints must be finite", param_hint=option)
-    return points
+    return checked(arguments.waypoints, points, option)

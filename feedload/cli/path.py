@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from feedload import arguments
 from feedload.cli.common import (
     check_model,
     load_or_usage_error,
@@ -17,6 +18,7 @@ from feedload.cli.common import (
 from feedload.cli.group import main
 from feedload.cli.options import (
     cache_option,
+    checked,
     config_input,
     jobs_option,
     log_json_option,
@@ -41,7 +43,8 @@ from feedload.cli.progress import Progress
               help="Points per slew leg, both ends included.")
 @click.option("--trajectory", type=click.Path(exists=True, dir_okay=False), default=None,
               metavar="FILE.csv",
-              help="CSV with columns time_s, train_deg, elevation_deg instead of a slew.")
+              help="CSV with columns time_s, train_deg, elevation_deg (or elev_deg) instead "
+              "of a slew.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="path.parquet",
               show_default=True, metavar="FILE.parquet|FILE.csv",
               help="Output table (.parquet or .csv).")
@@ -57,14 +60,9 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
     default the packaged example)."""
     import pandas as pd
 
+    from feedload.arguments import check_trajectory
     from feedload.io import file_metadata, write_table
-    from feedload.workflows.slew import (
-        TrajectoryError,
-        check_trajectory,
-        path_summary,
-        run_path,
-        slew,
-    )
+    from feedload.workflows.slew import WAYPOINT_COUNTS, path_summary, run_path, slew
     if Path(output).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--output")
     if trajectory is not None:
@@ -77,21 +75,16 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         except (OSError, ValueError, pd.errors.ParserError) as err:
             raise click.BadParameter(f"cannot read CSV: {err}", param_hint="--trajectory") \
                 from None
-        try:
-            points = check_trajectory(points)
-        except TrajectoryError as err:
-            raise click.BadParameter(str(err), param_hint="--trajectory") from None
+        points = checked(check_trajectory, points, "--trajectory")
     else:
         if train_points is None or elev_points is None:
             raise click.UsageError("give --train-waypoints and --elev-waypoints, "
                                    "or --trajectory")
-        if steps < 2:
-            raise click.BadParameter(f"must be >= 2, got {steps}", param_hint="--steps")
+        steps = checked(arguments.integer, steps, "--steps", 2)
         legs_train = parse_waypoints(train_points, "--train-waypoints")
         legs_elev = parse_waypoints(elev_points, "--elev-waypoints")
         if len(legs_train) > 1 and len(legs_elev) > 1 and len(legs_train) != len(legs_elev):
-            raise click.BadParameter("needs as many waypoints as --train-waypoints (or just "
-                                     "one)", param_hint="--elev-waypoints")
+            raise click.BadParameter(WAYPOINT_COUNTS, param_hint="--elev-waypoints")
         points = slew(legs_train, legs_elev, steps)
     refuse_existing(output, "--output", overwrite)
     config = load_or_usage_error(config_path)

@@ -7,9 +7,8 @@ import sys
 from pathlib import Path
 
 import click
-import numpy as np
 
-from feedload import __version__
+from feedload import __version__, arguments
 from feedload.cli.common import (
     check_model,
     load_or_usage_error,
@@ -21,6 +20,7 @@ from feedload.cli.common import (
 from feedload.cli.group import main
 from feedload.cli.options import (
     cache_option,
+    checked,
     config_input,
     jobs_option,
     log_json_option,
@@ -56,8 +56,8 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
     """Solve and explain one firing direction (CONFIG: default the packaged example)."""
     from feedload.io import point_json
     from feedload.workflows.point import solve_guides, solve_point
-    if not (np.isfinite(train) and np.isfinite(elev)):
-        raise click.BadParameter("angles must be finite", param_hint="--train/--elev")
+    train, elev = checked(arguments.angle, train, "--train"), checked(arguments.angle, elev,
+                                                                     "--elev")
     if attitude is not None and Path(attitude).suffix.lower() not in (".parquet", ".csv"):
         raise click.BadParameter("must end in .parquet or .csv", param_hint="--attitude")
     if plot_path is not None and Path(plot_path).suffix.lower() != ".png":

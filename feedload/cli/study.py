@@ -6,6 +6,7 @@ import sys
 
 import click
 
+from feedload import arguments
 from feedload.cli.common import (
     check_grid,
     check_model,
@@ -16,6 +17,7 @@ from feedload.cli.common import (
 from feedload.cli.group import main
 from feedload.cli.options import (
     cache_option,
+    checked,
     config_input,
     elev_range_option,
     log_json_option,
@@ -28,6 +30,7 @@ from feedload.cli.progress import Progress
 from feedload.config import (
     ConfigError,
 )
+from feedload.errors import ArgumentError
 
 
 @main.command()
@@ -69,10 +72,11 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     """Run a sweep per variant of CONFIG and tabulate its design value, the envelope's worst
     load, with the lowest-branch extremes (DIR/study.parquet)."""
     from feedload.workflows import study as studies
+    from feedload.workflows.study.plan import check_sample
     train = parse_grid_range(train_range, "--train")
     elevation = parse_grid_range(elev_range, "--elev")
-    if seed is not None and sample is None:
-        raise click.BadParameter("needs --sample", param_hint="--seed")
+    checked(check_sample, sample, "--sample", seed, "--seed")
+    jobs = checked(arguments.workers, jobs, "--jobs", none_ok=True)
     if resume and overwrite:
         raise click.UsageError("--resume and --overwrite exclude each other")
     config = load_or_usage_error(config_path)
@@ -83,7 +87,7 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     try:
         plan = studies.plan_study(config, list(varies), sample=sample, seed=seed, train=train,
                                   elevation=elevation, model=model)
-    except ConfigError as err:
+    except (ConfigError, ArgumentError) as err:
         raise click.BadParameter(err.message, param_hint=err.field) from None
     axes = [(train or config.grid.train).count, (elevation or config.grid.elevation).count]
     design = plan.design if sample else " x ".join(f"{v.field} {len(v.values)}"

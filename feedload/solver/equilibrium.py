@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from feedload import arguments
 from feedload.solver import pieces
 from feedload.solver._branch_graph import BranchGraph
 from feedload.solver.certify import requested_solutions
@@ -97,8 +98,10 @@ def solve_branches(problem: GuideProblem, angles_deg, *, options: SolverOptions 
     -------
     GuideBranches
     """
+    requested = arguments.branches_request(problem, angles_deg, workers, progress, folds,
+                                           search_range_deg)  # refused before any solve
     options = resolve_options(options, **changes)
-    requested = np.round(np.asarray(angles_deg, dtype=float).ravel(), 10)
+    requested = np.round(requested, 10)
     refused = reach_refusals(problem, requested)
     if refused and len(refused) == requested.size:
         return GuideBranches(

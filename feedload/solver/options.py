@@ -13,8 +13,10 @@ the sweep's checkpoint key, and a sweep records them in ``summary.json``
 from __future__ import annotations
 
 import dataclasses
+import functools
 import numbers
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from feedload.errors import SolverOptionError
@@ -108,6 +110,9 @@ class SolverOptions:
         ------
         SolverOptionError  A key that is no option (the message names the known ones)
         """
+        if not isinstance(mapping, Mapping):
+            raise SolverOptionError(f"solver options: must be a mapping of option names to "
+                                    f"values, got {type(mapping).__name__}")
         _refuse_unknown(mapping)
         return cls(**dict(mapping))
 
@@ -120,6 +125,23 @@ class SolverOptions:
         """The options as a plain JSON-ready dict (tuples as lists)."""
         return {name: list(value) if isinstance(value, tuple) else value
                 for name, value in dataclasses.asdict(self).items()}
+
+
+_dataclass_init = SolverOptions.__init__
+
+
+@functools.wraps(_dataclass_init)
+def _init(self, *args, **kwargs):
+    # an unknown keyword (seeds misspelt) is a SolverOptionError naming it, not a TypeError
+    _refuse_unknown(kwargs)
+    if len(args) > len(SolverOptions.names()):
+        raise SolverOptionError(f"SolverOptions takes at most {len(SolverOptions.names())} "
+                                f"options, got {len(args)} positional; name them "
+                                f"({', '.join(SolverOptions.names())})")
+    _dataclass_init(self, *args, **kwargs)
+
+
+SolverOptions.__init__ = _init
 
 
 def _check_int(name, value, smallest):
@@ -141,6 +163,9 @@ def resolve(options=None, **changes) -> SolverOptions:
     if options is None:
         options = DEFAULT_OPTIONS
     elif not isinstance(options, SolverOptions):
+        if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
+            raise SolverOptionError(f"options: must be a SolverOptions, a dict of option "
+                                    f"names to values, or None, got {type(options).__name__}")
         options = SolverOptions.from_dict(options)
     return options.replace(**changes)
 

@@ -40,6 +40,33 @@ class GuideProblem:
     axis_point: np.ndarray
     axis_direction: np.ndarray
 
+    def __post_init__(self):
+        # refused here, in one line naming the field, rather than deep in a kernel
+        from feedload import arguments
+        if not isinstance(self.name, str):
+            raise arguments.ArgumentError("name", f"must be text, got {self.name!r}")
+        arguments.integer(self.n_pieces, "n_pieces", 2)
+        arguments.positive(self.piece_length, "piece_length", "[m]")
+        checked = {
+            "stiffness": ((4,), "(k_y, k_x, k_z, k_d)", True),
+            "lower": ((4,), "lower joint limits (theta, psi, phi, dz)", False),
+            "upper": ((4,), "upper joint limits (theta, psi, phi, dz)", False),
+            "start_R": ((3, 3), "a frame", True), "end_R": ((3, 3), "a frame", True),
+            "start_r": ((3,), "a position [m]", True), "end_r": ((3,), "a position [m]", True),
+            "axis_point": ((3,), "a point [m]", True),
+            "axis_direction": ((3,), "a direction", True)}
+        for key, (shape, what, finite) in checked.items():
+            object.__setattr__(self, key, arguments.array(getattr(self, key), key, shape,
+                                                          what, finite))
+        if not (self.stiffness > 0).all():
+            raise arguments.ArgumentError("stiffness", "must be > 0 in every coordinate, got "
+                                          f"{self.stiffness.tolist()}")
+        if (self.lower > self.upper).any():
+            raise arguments.ArgumentError("lower", "must be <= upper in every coordinate, got "
+                                          f"{self.lower.tolist()} and {self.upper.tolist()}")
+        if not np.linalg.norm(self.axis_direction) > 0:
+            raise arguments.ArgumentError("axis_direction", "must be a non-zero vector")
+
     @property
     def n_joints(self) -> int:
         return self.n_pieces - 1

@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from feedload import loads
+from feedload import arguments, loads
 from feedload.mount import (
     GUIDES,
     guide_angle,
@@ -34,7 +34,10 @@ from feedload.status import Status, first_failure
 
 
 def solve_guide_at(config, name, angle_deg, workers=1) -> GuideSolution:
-    """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg]."""
+    """Lowest certified minimum of guide ``name`` ('lower' or 'upper') at ``angle_deg``
+    [deg]."""
+    config, name = arguments.config(config), arguments.guide(name)
+    angle_deg, workers = arguments.angle(angle_deg, "angle_deg"), arguments.workers(workers)
     return solve_guide(problems(config)[name], [angle_deg], workers=workers,
                        search_range_deg=search_range(config, name))[0]
 
@@ -71,6 +74,8 @@ def solve_guides(config, train_deg, elevation_deg, workers=1, progress=None) -> 
     :func:`feedload.workflows.sweep.run_sweep`.
     """
     from feedload.io.cache import cached_branches, lookup
+    config, train_deg, elevation_deg, workers, progress = direction_arguments(
+        config, train_deg, elevation_deg, workers, progress)
     probs = problems(config)
     out = {}
     for name in GUIDES:
@@ -93,6 +98,19 @@ def solve_guides(config, train_deg, elevation_deg, workers=1, progress=None) -> 
         solution.all_minima = found.minima[index]
         out[name] = GuideDirection(probs[name], solution, found, angles, index)
     return out
+
+
+def direction_arguments(config, train_deg, elevation_deg, workers=1, progress=None,
+                        model=None, solved=None) -> tuple:
+    """The arguments of one direction's functions, checked (:mod:`feedload.arguments`):
+    (config, train_deg, elevation_deg, workers, progress); ``model`` and ``solved`` are
+    checked and not returned."""
+    arguments.model(model)
+    if solved is not None:
+        arguments.per_guide(solved, "solved", "(problem, solution) pairs (solve_direction's)")
+    return (arguments.config(config), arguments.angle(train_deg, "train_deg"),
+            arguments.angle(elevation_deg, "elevation_deg"), arguments.workers(workers),
+            arguments.progress(progress))
 
 
 def solve_direction(config, train_deg, elevation_deg, workers=1, progress=None) -> dict:
@@ -214,6 +232,8 @@ def solve_point(config, train_deg, elevation_deg, model=None, workers=1,
     -------
     PointResult  Failed guides are in it with their status and message, and no load.
     """
+    config, train_deg, elevation_deg, workers, _ = direction_arguments(
+        config, train_deg, elevation_deg, workers, model=model, solved=solved)
     chain = config.chain
     models = models_for(config, model)
     solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers)
@@ -274,5 +294,6 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=1,
     also ``tension_N`` and tension fields per guide. Loads are None when a guide failed.
     """
     from feedload.io import point_json
+    direction_arguments(config, train_deg, elevation_deg, workers, model=model, solved=solved)
     return point_json(solve_point(config, train_deg, elevation_deg, model=model,
                                   workers=workers, solved=solved))

@@ -13,6 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from feedload import arguments
+from feedload.arguments import (  # noqa: F401 - the trajectory's rules, re-exported here
+    TRAJECTORY_COLUMNS,
+    TrajectoryError,
+    check_trajectory,
+)
 from feedload.io.cache import cached_branches
 from feedload.io.schema import apply_dtypes
 from feedload.mount import (
@@ -60,6 +66,10 @@ class GuideTrack:
             self.wrench = [None] * len(self.joints)
 
 
+#: the rule for the waypoint counts of a slew with several legs
+WAYPOINT_COUNTS = "needs as many waypoints as the train's (or just one)"
+
+
 def slew(waypoints_train, waypoints_elevation, steps):
     """Angles [deg] of a straight slew through waypoints, ``steps`` points per leg.
 
@@ -68,9 +78,15 @@ def slew(waypoints_train, waypoints_elevation, steps):
     waypoints_train, waypoints_elevation : sequence of float  Waypoints [deg]; a single
         value holds that axis still. With several legs both need the same count (or one).
     steps : int  Points per leg, both ends included (>= 2)
+
+    Raises
+    ------
+    feedload.errors.ArgumentError  a waypoint that is no finite angle, counts that do not
+        match, ``steps`` below 2
     """
-    train = np.atleast_1d(np.asarray(waypoints_train, dtype=float))
-    elevation = np.atleast_1d(np.asarray(waypoints_elevation, dtype=float))
+    train = np.asarray(arguments.waypoints(waypoints_train, "waypoints_train"))
+    elevation = np.asarray(arguments.waypoints(waypoints_elevation, "waypoints_elevation"))
+    steps = arguments.integer(steps, "steps", 2)
     legs = max(train.size, elevation.size) - 1
     if legs == 0:
         return pd.DataFrame({"train_deg": train, "elevation_deg": elevation})
@@ -79,7 +95,7 @@ def slew(waypoints_train, waypoints_elevation, steps):
     if elevation.size == 1:
         elevation = np.repeat(elevation, legs + 1)
     if train.size != elevation.size:
-        raise ValueError("train and elevation need the same number of waypoints (or one)")
+        raise arguments.ArgumentError("waypoints_elevation", WAYPOINT_COUNTS)
     fraction = np.linspace(0.0, 1.0, steps)
     parts = []
     for leg in range(legs):
@@ -197,67 +213,17 @@ def label_branches(problem, angles_deg, track, workers=1, search_range_deg=None,
     return track
 
 
-#: columns of a trajectory table (``feedload path --trajectory``)
-TRAJECTORY_COLUMNS = ("time_s", "train_deg", "elevation_deg")
-
-
-class TrajectoryError(ValueError):
-    """A one-line problem with a trajectory table, naming the offending row."""
-
-
-def check_trajectory(table: pd.DataFrame) -> pd.DataFrame:
-    """The trajectory as floats, checked: every value a finite number, ``time_s`` >= 0 and
-    strictly increasing (no row is taken out of order or twice).
-
-    Rows are counted from 1 after the header, so row ``k`` is line ``k + 1`` of a CSV.
-
-    Raises
-    ------
-    TrajectoryError  naming the first offending row and column
-    """
-    missing = set(TRAJECTORY_COLUMNS) - set(table.columns)
-    if missing:
-        raise TrajectoryError(f"missing columns: {', '.join(sorted(missing))}")
-    if not len(table):
-        raise TrajectoryError("has no rows")
-    out = pd.DataFrame(index=table.index)
-    for column in TRAJECTORY_COLUMNS:
-        raw = table[column]
-        values = pd.to_numeric(raw, errors="coerce").astype(float)
-        bad = ~np.isfinite(values.to_numpy())
-        if bad.any():
-            row = int(np.argmax(bad))
-            shown = raw.iloc[row]
-            if pd.isna(shown) or (isinstance(shown, str) and not shown.strip()):
-                shown = "empty"
-            elif isinstance(shown, str):
-                shown = repr(shown)
-            raise TrajectoryError(f"row {row + 1} (line {row + 2}): {column} is {shown}; "
-                                  "every value must be a finite number")
-        out[column] = values.to_numpy()
-    time = out["time_s"].to_numpy()
-    if (time < 0).any():
-        row = int(np.argmax(time < 0))
-        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} is "
-                              "negative; times must be >= 0")
-    steps = np.diff(time)
-    if (steps <= 0).any():
-        row = int(np.argmax(steps <= 0)) + 1
-        what = "repeats" if steps[row - 1] == 0 else "comes before"
-        raise TrajectoryError(f"row {row + 1} (line {row + 2}): time_s {time[row]:g} {what} "
-                              f"the previous row's {time[row - 1]:g}; time_s must increase "
-                              "from row to row")
-    return out.reset_index(drop=True)
-
-
 def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None) -> pd.DataFrame:
     """Loads along a path of (train_deg, elevation_deg) points, with history.
 
     Parameters
     ----------
     config : feedload.config.Config
-    points : DataFrame with ``train_deg``, ``elevation_deg`` and optionally ``time_s``
+    points : DataFrame with ``train_deg`` and ``elevation_deg`` (or ``elev_deg``) [deg] and
+        optionally ``time_s`` [s], checked as a trajectory file is
+        (:func:`feedload.arguments.check_trajectory`: finite values, time increasing)
     model : {'paper', 'capstan', 'both'} or None
+    workers : int  Threads (-1: every core)
     progress : callable(stage, done, total, part) or None  Called as work finishes; part
         names the guide
 
@@ -267,13 +233,12 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
     ``message``; with the capstan model also ``tension_N``.
     """
+    config = arguments.config(config)
+    out = check_trajectory(points, require_time=False)
+    model, workers = arguments.model(model), arguments.workers(workers)
+    progress = arguments.progress(progress)
     models = models_for(config, model)
     probs = problems(config)
-    out = pd.DataFrame()
-    if "time_s" in points:
-        out["time_s"] = points["time_s"].to_numpy(dtype=float)
-    out["train_deg"] = points["train_deg"].to_numpy(dtype=float)
-    out["elevation_deg"] = points["elevation_deg"].to_numpy(dtype=float)
     tracks = {}
     for name in GUIDES:
         angles = guide_angle(config, name, out["train_deg"].to_numpy(),

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from feedload import __version__, loads
+from feedload import __version__, arguments, loads
 from feedload.fittings import fitting_reactions, tightest_bend
 from feedload.geometry import curvature_sum
 from feedload.io import guide_fields, schema
@@ -287,8 +287,9 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     Parameters
     ----------
     config : feedload.config.Config
-    train, elevation : feedload.config.GridAxis or None
-        Grid overrides [deg]; None takes the config's ``grid``.
+    train, elevation : feedload.GridAxis, (start, stop, step) or 'START:STOP:STEP' or None
+        Grid overrides [deg], inclusive, checked as ``--train``/``--elev`` are
+        (:func:`feedload.arguments.grid_axis`); None takes the config's ``grid``.
     model : {'paper', 'capstan', 'both'} or None  Load model; None takes the config's
     workers : int or map-like callable  Threads (-1: every core), or a map like
         ``ThreadPoolExecutor().map`` (see :func:`feedload.solver.equilibrium.solve_branches`); results
@@ -306,6 +307,8 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     SweepResult
     """
     start_time = time.perf_counter()
+    config, train, elevation, model, workers, progress = sweep_arguments(
+        config, train, elevation, model, workers, progress, with_attitudes, with_folds)
     options = resolve_options(options)
     models = models_for(config, model)
     axes = {"train": (train or config.grid.train).values(),
@@ -421,6 +424,25 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
                                              options)),
                        witness=None if envelope is None else envelope.witness, mount=mount,
                        **sweep_status(loadmap, solutions))
+
+
+def sweep_arguments(config, train, elevation, model, workers, progress, with_attitudes,
+                    with_folds) -> tuple:
+    """:func:`run_sweep`'s arguments checked (:mod:`feedload.arguments`), before any solve:
+    (config, train, elevation, model, workers, progress), the grid overrides as GridAxis."""
+    config = arguments.config(config)
+    train, elevation = arguments.grid_axis(train, "train"), arguments.grid_axis(elevation,
+                                                                               "elevation")
+    arguments.flag(with_attitudes, "with_attitudes")
+    arguments.flag(with_folds, "with_folds")
+    model = arguments.model(model)
+    problem = grid_problem((train or config.grid.train).count,
+                           (elevation or config.grid.elevation).count, models_for(config, model))
+    if problem:
+        raise arguments.ArgumentError("train, elevation" if train or elevation
+                                      else "grid.train, grid.elevation", problem)
+    return (config, train, elevation, model, arguments.workers(workers, map_ok=True),
+            arguments.progress(progress))
 
 
 def shape_checks(config, probs, branches, axes, envelope) -> ShapeChecks:

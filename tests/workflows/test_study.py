@@ -23,6 +23,7 @@ import yaml
 from conftest import config_text, example_data, invoke
 
 from feedload.config import ConfigError, example_config_path, parse_config
+from feedload.errors import ArgumentError
 from feedload.viz.study import plot_study
 from feedload.workflows import study as studies
 
@@ -408,7 +409,7 @@ def test_latin_hypercube_fills_each_stratum_once():
     assert [v.values for v in same.variants] == [v.values for v in plan.variants]
     other = studies.plan_study(base, fields, sample=8, seed=4)
     assert [v.values for v in other.variants] != [v.values for v in plan.variants]
-    with pytest.raises(ConfigError, match="--sample"):
+    with pytest.raises(ArgumentError, match="sample: must be an integer >= 1"):
         studies.plan_study(base, fields, sample=0)
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from feedload import arguments
 from feedload.config import ConfigError, check_load_model, load_yaml, parse_config
 from feedload.workflows.study.fields import set_field, vary_error
 from feedload.workflows.study.vary import Vary, parse_vary
@@ -129,6 +130,34 @@ def _reach_problem(config, train, elevation) -> str | None:
     return None
 
 
+def _plan_arguments(config, varies, sample, seed, train, elevation, model) -> tuple:
+    """:func:`plan_study`'s arguments checked (:mod:`feedload.arguments`): (config, varies
+    as a list, train, elevation as GridAxis or None)."""
+    config = arguments.config(config)
+    if isinstance(varies, (str, Vary)):
+        varies = [varies]
+    if not isinstance(varies, (list, tuple)) or not all(isinstance(v, (str, Vary))
+                                                        for v in varies):
+        raise arguments.ArgumentError("varies", "must be a list of 'FIELD=VALUES' texts (as "
+                                      "--vary takes them) or Vary records, got "
+                                      f"{arguments.shown(varies)}")
+    check_sample(sample, "sample", seed, "seed")
+    arguments.model(model)
+    return (config, list(varies), arguments.grid_axis(train, "train"),
+            arguments.grid_axis(elevation, "elevation"))
+
+
+def check_sample(sample, sample_name, seed, seed_name) -> None:
+    """A Latin hypercube's size (1..MAX_VARIANTS, or None) and seed (an integer >= 0, or
+    None; only with a size): the rule of ``--sample``/``--seed`` and of plan_study's."""
+    if sample is not None:
+        arguments.integer(sample, sample_name, 1, MAX_VARIANTS)
+    if seed is not None:
+        if sample is None:
+            raise arguments.ArgumentError(seed_name, f"needs {sample_name}")
+        arguments.integer(seed, seed_name, 0)
+
+
 def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=None,
                model=None) -> Plan:
     """Every variant of a study, each validated (config schema, then reach).
@@ -145,7 +174,10 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
     Raises
     ------
     ConfigError  (field ``'--vary'``) for a bad or repeated ``--vary``
+    feedload.errors.ArgumentError  an argument of another type or out of its range
     """
+    config, varies, train, elevation = _plan_arguments(config, varies, sample, seed, train,
+                                                       elevation, model)
     data = load_yaml(config.source_text)
     varies = [v if isinstance(v, Vary) else parse_vary(v, data, sampling=sample is not None)
               for v in varies]
@@ -157,10 +189,6 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
             raise vary_error(f"{vary.field} is varied twice")
         seen.add(vary.field)
     if sample is not None:
-        if sample < 1:
-            raise ConfigError("--sample", f"must be >= 1, got {sample}")
-        if sample > MAX_VARIANTS:
-            raise ConfigError("--sample", f"must be <= {MAX_VARIANTS}, got {sample}")
         seed = 0 if seed is None else seed
         points = _draw(varies, sample, seed)
         design = f"Latin hypercube of {sample} (seed {seed})"

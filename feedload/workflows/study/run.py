@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from feedload import arguments
 from feedload.config import parse_config
 from feedload.workflows.study.backends import Workers
 from feedload.workflows.study.files import (
@@ -111,10 +112,11 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, workers=None, 
     Raises
     ------
     StudyError
+    feedload.errors.ArgumentError  an argument of another type or out of its range
     """
+    _study_arguments(plan, out, backend, scheduler, workers, unit, summary_only, resume,
+                     overwrite, echo, progress)
     echo = echo or (lambda line: None)
-    if unit not in ("auto", "variant", "sweep"):
-        raise StudyError(f"--unit: must be auto, variant or sweep, got {unit!r}")
     if not plan.valid:
         raise StudyError("no valid variant to run")
     from feedload.io.outdir import check_not_a_file, claim
@@ -124,6 +126,33 @@ def run_study(plan: Plan, out, *, backend="loky", scheduler=None, workers=None, 
     with claim(out, notify=echo):  # one study at a time in ``out``
         return _run_study(plan, out, pool, unit=unit, summary_only=summary_only,
                           resume=resume, overwrite=overwrite, echo=echo, progress=progress)
+
+
+def _study_arguments(plan, out, backend, scheduler, workers, unit, summary_only, resume,
+                     overwrite, echo, progress) -> None:
+    """:func:`run_study`'s arguments checked (:mod:`feedload.arguments`), before any file
+    is touched."""
+    import os
+    if not isinstance(plan, Plan):
+        raise arguments.ArgumentError("plan", "must be a Plan (from plan_study), got "
+                                      f"{type(plan).__name__}")
+    if not isinstance(out, (str, os.PathLike)):
+        raise arguments.ArgumentError("out", "must be a directory path (str or Path), got "
+                                      f"{type(out).__name__}")
+    arguments.choice(backend, "backend", ("loky", "dask"))
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise arguments.ArgumentError("scheduler", "must be a dask scheduler address (str) "
+                                      f"or None, got {type(scheduler).__name__}")
+    arguments.workers(workers, none_ok=True)
+    arguments.choice(unit, "unit", ("auto", "variant", "sweep"))
+    for name, value in (("summary_only", summary_only), ("resume", resume),
+                        ("overwrite", overwrite)):
+        arguments.flag(value, name)
+    if resume and overwrite:
+        raise arguments.ArgumentError("resume", "excludes overwrite: keep an earlier run or "
+                                      "delete it, not both")
+    arguments.callback(echo, "echo")
+    arguments.callback(progress, "progress")
 
 
 def _run_study(plan, out, pool, *, unit, summary_only, resume, overwrite, echo,
