@@ -213,10 +213,19 @@ def _axis_problem(start: float, stop: float, step: float) -> tuple[str, str] | N
 
 @dataclass(frozen=True)
 class GridAxis:
-    """An inclusive range of angles ``start``, ``stop``, ``step`` [deg].
+    """An inclusive range of angles ``start``, ``stop``, ``step`` [deg] (``feedload.GridAxis``).
 
     When ``(stop - start) / step`` is not an integer (within 1e-9), the values stop at the
-    last one below ``stop``. ``start == stop`` gives a single value.
+    last one below ``stop``. ``start == stop`` gives a single value. It is what the
+    config's ``grid.train`` / ``grid.elevation`` hold and what ``run_sweep``'s ``train=``
+    and ``elevation=`` take (also as a ``(start, stop, step)`` tuple or ``'START:STOP:STEP'``
+    text, :func:`feedload.arguments.grid_axis`).
+
+    Raises
+    ------
+    feedload.errors.ArgumentError  (a ValueError) a part that is no finite number,
+        ``stop < start``, ``step <= 0`` or larger than the range, more than
+        :data:`MAX_GRID_VALUES` values
     """
 
     start: float

@@ -78,7 +78,7 @@ jobs_option = click.option("--jobs", "-j", type=int, default=None, metavar="N", 
 model_option = click.option(
     "--model", default=None, metavar="[paper|capstan|both]",
     callback=lambda ctx, param, value: checked(arguments.model, value, "--model"),
-    help="Load model (default: the config's load_model).")
+    help="Load model: paper, capstan or both (default: the config's load_model).")
 quiet_option = click.option("--quiet", "-q", is_flag=True,
                             help="No progress bar (it is drawn only when stderr is a terminal).")
 log_json_option = click.option("--log-json", "log_json", is_flag=True,

@@ -8,7 +8,9 @@ mount's, every minimum with its certificate.
   :func:`evaluate_direction` gives its ``point --json`` document.
 
 Each guide's solve takes the solver's default options
-(:class:`feedload.solver.options.SolverOptions`).
+(:class:`feedload.solver.options.SolverOptions`). Each function refuses a bad argument (a
+non-finite angle, a guide other than 'lower'/'upper', ``workers=0``) before any solve with
+an :class:`feedload.errors.ArgumentError` naming it (:mod:`feedload.arguments`).
 """
 
 from __future__ import annotations

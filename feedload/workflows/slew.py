@@ -232,6 +232,12 @@ def run_path(config, points: pd.DataFrame, model=None, workers=1, progress=None)
     DataFrame: ``time_s`` (when given), both angles, per guide ``branch`` id, ``energy_J``,
     ``load_N`` and ``snap``, the ``total_load_N``, ``snap`` (either guide), ``ok`` and
     ``message``; with the capstan model also ``tension_N``.
+
+    Raises
+    ------
+    feedload.errors.ArgumentError  before any solve: ``points`` that is no DataFrame, lacks
+        a column, holds a non-finite value or a ``time_s`` that does not increase
+        (:class:`feedload.arguments.TrajectoryError`), or another bad argument
     """
     config = arguments.config(config)
     out = check_trajectory(points, require_time=False)
