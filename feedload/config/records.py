@@ -225,7 +225,10 @@ class GridAxis:
 
     When ``(stop - start) / step`` is not an integer (within 1e-9), the values stop at the
     last one below ``stop``. ``start == stop`` gives a single value. Built on its own, its
-    errors name ``GridAxis.<part>``.
+    errors name ``GridAxis.<part>``. It is what the config's ``grid.train`` /
+    ``grid.elevation`` hold and what ``run_sweep``'s ``train=`` and ``elevation=`` take
+    (also as a ``(start, stop, step)`` tuple or ``'START:STOP:STEP'`` text,
+    :func:`feedload.arguments.grid_axis`); exported as ``feedload.GridAxis``.
     """
 
     start: float

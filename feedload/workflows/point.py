@@ -12,6 +12,9 @@ mount's, every minimum with its certificate.
 Each takes ``options`` (:class:`feedload.solver.options.SolverOptions`; None: the
 defaults), ``workers`` (-1: every core) and ``progress``
 (:mod:`feedload.workflows.progress`), as :func:`feedload.workflows.sweep.run_sweep` does.
+Each refuses a bad argument (a non-finite angle, a guide other than 'lower'/'upper',
+``workers=0``) before any solve with an :class:`feedload.errors.ArgumentError` naming it
+(:mod:`feedload.arguments`).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from feedload import loads
+from feedload import arguments, loads
 from feedload.mount import (
     GUIDES,
     guide_angle,
@@ -72,12 +75,15 @@ def solve_guide_direction(config, name, angle_deg, workers=-1, progress=None,
     :func:`feedload.solver.equilibrium.solve_branches`.
     """
     from feedload.io.cache import cached_branches
+    config, name = arguments.config(config), arguments.guide(name)
+    angle_deg, workers = arguments.angle(angle_deg, "angle_deg"), arguments.workers(workers)
+    progress, options = arguments.progress(progress), resolve_options(options)
     problem = problems(config)[name]
     angle = round(float(angle_deg), 10)
     angles = guide_angles(config, name, angle)
     found = cached_branches(problem, angles, workers=workers, progress=progress,
                             search_range_deg=search_range(config, name),
-                            options=resolve_options(options))
+                            options=options)
     index = int(np.flatnonzero(angles == angle)[0])
     solution = found.solutions[index]
     solution.all_minima = found.minima[index]
@@ -115,9 +121,24 @@ def solve_guides(config, train_deg, elevation_deg, workers=-1, progress=None,
     callable(guide, stage, done, total) or None, as in
     :func:`feedload.workflows.sweep.run_sweep`.
     """
+    config, train_deg, elevation_deg, workers, progress = direction_arguments(
+        config, train_deg, elevation_deg, workers, progress)
     return {name: solve_guide_direction(
         config, name, guide_angle(config, name, train_deg, elevation_deg), workers,
         for_guide(progress, name), options) for name in GUIDES}
+
+
+def direction_arguments(config, train_deg, elevation_deg, workers=-1, progress=None,
+                        model=None, solved=None) -> tuple:
+    """The arguments of one direction's functions, checked (:mod:`feedload.arguments`):
+    (config, train_deg, elevation_deg, workers, progress); ``model`` and ``solved`` are
+    checked and not returned."""
+    arguments.model(model)
+    if solved is not None:
+        arguments.per_guide(solved, "solved", "(problem, solution) pairs (solve_direction's)")
+    return (arguments.config(config), arguments.angle(train_deg, "train_deg"),
+            arguments.angle(elevation_deg, "elevation_deg"), arguments.workers(workers),
+            arguments.progress(progress))
 
 
 def solve_direction(config, train_deg, elevation_deg, workers=-1, progress=None,
@@ -245,6 +266,8 @@ def solve_point(config, train_deg, elevation_deg, model=None, workers=-1, progre
     -------
     PointResult  Failed guides are in it with their status and message, and no load.
     """
+    config, train_deg, elevation_deg, workers, progress = direction_arguments(
+        config, train_deg, elevation_deg, workers, progress, model=model, solved=solved)
     chain = config.chain
     models = models_for(config, model)
     solved = solved or solve_direction(config, train_deg, elevation_deg, workers=workers,
@@ -306,6 +329,8 @@ def evaluate_direction(config, train_deg, elevation_deg, model=None, workers=-1,
     also ``tension_N`` and tension fields per guide. Loads are None when a guide failed.
     """
     from feedload.io import point_json
+    direction_arguments(config, train_deg, elevation_deg, workers, progress, model=model,
+                        solved=solved)
     return point_json(solve_point(config, train_deg, elevation_deg, model=model,
                                   workers=workers, progress=progress, options=options,
                                   solved=solved))
