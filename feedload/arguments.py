@@ -184,6 +184,14 @@ def config(value, name="config"):
     return value
 
 
+def path(value, name) -> str:
+    """A file or directory path: a str or path-like, not empty."""
+    import os
+    if isinstance(value, (str, os.PathLike)) and os.fspath(value):
+        return value
+    raise ArgumentError(name, f"must be a path (a str or path-like), got {shown(value)}")
+
+
 def grid_axis(value, name):
     """A grid override [deg] as a :class:`feedload.config.GridAxis`, or None.
 

@@ -20,7 +20,7 @@ import pytest
 from conftest import SMALL_MOUNT_TEXT, error_lines, invoke, no_traceback
 
 import feedload
-from feedload.config import ConfigError, parse_config
+from feedload.config import parse_config
 from feedload.errors import FeedloadError
 
 NAN, INF = float("nan"), float("inf")
@@ -32,14 +32,8 @@ RETURNED = {
     "SweepResult": "result of run_sweep", "GuideSolution": "a minimum the solver found",
     "GuideBranches": "result of solve_branches", "Fold": "a fold the solver located",
     "FeedloadError": "the errors' base class", "ConfigError": "a config error",
-    "ArgumentError": "an argument error",
+    "ArgumentError": "an argument error", "SweepData": "result of read_sweep",
 }
-
-#: a config's own errors are helper config's part of issue 28: ConfigError becomes a
-#: FeedloadError there; until it is, its cases are expected to fail
-CONFIG_OWNED = pytest.mark.xfail(not issubclass(ConfigError, FeedloadError),
-                                 reason="ConfigError is not yet a FeedloadError", strict=True)
-
 
 def case(function_name, argument, *args, marks=(), **kwargs):
     """One call of ``feedload.<function_name>``; its message must name ``argument``. ``args`` may hold
@@ -55,10 +49,9 @@ TRAJECTORY = pd.DataFrame({"time_s": [0.0, 1.0, 0.5], "train_deg": [0.0, 1.0, 2.
 
 CASES = [
     # configuration (helper config's)
-    case("load_config", "missing.yaml", "/nonexistent/missing.yaml", marks=CONFIG_OWNED),
-    case("parse_config", "pieces", SMALL_MOUNT_TEXT.replace("pieces: 25", "pieces: 2", 1),
-         marks=CONFIG_OWNED),
-    case("Config", "load_model", CONFIG, load_model="bogus", marks=CONFIG_OWNED),
+    case("load_config", "missing.yaml", "/nonexistent/missing.yaml"),
+    case("parse_config", "pieces", SMALL_MOUNT_TEXT.replace("pieces: 25", "pieces: 2", 1)),
+    case("Config", "load_model", CONFIG, load_model="bogus"),
     case("GridAxis", "stop", 0.0, -5.0, 1.0),
     case("GridAxis", "step", 0.0, 5.0, 0.0),
     case("GridAxis", "start", NAN, 5.0, 1.0),
@@ -120,6 +113,16 @@ CASES = [
          options={"seed": 1}),
     case("run_sweep", "options", CONFIG, train=(0, 0, 1), elevation=(0, 0, 1), options=5),
     case("run_sweep", "config", "configs/naval30.yaml"),
+    # a sweep directory
+    case("write_sweep", "directory", None, None),
+    case("write_sweep", "result", "out", {"loadmap": None}),
+    case("read_sweep", "directory", 5),
+    case("read_sweep", "not found", "/nonexistent/sweep"),
+    # the solver's options through every door
+    case("solve_point", "seed", CONFIG, 0.0, 0.0, options={"seed": 1}),
+    case("solve_guide_at", "options", CONFIG, "lower", 0.0, options="fast"),
+    case("evaluate_direction", "seeds", CONFIG, 0.0, 0.0, options={"seeds": 0}),
+    case("run_path", "options", CONFIG, TRAJECTORY.iloc[:2], options=3),
     # a slew
     case("run_path", "points", CONFIG, TRAJECTORY),
     case("run_path", "points", CONFIG, [(0.0, 0.0), (1.0, 0.0)]),
@@ -143,7 +146,7 @@ CASES = [
     case("plan_study", "train", CONFIG, ["chain.speed=3:4:1"], train="0:1"),
     case("plan_study", "model", CONFIG, ["chain.speed=3:4:1"], model="x"),
     case("plan_study", "config", "x.yaml", ["chain.speed=3:4:1"]),
-    case("plan_study", "--vary", CONFIG, ["chain.sped=3"], marks=CONFIG_OWNED),
+    case("plan_study", "--vary", CONFIG, ["chain.sped=3"]),
     case("run_study", "plan", "plan", "out"),
     case("run_study", "out", PLAN, 5),
     case("run_study", "backend", PLAN, "out", backend="spark"),

@@ -105,8 +105,20 @@ def write_sweep(directory, result, config_text=None, extra=None) -> Path:
 
     Raises
     ------
+    feedload.errors.ArgumentError  ``directory`` that is no path, ``result`` that is no
+        SweepResult, before anything is written
     feedload.errors.OutputError  When a write fails; ``directory`` then keeps its earlier set
     """
+    from feedload import arguments
+    directory = arguments.path(directory, "directory")
+    # a SweepResult by what it holds (io sits below the workflows and does not import them)
+    if not all(hasattr(result, name) for name in ("models", "loadmap", "guides", "attitudes",
+                                                   "summary", "run_id", "config")):
+        raise arguments.ArgumentError("result", "must be a SweepResult (run_sweep's), got "
+                                      f"{arguments.shown(result)}")
+    if config_text is not None and not isinstance(config_text, str):
+        raise arguments.ArgumentError("config_text", "must be the config's text or None, got "
+                                      f"{arguments.shown(config_text)}")
     model = "both" if len(result.models) > 1 else result.models[0]
     if config_text is None:
         config_text = result.config.canonical_text
@@ -301,7 +313,8 @@ def read_sweep(directory) -> SweepData:
         When ``loadmap.parquet`` or a guide table is missing, a member does not parse, or
         the members carry different run ids.
     """
-    directory = Path(directory)
+    from feedload import arguments
+    directory = Path(arguments.path(directory, "directory"))
     io.finish_set(directory)  # a commit that a kill cut short
     for name in ("loadmap",) + GUIDES:
         if not (directory / f"{name}.parquet").is_file():

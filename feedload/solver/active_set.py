@@ -82,8 +82,11 @@ def solve(problem, target, joints, wrench, on_stop=ON_STOP):
     k = np.tile(problem.stiffness, problem.n_joints)
     x = np.clip(np.ravel(np.asarray(joints, dtype=float)), lo, hi)
     lam = np.asarray(wrench, dtype=float).copy()
-    near_lo = np.isfinite(lo) & (x <= lo + on_stop * np.maximum(1.0, np.abs(lo)))
-    near_hi = np.isfinite(hi) & (x >= hi - on_stop * np.maximum(1.0, np.abs(hi)))
+    # the band about each finite stop (an infinite one has none: its inf - inf is not used)
+    band_lo = np.where(np.isfinite(lo), on_stop * np.maximum(1.0, np.abs(lo)), 0.0)
+    band_hi = np.where(np.isfinite(hi), on_stop * np.maximum(1.0, np.abs(hi)), 0.0)
+    near_lo = np.isfinite(lo) & (x <= lo + band_lo)
+    near_hi = np.isfinite(hi) & (x >= hi - band_hi)
     side = np.where(near_hi, 1, np.where(near_lo, -1, 0))
     hess = np.empty((x.size, x.size))
     released = {}
