@@ -14,8 +14,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -44,7 +42,6 @@ def test_the_readme_library_example_runs(tmp_path):
     assert "4.0 True" in lines
 
 
-@pytest.mark.slow
 def test_the_worked_script_of_docs_library_runs(tmp_path):
     (block,) = python_blocks(ROOT / "docs" / "library.md")
     out = run_block(block, tmp_path)
