@@ -23,6 +23,10 @@ from feedload.errors import ArgumentError
 #: travel; it keeps a typo (1e300) from asking the solver for 1e298 anchors
 MAX_ANGLE_DEG = 3600.0
 
+#: most points of one slew or trajectory: each point is a continuation step per guide, so
+#: this is hours of solving already; it keeps a typo (--steps 100000000) from filling memory
+MAX_PATH_POINTS = 100_000
+
 GUIDE_NAMES = ("lower", "upper")
 LOAD_MODELS = ("paper", "capstan")
 MODEL_CHOICES = ("paper", "capstan", "both")
@@ -40,8 +44,16 @@ def _is_number(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
+def _scalar(value):
+    """A 0-d numpy array as its number (np.array(10.0) is an angle too); the rest as is."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
+        return value.item()
+    return value
+
+
 def angle(value, name) -> float:
     """A direction's angle [deg]: a finite number within +-:data:`MAX_ANGLE_DEG`."""
+    value = _scalar(value)
     if not _is_number(value) or not math.isfinite(value) or abs(value) > MAX_ANGLE_DEG:
         raise ArgumentError(name, f"must be a finite number of degrees in "
                                   f"[{-MAX_ANGLE_DEG:g}, {MAX_ANGLE_DEG:g}], got {shown(value)}")
@@ -351,11 +363,18 @@ def check_trajectory(table, name="points", require_time=True):
     wanted = TRAJECTORY_COLUMNS if require_time else TRAJECTORY_COLUMNS[1:]
     missing = [_column_names(c) for c in wanted if c not in found]
     if missing:
-        raise TrajectoryError(f"missing columns: {', '.join(missing)} (the columns are "
-                              f"{', '.join(wanted)}; elev_deg is taken for elevation_deg)",
+        raise TrajectoryError(f"missing columns: {', '.join(missing)} (it must have the "
+                              f"columns {', '.join(wanted)}; elev_deg is taken for "
+                              f"elevation_deg; it has {shown(list(table.columns))})",
                               name)
+    if not table.columns.is_unique or table.columns.nlevels != 1:
+        raise TrajectoryError("must have one level of distinct column names, got "
+                              f"{shown(list(table.columns))}", name)
     if not len(table):
         raise TrajectoryError("has no rows", name)
+    if len(table) > MAX_PATH_POINTS:
+        raise TrajectoryError(f"has {len(table):,} rows; a path may have at most "
+                              f"{MAX_PATH_POINTS:,}", name)
     out = pd.DataFrame(index=table.index)
     for column in TRAJECTORY_COLUMNS:
         if column not in found:
@@ -365,15 +384,15 @@ def check_trajectory(table, name="points", require_time=True):
         bad = ~np.isfinite(values.to_numpy())
         if bad.any():
             row = int(np.argmax(bad))
-            shown = raw.iloc[row]
-            if isinstance(shown, str):  # a CSV's cell, as written
-                shown = repr(shown) if shown.strip() else "empty"
-            elif shown is None or not isinstance(shown, numbers.Real):
-                shown = "empty" if shown is None else repr(shown)
+            cell = raw.iloc[row]
+            if isinstance(cell, str):  # a CSV's cell, as written
+                cell = repr(cell) if cell.strip() else "empty"
+            elif cell is None or not isinstance(cell, numbers.Real):
+                cell = "empty" if cell is None else repr(cell)
             else:  # a number of a table built in code: nan, inf
-                shown = f"{float(shown):g}"
+                cell = f"{float(cell):g}"
             raise TrajectoryError(f"row {row + 1} (line {row + 2}): {found[column]} is "
-                                  f"{shown}; every value must be a finite number", name)
+                                  f"{cell}; every value must be a finite number", name)
         if column != "time_s":
             outside = np.abs(values.to_numpy()) > MAX_ANGLE_DEG
             if outside.any():

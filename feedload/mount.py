@@ -274,20 +274,63 @@ def _mount_arguments(config, models, train_deg, ok, load_N, centres, messages, s
     if not all(hasattr(config, part) for part in ("chain", "gravity", "mount")):
         arguments.config(config)  # only those are read: a stand-in with them will do
     models = arguments.models(models)
+    if "capstan" in models and hasattr(config, "guides"):
+        check_load_model(config, "capstan")  # the CLI's rule: lower on train, upper elevation
     arguments.angle_array(train_deg, "train_deg")
     arguments.per_guide(ok, "ok", "bools (the guide solved)")
+    flags = {}
+    for g in GUIDES:
+        flags[g] = np.asarray(ok[g])
+        if flags[g].dtype != bool:
+            raise arguments.ArgumentError(f"ok['{g}']", "must be a bool or an array of bools "
+                                          f"(the guide solved), got {arguments.shown(ok[g])}")
+    shapes = [np.shape(train_deg), *(f.shape for f in flags.values())]
     if load_N is not None or "paper" in models:
         arguments.per_guide(load_N, "load_N", "paper-model loads [N] (needed with the paper "
                             "model)")
+        for g in GUIDES:
+            loads_ = np.asarray(load_N[g])
+            if loads_.dtype.kind not in "fiu":
+                raise arguments.ArgumentError(f"load_N['{g}']", "must be a number or an array "
+                                              f"of numbers [N], got {arguments.shown(load_N[g])}")
+            try:
+                both = np.broadcast_shapes(flags[g].shape, loads_.shape)
+            except ValueError:
+                raise arguments.ArgumentError(f"load_N['{g}']", f"has shape {loads_.shape}, "
+                                              f"which does not broadcast with ok['{g}']'s "
+                                              f"{flags[g].shape}") from None
+            if np.isnan(np.where(np.broadcast_to(flags[g], both), loads_, 0.0)).any():
+                raise arguments.ArgumentError(f"load_N['{g}']", "is NaN where ok is true: a "
+                                              "solved guide has a load")
+            shapes.append(loads_.shape)
     if "capstan" in models:
         if centres is None:
             raise arguments.ArgumentError("centres", "the capstan model needs each guide's "
                                           "piece centres: a dict {'lower': ..., 'upper': ...} "
                                           "of arrays (..., n, 3) [m], got None")
         arguments.centres(centres)
+        for g in GUIDES:
+            c = np.asarray(centres[g], dtype=float)
+            if c.shape[-2] < 2:
+                raise arguments.ArgumentError(f"centres['{g}']", "must hold at least 2 piece "
+                                              f"centres per cell, got {c.shape[-2]}")
+            shapes.append(c.shape[:-2])
+            try:
+                good = np.broadcast_to(flags[g], c.shape[:-2])
+            except ValueError:
+                good = None  # told below, with every shape
+            if good is not None and not np.isfinite(c[good]).all():
+                raise arguments.ArgumentError(f"centres['{g}']", "holds a non-finite value "
+                                              "where ok is true")
     if messages is not None:
         arguments.per_guide(messages, "messages", "str arrays ('' where the guide solved)")
     arguments.shape(shape, "shape")
+    try:
+        np.broadcast_shapes(*shapes, *(() if shape is None else (shape,)))
+    except ValueError:
+        raise arguments.ArgumentError("train_deg, ok, load_N, centres", "shapes do not "
+                                      "broadcast to the cells: "
+                                      f"{', '.join(map(str, shapes))}") from None
     return models
 
 

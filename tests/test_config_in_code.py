@@ -172,11 +172,10 @@ def test_config_error_is_a_feedload_error_with_the_usage_exit_status():
 def _sweep(config, out):
     """Solve a 3 x 2 grid of ``config`` and write the set as ``feedload sweep`` does."""
     from feedload.io.sweepdir import write_sweep
-    from feedload.workflows.sweep import run_metadata, run_sweep
+    from feedload.workflows.sweep import run_sweep
     axes = {"train": GridAxis(-10, 10, 10), "elevation": GridAxis(0, 10, 10)}
     result = run_sweep(config, workers=1, **axes)
-    result.summary.update(run_metadata(config, **axes))
-    write_sweep(out, result, config.canonical_text)
+    write_sweep(out, result)
     return result
 
 

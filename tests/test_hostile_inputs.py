@@ -43,7 +43,7 @@ def case(function_name, argument, *args, marks=(), **kwargs):
                         id=f"{function_name}-{argument}")
 
 
-CONFIG, PROBLEM, PLAN = "<config>", "<problem>", "<plan>"
+CONFIG, PROBLEM, PLAN, SWEEP = "<config>", "<problem>", "<plan>", "<sweep>"
 TRAJECTORY = pd.DataFrame({"time_s": [0.0, 1.0, 0.5], "train_deg": [0.0, 1.0, 2.0],
                            "elevation_deg": [0.0, 0.0, 0.0]})
 
@@ -113,7 +113,31 @@ CASES = [
          options={"seed": 1}),
     case("run_sweep", "options", CONFIG, train=(0, 0, 1), elevation=(0, 0, 1), options=5),
     case("run_sweep", "config", "configs/naval30.yaml"),
+    # sizes that would fill the memory (the adversarial review of issue 28)
+    case("slew", "steps", [0.0, 10.0], 20.0, 10**9),
+    case("SolverOptions", "seeds", seeds=10**12),
+    case("SolverOptions", "coarse_joints", coarse_joints=(6, 10**9)),
+    case("run_path", "points", CONFIG, pd.DataFrame({"train_deg": np.zeros(100_001),
+                                                     "elevation_deg": np.zeros(100_001)})),
+    # forms the review found unchecked
+    case("solve_point", "solved['lower']", CONFIG, 0.0, 0.0,
+         solved={"lower": None, "upper": None}),
+    case("run_sweep", "checkpoint", CONFIG, checkpoint="/some/dir"),
+    case("run_path", "points", CONFIG,
+         pd.DataFrame([[0.0, 0.0, 0.0]], columns=["train_deg", "train_deg", "elevation_deg"])),
+    case("mount_loads", "load_N['lower']", CONFIG, "paper", np.zeros(3),
+         {"lower": np.ones(3, bool), "upper": np.ones(3, bool)},
+         load_N={"lower": np.zeros(2), "upper": np.zeros(3)}),
+    case("mount_loads", "ok['lower']", CONFIG, "paper", 0.0, {"lower": "yes", "upper": True},
+         load_N={"lower": 1.0, "upper": 2.0}),
+    case("mount_loads", "load_N['lower']", CONFIG, "paper", 0.0,
+         {"lower": True, "upper": True}, load_N={"lower": NAN, "upper": 2.0}),
+    case("mount_loads", "centres['lower']", CONFIG, "capstan", 0.0,
+         {"lower": True, "upper": True},
+         centres={"lower": np.zeros((1, 3)), "upper": np.zeros((5, 3))}),
+    case("load_config", "load_config takes a file path", 1),
     # a sweep directory
+    case("write_sweep", "extra", "out", SWEEP, extra={"../escaped.txt": print}),
     case("write_sweep", "directory", None, None),
     case("write_sweep", "result", "out", {"loadmap": None}),
     case("read_sweep", "directory", 5),
@@ -182,11 +206,14 @@ CASES = [
 
 @pytest.fixture(scope="module")
 def made():
-    """The small mount's config, its lower guide's problem and a study plan of it."""
+    """The small mount's config, its lower guide's problem, a study plan of it and a sweep
+    result of it (empty tables: write_sweep refuses a bad ``extra`` before writing any)."""
     from feedload.mount import problems
     config = parse_config(SMALL_MOUNT_TEXT)
     plan = feedload.plan_study(config, ["chain.speed=3"], train=(0, 0, 1), elevation=(0, 0, 1))
-    return {CONFIG: config, PROBLEM: problems(config)["lower"], PLAN: plan}
+    sweep = feedload.SweepResult(models=("paper",), loadmap=pd.DataFrame(), guides={},
+                                 attitudes=pd.DataFrame(), summary={}, config=config)
+    return {CONFIG: config, PROBLEM: problems(config)["lower"], PLAN: plan, SWEEP: sweep}
 
 
 @pytest.fixture(autouse=True)

@@ -85,7 +85,13 @@ def path(config_path, train_points, elev_points, steps, trajectory, output, mode
         legs_elev = parse_waypoints(elev_points, "--elev-waypoints")
         if len(legs_train) > 1 and len(legs_elev) > 1 and len(legs_train) != len(legs_elev):
             raise click.BadParameter(WAYPOINT_COUNTS, param_hint="--elev-waypoints")
-        points = slew(legs_train, legs_elev, steps)
+        try:
+            points = slew(legs_train, legs_elev, steps)
+        except arguments.ArgumentError as err:  # e.g. more points than a path may have
+            options = {"steps": "--steps", "waypoints_train": "--train-waypoints",
+                       "waypoints_elevation": "--elev-waypoints"}
+            raise click.BadParameter(err.message, param_hint=options.get(err.field, err.field)) \
+                from None
     refuse_existing(output, "--output", overwrite)
     config = load_or_usage_error(config_path)
     check_model(config, model, config_path)

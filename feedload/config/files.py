@@ -93,6 +93,11 @@ def load_config(path) -> Config:
     """
     if isinstance(path, Mapping):
         return config_from_dict(path)
+    if not isinstance(path, (str, os.PathLike)):
+        # an int would be taken by open() as a file descriptor, and closed after
+        kind = type(path).__name__
+        raise ConfigError("", f"load_config takes a file path (str or path-like) or a "
+                              f"mapping, got {kind}")
     try:
         with open(path, encoding="utf-8") as file:
             size = os.fstat(file.fileno()).st_size

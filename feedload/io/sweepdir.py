@@ -86,7 +86,7 @@ def stage_sweep(staged, tables: dict, summary: dict, model: str, config_text: st
                   staged.path(SUMMARY))
 
 
-def write_sweep(directory, result, config_text=None, extra=None) -> Path:
+def write_sweep(directory, result, extra=None) -> Path:
     """Write the set of a :class:`~feedload.workflows.sweep.SweepResult` into ``directory``,
     replacing an earlier set as a whole; :func:`read_sweep` reads it back.
 
@@ -94,8 +94,6 @@ def write_sweep(directory, result, config_text=None, extra=None) -> Path:
     ----------
     directory : str or path-like  Created when missing
     result : SweepResult  From :func:`feedload.run_sweep`
-    config_text : str or None  The config text to store (None: the text of the config the
-        result was solved for, ``result.config``)
     extra : dict or None  {name: callable(path)} further members written into the same
         set after the sweep's own (e.g. a cache, a table of witnesses)
 
@@ -106,7 +104,7 @@ def write_sweep(directory, result, config_text=None, extra=None) -> Path:
     Raises
     ------
     feedload.errors.ArgumentError  ``directory`` that is no path, ``result`` that is no
-        SweepResult, before anything is written
+        SweepResult, ``extra`` not of its form, before anything is written
     feedload.errors.OutputError  When a write fails; ``directory`` then keeps its earlier set
     """
     from feedload import arguments
@@ -116,12 +114,15 @@ def write_sweep(directory, result, config_text=None, extra=None) -> Path:
                                                    "summary", "run_id", "config")):
         raise arguments.ArgumentError("result", "must be a SweepResult (run_sweep's), got "
                                       f"{arguments.shown(result)}")
-    if config_text is not None and not isinstance(config_text, str):
-        raise arguments.ArgumentError("config_text", "must be the config's text or None, got "
-                                      f"{arguments.shown(config_text)}")
+    if extra is not None and not (isinstance(extra, dict) and all(
+            isinstance(name, str) and name and Path(name).name == name and name not in
+            SWEEP_FILES and callable(write) for name, write in extra.items())):
+        raise arguments.ArgumentError("extra", "must be None or a dict of plain file names "
+                                      "(not a sweep member's) to callables write(path), got "
+                                      f"{arguments.shown(extra)}")
     model = "both" if len(result.models) > 1 else result.models[0]
-    if config_text is None:
-        config_text = result.config.canonical_text
+    # the config stored is the one solved: its canonical text, which the run id digests
+    config_text = result.config.canonical_text
     directory = Path(directory)
     members = {}
     if getattr(result, "witness", None) is not None:

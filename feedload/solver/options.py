@@ -91,10 +91,10 @@ class SolverOptions:
                                     "above 1")
         joints = self.coarse_joints
         if not isinstance(joints, (tuple, list)) or any(
-                isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1
-                for n in joints):
+                isinstance(n, bool) or not isinstance(n, numbers.Integral)
+                or not 1 <= n <= MAX_COUNT for n in joints):
             raise SolverOptionError(f"solver option coarse_joints: {joints!r} is not a list of "
-                                    "positive integers")
+                                    f"integers in [1, {MAX_COUNT}]")
         object.__setattr__(self, "coarse_joints", tuple(joints))
 
     @classmethod
@@ -144,10 +144,16 @@ def _init(self, *args, **kwargs):
 SolverOptions.__init__ = _init
 
 
+#: largest value of a count option (starts, iterations, rounds): far past any useful
+#: search, it keeps a typo (seeds=10**12) from asking for terabytes of starts
+MAX_COUNT = 100_000
+
+
 def _check_int(name, value, smallest):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < smallest:
-        raise SolverOptionError(f"solver option {name}: {value!r} is not an integer >= "
-                                f"{smallest}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) \
+            or not smallest <= value <= MAX_COUNT:
+        raise SolverOptionError(f"solver option {name}: {value!r} is not an integer in "
+                                f"[{smallest}, {MAX_COUNT}]")
 
 
 def _refuse_unknown(mapping):

@@ -76,7 +76,8 @@ def solve_guide_direction(config, name, angle_deg, workers=-1, progress=None,
     """
     from feedload.io.cache import cached_branches
     config, name = arguments.config(config), arguments.guide(name)
-    angle_deg, workers = arguments.angle(angle_deg, "angle_deg"), arguments.workers(workers)
+    angle_deg = arguments.angle(angle_deg, "angle_deg")
+    workers = arguments.workers(workers, map_ok=True)
     progress, options = arguments.progress(progress), resolve_options(options)
     problem = problems(config)[name]
     angle = round(float(angle_deg), 10)
@@ -136,9 +137,16 @@ def direction_arguments(config, train_deg, elevation_deg, workers=-1, progress=N
     arguments.model(model)
     if solved is not None:
         arguments.per_guide(solved, "solved", "(problem, solution) pairs (solve_direction's)")
+        for name in GUIDES:
+            pair = solved[name]
+            if not (isinstance(pair, tuple) and len(pair) == 2
+                    and isinstance(pair[0], GuideProblem) and isinstance(pair[1], GuideSolution)):
+                raise arguments.ArgumentError(f"solved['{name}']", "must be a (GuideProblem, "
+                                              "GuideSolution) pair (solve_direction's), got "
+                                              f"{arguments.shown(pair)}")
     return (arguments.config(config), arguments.angle(train_deg, "train_deg"),
-            arguments.angle(elevation_deg, "elevation_deg"), arguments.workers(workers),
-            arguments.progress(progress))
+            arguments.angle(elevation_deg, "elevation_deg"),
+            arguments.workers(workers, map_ok=True), arguments.progress(progress))
 
 
 def solve_direction(config, train_deg, elevation_deg, workers=-1, progress=None,

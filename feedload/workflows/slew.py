@@ -100,6 +100,11 @@ def slew(waypoints_train, waypoints_elevation, steps):
         elevation = np.repeat(elevation, legs + 1)
     if train.size != elevation.size:
         raise arguments.ArgumentError("waypoints_elevation", WAYPOINT_COUNTS)
+    if legs * (steps - 1) + 1 > arguments.MAX_PATH_POINTS:
+        raise arguments.ArgumentError("steps", f"{steps} points per leg over {legs} leg"
+                                      f"{'s' if legs > 1 else ''} make "
+                                      f"{legs * (steps - 1) + 1:,} points; a path may have "
+                                      f"at most {arguments.MAX_PATH_POINTS:,}")
     fraction = np.linspace(0.0, 1.0, steps)
     parts = []
     for leg in range(legs):
@@ -267,7 +272,7 @@ def run_path(config, points: pd.DataFrame, model=None, workers=-1, progress=None
     """
     config = arguments.config(config)
     out = check_trajectory(points, require_time=False)
-    model, workers = arguments.model(model), arguments.workers(workers)
+    model, workers = arguments.model(model), arguments.workers(workers, map_ok=True)
     progress = arguments.progress(progress)
     models = models_for(config, model)
     probs = problems(config)

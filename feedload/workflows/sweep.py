@@ -324,6 +324,10 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     start_time = time.perf_counter()
     config, train, elevation, model, workers, progress = sweep_arguments(
         config, train, elevation, model, workers, progress, with_attitudes, with_folds)
+    if checkpoint is not None and not all(hasattr(checkpoint, f) for f in ("load", "save")):
+        raise arguments.ArgumentError("checkpoint", "must be a feedload.io.Checkpoint (of a "
+                                      "sweep's output directory) or None, got "
+                                      f"{arguments.shown(checkpoint)}")
     options = resolve_options(options)
     models = models_for(config, model)
     axes = {"train": (train or config.grid.train).values(),
