@@ -98,8 +98,9 @@ def test_with_values_names_a_path_that_does_not_exist_and_what_is_there():
     base = load_config(example_config_path())
     with pytest.raises(ConfigError) as err:
         base.with_values({"chain.sped": 4.0})
-    assert str(err.value) == ("chain.sped: no such field (did you mean chain.speed?); chain "
-                              "has linear_density, speed, friction, fixed_guide_force")
+    # the line `feedload validate` gives for the key in a file, and the nearest name
+    assert str(err.value) == ("chain.sped: unknown key; allowed: fixed_guide_force, friction, "
+                              "linear_density, speed (did you mean chain.speed?)")
     with pytest.raises(ConfigError, match="^gravity.3: no such field: gravity is a list of 3"):
         base.with_values({"gravity.3": 1.0})
     with pytest.raises(ConfigError, match="^chain.speed.x: no such field: chain.speed is a "

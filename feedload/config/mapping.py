@@ -126,10 +126,11 @@ def _pattern(parts) -> tuple:
 
 
 def _no_such(path, prefix, key, keys) -> ConfigError:
-    where = f"{prefix} has" if prefix else "the top level has"
+    """The YAML reader's line for the same key in a file (``unknown key; allowed: ...``),
+    with the nearest name when one is close."""
     close = difflib.get_close_matches(str(key), [str(k) for k in keys], n=1)
     hint = f" (did you mean {'.'.join(filter(None, (prefix, close[0])))}?)" if close else ""
-    return ConfigError(path, f"no such field{hint}; {where} {', '.join(map(str, keys))}")
+    return ConfigError(path, f"unknown key; allowed: {', '.join(sorted(map(str, keys)))}{hint}")
 
 
 def _set(data: dict, path, value) -> None:
