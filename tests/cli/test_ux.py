@@ -151,28 +151,23 @@ def test_an_interrupted_sweep_logs_interrupted_and_never_done(monkeypatch, tmp_p
     assert "--resume" in last["message"]
 
 
-def test_sigint_to_a_running_point_ends_its_json_lines_with_interrupted(tmp_path):
+def test_sigint_to_a_running_point_ends_its_json_lines_with_interrupted():
     # the real thing: SIGINT to `feedload point --log-json` once its first progress line
-    # is out (--no-cache: it must solve). The example's own point takes 3 s, of which a
-    # loaded machine can spend the rest before this process reads that line; on a 0.02 deg
-    # train grid (18,001 angles) it takes 17 s
+    # is out (--no-cache: it must solve, about 3 s)
     import os
     import signal
     import subprocess
     import sys
-
-    from feedload import load_config
-    from feedload.config import example_config_path
     root = Path(__file__).resolve().parents[2]
-    fine = tmp_path / "fine.yaml"
-    fine.write_text(load_config(example_config_path()).with_values(
-        {"grid.train": {"start": -180, "stop": 180, "step": 0.02}}).canonical_text)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         filter(None, [str(root), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.Popen([sys.executable, "-m", "feedload", "point", "--config", str(fine),
-                             "--train", "45", "--elev", "30", "--log-json", "--no-cache"],
-                            cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    # SIGINT at its default in the child: a test run started in the background of a
+    # non-interactive shell inherits it ignored, and Python then never raises
+    # KeyboardInterrupt (a user's Ctrl-C meets the default)
+    proc = subprocess.Popen([sys.executable, "-m", "feedload", "point", "--train", "45",
+                             "--elev", "30", "--log-json", "--no-cache"], cwd=root, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         lines = []
         while not lines or json.loads(lines[-1])["event"] != "progress":
