@@ -1,1 +1,1 @@
-"""Independent oracles for the tests: the plain-numpy kinematics and an SLSQP reference solver. Production code does not import them."""
+"""Independent oracles for the tests: the plain-numpy kinematics, an SLSQP reference solver, and the heavy-guide oracles (SLSQP with gravity, the discrete catenary, the linear cantilever). Production code does not import them."""
