@@ -17,6 +17,7 @@ from scipy.optimize import minimize
 from feedload.solver import GuideProblem
 from feedload.testing import heavy
 from feedload.testing.kinematics import forward_kinematics, pose_jacobian, rot_x, rot_y
+from feedload.testing.reference import slsqp_minimum
 
 G = 9.80665
 DOWN = np.array([0.0, 0.0, -G])
@@ -111,6 +112,24 @@ def test_slsqp_balance_and_first_joint_on_a_mount_with_stops():
     at_lower = result.active & (result.joints < 0)
     assert (stop[at_upper] >= -1e-8).all() and (stop[at_lower] <= 1e-8).all()
     assert centres[-1] == pytest.approx(problem.end_r, abs=1e-9)
+
+
+def test_massless_heavy_slsqp_is_the_reference_solver():
+    """With every mass 0 the heavy energy is docs/model.md section 4's: the same SLSQP from
+    the same start must land where feedload.testing.reference lands (the potential adds 0.0
+    and a zero gradient, so the iterates agree to round-off), with a zero weight and
+    balancing reactions."""
+    problem = guide(8, 0.1, [20.0, 6.0, 15.0, 2e5], lower=[-np.inf, -0.05, -np.inf, -np.inf],
+                    upper=[np.inf, 0.05, np.inf, np.inf],
+                    end_r=[0.6, 0.08, 0.1], end_R=rot_y(np.pi / 2) @ rot_x(-0.2))
+    reference = slsqp_minimum(problem, 0.0)
+    result = heavy.slsqp_heavy_run(problem, 0.0, 0.0, DOWN)
+    assert reference.success and result.success
+    assert result.energy_J == pytest.approx(reference.energy_J, rel=1e-12)
+    assert result.potential_J == 0.0
+    np.testing.assert_allclose(result.joints, reference.joints, atol=1e-9)
+    np.testing.assert_allclose(result.start_reaction_force_N, -result.reaction_force_N,
+                               atol=1e-12)
 
 
 def test_bad_masses_are_refused():
