@@ -110,8 +110,10 @@ How issue 29's tests should use them
 - Energies are negative once the potential dominates: compare "feedload never higher" as
   ``E_feedload <= E_oracle + rtol * abs(E_oracle)``, not ``E_oracle * (1 + rtol)``.
 - Test 4: ``slsqp_heavy_minimum(problem, angle_deg, masses, g, starts=24)`` per angle (the
-  bounds default to the problem's stops). About 1 to 3 s per start for 10 pieces on this
-  machine, so keep the mount small or mark the test slow. ``minima_J`` lists what it found.
+  bounds default to the problem's stops). About 1 to 3 s per start for 10 pieces and 5 to
+  10 s for the example's 25-piece lower guide on this machine (at train 45 with the issue's
+  1.74 kg a piece: E = 349.63 J, of it 8.47 J elastic, weight 392.5 N), so keep the mount small
+  or mark the test slow. ``minima_J`` lists what it found.
 - Test 5: the oracle's end reaction comes from the multipliers and its start reaction from the
   balance, so compare feedload's start reaction (from its own march) with
   ``start_reaction_*`` and its end reaction with ``reaction_*``.
