@@ -139,7 +139,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import brentq, minimize
 
 from feedload.testing.kinematics import (
     energy,
@@ -467,8 +467,6 @@ def continuous_catenary(span, rise, length, weight_per_length) -> ContinuousCate
     """The continuous chain of ``length`` [m] and weight per length [N/m] hung from A = (0, 0)
     to B = (span, rise) [m]: sqrt(L^2 - h^2) = 2 a sinh(D / 2a) fixes a (a 1-D bracketed root),
     then x0 = D/2 - a artanh(h / L) and c = -a cosh(x0 / a)."""
-    from scipy.optimize import brentq
-
     chord = np.hypot(span, rise)
     if not (span > 0 and length > chord and weight_per_length > 0):
         raise ValueError(f"continuous_catenary needs span > 0, length > chord and w > 0, got "
