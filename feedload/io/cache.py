@@ -62,7 +62,7 @@ SOLVER_SOURCES = solver_sources()
 #: options of solve_branches that do not change its result
 NOT_IN_KEY = ("workers", "progress")
 _PROBLEM_FIELDS = ("n_pieces", "piece_length", "stiffness", "lower", "upper", "start_R",
-                   "start_r", "end_R", "end_r", "axis_point", "axis_direction")
+                   "start_r", "end_R", "end_r", "axis_point", "axis_direction", "weights")
 _SCALARS = ("angle_deg", "energy_J", "position_error_m", "rotation_error_rad",
             "stationarity_residual")
 _FLAGS = ("success", "stable", "converged", "search_weak")

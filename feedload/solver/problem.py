@@ -39,6 +39,10 @@ class GuideProblem:
     end_r: np.ndarray
     axis_point: np.ndarray
     axis_direction: np.ndarray
+    #: (n, 3) weight [N] of each piece, in the guide's frame (docs/model.md section 4,
+    #: "Heavy guides"); None: a massless guide. Rows 0 and n-1 must be zero: the held end
+    #: pieces' weights go straight to their fittings.
+    weights: np.ndarray | None = None
 
     def __post_init__(self):
         # refused here, in one line naming the field, rather than deep in a kernel
@@ -66,6 +70,14 @@ class GuideProblem:
                                           f"{self.lower.tolist()} and {self.upper.tolist()}")
         if not np.linalg.norm(self.axis_direction) > 0:
             raise arguments.ArgumentError("axis_direction", "must be a non-zero vector")
+        weights = np.zeros((self.n_pieces, 3)) if self.weights is None else \
+            arguments.array(self.weights, "weights", (self.n_pieces, 3),
+                            "piece weights [N], one row per piece", True)
+        if np.any(weights[0]) or np.any(weights[-1]):
+            raise arguments.ArgumentError("weights", "the held end pieces B_0 and B_{n-1} "
+                                          "carry no weight of the guide's (rows 0 and n-1 "
+                                          "must be zero)")
+        object.__setattr__(self, "weights", weights)
 
     @property
     def n_joints(self) -> int:
@@ -75,6 +87,11 @@ class GuideProblem:
     def has_limits(self) -> bool:
         """Whether any coordinate has a joint stop (a finite lower or upper limit)."""
         return bool(np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
+
+    @property
+    def is_heavy(self) -> bool:
+        """Whether any piece has weight (the energy then has gravity's potential)."""
+        return bool(np.any(self.weights))
 
     @property
     def length(self) -> float:
@@ -92,13 +109,18 @@ class GuideProblem:
             end_R=array(self.end_R), end_r=array(self.end_r),
             axis_point=array(self.axis_point), axis_direction=array(self.axis_direction),
             stiffness=array(self.stiffness), lower=array(self.lower), upper=array(self.upper),
-            piece_length=float(self.piece_length), length_scale=float(self.length))
+            piece_length=float(self.piece_length), length_scale=float(self.length),
+            weights=array(self.weights), heavy=self.is_heavy)
 
     def elastic_energy(self, joints) -> float:
-        """Elastic energy E = 1/2 sum k q^2 [J] of the joint coordinates ``joints``
-        (n-1, 4) (docs/model.md section 4); the kernels' is
-        :func:`feedload.solver.kernels.elastic_energy`."""
-        return 0.5 * float(np.sum(self.stiffness * joints**2))
+        """Energy E [J] of the joint coordinates ``joints`` (n-1, 4): the springs'
+        1/2 sum k q^2, and for a heavy guide gravity's potential -sum W_i . (p_i - p_0)
+        (docs/model.md section 4); the kernels' is :func:`feedload.solver.kernels.energy`."""
+        springs = 0.5 * float(np.sum(self.stiffness * joints**2))
+        if not self.is_heavy:
+            return springs
+        centres = pieces.piece_frames(self, joints)[1]
+        return springs - float(np.sum(self.weights * (centres - centres[0])))
 
     def targets(self, angles_rad) -> kernels.Target:
         """Target poses of B_{n-1} at ``angles_rad``: a :class:`feedload.solver.kernels.Target`
@@ -109,7 +131,7 @@ class GuideProblem:
         return targets
 
 
-def guide_problem(guide, axis) -> GuideProblem:
+def guide_problem(guide, axis, piece_weight=None) -> GuideProblem:
     """Build a :class:`GuideProblem` from a config guide and the axis it moves about.
 
     Parameters
@@ -117,6 +139,9 @@ def guide_problem(guide, axis) -> GuideProblem:
     guide : feedload.config.Guide
     axis : feedload.config.Axis
         Train axis for a guide that moves with train, elevation axis otherwise.
+    piece_weight : array_like (3,), optional
+        Weight [N] of each interior piece B_1 ... B_{n-2}, in the guide's frame (mass times
+        gravity); None or zero: a massless guide.
     """
     s = guide.stiffness
     stiffness = np.array([s.bend_y, s.bend_x, s.twist, s.axial], dtype=float)
@@ -138,7 +163,18 @@ def guide_problem(guide, axis) -> GuideProblem:
         end_r=np.asarray(guide.end.position, dtype=float).copy(),
         axis_point=np.asarray(axis.point, dtype=float).copy(),
         axis_direction=np.asarray(axis.direction, dtype=float).copy(),
+        weights=piece_weights(int(guide.pieces), piece_weight),
     )
+
+
+def piece_weights(n_pieces, piece_weight):
+    """(n, 3) weights [N] of a guide's pieces: ``piece_weight`` (3,) on each interior piece,
+    zero on the held B_0 and B_{n-1}; None when ``piece_weight`` is None or zero."""
+    if piece_weight is None or not np.any(piece_weight):
+        return None
+    weights = np.zeros((n_pieces, 3))
+    weights[1:-1] = np.asarray(piece_weight, dtype=float)
+    return weights
 
 
 #: with an unlimited axial slide, a stretch beyond this fraction of the guide's length is

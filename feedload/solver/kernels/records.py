@@ -149,6 +149,8 @@ class GuideArrays(NamedTuple):
     upper: np.ndarray         #: (4,) upper joint limits [rad], [m] (+inf when free)
     piece_length: float       #: l, centre-to-centre length of a piece [m]
     length_scale: float       #: Newton's merit divides position errors by it, (n-1) l [m]
+    weights: np.ndarray       #: (n, 3) weight of each piece [N] (zero rows at the held ends)
+    heavy: bool               #: any weight: gravity's potential is in the energy
 
 
 class WalkSettings(NamedTuple):
