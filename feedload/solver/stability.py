@@ -95,7 +95,49 @@ def reduced_inertia(jac, lam, k_diag, held):
     zero : int  Zero eigenvalues (numerically) of it
     ill_conditioned : bool  A pivot was too small for the counts to be trusted
     """
+    wrenches = np.empty((jac.shape[1] // 4, 6))
+    for j in range(wrenches.shape[0]):
+        wrenches[j] = lam
+    return _kkt_inertia(jac, wrenches, np.empty((0, 3)), np.empty((0, 3)), k_diag, held)
+
+
+@njit(cache=True, nogil=True)
+def reduced_inertia_heavy(jac, wrenches, weights, centres, k_diag, held):
+    """:func:`reduced_inertia` of a guide whose pieces have weight, in O(N).
+
+    The loads beyond a joint now change from joint to joint: coordinate c's bracket term
+    takes its joint's wrench (``wrenches`` (n-1, 6), the end wrench plus the weights
+    beyond, about the end centre). Each weight W_i also adds, through its point's
+    acceleration, the state term -W_i . (omega x (v + omega x d_i)) at the twist
+    s = (v, omega) of its piece (d_i = p_i - r_end): a term of P where the recursion passes
+    the piece. ``weights`` (n, 3) [N], ``centres`` (n, 3) [m].
+    """
+    return _kkt_inertia(jac, wrenches, weights, centres, k_diag, held)
+
+
+@njit(cache=True, nogil=True)
+def _add_piece_term(P, weight, offset):
+    """P[s, s] += the symmetric form of -W . (omega x (v + omega x d)) on s = (v, omega)."""
+    W0, W1, W2 = weight[0], weight[1], weight[2]
+    # omega^T [W]x v, split evenly between the (omega, v) and (v, omega) blocks
+    cross = ((0.0, -W2, W1), (W2, 0.0, -W0), (-W1, W0, 0.0))
+    for a in range(3):
+        for b in range(3):
+            P[3 + a, b] += 0.5 * cross[a][b]
+            P[b, 3 + a] += 0.5 * cross[a][b]
+    wd = W0 * offset[0] + W1 * offset[1] + W2 * offset[2]
+    for a in range(3):
+        P[3 + a, 3 + a] += wd
+        for b in range(3):
+            P[3 + a, 3 + b] -= 0.5 * (weight[a] * offset[b] + offset[a] * weight[b])
+
+
+@njit(cache=True, nogil=True)
+def _kkt_inertia(jac, wrenches, weights, centres, k_diag, held):
+    """The backward Riccati recursion of the module docstring; coordinate c's bracket form
+    is against ``wrenches[c // 4]``; ``weights`` empty: no pieces' terms."""
     N = jac.shape[1]
+    heavy = weights.shape[0] > 0
     # P on z = (s, nu): at the end V_N = 2 nu . s
     P = np.zeros((12, 12))
     for i in range(6):
@@ -104,13 +146,21 @@ def reduced_inertia(jac, lam, k_diag, held):
     xi = np.empty(6)
     b = np.empty(6)
     g = np.empty(12)
+    offset = np.empty(3)
+    end = N // 4
     negative_pivots = 0
     for c in range(N - 1, -1, -1):
+        if heavy and c % 4 == 3 and c // 4 + 1 < end:
+            # the state is now the twist of piece c // 4 + 1: its weight's term
+            piece = c // 4 + 1
+            for i in range(3):
+                offset[i] = centres[piece, i] - centres[end, i]
+            _add_piece_term(P, weights[piece], offset)
         if held[c]:
             continue
         for i in range(6):
             xi[i] = jac[i, c]
-        _bracket_form(lam, xi, b)
+        _bracket_form(wrenches[c // 4], xi, b)
         # g = P e - b / 2 with e = (xi, 0); a = k + xi^T P_ss xi
         quad = 0.0
         for r in range(12):

@@ -21,7 +21,7 @@ from feedload.solver.kernels.records import (
     Screws,
     Target,
 )
-from feedload.solver.kernels.shooting import forward_kinematics
+from feedload.solver.kernels.shooting import forward_kinematics, potential_energy
 
 
 @njit(cache=True, nogil=True)
@@ -122,8 +122,66 @@ def lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, stiffness_diag, he
 
 
 @njit(cache=True, nogil=True)
+def weight_hessian(axes, pivots, is_rotation, centres, weights, hess):
+    """Add gravity's Hessian -sum_i W_i . d^2 p_i / dq_j dq_k to ``hess`` (N, N), exact.
+
+    A rotation k before a rotation j turns j's axis a_j and the arm p_i - p_j of every piece
+    beyond: d^2 p_i = a_k x (a_j x (p_i - p_j)) = a_j (a_k . x_i) - x_i (a_k . a_j). Summed
+    over the pieces beyond joint j with the suffix sums S = sum W_i and A = sum W_i p_i^T
+    that is a_j^T (A - S p_j^T) a_k - tr(A - S p_j^T) a_k . a_j, O(1) a pair. A rotation k
+    before a slide j gives S . (a_k x t_j); a slide moves nothing's axis: 0.
+    """
+    N = axes.shape[0]
+    n_joints = N // 4
+    suffix_S = np.zeros((n_joints, 3))
+    suffix_A = np.zeros((n_joints, 3, 3))
+    S = np.zeros(3)
+    A = np.zeros((3, 3))
+    for j in range(n_joints - 1, -1, -1):
+        suffix_S[j] = S
+        suffix_A[j] = A
+        for a in range(3):  # piece B_j is beyond every joint before it
+            S[a] += weights[j, a]
+            for b in range(3):
+                A[a, b] += weights[j, a] * centres[j, b]
+    B = np.empty((3, 3))
+    tmp = np.empty(3)
+    for j in range(N):
+        joint = j // 4
+        Sj = suffix_S[joint]
+        for a in range(3):
+            for b in range(3):
+                B[a, b] = suffix_A[joint, a, b] - Sj[a] * pivots[j, b]
+        trace = B[0, 0] + B[1, 1] + B[2, 2]
+        for k in range(j + 1):
+            if not is_rotation[k]:
+                continue
+            if is_rotation[j]:
+                value = -trace * (axes[k, 0] * axes[j, 0] + axes[k, 1] * axes[j, 1]
+                                  + axes[k, 2] * axes[j, 2])
+                for a in range(3):
+                    for b in range(3):
+                        value += axes[j, a] * B[a, b] * axes[k, b]
+            else:
+                cross3(axes[k], axes[j], tmp)
+                value = Sj[0] * tmp[0] + Sj[1] * tmp[1] + Sj[2] * tmp[2]
+            hess[j, k] -= value
+            if k != j:
+                hess[k, j] -= value
+
+
+@njit(cache=True, nogil=True)
 def dense_reduced_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
     """Reduced Hessian on the null space of the free (not ``held``) columns of J, O(n^3)."""
+    return dense_reduced_hessian_heavy(axes, pivots, is_rotation, end_r, lam, k_diag, jac,
+                                       held, np.empty((0, 3)), np.empty((0, 3)))
+
+
+@njit(cache=True, nogil=True)
+def dense_reduced_hessian_heavy(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held,
+                                centres, weights):
+    """:func:`dense_reduced_hessian` with gravity's Hessian of the piece ``weights`` (n, 3)
+    [N] at ``centres`` (n, 3) [m] (:func:`weight_hessian`; empty arrays: massless)."""
     N = axes.shape[0]
     n_free = 0
     for c in range(N):
@@ -137,6 +195,8 @@ def dense_reduced_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, jac, he
             idx += 1
     hess = np.empty((N, N))
     lagrangian_hessian(axes, pivots, is_rotation, end_r, lam, k_diag, hess)
+    if weights.shape[0] > 0:
+        weight_hessian(axes, pivots, is_rotation, centres, weights, hess)
     Jf = np.empty((6, n_free))
     Hf = np.empty((n_free, n_free))
     for a in range(n_free):
@@ -154,6 +214,29 @@ def dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, held):
     """The dense stability test: Cholesky of :func:`dense_reduced_hessian`."""
     return cholesky_is_pd(dense_reduced_hessian(axes, pivots, is_rotation, end_r, lam,
                                                  k_diag, jac, held))
+
+
+@njit(cache=True, nogil=True)
+def joint_wrenches(lam, weights, centres, out):
+    """The loads beyond each joint as one wrench about the end centre, ``out`` (n-1, 6): the
+    end wrench ``lam`` plus the weights (n, 3) [N] of the pieces beyond the joint, at their
+    ``centres`` (n, 3) [m] (joint j, row j - 1, carries B_j ... B_{n-2}). A joint
+    coordinate's generalised force is its twist (a column of the pose Jacobian) against its
+    joint's row."""
+    n_joints = out.shape[0]
+    end = centres[n_joints]
+    tmp = np.empty(3)
+    arm = np.empty(3)
+    for i in range(6):
+        out[n_joints - 1, i] = lam[i]
+    for j in range(n_joints - 2, -1, -1):
+        piece = j + 1
+        for i in range(3):
+            arm[i] = centres[piece, i] - end[i]
+        cross3(arm, weights[piece], tmp)
+        for i in range(3):
+            out[j, i] = out[j + 1, i] + weights[piece, i]
+            out[j, 3 + i] = out[j + 1, 3 + i] + tmp[i]
 
 
 @njit(cache=True, nogil=True)
@@ -213,6 +296,10 @@ def certify_shape(guide, q, lam, target, out, frames, centres):
     rv = residual[3:6]
     k_diag = np.empty(N)
     energy = 0.0
+    heavy = guide.heavy
+    wrenches = np.empty((n_joints, 6))
+    if heavy:
+        joint_wrenches(lam, guide.weights, centres, wrenches)
     active = np.zeros(N, dtype=np.bool_)
     n_active = 0
     dual_ok = True
@@ -227,8 +314,12 @@ def certify_shape(guide, q, lam, target, out, frames, centres):
         # round differently in the last bit
         energy += 0.5 * kk * qc * qc
         gen_force = 0.0
-        for i in range(6):
-            gen_force += jac[i, c] * lam[i]
+        if heavy:
+            for i in range(6):
+                gen_force += jac[i, c] * wrenches[c // 4, i]
+        else:
+            for i in range(6):
+                gen_force += jac[i, c] * lam[i]
         gen_force_scale = max(gen_force_scale, abs(gen_force), abs(kk * qc))
         lo = guide.lower[c % 4]
         hi = guide.upper[c % 4]
@@ -246,12 +337,24 @@ def certify_shape(guide, q, lam, target, out, frames, centres):
             stationarity = max(stationarity, abs(kk * qc - gen_force))
     if gen_force_scale > 0.0:
         stationarity /= gen_force_scale
+    if heavy:
+        energy += potential_energy(guide.weights, centres)
     # stability: O(n) inertia of the KKT matrix; the dense test only where that is unsure
     stable = True
     if N - n_active > 6:
-        negative, zero, unsure = stability.reduced_inertia(jac, lam, k_diag, active)
+        if heavy:
+            negative, zero, unsure = stability.reduced_inertia_heavy(
+                jac, wrenches, guide.weights, centres, k_diag, active)
+        else:
+            negative, zero, unsure = stability.reduced_inertia(jac, lam, k_diag, active)
         if unsure:
-            stable = dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac, active)
+            if heavy:
+                stable = cholesky_is_pd(dense_reduced_hessian_heavy(
+                    axes, pivots, is_rotation, end_r, lam, k_diag, jac, active, centres,
+                    guide.weights))
+            else:
+                stable = dense_stable(axes, pivots, is_rotation, end_r, lam, k_diag, jac,
+                                      active)
         else:
             stable = negative == 0 and zero == 0
     out[CERT_ENERGY] = energy

@@ -61,8 +61,9 @@ def _clip(value, lo, hi, softness):
 
 #: floats of scratch one march works in (:func:`march_soft`): the Jacobian's angular
 #: velocities and position derivatives (6, 3) each, four 3 x 3 matrices and fourteen
-#: 3-vectors
-MARCH_SCRATCH_SIZE = 2 * 18 + 4 * 9 + 14 * 3
+#: 3-vectors; the heavy march (:func:`march_heavy`) also needs the moments' derivatives
+#: (6, 3) and up to twenty 3-vectors
+MARCH_SCRATCH_SIZE = 3 * 18 + 4 * 9 + 20 * 3
 
 
 @njit(cache=True, nogil=True)
@@ -110,6 +111,10 @@ def march_soft(guide, lam, target, q, residual, jacobian, with_jacobian,
     dm, u, t, du, dt, r = (vectors[5], vectors[6], vectors[7], vectors[8], vectors[9],
                            vectors[10])
     v, omega, turn = vectors[11], vectors[12], vectors[13]
+    if guide.heavy:
+        march_heavy(guide, lam, target, q, residual, jacobian, with_jacobian, softness,
+                    scratch)
+        return
     R[:, :] = guide.start_R
     r[:] = guide.start_r
     w[:, :] = 0.0
@@ -205,6 +210,169 @@ def march_soft(guide, lam, target, q, residual, jacobian, with_jacobian,
             for i in range(3):
                 jacobian[i, p] = dr[p, i]
                 jacobian[3 + i, p] = w[p, i]  # vee(dR R^T) = w
+
+
+@njit(cache=True, nogil=True)
+def march_heavy(guide, lam, target, q, residual, jacobian, with_jacobian, softness,
+                scratch):
+    """:func:`march_soft` for a guide whose pieces have weight, marched from the end.
+
+    The end wrench ``lam`` (force, moment about r_target) and the target pose fix the last
+    joint: its piece B_{n-1} is at the target, and the loads beyond it are ``lam`` alone.
+    Going inwards, joint j's slide dz is the force along B_j's axis t over k_d, which puts
+    its pivot r_{j-1} = r_j - (l + dz) t; the twist axis is t, and with the twist known the
+    axes of psi and theta follow from B_j's frame (R_{j-1} Ry e_x = R_j Rz(-phi) e_x,
+    R_{j-1} e_y = R_j Rz(-phi) Rx(-psi) e_y), each coordinate its clipped spring law under
+    the moment about the pivot. Stepping to B_{j-1} adds its weight (at its centre) to the
+    loads beyond. ``residual`` is then B_0's pose error against the start pose: position
+    [m] and rotation vector of R_0 R_start^T [rad]; ``jacobian`` its derivative over ``lam``
+    (forward mode, as in :func:`march_soft`). A massless guide marches outwards instead, so
+    that its numbers do not change (docs/solver.md, "Heavy guides").
+    """
+    n_joints = q.shape[0]
+    lower = guide.lower
+    upper = guide.upper
+    piece_length = guide.piece_length
+    weights = guide.weights
+    w = scratch[0:18].reshape((6, 3))
+    dr = scratch[18:36].reshape((6, 3))
+    dMc = scratch[36:54].reshape((6, 3))
+    matrices = scratch[54:90].reshape((4, 3, 3))
+    vectors = scratch[90:150].reshape((20, 3))
+    R, Q, R_prev, T1 = matrices[0], matrices[1], matrices[2], matrices[3]
+    r, F, M, t, Mp = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
+    a_psi, a_th, tmp, tmp2, dt = vectors[5], vectors[6], vectors[7], vectors[8], vectors[9]
+    dMp, dFc, da_psi, da_th, omega = (vectors[10], vectors[11], vectors[12], vectors[13],
+                                      vectors[14])
+    dv, turn, tF = vectors[15], vectors[16], vectors[17]
+    R[:, :] = target.R
+    for i in range(3):
+        r[i] = target.r[i]
+        F[i] = lam[i]
+        M[i] = lam[3 + i]
+    w[:, :] = 0.0
+    dr[:, :] = 0.0
+    dMc[:, :] = 0.0
+    for p in range(3, 6):
+        dMc[p, p - 3] = 1.0
+    stiffness = guide.stiffness
+    cy, cx, cz, cd = (1.0 / stiffness[0], 1.0 / stiffness[1], 1.0 / stiffness[2],
+                      1.0 / stiffness[3])
+    for j in range(n_joints - 1, -1, -1):
+        for i in range(3):
+            t[i] = R[i, 2]
+        dz, g_d = _clip((t[0] * F[0] + t[1] * F[1] + t[2] * F[2]) * cd, lower[3], upper[3],
+                        softness)
+        arm_length = piece_length + dz
+        cross3(t, F, tF)
+        for i in range(3):
+            Mp[i] = M[i] + arm_length * tF[i]  # moment about the pivot r_{j-1}
+        phi, g_f = _clip((t[0] * Mp[0] + t[1] * Mp[1] + t[2] * Mp[2]) * cz, lower[2],
+                         upper[2], softness)
+        cf, sf = np.cos(phi), np.sin(phi)
+        for i in range(3):
+            a_psi[i] = R[i, 0] * cf - R[i, 1] * sf
+        psi, g_p = _clip((a_psi[0] * Mp[0] + a_psi[1] * Mp[1] + a_psi[2] * Mp[2]) * cx,
+                         lower[1], upper[1], softness)
+        cp, sp = np.cos(psi), np.sin(psi)
+        for i in range(3):
+            a_th[i] = R[i, 0] * cp * sf + R[i, 1] * cp * cf - R[i, 2] * sp
+        theta, g_t = _clip((a_th[0] * Mp[0] + a_th[1] * Mp[1] + a_th[2] * Mp[2]) * cy,
+                           lower[0], upper[0], softness)
+        c, s = np.cos(theta), np.sin(theta)
+        joint_rotation_cs(c, s, cp, sp, cf, sf, Q)
+        for a in range(3):  # R_{j-1} = R_j Q^T
+            for b in range(3):
+                R_prev[a, b] = R[a, 0] * Q[b, 0] + R[a, 1] * Q[b, 1] + R[a, 2] * Q[b, 2]
+        if with_jacobian:
+            for p in range(6):
+                for i in range(3):
+                    dFc[i] = 0.0
+                if p < 3:
+                    dFc[p] = 1.0
+                cross3(w[p], t, dt)
+                ddz = g_d * cd * (dt[0] * F[0] + dt[1] * F[1] + dt[2] * F[2]
+                                  + t[0] * dFc[0] + t[1] * dFc[1] + t[2] * dFc[2])
+                # d Mp = dM + ddz t x F + L (dt x F + t x dF)
+                cross3(dt, F, tmp)
+                cross3(t, dFc, tmp2)
+                for i in range(3):
+                    dMp[i] = dMc[p, i] + ddz * tF[i] + arm_length * (tmp[i] + tmp2[i])
+                dph = g_f * cz * (dt[0] * Mp[0] + dt[1] * Mp[1] + dt[2] * Mp[2]
+                                  + t[0] * dMp[0] + t[1] * dMp[1] + t[2] * dMp[2])
+                # d a = w x a + R d(local axis)
+                cross3(w[p], a_psi, tmp)
+                for i in range(3):
+                    da_psi[i] = tmp[i] + (-R[i, 0] * sf - R[i, 1] * cf) * dph
+                dps = g_p * cx * (da_psi[0] * Mp[0] + da_psi[1] * Mp[1] + da_psi[2] * Mp[2]
+                                  + a_psi[0] * dMp[0] + a_psi[1] * dMp[1]
+                                  + a_psi[2] * dMp[2])
+                dv[0] = -sp * sf * dps + cp * cf * dph
+                dv[1] = -sp * cf * dps - cp * sf * dph
+                dv[2] = -cp * dps
+                cross3(w[p], a_th, tmp)
+                for i in range(3):
+                    da_th[i] = tmp[i] + R[i, 0] * dv[0] + R[i, 1] * dv[1] + R[i, 2] * dv[2]
+                dth = g_t * cy * (da_th[0] * Mp[0] + da_th[1] * Mp[1] + da_th[2] * Mp[2]
+                                  + a_th[0] * dMp[0] + a_th[1] * dMp[1] + a_th[2] * dMp[2])
+                # the joint's angular velocity in the parent frame R_{j-1}, as outwards
+                omega[0] = c * dps + s * cp * dph
+                omega[1] = dth - sp * dph
+                omega[2] = -s * dps + c * cp * dph
+                for i in range(3):
+                    turn[i] = (R_prev[i, 0] * omega[0] + R_prev[i, 1] * omega[1]
+                               + R_prev[i, 2] * omega[2])
+                for i in range(3):
+                    w[p, i] -= turn[i]
+                    dr[p, i] -= ddz * t[i] + arm_length * dt[i]
+                    dMc[p, i] = dMp[i]
+        R[:, :] = R_prev
+        for i in range(3):
+            r[i] -= arm_length * t[i]
+            M[i] = Mp[i]
+            F[i] += weights[j, i]  # B_{j-1}'s weight joins the loads beyond joint j-1
+        q[j, 0] = theta
+        q[j, 1] = psi
+        q[j, 2] = phi
+        q[j, 3] = dz
+    for i in range(3):
+        residual[i] = r[i] - guide.start_r[i]
+    for a in range(3):
+        for b in range(3):
+            T1[a, b] = (R[a, 0] * guide.start_R[b, 0] + R[a, 1] * guide.start_R[b, 1]
+                        + R[a, 2] * guide.start_R[b, 2])
+    rotation_vector_to(T1, residual[3:6])  # R_0 R_start^T, world frame
+    if with_jacobian:
+        for p in range(6):
+            for i in range(3):
+                jacobian[i, p] = dr[p, i]
+                jacobian[3 + i, p] = w[p, i]
+
+
+@njit(cache=True, nogil=True)
+def potential_energy(weights, centres):
+    """Gravity's potential -sum_i W_i . (p_i - p_0) [J] of piece weights ``weights`` (n, 3)
+    [N] at piece centres ``centres`` (n, 3) [m] (measured from B_0's centre, so that it
+    does not depend on where the ship's origin is)."""
+    total = 0.0
+    for i in range(1, centres.shape[0] - 1):
+        for k in range(3):
+            total -= weights[i, k] * (centres[i, k] - centres[0, k])
+    return total
+
+
+@njit(cache=True, nogil=True)
+def guide_energy(guide, q):
+    """Energy [J] of the joint coordinates ``q`` (n-1, 4): :func:`elastic_energy`, plus
+    :func:`potential_energy` for a heavy guide (docs/model.md section 4)."""
+    springs = elastic_energy(guide.stiffness, q)
+    if not guide.heavy:
+        return springs
+    n = q.shape[0] + 1
+    frames = np.empty((n, 3, 3))
+    centres = np.empty((n, 3))
+    forward_kinematics(q, guide.start_R, guide.start_r, guide.piece_length, frames, centres)
+    return springs + potential_energy(guide.weights, centres)
 
 
 @njit(cache=True, nogil=True)
