@@ -14,23 +14,30 @@ import numpy as np
 from feedload.geometry import circle_curvature
 
 
-def fitting_reactions(wrench, start_centre, end_centre):
+def fitting_reactions(wrench, start_centre, end_centre, centres=None, weights=None):
     """The force and moment the guide puts on each fitting, from the end wrench.
 
     The solver's multipliers (``wrench``) are the force F [N] and moment M [N m] that the
-    end fitting applies to the guide, M about the end piece's centre r_e. The guide
-    carries no weight and no belt force in the model, so the two fittings' wrenches on
-    it balance; the start fitting applies -F and, about B_0's centre r_0,
-    -(M + (r_e - r_0) x F). The guide puts the opposite of each on its fitting:
+    end fitting applies to the guide, M about the end piece's centre r_e. A massless guide
+    feels no other load, so the two fittings' wrenches on it balance; the start fitting
+    applies -F and, about B_0's centre r_0, -(M + (r_e - r_0) x F). The guide puts the
+    opposite of each on its fitting:
 
         end:    F_end   = -F,      M_end   = -M                          (about r_e)
         start:  F_start = -F_end,  M_start = -(M_end + (r_e - r_0) x F_end)   (about r_0)
+
+    A heavy guide's weights W_i at its piece centres p_i go to the fittings too: the start
+    fitting then gets F_start = -F_end + sum W_i and M_start = -(M_end + (r_e - r_0) x
+    F_end) + sum (p_i - r_0) x W_i, so that both fittings together carry the weight
+    (docs/model.md section 4, "Heavy guides").
 
     Parameters
     ----------
     wrench : array_like (..., 6)  F [N] then M [N m], end fitting on the guide
     start_centre, end_centre : array_like (..., 3)  r_0 and r_e [m], the centres of B_0
         and B_{n-1}, in the frame of the wrench
+    centres : array_like (..., n, 3), optional  All piece centres [m] (with ``weights``)
+    weights : array_like (n, 3), optional  Each piece's weight [N]; None: massless
 
     Returns
     -------
@@ -41,7 +48,14 @@ def fitting_reactions(wrench, start_centre, end_centre):
     wrench = np.asarray(wrench, dtype=float)
     end_force, end_moment = -wrench[..., :3], -wrench[..., 3:]
     arm = np.asarray(end_centre, dtype=float) - np.asarray(start_centre, dtype=float)
-    return (-end_force, -(end_moment + np.cross(arm, end_force)), end_force, end_moment)
+    start_force, start_moment = -end_force, -(end_moment + np.cross(arm, end_force))
+    if weights is not None and np.any(weights):
+        weights = np.asarray(weights, dtype=float)
+        centres = np.asarray(centres, dtype=float)
+        arms = centres - np.asarray(start_centre, dtype=float)[..., None, :]
+        start_force = start_force + weights.sum(axis=0)
+        start_moment = start_moment + np.cross(arms, weights).sum(axis=-2)
+    return start_force, start_moment, end_force, end_moment
 
 
 def tightest_bend(centres):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from feedload.fittings import finite_or_none, fitting_reactions, tightest_bend
 
 
-def guide_fields(solution, friction_N=None, load_N=None, centres=None) -> dict:
+def guide_fields(solution, friction_N=None, load_N=None, centres=None, weights=None) -> dict:
     """The per-guide record of ``point --json`` (and a row of ``lower``/``upper.parquet``)
     of a :class:`feedload.solver.GuideSolution` with its paper friction and load [N].
 
@@ -50,19 +50,20 @@ def guide_fields(solution, friction_N=None, load_N=None, centres=None) -> dict:
         "stationarity_residual": solution.stationarity_residual,
         "max_joint_deg": solution.max_joint_deg,
     })
-    record.update(shape_fields(solution, centres))
+    record.update(shape_fields(solution, centres, weights))
     return record
 
 
-def shape_fields(solution, centres=None) -> dict:
+def shape_fields(solution, centres=None, weights=None) -> dict:
     """The reactions at both fittings and the tightest bend of a solved
     :class:`feedload.solver.GuideSolution` with piece centres ``centres`` (n, 3) [m]
-    (None: the solution's own), as :func:`guide_fields` holds them."""
+    (None: the solution's own) and piece weights ``weights`` (n, 3) [N] (None: massless), as
+    :func:`guide_fields` holds them."""
     centres = solution.centres if centres is None else centres
     if centres is None:
         raise ValueError(f"the solution at {solution.angle_deg:g} deg has no piece centres")
     start_F, start_M, end_F, end_M = fitting_reactions(solution.wrench, centres[0],
-                                                       centres[-1])
+                                                       centres[-1], centres, weights)
     radius, piece = tightest_bend(centres)
     radius = finite_or_none(radius)
     return {"reaction_force_N": end_F.tolist(), "reaction_moment_Nm": end_M.tolist(),
@@ -81,10 +82,11 @@ def point_json(result) -> dict:
     """The ``point --json`` document of a :class:`feedload.workflows.point.PointResult`."""
     records = {}
     for name, guide in result.guides.items():
-        record = guide_fields(guide.solution, guide.friction_N, guide.load_N)
+        weights = guide.problem.weights
+        record = guide_fields(guide.solution, guide.friction_N, guide.load_N, weights=weights)
         record["branches"] = [
             {key: fields[key] for key in BRANCH_KEYS}
-            for fields in (guide_fields(m.solution, m.friction_N, m.load_N)
+            for fields in (guide_fields(m.solution, m.friction_N, m.load_N, weights=weights)
                            for m in guide.branches)]
         record.update(guide.tensions)
         records[name] = record

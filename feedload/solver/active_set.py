@@ -49,15 +49,19 @@ def _kkt_step(problem, screws, lam, x, free, k, hess):
     other coordinates held, or None when the KKT matrix is singular (the free coordinates
     no longer move the end in all six ways)."""
     J, residual = screws.jacobian, screws.residual
-    kernels.lagrangian_hessian(screws.axes, screws.pivots, screws.is_rotation,
-                               screws.centres[-1], lam, k, hess)
+    if problem.is_heavy:
+        hess[:, :] = pieces.lagrangian_hessian(problem, screws, lam)
+    else:
+        kernels.lagrangian_hessian(screws.axes, screws.pivots, screws.is_rotation,
+                                   screws.centres[-1], lam, k, hess)
     n_free = int(free.sum())
     Jf = J[:, free]
     kkt = np.zeros((n_free + 6, n_free + 6))
     kkt[:n_free, :n_free] = hess[np.ix_(free, free)]
     kkt[:n_free, n_free:] = -Jf.T
     kkt[n_free:, :n_free] = Jf
-    rhs = -np.concatenate([(k * x - J.T @ lam)[free], residual])
+    rhs = -np.concatenate([(k * x - J.T @ lam - pieces.weight_forces(problem, screws))[free],
+                           residual])
     try:
         step = np.linalg.solve(kkt, rhs)
     except np.linalg.LinAlgError:
@@ -100,7 +104,7 @@ def solve(problem, target, joints, wrench, on_stop=ON_STOP):
         residual = screws.residual
         if not np.isfinite(residual).all():
             return None
-        generalised = screws.jacobian.T @ lam
+        generalised = screws.jacobian.T @ lam + pieces.weight_forces(problem, screws)
         scale = max(float(np.abs(generalised).max()), float(np.abs(k * x).max()), 1e-300)
         if np.linalg.norm(residual[:3]) <= POSE_TOL * max(1.0, problem.length) \
                 and np.linalg.norm(residual[3:]) <= POSE_TOL \

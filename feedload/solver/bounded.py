@@ -133,7 +133,7 @@ def descend_within_limits(problem, angle_rad, joints):
     found = bounded_minimum(problem, angle_rad, start)
     if found is None:
         return None
-    return found[0], found[1], problem.elastic_energy(start.reshape(-1, 4))
+    return found[0], found[1], problem.energy(start.reshape(-1, 4))
 
 
 def bounded_minimum(problem, angle_rad, x0):
@@ -156,8 +156,9 @@ def bounded_minimum(problem, angle_rad, x0):
                   "fun": lambda x: _kinematics(problem, x, target)[0],
                   "jac": lambda x: _kinematics(problem, x, target)[1]}
     x = np.clip(np.ravel(x0), lo, hi)
+    energy, gradient = _energy(problem, k)
     for _ in range(SLSQP_ROUNDS):
-        result = minimize(lambda x: 0.5 * float(np.dot(k, x * x)), x, jac=lambda x: k * x,
+        result = minimize(energy, x, jac=gradient,
                           method="SLSQP", bounds=bounds, constraints=[constraint],
                           options={"maxiter": SLSQP_MAX_ITERATIONS, "ftol": 1e-15})
         x = np.clip(result.x, lo, hi)
@@ -165,6 +166,22 @@ def bounded_minimum(problem, angle_rad, x0):
         if polished is not None or result.success:
             return polished
     return None
+
+
+def _energy(problem, k):
+    """The energy [J] of flat joints and its gradient: the springs' 1/2 k x^2, plus
+    gravity's potential for a heavy guide (its gradient minus the weights' forces)."""
+    if not problem.is_heavy:
+        return (lambda x: 0.5 * float(np.dot(k, x * x))), (lambda x: k * x)
+
+    def energy(x):
+        return problem.energy(np.reshape(x, (-1, 4)))
+
+    def gradient(x):
+        screws = pieces.chain_screws(problem, np.reshape(x, (-1, 4)))
+        return k * x - pieces.weight_forces(problem, screws)
+
+    return energy, gradient
 
 
 def _polish(problem, target, x, k, lo, hi):
@@ -177,7 +194,11 @@ def _polish(problem, target, x, k, lo, hi):
     free = free_coordinates(x, lo, hi)
     if free.sum() < 6:
         return None
-    lam0 = np.linalg.lstsq(jac[:, free].T, (k * x)[free], rcond=None)[0]
+    loads = k * x
+    if problem.is_heavy:
+        loads = loads - pieces.weight_forces(problem, pieces.chain_screws(problem,
+                                                                          x.reshape(-1, 4)))
+    lam0 = np.linalg.lstsq(jac[:, free].T, loads[free], rcond=None)[0]
     lam0[3:] = target.R @ lam0[3:]  # the skew rows measure rotation in the target frame
     status, _, lam, q = kernels.newton(problem.arrays, problem.n_joints, lam0, target, 40)
     if status == kernels.CONVERGED and np.abs(q.ravel() - x).max() <= 1e-4:

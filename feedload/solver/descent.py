@@ -160,7 +160,10 @@ def _descend(guide, target, start, max_iterations, max_backtracks,
     if not _project(guide, q, target, work):
         q_out[:, :] = start
         return DESCENT_NOT_ON_POSE, np.nan, 0, np.nan
-    energy = start_energy = kernels.elastic_energy(k, q)
+    energy = start_energy = kernels.guide_energy(guide, q)
+    heavy = guide.heavy
+    beyond = np.empty((n_joints, 6))
+    no_wrench = np.zeros(6)
     lam = np.zeros(6)
     grad = np.empty(N)
     hess = np.empty((N, N))
@@ -169,9 +172,16 @@ def _descend(guide, target, start, max_iterations, max_backtracks,
         kernels.shape_screws(guide, q, target, work)
         for c in range(N):
             grad[c] = k_diag[c] * q[c // 4, c % 4]
+        if heavy:  # gravity's gradient: minus the weights' generalised forces
+            kernels.joint_wrenches(no_wrench, guide.weights, centres, beyond)
+            for c in range(N):
+                for i in range(6):
+                    grad[c] -= jac[i, c] * beyond[c // 4, i]
         lam[:] = np.linalg.lstsq(np.ascontiguousarray(jac.T), grad, rcond)[0]
         kernels.lagrangian_hessian(axes, pivots, is_rotation, centres[n_joints], lam, k_diag,
                                    hess)
+        if heavy:
+            kernels.weight_hessian(axes, pivots, is_rotation, centres, guide.weights, hess)
         hess = 0.5 * (hess + hess.T)
         Z = kernels.null_space_basis(jac)
         reduced = (Z.T @ hess) @ Z
@@ -207,7 +217,7 @@ def _descend(guide, target, start, max_iterations, max_backtracks,
             for c in range(N):
                 trial[c // 4, c % 4] = q[c // 4, c % 4] + alpha * step[c]
             if _project(guide, trial, target, work):
-                trial_energy = kernels.elastic_energy(k, trial)
+                trial_energy = kernels.guide_energy(guide, trial)
                 if trial_energy < energy:
                     accepted = True
                     break

@@ -192,7 +192,7 @@ def reach_edge_landing(problem, joints, angle_deg, direction):
     """The DescentResult of a branch that ends at the edge of the guide's reach at
     ``angle_deg`` [deg]: none, with the reason."""
     from feedload.solver.descent import DescentResult  # the record only; nothing compiles
-    energy = problem.elastic_energy(joints)
+    energy = problem.energy(joints)
     return DescentResult(
         success=False, joints=joints, wrench=np.full(6, np.nan), energy_J=float("nan"),
         iterations=0, start_energy_J=energy,
@@ -255,7 +255,7 @@ def fold_records(search: Search, branch_of, landings, refined) -> list[Fold]:
         if landing.success and landed is None:
             message = "landed on a minimum that no branch of this run holds"
         before = landing.start_energy_J if np.isfinite(landing.start_energy_J) else \
-            problem.elastic_energy(fold.joints)
+            problem.energy(fold.joints)
         fold_list.append(Fold(fold.angle_deg, fold.direction, branch_of[fold.node], landed,
                               before, landing.energy_J, fold.joints,
                               landing.joints if landing.success else None, message,

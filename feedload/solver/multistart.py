@@ -27,8 +27,9 @@ def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     from the guide's bending rigidity EI = k l and length L (moments ~ 4 EI / L, forces ~
     20 EI / L^2, the order of the clamped buckling load; these stay put as the pieces are
     refined), and from the joints (moments that bend each joint by 0.1 rad, forces that
-    give that moment over half the length). The first start is the zero wrench; row i is
-    the same for any ``count``.
+    give that moment over half the length). A heavy guide draws every third start from its
+    weight instead. The first start is the zero wrench; row i is the same for any
+    ``count``.
     """
     rng = np.random.default_rng(SEED)
     k_mean = float(np.mean(problem.stiffness[:3]))
@@ -42,6 +43,15 @@ def wrench_seeds(problem: GuideProblem, count: int) -> np.ndarray:
     spread = np.array([1.0, 3.0, 1.0 / 3.0])[(rows // 2) % 3][:, None]
     draws = rng.normal(0.0, 1.0, (count, 6))
     seeds = draws * np.repeat(family, 3, axis=1) * spread
+    if problem.is_heavy:
+        # every third start from the weights' scale, about the end fitting carrying half
+        # the weight: where a guide that weight dominates hangs
+        weight = problem.weights.sum(axis=0)
+        size = float(np.linalg.norm(weight))
+        heavy = rows % 3 == 2
+        seeds[heavy] = draws[heavy] * np.repeat([[0.2 * size, 0.02 * size * problem.length]],
+                                                 3, axis=1) * spread[heavy]
+        seeds[heavy, :3] -= 0.5 * weight
     seeds[:1] = 0.0
     return seeds
 
@@ -143,10 +153,44 @@ def anchor_minima(problem, angle, seeds, options) -> list[SearchHit]:
                 minima.append(minimum)
                 direct.append(0)
                 coarse.append(twin_hit.direct_starts)
+    if problem.is_heavy:
+        for minimum in weighted_minima(problem, angle, seeds, options):
+            for k, known_minimum in enumerate(minima):
+                if kernels.same_shape(minimum.joints, known_minimum.joints, SAME_MINIMUM_TOL):
+                    direct[k] += 1
+                    break
+            else:
+                minima.append(minimum)
+                direct.append(1)
+                coarse.append(0)
     hits = [SearchHit(minimum=minimum, direct_starts=d, coarse_starts=c)
             for minimum, d, c in zip(minima, direct, coarse)]
     hits.sort(key=lambda hit: hit.minimum.energy_J)
     return hits
+
+
+def weighted_minima(problem, angle, seeds, options) -> list[Minimum]:
+    """Minima of a heavy guide at one angle reached by letting each minimum of the same
+    guide without weight sag: the descent in the joint coordinates from its shape, under
+    the weights (:func:`feedload.solver.descent.descend`), polished and certified.
+
+    Where weight dominates, the shooting's basin of the hanging shape is far smaller than
+    the spread of any start wrench (its sensitivity grows like exp(L sqrt(T / EI))), while
+    the joint coordinates stay well conditioned: the massless minima are the starts.
+    """
+    from feedload.solver import descent
+
+    out = []
+    for hit in anchor_search(problem.without_weight(), angle, seeds, options.anchor_iterations):
+        sagged = descent.descend(problem, angle, hit.minimum.joints, options)
+        if not sagged.success:
+            continue
+        minimum = certified_minimum(problem, angle, sagged.wrench, sagged.joints,
+                                    sagged.iterations)
+        if minimum is not None and not any(
+                kernels.same_shape(minimum.joints, m.joints, SAME_MINIMUM_TOL) for m in out):
+            out.append(minimum)
+    return out
 
 
 def multi_start(search: Search, anchor_index) -> list[list[SearchHit]]:

@@ -68,9 +68,40 @@ def pose_jacobian(problem, joints) -> np.ndarray:
 
 
 def generalised_forces(problem, joints, wrench) -> np.ndarray:
-    """J^T lambda (n-1, 4): what the end wrench does on each joint coordinate [N m] or [N]."""
-    forces = pose_jacobian(problem, joints).T @ np.asarray(wrench, dtype=float)
+    """J^T lambda (n-1, 4): what the end wrench, and a heavy guide's weights, do on each
+    joint coordinate [N m] or [N]."""
+    screws = chain_screws(problem, joints)
+    forces = screws.jacobian.T @ np.asarray(wrench, dtype=float)
+    forces = forces + weight_forces(problem, screws)
     return forces.reshape(problem.n_joints, 4)
+
+
+def weight_forces(problem, screws) -> np.ndarray:
+    """(4(n-1),) what the pieces' weights do on each joint coordinate [N m] or [N] at the
+    shape of ``screws`` (:func:`chain_screws`): minus the gradient of gravity's potential.
+    Zero for a massless guide. A coordinate's share is its twist against the weights
+    beyond its joint, gathered as one wrench about the end centre."""
+    N = 4 * problem.n_joints
+    if not problem.is_heavy:
+        return np.zeros(N)
+    beyond = np.empty((problem.n_joints, 6))
+    kernels.joint_wrenches(np.zeros(6), problem.weights, screws.centres, beyond)
+    return np.einsum("ic,ci->c", screws.jacobian, np.repeat(beyond, 4, axis=0))
+
+
+def lagrangian_hessian(problem, screws, wrench) -> np.ndarray:
+    """(4(n-1), 4(n-1)) Hessian of the Lagrangian at the shape of ``screws`` with the end
+    wrench ``wrench`` held: the springs, the wrench's geometric stiffness and, for a heavy
+    guide, gravity's (:func:`feedload.solver.kernels.weight_hessian`)."""
+    N = 4 * problem.n_joints
+    hess = np.empty((N, N))
+    kernels.lagrangian_hessian(screws.axes, screws.pivots, screws.is_rotation,
+                               screws.centres[-1], np.asarray(wrench, dtype=float),
+                               np.tile(problem.stiffness, problem.n_joints), hess)
+    if problem.is_heavy:
+        kernels.weight_hessian(screws.axes, screws.pivots, screws.is_rotation,
+                               screws.centres, problem.weights, hess)
+    return hess
 
 
 def solution_shapes(problem, solutions):

@@ -9,6 +9,7 @@ solve, and :func:`no_minimum_message` says why an angle was left without a minim
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -93,6 +94,10 @@ class GuideProblem:
         """Whether any piece has weight (the energy then has gravity's potential)."""
         return bool(np.any(self.weights))
 
+    def without_weight(self) -> "GuideProblem":
+        """The same guide with massless pieces (itself when it is massless)."""
+        return dataclasses.replace(self, weights=None) if self.is_heavy else self
+
     @property
     def length(self) -> float:
         """Straight centre-line length B_0 to B_{n-1} [m]."""
@@ -112,7 +117,7 @@ class GuideProblem:
             piece_length=float(self.piece_length), length_scale=float(self.length),
             weights=array(self.weights), heavy=self.is_heavy)
 
-    def elastic_energy(self, joints) -> float:
+    def energy(self, joints) -> float:
         """Energy E [J] of the joint coordinates ``joints`` (n-1, 4): the springs'
         1/2 sum k q^2, and for a heavy guide gravity's potential -sum W_i . (p_i - p_0)
         (docs/model.md section 4); the kernels' is :func:`feedload.solver.kernels.energy`."""

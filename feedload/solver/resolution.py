@@ -35,7 +35,8 @@ def coarse_twin(problem, n_joints: int):
 
     Same start, end and axis; piece length L / n_joints; joint stiffness scaled by
     l / l_twin (same EI, GJ, EA); joint limits scaled by l_twin / l (same curvature and
-    strain limits).
+    strain limits); a heavy guide's piece weight scaled by l_twin / l (same weight per
+    length).
     """
     if n_joints == problem.n_joints:
         return problem
@@ -46,8 +47,13 @@ def coarse_twin(problem, n_joints: int):
     upper = problem.upper * scale
     lower[:3] = np.maximum(lower[:3], -MAX_TWIN_ROTATION_LIMIT)
     upper[:3] = np.minimum(upper[:3], MAX_TWIN_ROTATION_LIMIT)
+    weights = None
+    if problem.is_heavy:
+        weights = np.zeros((n_joints + 1, 3))
+        weights[1:-1] = problem.weights[1:-1].mean(axis=0) * ratio
     return dataclasses.replace(problem, n_pieces=n_joints + 1, piece_length=piece_length,
-                               stiffness=problem.stiffness / ratio, lower=lower, upper=upper)
+                               stiffness=problem.stiffness / ratio, lower=lower, upper=upper,
+                               weights=weights)
 
 
 def twin_joint_counts(problem, options=DEFAULT_OPTIONS) -> list[int]:

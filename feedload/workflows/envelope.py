@@ -316,7 +316,7 @@ def guide_envelope(config, problem, branches, frictions, angles_deg,
         else:
             best_branch.append(None)
     shapes = per_branch_set(problem, branches, ("shapes", float(assembly_deg)),
-                            lambda: candidate_shapes(branches, candidates))
+                            lambda: candidate_shapes(branches, candidates, problem.weights))
     return GuideEnvelope(reach, per_angle, best, best_branch, shapes)
 
 

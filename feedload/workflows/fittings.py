@@ -64,24 +64,25 @@ class GuideShapes:
     piece: np.ndarray
 
 
-def _shapes_of(indices, branch_ids, minima, centres) -> GuideShapes:
+def _shapes_of(indices, branch_ids, minima, centres, weights=None) -> GuideShapes:
     if not minima:
         return GuideShapes(np.zeros(0, dtype=int), [], np.zeros((0, 4, 3)), np.zeros(0),
                            np.zeros(0, dtype=int))
     centres = np.asarray(centres, dtype=float)
     reactions = np.stack(fitting_reactions(np.stack([m.wrench for m in minima]),
-                                           centres[:, 0], centres[:, -1]), axis=1)
+                                           centres[:, 0], centres[:, -1], centres, weights),
+                         axis=1)
     radius, piece = tightest_bend(centres)
     return GuideShapes(np.asarray(indices, dtype=int), list(branch_ids), reactions, radius,
                        piece)
 
 
-def candidate_shapes(branches, candidates) -> GuideShapes:
+def candidate_shapes(branches, candidates, weights=None) -> GuideShapes:
     """:class:`GuideShapes` of the reachable minima of a branch set: ``candidates`` are
     (angle index, rank, branch id, centres (n, 3) [m]) as the envelope lists them."""
     minima = [branches.minima[i][rank] for i, rank, _, _ in candidates]
     return _shapes_of([c[0] for c in candidates], [c[2] for c in candidates], minima,
-                      [c[3] for c in candidates])
+                      [c[3] for c in candidates], weights)
 
 
 def lowest_shapes(problem, solutions) -> GuideShapes:
@@ -91,7 +92,7 @@ def lowest_shapes(problem, solutions) -> GuideShapes:
     minima = [solutions[i] for i in solved]
     centres = solution_centres(problem, minima) if minima else []
     return _shapes_of(solved, [None if m.branch_id is None else int(m.branch_id)
-                               for m in minima], minima, centres)
+                               for m in minima], minima, centres, problem.weights)
 
 
 def _best(values, rows, prefer=None) -> int:

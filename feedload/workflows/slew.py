@@ -172,7 +172,7 @@ def follow(problem, angles_deg, workers=-1, search_range_deg=None, progress=None
         if track.message[i]:
             return _fail_rest(track, i, problem, angles)
         track.joints[i], track.wrench[i], track.ok[i] = q, lam, True
-        track.energy_J[i] = problem.elastic_energy(q)
+        track.energy_J[i] = problem.energy(q)
         if progress is not None:
             progress("following the path", i, count - 1)
     return track

@@ -201,7 +201,7 @@ def _guide_shape_frame(problem, solutions) -> tuple[pd.DataFrame, list, list]:
             centres[i] = c
     rows = []
     for solution, c in zip(solutions, centres):
-        record = guide_fields(solution, centres=c)
+        record = guide_fields(solution, centres=c, weights=problem.weights)
         for key, unit_key in VECTOR_COLUMNS:
             vector = record.pop(key) or [None, None, None]
             for axis, value in zip("xyz", vector):
@@ -552,7 +552,7 @@ def shape_columns(problem, minima) -> dict:
     minima (:mod:`feedload.fittings`), as columns of the branch table: {column: values}."""
     centres = solution_centres(problem, minima)
     reactions = fitting_reactions(np.stack([m.wrench for m in minima]), centres[:, 0],
-                                  centres[:, -1])
+                                  centres[:, -1], centres, problem.weights)
     # fitting_reactions returns start force, start moment, end force, end moment
     order = dict(zip(("start_reaction_force_N", "start_reaction_moment_Nm",
                       "reaction_force_N", "reaction_moment_Nm"), reactions))

@@ -62,6 +62,8 @@ _EXPORTS = {
     "certify_shape": "certificate", "dense_reduced_hessian": "certificate",
     "dense_stable": "certificate", "empty_screws": "certificate",
     "joint_screws": "certificate", "lagrangian_hessian": "certificate",
+    "joint_wrenches": "certificate", "weight_hessian": "certificate",
+    "dense_reduced_hessian_heavy": "certificate",
     "pose_jacobian": "certificate", "shape_screws": "certificate",
     "walk": "continuation_walk",
 }
@@ -74,10 +76,10 @@ __all__ = [
     "WalkSettings", "certify_batch", "certify_one", "certify_shape", "cholesky_is_pd",
     "dense_reduced_hessian", "dense_stable", "elastic_energy", "guide_energy",
     "march_heavy", "potential_energy", "empty_screws", "forward_kinematics", "forward_kinematics_batch",
-    "joint_screws", "lagrangian_hessian", "march", "march_soft", "newton", "newton_batch",
+    "joint_screws", "joint_wrenches", "lagrangian_hessian", "march", "march_soft", "newton", "newton_batch",
     "newton_solve",
     "null_space_basis", "pose_jacobian", "rotation_vector", "same_shape", "shape_screws",
-    "target_pose", "targets_batch", "walk",
+    "target_pose", "targets_batch", "walk", "weight_hessian", "dense_reduced_hessian_heavy",
 ]
 
 

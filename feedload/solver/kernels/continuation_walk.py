@@ -24,17 +24,39 @@ from feedload.solver.kernels.records import (
     NewtonSettings,
     Target,
 )
-from feedload.solver.kernels.shooting import elastic_energy, march, target_pose
+from feedload.solver.kernels.shooting import guide_energy, march, target_pose
 
 #: angles closer than this [rad] are one angle to the walk (a sum of halved steps)
 ANGLE_ROUND_OFF = 1e-12
 
 
 @njit(cache=True, nogil=True)
-def _branch_tangent(guide, lam, jacobian, target_centre, tangent):
+def _heavy_tangent(guide, lam, jacobian, angle, tangent):
+    """:func:`_branch_tangent` of a heavy guide: the weights do not turn with the end, so
+    the branch does not move as a rigid body; d residual / d angle at fixed ``lam`` is
+    taken by central differences of two marches (the predictor needs no more), and
+    t = -J^-1 d residual / d angle."""
+    step = 1e-6
+    target = Target(np.empty((3, 3)), np.empty(3))
+    q = np.empty((guide.weights.shape[0] - 1, 4))
+    ahead = np.empty(6)
+    behind = np.empty(6)
+    unused = np.empty((6, 6))
+    target_pose(guide, angle + step, target)
+    march(guide, lam, target, q, ahead, unused, False)
+    target_pose(guide, angle - step, target)
+    march(guide, lam, target, q, behind, unused, False)
+    rhs = np.empty(6)
+    for i in range(6):
+        rhs[i] = -(ahead[i] - behind[i]) / (2.0 * step)
+    return lu_solve(jacobian, rhs, tangent)
+
+
+@njit(cache=True, nogil=True)
+def _branch_tangent(guide, lam, jacobian, target_centre, angle, tangent):
     """d lam / d angle [N/rad, N m/rad] along a branch, at the equilibrium ``lam`` whose
     end-pose Jacobian d residual / d lam is ``jacobian`` and whose target centre is
-    ``target_centre`` [m].
+    ``target_centre`` [m], at the guide angle ``angle`` [rad].
 
     Turning the target by d angle about the axis (a, p) moves it by v = a x (r - p) and
     turns it by a; lam's moment is about the target, so the joints' moments move as if M
@@ -42,6 +64,8 @@ def _branch_tangent(guide, lam, jacobian, target_centre, tangent):
     t = J^-1 (v, a) - (0, v x F). False when J is singular (at a fold): the walk then
     extrapolates without it.
     """
+    if guide.heavy:
+        return _heavy_tangent(guide, lam, jacobian, angle, tangent)
     a = guide.axis_direction
     arm = np.empty(3)
     for i in range(3):
@@ -77,7 +101,6 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
     gets the angle [rad] where the walk ended and how (WALK_*), ``out.end_lam`` and
     ``out.end_q`` the equilibrium there. Returns the last grid index reached.
     """
-    stiffness = guide.stiffness
     out_end = out.end
     end_lam = out.end_lam
     end_q = out.end_q
@@ -109,7 +132,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
     tangent = np.empty(6)
     target_pose(guide, angles[begin], target)
     march(guide, lam, target, trial_q, residual, jacobian, True)
-    have_tangent = _branch_tangent(guide, lam, jacobian, target.r, tangent)
+    have_tangent = _branch_tangent(guide, lam, jacobian, target.r, angles[begin], tangent)
     sign = det_sign(jacobian)
     for i in range(begin + direction, stop + direction, direction):
         goal = angles[i]
@@ -155,7 +178,8 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
                 q[:, :] = trial_q
                 residual[:] = trial_residual
                 jacobian[:, :] = trial_jacobian
-                have_tangent = _branch_tangent(guide, lam, jacobian, target.r, tangent)
+                have_tangent = _branch_tangent(guide, lam, jacobian, target.r, trial_angle,
+                                               tangent)
                 cur_angle = trial_angle
                 if cur_angle == goal:
                     break
@@ -176,7 +200,7 @@ def walk(guide, settings, lam_start, q_start, angles, begin, stop, out):
                 out_end[1] = WALK_UNSTABLE
                 return last
             sign = new_sign
-        out.cert[i, CERT_ENERGY] = elastic_energy(stiffness, q)
+        out.cert[i, CERT_ENERGY] = guide_energy(guide, q)
         out.cert[i, CERT_POSITION_ERROR], out.cert[i, CERT_ROTATION_ERROR] = \
             pose_errors(residual)
         out.cert[i, CERT_STABLE] = 1.0
