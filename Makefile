@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench.py
 	$(BIN)/python bench/targets.py
 	$(BIN)/python bench/search_bench.py
+	$(BIN)/python bench/heavy_bench.py
 	$(BIN)/python bench/study_bench.py --coarse --variants 4 | tee bench/study_results.md
 
 lint: $(STAMP)
