@@ -171,22 +171,18 @@ def anchor_minima(problem, angle, seeds, options) -> list[SearchHit]:
 
 def weighted_minima(problem, angle, seeds, options) -> list[Minimum]:
     """Minima of a heavy guide at one angle reached by letting each minimum of the same
-    guide without weight sag: the descent in the joint coordinates from its shape, under
-    the weights (:func:`feedload.solver.descent.descend`), polished and certified.
+    guide without weight sag under the weights (:func:`feedload.solver.sagging.sag`:
+    continuation in the weight, the descent where that folds), certified.
 
     Where weight dominates, the shooting's basin of the hanging shape is far smaller than
-    the spread of any start wrench (its sensitivity grows like exp(L sqrt(T / EI))), while
-    the joint coordinates stay well conditioned: the massless minima are the starts.
+    the spread of any start wrench (its sensitivity grows like exp(L sqrt(T / EI))), so the
+    massless minima, each carried along as the weight grows, are the starts.
     """
-    from feedload.solver import descent
+    from feedload.solver.sagging import sag
 
     out = []
     for hit in anchor_search(problem.without_weight(), angle, seeds, options.anchor_iterations):
-        sagged = descent.descend(problem, angle, hit.minimum.joints, options)
-        if not sagged.success:
-            continue
-        minimum = certified_minimum(problem, angle, sagged.wrench, sagged.joints,
-                                    sagged.iterations)
+        minimum = sag(problem, angle, hit.minimum.wrench, hit.minimum.joints, options)
         if minimum is not None and not any(
                 kernels.same_shape(minimum.joints, m.joints, SAME_MINIMUM_TOL) for m in out):
             out.append(minimum)

@@ -1,0 +1,67 @@
+"""A massless minimum let down under its guide's weight (docs/solver.md, "Heavy guides").
+
+:func:`sag` follows an equilibrium from the guide without weight to the guide with its full
+weight, by continuation in the fraction s of the weight (0 to 1) with Newton on the end
+wrench at each step: each step's start is the wrench extrapolated from the last two, so
+it stays inside the shooting's basin even where weight makes that basin tiny. A branch
+that folds on the way (the shape snaps as the weight grows) ends the continuation; the
+descent in the joint coordinates then takes the last shape reached down under the full
+weight. Either way the result is certified.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from feedload.solver import kernels
+from feedload.solver.certify import certified_minimum
+
+#: first step of the weight fraction, its smallest (the walk halves down to it) and its
+#: growth after a success
+FIRST_STEP = 0.125
+SMALLEST_STEP = 1.0 / 4096.0
+GROWTH = 1.5
+#: Newton iterations per step
+STEP_ITERATIONS = 30
+
+
+def sag(problem, angle_rad, wrench, joints, options):
+    """The certified minimum of the heavy guide ``problem`` at ``angle_rad`` [rad] that its
+    massless equilibrium (``wrench`` (6,), ``joints`` (n-1, 4)) becomes under the weight,
+    or None.
+
+    Continuation in the weight fraction s from 0 (:mod:`this module's docstring
+    <feedload.solver.sagging>`); where it stalls before s = 1, the descent
+    (:func:`feedload.solver.descent.descend`) from the last shape reached.
+    """
+    targets = problem.targets([angle_rad])
+    target = kernels.Target(targets.R[0], targets.r[0])
+    full = problem.arrays
+    lam, q = np.asarray(wrench, dtype=float).copy(), np.asarray(joints, dtype=float).copy()
+    previous = None  # (s, lam) of the point before the current one
+    s, step = 0.0, FIRST_STEP
+    while s < 1.0:
+        trial = min(1.0, s + step)
+        guess = lam if previous is None else \
+            lam + (lam - previous[1]) * (trial - s) / (s - previous[0])
+        guide = full._replace(weights=full.weights * trial, heavy=True)
+        status, _, trial_lam, trial_q = kernels.newton(guide, problem.n_joints, guess, target,
+                                                       STEP_ITERATIONS)
+        if status == kernels.CONVERGED and np.abs(trial_q - q).max() <= 0.5:
+            previous, s, lam, q = (s, lam), trial, trial_lam, trial_q
+            step *= GROWTH
+            continue
+        step *= 0.5
+        if step < SMALLEST_STEP:
+            break
+    if s >= 1.0:
+        minimum = certified_minimum(problem, angle_rad, lam, q, 0)
+        if minimum is not None:
+            return minimum
+    from feedload.solver import descent
+
+    sagged = descent.descend(problem, angle_rad, q, options)
+    if not sagged.success:
+        return None
+    return certified_minimum(problem, angle_rad, sagged.wrench, sagged.joints,
+                             sagged.iterations)
