@@ -75,17 +75,17 @@ def piece_curvature(centres) -> np.ndarray:
 
 
 def plot_attitude(config, train_deg, elevation_deg, shapes, path, loads=None,
-                  run_id=None, curvature_max=None, stops=None) -> Path:
+                  run_id=None, curvature_max=None, stops=None, unweighted=None) -> Path:
     """3D picture of both guides at one firing direction, in the ship frame, written to
     ``path`` (PNG): :func:`attitude_figure` saved, with its run id and curvature scale."""
     fig = attitude_figure(config, train_deg, elevation_deg, shapes, loads=loads,
-                          curvature_max=curvature_max, stops=stops)
+                          curvature_max=curvature_max, stops=stops, unweighted=unweighted)
     top = curvature_scale(config, shapes, train_deg, curvature_max)
     return save_png(fig, path, {CURVATURE_KEY: f"{top:.12g}"}, run_id=run_id)
 
 
 def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
-                    curvature_max=None, stops=None) -> Figure:
+                    curvature_max=None, stops=None, unweighted=None) -> Figure:
     """The figure of both guides at one firing direction, in the ship frame (drawn: its
     tick and axis labels set apart).
 
@@ -102,6 +102,9 @@ def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
     stops : dict or None  guide name -> the (joint 1..n-1, coordinate) pairs of its shape
         that rest on a joint stop (:attr:`feedload.reading.Attitude.stops`); each such
         joint is marked in the gap between the two pieces it connects
+    unweighted : dict or None  guide name -> per-piece table of the same guide's lowest
+        minimum without its weight (heavy guides), drawn dashed for comparison, with the
+        largest distance between the two shapes' centres (the sag) in the title
     """
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     fig = new_figure(SIZES["attitude"])
@@ -114,10 +117,13 @@ def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
         if shapes.get(name) is not None and len(shapes[name]):
             drawn[name] = ship_frame_shape(config, name, shapes[name], train_deg)
     curvature = {name: piece_curvature(c) for name, (c, _, _) in drawn.items()}
+    light = {name: ship_frame_shape(config, name, table, train_deg)[0]
+             for name, table in (unweighted or {}).items()
+             if table is not None and len(table) and name in drawn}
     top = curvature_scale(config, shapes, train_deg, curvature_max)
     norm = mcolors.Normalize(0.0, top)
     cmap = colormap("plasma")
-    points = [c for c, _, _ in drawn.values()]
+    points = [c for c, _, _ in drawn.values()] + list(light.values())
     span_points = np.vstack(points) if points else np.zeros((1, 3))
     size = float(np.ptp(span_points, axis=0).max()) or 1.0
     triad = 0.07 * size
@@ -151,6 +157,10 @@ def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
             for vector, c in ((x_axis, "#e41a1c"), (y_axis, "#4daf4a"), (z_axis, "#377eb8")):
                 ax.quiver(*origin, *(triad * vector), color=c, lw=1.8,
                           arrow_length_ratio=0.25, zorder=6)
+    for name, centres in light.items():
+        ax.plot(*centres.T, color="0.4", lw=1.3, ls="--", zorder=1)
+        handles.append(Line2D([], [], color="0.4", lw=1.3, ls="--",
+                              label=f"{name} guide without its weight"))
     on_stop = [at for name, (centres, _, _) in drawn.items()
                for at in stop_points(centres, (stops or {}).get(name))]
     if on_stop:
@@ -224,6 +234,10 @@ def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
         elif loads.get("capstan_slack"):
             title += "\ncapstan model: the belt goes slack here (its tension is not a load)"
         title += _design_title(loads)
+    sags = [f"{name} {1000 * np.linalg.norm(drawn[name][0] - centres, axis=1).max():.0f} mm"
+            for name, centres in light.items() if len(centres) == len(drawn[name][0])]
+    if sags:
+        title += "\nsag under weight (largest shift of a piece centre): " + ", ".join(sags)
     reasons = (loads or {}).get("failed") or {}
     for name in GUIDES:
         if name not in drawn:
