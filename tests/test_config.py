@@ -142,7 +142,12 @@ def test_optional_fields_table_holds_what_parsing_fills_in():
                 data["guides"][guide]["limits"] = {"bend_x": 30.0, "bend_y": 30.0,
                                                    "twist": 30.0, "axial": [-0.01, 0.01]}
                 data["guides"][guide]["min_bend_radius"] = 0.3
+                data["guides"][guide]["mass_per_piece"] = 0.3
+                data["guides"][guide]["carries_belt_weight"] = True
             data.setdefault("assembly", {"train": 0.0, "elevation": 0.0})
+            if path[0] == "ship":  # the ship stands in for gravity: a file gives one of them
+                del data["gravity"]
+                data["ship"] = {"heel": 10.0, "trim": 5.0}
             node = data
             for key in path[:-1]:
                 node = node["lower"] if key == "*" else node[key]
@@ -275,8 +280,8 @@ BAD = [
     pytest.param(
         _rename_stiffness,
         f"{LOWER}.stifness",
-        "unknown key; allowed: end, limits, min_bend_radius, moves_with, piece_length, "
-        "pieces, start,",
+        "unknown key; allowed: carries_belt_weight, end, limits, mass_per_piece, "
+        "min_bend_radius, moves_with, piece_length, pieces, start,",
         id="unknown-key",
     ),
     pytest.param(

@@ -36,15 +36,17 @@ from feedload.config.records import (
     Limits,
     Mount,
     Pose,
+    Ship,
     Stiffness,
     check_load_model,
+    ship_gravity,
 )
 from feedload.config.rules import MAX_GRID_VALUES, MAX_PIECES, ConfigError, step_count
 
 __all__ = [
     "CAPSTAN_MOVES_WITH", "MAX_CONFIG_BYTES", "MAX_GRID_VALUES", "MAX_PIECES",
     "OPTIONAL_FIELDS", "Assembly", "Axis", "Chain", "Config", "ConfigError", "Grid",
-    "GridAxis", "Guide", "Limits", "Mount", "Pose", "Stiffness", "check_load_model",
+    "GridAxis", "Guide", "Limits", "Mount", "Pose", "Ship", "Stiffness", "check_load_model",
     "example_config_path", "load_config", "load_yaml", "parse_config", "parse_range",
-    "step_count",
+    "ship_gravity", "step_count",
 ]

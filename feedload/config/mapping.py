@@ -5,17 +5,23 @@ The canonical text is what a run stores as its config and hashes into its run id
 is written from the values alone: every field given (defaults too), in the schema's order,
 floats as Python's ``repr`` (the shortest text that reads back to the same float), vectors
 as given (a direction before it was normalised). Equal values give equal text; reading the
-text back gives the same values and the same text.
+text back gives the same values and the same text. Two kinds of field are left out: the
+heavy-guide fields while at their default (:data:`~feedload.config.records.TEXT_LEAVES_OUT`,
+so that a massless config keeps the text it had before they existed), and of ``ship`` and
+``gravity`` the one the config does not give.
 """
 
 from __future__ import annotations
 
+import copy
 import difflib
 import json
 import re
 from collections.abc import Mapping
 
-from feedload.config.records import OPTIONAL_FIELDS, Config
+import numpy as np
+
+from feedload.config.records import EXCLUSIVE, OPTIONAL_FIELDS, TEXT_LEAVES_OUT, Config
 from feedload.config.rules import ConfigError, building_at, fields, fmt
 
 
@@ -63,6 +69,8 @@ def _guide(guide) -> dict:
             "bend_x": limits.bend_x, "bend_y": limits.bend_y, "twist": limits.twist,
             "axial": None if limits.axial is None else list(limits.axial)},
         "min_bend_radius": guide.min_bend_radius,
+        "mass_per_piece": guide.mass_per_piece,
+        "carries_belt_weight": guide.carries_belt_weight,
     }
 
 
@@ -79,7 +87,9 @@ def config_to_dict(config) -> dict:
                  for name, a in (("train", config.grid.train),
                                  ("elevation", config.grid.elevation))},
         "load_model": config.load_model,
-        "gravity": config.gravity.tolist(),
+        # the ship when it gave gravity (the turned vector follows from it), else gravity
+        **({"gravity": config.gravity.tolist()} if config.ship is None else
+           {"ship": {"heel": config.ship.heel, "trim": config.ship.trim}}),
         "assembly": {"train": config.assembly.train, "elevation": config.assembly.elevation},
     }
 
@@ -111,9 +121,22 @@ def _lines(node: dict, indent: int):
             yield " " * indent + f"{key}: {_scalar(value)}"
 
 
+def text_data(data: dict) -> dict:
+    """``to_dict()`` data ``data`` without the fields that the canonical text leaves out at
+    their default (:data:`~feedload.config.records.TEXT_LEAVES_OUT`); ``data`` is not
+    changed. A study writes its variants' configs from it, as the canonical text is."""
+    data = {**data, "guides": {name: dict(guide) for name, guide in data["guides"].items()}}
+    for path, default in TEXT_LEAVES_OUT.items():
+        section, _, key = path
+        for guide in data[section].values():
+            if key in guide and guide[key] == default and type(guide[key]) is type(default):
+                del guide[key]
+    return data
+
+
 def canonical_text(config) -> str:
     """The canonical YAML text of ``config``'s values (see the module docstring)."""
-    return "\n".join(_lines(config_to_dict(config), 0)) + "\n"
+    return "\n".join(_lines(text_data(config_to_dict(config)), 0)) + "\n"
 
 
 # ----------------------------------------------------------------------------- changes by path
@@ -133,19 +156,67 @@ def _no_such(path, prefix, key, keys) -> ConfigError:
     return ConfigError(path, f"unknown key; allowed: {', '.join(sorted(map(str, keys)))}{hint}")
 
 
+def _optional_keys(parts) -> list[str]:
+    """The optional fields directly under the section at ``parts``."""
+    pattern = _pattern(parts)
+    return [p[-1] for p in OPTIONAL_FIELDS if len(p) == len(pattern) + 1 and p[:-1] == pattern]
+
+
+def make_room(data: dict, path: str) -> None:
+    """Before dotted ``path`` of ``to_dict()`` data ``data`` is set: when it lies under
+    ``ship`` or ``gravity`` and ``data`` gives the other one, that one is dropped if it holds
+    its default (standard gravity, a level ship), which the one set then replaces. Setting
+    ``gravity`` (or a component) on a config with a level ship starts from the standard
+    vector.
+
+    Raises
+    ------
+    ConfigError
+        Naming both fields when the other one holds another value: the change would give
+        both.
+    """
+    first = path.split(".", 1)[0]
+    other = EXCLUSIVE.get(first)
+    if other is None or other not in data:
+        return
+    default = OPTIONAL_FIELDS[(other,)]
+    held = data[other]
+    at_default = (held == {key: OPTIONAL_FIELDS[(other, key)] for key in held}
+                  if isinstance(default, dict) else
+                  np.array_equal(np.asarray(held, dtype=float), default))
+    if not at_default:
+        shown = (", ".join(f"{key} {fmt(v)}" for key, v in held.items())
+                 if isinstance(held, dict) else fmt(held))
+        raise ConfigError(", ".join(sorted((first, other), reverse=True)),
+                          f"give one of them, not both: the config gives {other} ({shown}), "
+                          f"so {path} cannot be set too")
+    del data[other]
+    if first not in data:
+        data[first] = ({key: OPTIONAL_FIELDS[(first, key)] for key in _optional_keys([first])}
+                       if OPTIONAL_FIELDS[(first,)] == {} else list(OPTIONAL_FIELDS[(first,)]))
+
+
 def _set(data: dict, path, value) -> None:
     """Set dotted ``path`` of ``to_dict()`` data ``data`` to ``value`` in place."""
     if not isinstance(path, str) or not path or any(not p for p in path.split(".")):
         raise ConfigError("", f"a field path is dotted text such as chain.speed, got "
                               f"{fmt(path)}")
     parts = path.split(".")
+    make_room(data, path)
     node = data
     for i, key in enumerate(parts):
         prefix = ".".join(parts[:i])
         last = i == len(parts) - 1
         if isinstance(node, dict):
+            if key not in node and key in _optional_keys(parts[:i]):
+                # an optional field the data leaves out (ship): its default, then set
+                default = OPTIONAL_FIELDS[_pattern(parts[:i + 1])]
+                node[key] = ({k: OPTIONAL_FIELDS[(*_pattern(parts[:i + 1]), k)]
+                              for k in _optional_keys(parts[:i + 1])}
+                             if default == {} else copy.deepcopy(default))
             if key not in node:
-                raise _no_such(path, prefix, key, list(node))
+                raise _no_such(path, prefix, key, list(node) + [
+                    k for k in _optional_keys(parts[:i]) if k not in node])
             if last:
                 node[key] = value
             elif node[key] is None and OPTIONAL_FIELDS.get(_pattern(parts[:i + 1])) == {}:

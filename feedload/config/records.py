@@ -150,6 +150,12 @@ class Guide:
     ``min_bend_radius`` [m] is the tightest bend the links and rounds take (None: not
     checked); it does not enter the solve, only the bend check of the results. ``name``
     is ``'lower'`` or ``'upper'``, its key in :attr:`Config.guides`.
+
+    ``mass_per_piece`` [kg] is the mass of one guide piece (default 0: massless), and with
+    ``carries_belt_weight`` each interior piece also carries the belt lying in it,
+    ``chain.linear_density * piece_length`` [kg] (default False). Only the interior
+    pieces B_1 ... B_{n-2} load the guide: the held end pieces' weight goes to their
+    fittings (:func:`feedload.mount.piece_weight`).
     """
 
     name: str
@@ -161,6 +167,8 @@ class Guide:
     end: Pose
     limits: Limits | None = None
     min_bend_radius: float | None = None
+    mass_per_piece: float = 0.0
+    carries_belt_weight: bool = False
 
     RULES: ClassVar = {
         "moves_with": r.choice("train", "elevation"),
@@ -171,8 +179,10 @@ class Guide:
         "end": record(Pose),
         "limits": r.optional(record(Limits)),
         "min_bend_radius": r.optional(r.bend_radius),
+        "mass_per_piece": r.piece_mass,
+        "carries_belt_weight": r.flag,
     }
-    OPTIONAL: ClassVar = ("limits", "min_bend_radius")
+    OPTIONAL: ClassVar = ("limits", "min_bend_radius", "mass_per_piece", "carries_belt_weight")
 
     def __post_init__(self):
         if self.name not in ("lower", "upper"):
@@ -283,8 +293,52 @@ class Assembly:
         check_fields(self, place("assembly"))
 
 
-def _default_gravity() -> np.ndarray:
-    return _frozen_array(STANDARD_GRAVITY)
+def ship_gravity(heel_deg: float, trim_deg: float) -> np.ndarray:
+    """Gravity in the ship frame [m/s^2] of a ship at ``heel_deg`` and ``trim_deg`` [deg].
+
+    The standard gravity (0, 0, -g), g = 9.80665 m/s^2, turned by the heel h about the
+    ship's x axis, then by the trim t about its y axis (right-hand rule, docs/model.md
+    section 2): Ry(t) Rx(h) (0, 0, -g) = g (-cos h sin t, sin h, -cos h cos t). A positive
+    heel gives gravity a +y part (the ship's +y side is the low one), a positive trim a -x
+    part (its -x end is the low one).
+    """
+    g = -float(STANDARD_GRAVITY[2])  # its magnitude, as written
+    h, t = np.radians(heel_deg), np.radians(trim_deg)
+    # + 0.0: no negative zeros (heel 0, trim 0 is the default vector to the bit)
+    return np.array([-g * np.cos(h) * np.sin(t), g * np.sin(h), -g * np.cos(h) * np.cos(t)]) \
+        + 0.0
+
+
+class ShipGravity(np.ndarray):
+    """A config's gravity that its ``ship`` gave, not given itself (a plain ndarray
+    otherwise). ``dataclasses.replace`` passes a config's gravity on to the new one, which
+    then takes its own ship's instead of counting it as given beside the ship."""
+
+
+@dataclass(frozen=True)
+class Ship:
+    """The ship's attitude, which turns gravity (:func:`ship_gravity`): ``heel`` about the
+    ship's x axis, then ``trim`` about its y axis [deg], each in [-90, 90], default 0."""
+
+    heel: float = 0.0
+    trim: float = 0.0
+
+    RULES: ClassVar = dict.fromkeys(("heel", "trim"), r.tilt)
+    OPTIONAL: ClassVar = ("heel", "trim")
+
+    def __post_init__(self):
+        check_fields(self, place("ship"))
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity in the ship frame [m/s^2] (:func:`ship_gravity`)."""
+        return ship_gravity(self.heel, self.trim)
+
+
+def _both_given(path) -> ConfigError:
+    return ConfigError(f"{join(path, 'ship')}, {join(path, 'gravity')}",
+                       "give one of them, not both (ship: the standard gravity 9.80665 m/s^2 "
+                       "turned by its heel and trim; gravity: the vector itself)")
 
 
 def _guide(name):
@@ -349,7 +403,10 @@ class Config:
 
     ``guides`` has exactly the keys ``'lower'`` and ``'upper'``; ``load_model`` is
     ``'paper'`` (default) or ``'capstan'``; ``gravity`` [m/s^2] is in the ship frame, default
-    ``[0, 0, -9.80665]``; ``assembly`` is the direction the guides are fitted at, default
+    ``[0, 0, -9.80665]``, or, with ``ship`` (a :class:`Ship`; None: not given), the standard
+    gravity turned by the ship's heel and trim: every consumer reads ``gravity``, and
+    ``ship`` is kept for the config's text and its changes by path. Giving both is refused.
+    ``assembly`` is the direction the guides are fitted at, default
     train 0, elevation 0 [deg]. ``source_text`` is the YAML as read and ``source_path`` where
     it came from: provenance only. What a run stores and hashes is :attr:`canonical_text`,
     written from the values, so a config changed in code (:meth:`with_values`,
@@ -364,10 +421,11 @@ class Config:
     guides: dict[str, Guide]
     grid: Grid
     load_model: str = "paper"
-    gravity: np.ndarray = field(default_factory=_default_gravity)
+    gravity: np.ndarray | None = None
     assembly: Assembly = field(default_factory=Assembly)
     source_text: str = ""
     source_path: str | None = None
+    ship: Ship | None = None
 
     RULES: ClassVar = {
         "chain": record(Chain),
@@ -375,16 +433,26 @@ class Config:
         "guides": _guides,
         "grid": record(Grid),
         "load_model": r.choice("paper", "capstan"),
-        "gravity": r.position,
+        "gravity": r.optional(r.position),
+        "ship": r.optional(record(Ship)),
         "assembly": record(Assembly),
     }
-    OPTIONAL: ClassVar = ("load_model", "gravity", "assembly")
+    OPTIONAL: ClassVar = ("load_model", "gravity", "ship", "assembly")
 
     def __post_init__(self):
         path = place("")
+        from_ship = isinstance(self.gravity, ShipGravity)  # replace() passing it on
         check_fields(self, path)
         _check_assembly({"assembly": self.assembly, "grid": self.grid}, path)
-        object.__setattr__(self, "gravity", _frozen_array(self.gravity))
+        gravity = None if from_ship else self.gravity
+        if self.ship is not None:
+            if gravity is not None:
+                raise _both_given(path)
+            gravity = _frozen_array(self.ship.gravity).view(ShipGravity)
+        elif gravity is None:
+            gravity = STANDARD_GRAVITY
+        object.__setattr__(self, "gravity", gravity if isinstance(gravity, ShipGravity)
+                           else _frozen_array(gravity))
         check_load_model(self)
 
     # the mapping and text views live in feedload.config.mapping (imported on use: it
@@ -442,8 +510,21 @@ class Config:
 OPTIONAL_FIELDS = {
     ("chain", "fixed_guide_force"): Chain.fixed_guide_force,
     ("load_model",): Config.load_model, ("gravity",): list(STANDARD_GRAVITY),
+    ("ship",): {}, **{("ship", f.name): f.default for f in dataclasses.fields(Ship)},
     ("assembly",): {}, **{("assembly", f.name): f.default for f in dataclasses.fields(Assembly)},
     ("guides", "*", "limits"): {},
     ("guides", "*", "min_bend_radius"): Guide.min_bend_radius,
     **{("guides", "*", "limits", f.name): f.default for f in dataclasses.fields(Limits)},
+    ("guides", "*", "mass_per_piece"): Guide.mass_per_piece,
+    ("guides", "*", "carries_belt_weight"): Guide.carries_belt_weight,
 }
+
+#: the optional fields that a config's canonical text leaves out while they hold their
+#: default (``to_dict`` gives them): a config that does not use them keeps the text, and so
+#: the run ids, it had before they existed
+TEXT_LEAVES_OUT = {path: OPTIONAL_FIELDS[path] for path in (
+    ("guides", "*", "mass_per_piece"), ("guides", "*", "carries_belt_weight"))}
+
+#: fields of which a config gives at most one (each turns into the other): a change of one
+#: by path drops the other while it holds its default (:func:`feedload.config.mapping.make_room`)
+EXCLUSIVE = {"ship": "gravity", "gravity": "ship"}

@@ -21,6 +21,8 @@ from feedload.errors import FeedloadError
 
 MAX_GRID_VALUES = 100_000  # largest number of values on one grid axis
 MAX_PIECES = 10_000  # far past any guide; keeps a typo from asking for 1e9-piece arrays
+MAX_PIECE_MASS = 1000.0  # [kg]: a tonne per guide piece is far past any guide
+MAX_TILT = 90.0  # [deg]: largest heel or trim; past it the ship is upside down
 _TINY = 1e-12  # norm below which a direction vector counts as zero
 _PARALLEL = 1e-6  # |sin(angle)| below which normal and direction count as parallel
 
@@ -173,6 +175,25 @@ non_negative = number(lambda x: x >= 0, "must be >= 0")
 angle_limit = number(lambda x: 0 < x <= 180, "must be > 0 and <= 180 [deg]")
 bend_radius = number(lambda x: x > 0, "must be a radius > 0 [m] (leave it out for no bend "
                                       "check)")
+tilt = number(lambda x: -MAX_TILT <= x <= MAX_TILT,
+              f"must be >= {-MAX_TILT:g} and <= {MAX_TILT:g} [deg]")
+
+
+def piece_mass(value, path):
+    """A guide piece's mass [kg]: a number in [0, MAX_PIECE_MASS]."""
+    if not (is_number(value) and value >= 0):  # NaN compares false
+        raise ConfigError(path, f"must be a number >= 0, got {fmt(value)}")
+    if not value <= MAX_PIECE_MASS:  # inf and an int too large for a float too
+        raise ConfigError(path, f"must be <= {MAX_PIECE_MASS:g} [kg] (a tonne per piece), got "
+                                f"{fmt(value)}")
+    return float(value)
+
+
+def flag(value, path):
+    """true or false (a YAML boolean, not 1/0 or text)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(path, f"must be true or false, got {fmt(value)}")
+    return bool(value)
 
 
 def pieces(value, path):

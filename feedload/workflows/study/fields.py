@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 
 from feedload.config import OPTIONAL_FIELDS, ConfigError
+from feedload.config.mapping import make_room
 
 OPTION = "--vary"
 
@@ -86,7 +87,11 @@ def _plain_repr(value):
 
 
 def set_field(data: dict, path: str, value) -> None:
-    """Set dotted ``path`` of config dict ``data`` in place, creating optional sections."""
+    """Set dotted ``path`` of config dict ``data`` in place, creating optional sections.
+
+    Of ``ship`` and ``gravity`` the one set replaces the other while that one holds its
+    default (:func:`feedload.config.mapping.make_room`, whose ConfigError names both)."""
+    make_room(data, path)
     parts = path.split(".")
     node = data
     for i, key in enumerate(parts[:-1]):

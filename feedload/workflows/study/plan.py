@@ -13,6 +13,7 @@ import yaml
 
 from feedload import arguments
 from feedload.config import ConfigError, check_load_model, parse_config
+from feedload.config.mapping import text_data
 from feedload.workflows.study.fields import set_field, vary_error
 from feedload.workflows.study.vary import Vary, parse_vary
 
@@ -207,7 +208,8 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         variant_data = copy.deepcopy(data)
         for path, value in values.items():
             set_field(variant_data, path, value)
-        text = yaml.safe_dump(variant_data, sort_keys=False)
+        # written as the canonical text is: a massless variant's file is what it was
+        text = yaml.safe_dump(text_data(variant_data), sort_keys=False)
         reason = variant_config = None
         try:
             variant_config = parse_config(text, config.source_path)
