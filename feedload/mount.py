@@ -1,6 +1,10 @@
 """The mount: each guide's problem and angle at a firing direction, and the load on the
 feed mechanism (:func:`mount_loads`, docs/model.md sections 5 and 6).
 
+Also the weight of each guide (:func:`piece_weight`, :func:`guide_weight_N`,
+:func:`euler_load_N`), and which config fields a guide's shape depends on
+(:func:`guides_shaped_by`): the one statement of what needs a new solve.
+
 One firing direction solved (the ``point`` command) is :mod:`feedload.workflows.point`.
 """
 
@@ -25,9 +29,149 @@ def guide_axis(config, name):
     return config.mount.train_axis if guide.moves_with == "train" else config.mount.elevation_axis
 
 
-def problems(config) -> dict[str, GuideProblem]:
-    """Solver problem of each guide, by name."""
-    return {name: guide_problem(config.guides[name], guide_axis(config, name)) for name in GUIDES}
+def problems(config, train_deg=0.0) -> dict[str, GuideProblem]:
+    """Solver problem of each guide, by name, with its pieces' weights
+    (:func:`piece_weight`); ``train_deg`` [deg] turns the upper guide's gravity into the
+    turret frame (it matters only when :func:`upper_depends_on_train`)."""
+    return {name: guide_problem(config.guides[name], guide_axis(config, name),
+                                piece_weight(config, name, train_deg)) for name in GUIDES}
+
+
+# ----------------------------------------------------------------------------- weight
+
+
+def piece_mass(config, name) -> float:
+    """Mass [kg] one interior piece of a guide puts on it: ``mass_per_piece``, plus the belt
+    lying in it, ``chain.linear_density * piece_length``, when it ``carries_belt_weight``."""
+    guide = config.guides[name]
+    carried = config.chain.linear_density * guide.piece_length \
+        if guide.carries_belt_weight else 0.0
+    return float(guide.mass_per_piece + carried)
+
+
+def guide_gravity(config, name, train_deg=0.0) -> np.ndarray:
+    """Gravity [m/s^2] (3,) in a guide's frame: the ship's (``config.gravity``) for the
+    lower guide, the turret's at train ``train_deg`` [deg] for the upper
+    (:func:`turret_gravity`)."""
+    if name == "lower":
+        return np.array(config.gravity, dtype=float)
+    return turret_gravity(config, float(train_deg)).reshape(3)
+
+
+def piece_weight(config, name, train_deg=0.0) -> np.ndarray:
+    """Weight [N] (3,) of each interior piece B_1 ... B_{n-2} of a guide, in its frame:
+    :func:`piece_mass` times :func:`guide_gravity` (zero for a massless guide). The held
+    end pieces' weight goes to their fittings, not into the guide's shape."""
+    return piece_mass(config, name) * guide_gravity(config, name, train_deg)
+
+
+#: |g x train axis| / |g| at or below which gravity counts as parallel to the train axis:
+#: round-off of a normalised axis, far below any heel (1e-10 deg gives 1.7e-12)
+PARALLEL_GRAVITY = 1e-12
+
+
+def upper_depends_on_train(config) -> bool:
+    """Whether the upper guide's shape depends on train as well as elevation: it has
+    weight, and gravity is not parallel to the train axis, so that the turret turns the
+    upper guide's gravity (a heeled or trimmed ship). A massless upper guide never does."""
+    g = np.asarray(config.gravity, dtype=float)
+    if piece_mass(config, "upper") == 0 or not np.any(g):
+        return False
+    across = np.cross(g, config.mount.train_axis.direction)
+    return bool(np.linalg.norm(across) > PARALLEL_GRAVITY * np.linalg.norm(g))
+
+
+def guide_weight_N(config, name) -> float:
+    """Total weight [N] of a guide's interior pieces: (n - 2) :func:`piece_mass` |g|."""
+    pieces_ = config.guides[name].pieces
+    return float((pieces_ - 2) * piece_mass(config, name)
+                 * np.linalg.norm(np.asarray(config.gravity, dtype=float)))
+
+
+def euler_load_N(config, name) -> float:
+    """The guide's Euler load [N], 4 pi^2 EI / L^2: the buckling load of a column clamped
+    at both ends, with EI = min(bend_x, bend_y) * piece_length [N m^2] (a joint of
+    stiffness k every l is a rod of EI = k l, as the solver's coarse twins keep it) and
+    L = (n - 1) * piece_length, the straight length between the centres of the held end
+    pieces B_0 and B_{n-1}, where the guide is clamped."""
+    guide = config.guides[name]
+    bending = min(guide.stiffness.bend_x, guide.stiffness.bend_y) * guide.piece_length
+    span = (guide.pieces - 1) * guide.piece_length
+    return float(4 * np.pi**2 * bending / span**2)
+
+
+def guide_weights(config) -> dict:
+    """Per guide name: ``weight_N`` (:func:`guide_weight_N`), ``euler_load_N``
+    (:func:`euler_load_N`) and ``weight_to_euler``, their ratio [-]. Above 1 the weight,
+    not the end poses, sets the guide's shape."""
+    out = {}
+    for name in GUIDES:
+        weight, euler = guide_weight_N(config, name), euler_load_N(config, name)
+        out[name] = {"weight_N": weight, "euler_load_N": euler,
+                     "weight_to_euler": weight / euler}
+    return out
+
+
+def weight_note(name, record) -> str | None:
+    """The line saying that a guide's weight dominates (``record`` of
+    :func:`guide_weights`, ratio over 1), or None."""
+    ratio = record["weight_to_euler"]
+    if not ratio > 1:
+        return None
+    return (f"{name} guide: its weight ({record['weight_N']:.4g} N) is {ratio:.3g} times its "
+            f"Euler load ({record['euler_load_N']:.4g} N): the weight, not the end poses, "
+            "sets its shape")
+
+
+# ----------------------------------------------------------------------------- what shapes a guide
+
+
+def guides_shaped_by(config, path: str) -> tuple[str, ...]:
+    """The guides whose shapes depend on the config field at dotted ``path`` (a section
+    stands for every field under it): those that need a new solve when it changes (the
+    per-train solves of an upper guide, for one, change with the train grid's angles, not
+    with a stop that adds none).
+
+    A guide's solve reads its own section (but ``min_bend_radius``, checked and not
+    solved), the axis it moves about and its grid axis (its angles and search range). A
+    guide with mass (:func:`piece_mass` over 0) also reads ``gravity`` and ``ship``, and
+    one that ``carries_belt_weight`` ``chain.linear_density``; a heavy upper guide reads
+    the train axis's direction too (the turret turns its gravity), and the train grid
+    when it is solved per train angle (:func:`upper_depends_on_train`). Nothing else
+    shapes a guide: ``chain.speed``, ``chain.friction``, ``chain.fixed_guide_force``,
+    ``load_model`` and ``assembly`` never need a solve. The solve cache's key, made of the
+    guide's problem (:func:`problems`), agrees (``tests/test_mount_weight.py``).
+
+    Returns
+    -------
+    tuple of str  Guide names, lower first; () when no guide's shape depends on the field
+    """
+    on = {axis: {n for n in GUIDES if config.guides[n].moves_with == axis}
+          for axis in ("train", "elevation")}
+    massive = {n for n in GUIDES if piece_mass(config, n) > 0}
+    heavy_upper = {"upper"} & massive
+    rules = [("chain.linear_density", {n for n in GUIDES
+                                       if config.guides[n].carries_belt_weight}),
+             ("mount.train_axis.point", on["train"]),
+             ("mount.train_axis.direction", on["train"] | heavy_upper),
+             ("mount.elevation_axis", on["elevation"]),
+             ("grid.train", on["train"] | ({"upper"} if upper_depends_on_train(config)
+                                           else set())),
+             ("grid.elevation", on["elevation"]),
+             ("gravity", massive), ("ship", massive)]
+    rules += [(f"guides.{n}", {n}) for n in GUIDES]
+    unsolved = {f"guides.{n}.min_bend_radius" for n in GUIDES}
+
+    def under(inner, outer):
+        return inner == outer or inner.startswith(outer + ".")
+
+    shaped = set()
+    for prefix, names in rules:
+        if under(path, prefix) or under(prefix, path) or not path:
+            if any(under(path, field) for field in unsolved):
+                continue
+            shaped |= names
+    return tuple(n for n in GUIDES if n in shaped)
 
 
 def guide_angle(config, name, train_deg, elevation_deg):
