@@ -95,6 +95,8 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
     click.echo(f"study: {len(plan.variants)} variant{'s' * (len(plan.variants) != 1)} "
                f"({design}) of {config.source_path}; grid {axes[0]} train x {axes[1]} "
                f"elevation; model {plan.model_name()}")
+    if plan.valid:
+        click.echo(studies.shaping_text(plan))
     if plan.invalid:
         click.echo(f"skipped {len(plan.invalid)} invalid variant"
                    f"{'s' * (len(plan.invalid) != 1)}:")

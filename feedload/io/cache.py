@@ -1,8 +1,11 @@
 """A guide's branch set, solved once: a data-only store keyed by what the solve depends on.
 
 A guide's equilibria (:class:`feedload.solver.GuideBranches`) depend on its geometry,
-stiffness, limits, axis, the requested angles, the search range and the solver options,
-and on the solver's code: on nothing in ``chain``, ``gravity`` or ``load_model``. The key
+stiffness, limits, axis, its pieces' weights, the requested angles, the search range and
+the solver options, and on the solver's code: on ``gravity``, ``ship`` and
+``chain.linear_density`` only through the weights (none for a massless guide), and on
+nothing else in ``chain`` nor on ``load_model`` (:func:`feedload.mount.guides_shaped_by`
+says which config fields shape a guide). The key
 is a SHA-256 of exactly those inputs (floats written exactly, the options completed with
 the solver's defaults), the feedload version and a digest of the solver's source files,
 so that a changed solver never reads an old entry.

@@ -2,9 +2,14 @@
 
 A sweep's tables and envelope mix two kinds of value: those of the guide's shapes
 (joint angles, centres, branches, which branches the assembly reaches) and those of the
-belt (``chain``, ``gravity``, ``load_model``). The variants of a study that vary only the
-belt share one GuideBranches per guide (:func:`feedload.io.cache.remembered_entries`), so
-each variant need build only the belt's part; :func:`per_branch_set` keeps the other.
+belt's loads (``chain``, ``gravity``, ``load_model``). The variants of a study that vary
+only fields that shape no guide (:func:`feedload.mount.guides_shaped_by`: for a massless
+mount the belt's, as before guides had weight; ``chain.linear_density`` shapes a guide
+that carries the belt, ``gravity`` and ``ship`` one with mass) share one GuideBranches per
+guide (:func:`feedload.io.cache.remembered_entries`), so each variant need build only the
+loads' part; :func:`per_branch_set` keeps the other. It is keyed by the branch set itself,
+whose solve cache key holds the pieces' weights, so variants whose weights differ never
+share a part.
 """
 
 from __future__ import annotations

@@ -62,7 +62,8 @@ The package, one module per job (each imports only those above it):
 - :mod:`.variant`: one variant's sweep in a worker (:func:`solve_variant`);
 - :mod:`.files`: the output directory, the variants' files and study.parquet;
 - :mod:`.backends`: the loky or dask workers (:class:`Workers`);
-- :mod:`.table`: the study as text (:func:`format_table`);
+- :mod:`.table`: the study as text (:func:`format_table`, and which guides' shapes the
+  varied fields change, :func:`shaping_text`);
 - :mod:`.run`: :func:`run_study`.
 
 The study's picture is :func:`feedload.viz.study.plot_study`.
@@ -92,7 +93,12 @@ from feedload.workflows.study.plan import (
     variant_id,
 )
 from feedload.workflows.study.run import SMALL_SHARED_STUDY, StudyOutcome, run_study
-from feedload.workflows.study.table import format_table, max_load_text, values_text
+from feedload.workflows.study.table import (
+    format_table,
+    max_load_text,
+    shaping_text,
+    values_text,
+)
 from feedload.workflows.study.variant import import_variant_modules, solve_variant
 from feedload.workflows.study.vary import MAX_VALUES, Vary, parse_vary
 
@@ -101,6 +107,7 @@ __all__ = [
     "SMALL_SHARED_STUDY", "VARIANT_FILES", "Plan", "StudyError", "StudyOutcome", "Variant",
     "Vary", "Workers", "check_output", "field_kind", "finished_rows", "format_table",
     "import_variant_modules", "max_load_text", "parse_vary", "plan_study", "run_study",
-    "set_field", "solve_variant", "start_output", "study_table", "values_text",
+    "set_field", "shaping_text", "solve_variant", "start_output", "study_table",
+    "values_text",
     "variant_id", "variant_metrics", "vary_error", "write_study_table", "write_variant",
 ]

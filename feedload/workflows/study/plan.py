@@ -61,6 +61,20 @@ class Plan:
     def fields(self) -> list[str]:
         return [v.field for v in self.varies]
 
+    def shaped_guides(self) -> dict[str, tuple]:
+        """{varied field: the guides whose shapes it changes in some valid variant}
+        (:func:`feedload.mount.guides_shaped_by` of each variant's config: a field such as
+        ``ship.heel`` shapes a guide only where that guide has mass). Variants that differ
+        only in fields that shape no guide share its solve."""
+        from feedload.mount import GUIDES, guides_shaped_by
+        shaped = {}
+        for name in self.fields:
+            found = set()
+            for variant in self.valid:
+                found.update(guides_shaped_by(variant.config, name))
+            shaped[name] = tuple(g for g in GUIDES if g in found)
+        return shaped
+
     def model_name(self) -> str:
         """The load model for file metadata: the override, the base config's, or 'varies'."""
         if self.model:

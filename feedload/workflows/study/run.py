@@ -46,8 +46,10 @@ SMALL_SHARED_STUDY = 64
 
 def _shared_guides(plan, pending) -> tuple[list, bool]:
     """The guide solves ((problem, angles, options)) that two or more pending variants share
-    (a study of chain.*, gravity or load_model shares them all), and whether every guide of
-    every pending variant is among them. ([], False) without the solve cache."""
+    (a study of fields that shape no guide, :meth:`Plan.shaped_guides`, shares them all),
+    and whether every guide of every pending variant is among them. ([], False) without
+    the solve cache. The solve cache's keys decide, so that variants share a guide's solve
+    exactly when its problem is the same (with its pieces' weights)."""
     from feedload.io.cache import branches_key, enabled
     from feedload.workflows.sweep import guide_solves
     if not enabled() or len(pending) < 2:

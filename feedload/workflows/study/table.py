@@ -14,6 +14,20 @@ def values_text(values: dict) -> str:
                     for k, v in values.items())
 
 
+def shaping_text(plan: Plan) -> str:
+    """Which guides' shapes the varied fields change (:meth:`Plan.shaped_guides`): 'guide
+    shapes: lower changes with chain.linear_density; upper is shared by every variant'."""
+    shaped = plan.shaped_guides()
+    if not any(shaped.values()):
+        return "guide shapes: no varied field changes them, every variant shares both guides"
+    parts = []
+    for name in ("lower", "upper"):
+        fields = [f for f, guides in shaped.items() if name in guides]
+        parts.append(f"{name} changes with {', '.join(fields)}" if fields
+                     else f"{name} is shared by every variant")
+    return "guide shapes: " + "; ".join(parts)
+
+
 def max_load_text(row, models) -> str:
     """The design value first, then the lowest-branch maximum: 'design value (paper)
     412.60 N; lowest-branch max (paper) 411.51 N', with several models each labelled."""
