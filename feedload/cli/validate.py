@@ -24,6 +24,7 @@ def validate(config_path):
         reach_report,
         sanity_warnings,
         search_envelope_warnings,
+        weight_report,
     )
     config = load_or_usage_error(config_path)
     report = reach_report(config)
@@ -45,6 +46,7 @@ def validate(config_path):
                f"UNREACHABLE at {row['worst_angle_deg']:g} deg (needs "
                f"{row['distance_max_m']:.4f} m)")
             + ("" if check is None else "; " + _limits_verdict(check)))
+    _echo_weight(config, weight_report(config))
     for text in sanity_warnings(config):
         click.echo(f"warning: {text}")
     for name, warnings in search_envelope_warnings(config).items():
@@ -73,6 +75,25 @@ def validate(config_path):
                    f"checked (guides.{check.guide}.limits)", err=True)
     if refused or not all(row["reachable"] for row in report):
         sys.exit(1)
+
+
+def _echo_weight(config, report) -> None:
+    """Each guide's weight against its Euler load, when a guide has weight; a line for each
+    guide whose weight dominates, and whether the upper guide is solved per train angle."""
+    if not report:
+        return
+    from feedload.text import format_value
+    for name, record in report["weight"]["guides"].items():
+        click.echo(f"{name} guide: weight {format_value(record['weight_N'], '.4g')} N, Euler "
+                   f"load 4 pi^2 EI/L^2 {format_value(record['euler_load_N'], '.4g')} N, "
+                   f"weight/Euler {format_value(record['weight_to_euler'], '.3g')}")
+    for note in report["weight"]["notes"]:
+        click.echo(note)
+    if report["upper_per_train"]:
+        click.echo("upper guide: it has weight and gravity is not along the train axis, so "
+                   "its shape depends on train too: "
+                   f"{config.grid.train.count} x {config.grid.elevation.count} shapes, not "
+                   f"{config.grid.train.count} + {config.grid.elevation.count}")
 
 
 def _limits_verdict(check) -> str:

@@ -1,5 +1,6 @@
 """Can each guide reach its targets? Checks made before any solve: the geometry, the
-joint limits (a bounded least squares), and the sanity of the config's numbers."""
+joint limits (a bounded least squares), the sanity of the config's numbers, and how the
+guides' weight compares with what they carry (:func:`weight_report`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from feedload.geometry import axis_rotation
-from feedload.mount import GUIDES, problems, search_range
+from feedload.mount import (
+    GUIDES,
+    guide_weights,
+    piece_mass,
+    problems,
+    search_range,
+    upper_depends_on_train,
+    weight_note,
+)
 from feedload.solver import available_length, reach_refusals
 from feedload.solver.resolution import envelope_warnings
 
@@ -63,6 +72,24 @@ def reach_report(config, angles=None) -> list[dict]:
             "worst_angle_deg": float(guide_angles[worst]),
         })
     return rows
+
+
+def weight_report(config) -> dict:
+    """What ``summary.json`` and ``validate`` say of the guides' weight: {} when both are
+    massless (their output is then what it was before guides had weight), else
+
+    - ``weight``: ``guides``, per guide ``weight_N``, ``euler_load_N`` and
+      ``weight_to_euler`` (:func:`feedload.mount.guide_weights`), and ``notes``, one line
+      per guide whose weight dominates (ratio over 1, :func:`feedload.mount.weight_note`);
+    - ``upper_per_train``: whether the upper guide's shape depends on train as well
+      (:func:`feedload.mount.upper_depends_on_train`), so that it is solved per train angle.
+    """
+    if not any(piece_mass(config, name) > 0 for name in GUIDES):
+        return {}
+    records = guide_weights(config)
+    notes = [note for name in GUIDES if (note := weight_note(name, records[name]))]
+    return {"weight": {"guides": records, "notes": notes},
+            "upper_per_train": upper_depends_on_train(config)}
 
 
 def search_envelope_warnings(config) -> dict[str, list[str]]:

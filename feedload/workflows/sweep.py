@@ -51,6 +51,7 @@ from feedload.workflows.derived import per_branch_set
 from feedload.workflows.envelope import preference, sweep_envelope
 from feedload.workflows.fittings import ShapeChecks, lowest_shapes, sweep_shape_checks
 from feedload.workflows.progress import for_guide
+from feedload.workflows.reach import weight_report
 
 #: most cells one load map may hold (about 6 GiB with both load models, see map_bytes)
 MAX_MAP_CELLS = 20_000_000
@@ -432,6 +433,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     if envelope is not None:
         summary["envelope"] = envelope.summary
     summary.update(checks.summary)
+    summary.update(weight_report(config))  # nothing for a massless mount
     # the headline: first in summary.json, as on stdout
     summary = {"design_load": design_load(loadmap, models, None if envelope is None
                                           else envelope.summary), **summary}
