@@ -129,7 +129,9 @@ def text_data(data: dict) -> dict:
     for path, default in TEXT_LEAVES_OUT.items():
         section, _, key = path
         for guide in data[section].values():
-            if key in guide and guide[key] == default and type(guide[key]) is type(default):
+            value = guide.get(key)
+            # False == 0: a flag's default is a bool, a number's is not
+            if value == default and isinstance(value, bool) == isinstance(default, bool):
                 del guide[key]
     return data
 
@@ -181,9 +183,12 @@ def make_room(data: dict, path: str) -> None:
         return
     default = OPTIONAL_FIELDS[(other,)]
     held = data[other]
-    at_default = (held == {key: OPTIONAL_FIELDS[(other, key)] for key in held}
-                  if isinstance(default, dict) else
-                  np.array_equal(np.asarray(held, dtype=float), default))
+    try:
+        at_default = (held == {key: OPTIONAL_FIELDS[(other, key)] for key in held}
+                      if isinstance(default, dict) else
+                      np.array_equal(np.asarray(held, dtype=float), default))
+    except (TypeError, ValueError, KeyError):  # set to something else earlier in the call
+        at_default = False
     if not at_default:
         shown = (", ".join(f"{key} {fmt(v)}" for key, v in held.items())
                  if isinstance(held, dict) else fmt(held))
