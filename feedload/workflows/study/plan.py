@@ -13,6 +13,7 @@ import yaml
 
 from feedload import arguments
 from feedload.config import ConfigError, check_load_model, parse_config
+from feedload.config.mapping import text_data
 from feedload.workflows.study.fields import set_field, vary_error
 from feedload.workflows.study.vary import Vary, parse_vary
 
@@ -59,6 +60,20 @@ class Plan:
     @property
     def fields(self) -> list[str]:
         return [v.field for v in self.varies]
+
+    def shaped_guides(self) -> dict[str, tuple]:
+        """{varied field: the guides whose shapes it changes in some valid variant}
+        (:func:`feedload.mount.guides_shaped_by` of each variant's config: a field such as
+        ``ship.heel`` shapes a guide only where that guide has mass). Variants that differ
+        only in fields that shape no guide share its solve."""
+        from feedload.mount import GUIDES, guides_shaped_by
+        shaped = {}
+        for name in self.fields:
+            found = set()
+            for variant in self.valid:
+                found.update(guides_shaped_by(variant.config, name))
+            shaped[name] = tuple(g for g in GUIDES if g in found)
+        return shaped
 
     def model_name(self) -> str:
         """The load model for file metadata: the override, the base config's, or 'varies'."""
@@ -207,7 +222,8 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         variant_data = copy.deepcopy(data)
         for path, value in values.items():
             set_field(variant_data, path, value)
-        text = yaml.safe_dump(variant_data, sort_keys=False)
+        # written as the canonical text is: a massless variant's file is what it was
+        text = yaml.safe_dump(text_data(variant_data), sort_keys=False)
         reason = variant_config = None
         try:
             variant_config = parse_config(text, config.source_path)
