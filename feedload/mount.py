@@ -81,6 +81,27 @@ def upper_depends_on_train(config) -> bool:
     return bool(np.linalg.norm(across) > PARALLEL_GRAVITY * np.linalg.norm(g))
 
 
+def check_train_independent_upper(config, what) -> None:
+    """Refuse ``what`` (a sweep, a path, a study) of a mount whose upper guide changes shape
+    with train (:func:`upper_depends_on_train`), with a ConfigError naming the fields.
+
+    Such a guide must be solved once per train angle (N x M shapes); feedload does that for
+    single directions (``feedload point``, which solves the upper guide at the direction's
+    own train) and not yet over a grid or along a path, where giving the N + M answer
+    would be silently wrong.
+    """
+    if not upper_depends_on_train(config):
+        return
+    from feedload.config import ConfigError
+    tilt = "ship" if config.ship is not None else "gravity"
+    raise ConfigError(f"{tilt}, guides.upper.mass_per_piece",
+                      f"the upper guide has weight and gravity is not along the train axis, "
+                      f"so its shape depends on train as well as elevation; {what} would "
+                      "need it solved once per train angle (N x M shapes), which feedload "
+                      "does only for single directions so far (feedload point): level the "
+                      f"ship or make the upper guide massless for {what}")
+
+
 def guide_weight_N(config, name) -> float:
     """Total weight [N] of a guide's interior pieces: (n - 2) :func:`piece_mass` |g|."""
     pieces_ = config.guides[name].pieces

@@ -51,12 +51,14 @@ def sweep(config_path, output_dir, jobs, train_range, elev_range, model, overwri
     """Solve the whole train x elevation grid of CONFIG and write Parquet load maps."""
     from feedload.io import Checkpoint, outdir
     from feedload.io.sweepdir import SWEEP_FILES
+    from feedload.mount import check_train_independent_upper
     train = parse_grid_range(train_range, "--train")
     elevation = parse_grid_range(elev_range, "--elev")
     workers = parse_jobs(jobs)
     config = load_or_usage_error(config_path)
     check_model(config, model, config_path)
     check_grid(config, train, elevation, model)
+    check_train_independent_upper(config, "a sweep")  # before the output directory
     warn_outside_grid(config, "grid override:", train.values() if train else (),
                        elevation.values() if elevation else ())
     warn_slips(config, {axis: (value, f"--{option}") for axis, value, option in

@@ -93,7 +93,9 @@ def _echo_weight(config, report) -> None:
         click.echo("upper guide: it has weight and gravity is not along the train axis, so "
                    "its shape depends on train too: "
                    f"{config.grid.train.count} x {config.grid.elevation.count} shapes, not "
-                   f"{config.grid.train.count} + {config.grid.elevation.count}")
+                   f"{config.grid.train.count} + {config.grid.elevation.count}; feedload "
+                   "point solves it at a direction's own train, while sweeps, paths and "
+                   "studies of such a mount are refused (not built yet)")
 
 
 def _limits_verdict(check) -> str:

@@ -38,7 +38,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from feedload import loads
-from feedload.mount import GUIDES, capstan_tensions, guide_entry_load, search_range
+from feedload.mount import (
+    GUIDES,
+    capstan_tensions,
+    guide_entry_load,
+    search_range,
+    upper_depends_on_train,
+)
 from feedload.solver import TIE_RTOL, same_shape
 from feedload.solver.pieces import solution_centres
 from feedload.workflows.derived import per_branch_set
@@ -560,6 +566,12 @@ def direction_reach(config, train_deg, elevation_deg, workers=-1, guides=None,
         if not lo <= angle <= hi:
             reach.notes.append(f"{axis_name} {angle:g} deg is outside the mount's arc "
                                f"{lo:g}..{hi:g} deg")
+        if name == "upper" and upper_depends_on_train(config):
+            reach.notes.append(
+                f"the upper guide's shape depends on train here (it has weight and gravity "
+                f"is not along the train axis): its branches are followed along elevation "
+                f"at train {train_deg:g} deg from those it has at the assembly elevation "
+                f"there; how training from the assembly moves it is not followed")
         out[name] = {"angle_deg": float(angle), "reach": reach,
                      "minima": guide.branches.minima[guide.index],
                      "reachable": reach.reachable_at(guide.index)}

@@ -33,6 +33,7 @@ from feedload.mount import (
     mount_loads,
     problems,
     search_range,
+    upper_depends_on_train,
 )
 from feedload.solver import pieces
 from feedload.solver.equilibrium import GuideBranches, GuideProblem, GuideSolution
@@ -66,20 +67,29 @@ def guide_angles(config, name, angle_deg) -> np.ndarray:
 
 
 def solve_guide_direction(config, name, angle_deg, workers=-1, progress=None,
-                          options=None) -> GuideDirection:
+                          options=None, train_deg=None) -> GuideDirection:
     """One guide at one angle, solved as every door solves it (:class:`GuideDirection`).
 
     The solve is the guide's over :func:`guide_angles`, with folds, taken from the solve
     cache when it has it (a sweep of the config's grid leaves it there) and kept there.
     ``progress``: callable(stage, done, total) or None; ``options``: as for
-    :func:`feedload.solver.equilibrium.solve_branches`.
+    :func:`feedload.solver.equilibrium.solve_branches`. ``train_deg`` [deg]: the train
+    angle, which the upper guide's shape depends on when it has weight and gravity is not
+    along the train axis (:func:`feedload.mount.upper_depends_on_train`); required then.
     """
     from feedload.io.cache import cached_branches
     config, name = arguments.config(config), arguments.guide(name)
     angle_deg = arguments.angle(angle_deg, "angle_deg")
     workers = arguments.workers(workers, map_ok=True)
     progress, options = arguments.progress(progress), resolve_options(options)
-    problem = problems(config)[name]
+    train = 0.0
+    if name == "upper" and upper_depends_on_train(config):
+        if train_deg is None:
+            raise arguments.ArgumentError(
+                "train_deg", "is needed: the upper guide has weight and gravity is not along "
+                "the train axis, so its shape depends on train as well as elevation")
+        train = arguments.angle(train_deg, "train_deg")
+    problem = problems(config, train)[name]
     angle = round(float(angle_deg), 10)
     angles = guide_angles(config, name, angle)
     found = cached_branches(problem, angles, workers=workers, progress=progress,
@@ -92,7 +102,7 @@ def solve_guide_direction(config, name, angle_deg, workers=-1, progress=None,
 
 
 def solve_guide_at(config, name, angle_deg, workers=-1, progress=None,
-                   options=None) -> GuideSolution:
+                   options=None, train_deg=None) -> GuideSolution:
     """Lowest certified minimum of guide ``name`` at ``angle_deg`` [deg], with every minimum
     found there in ``all_minima`` (lowest first).
 
@@ -108,8 +118,11 @@ def solve_guide_at(config, name, angle_deg, workers=-1, progress=None,
     workers : int or map-like callable  Threads (-1: every core); results do not depend on it
     progress : callable(stage, done, total) or None  Called as solver work finishes
     options : feedload.solver.options.SolverOptions, mapping or None  The solver's knobs
+    train_deg : float or None  Train angle [deg], needed for the upper guide when its shape
+        depends on train (:func:`feedload.mount.upper_depends_on_train`)
     """
-    return solve_guide_direction(config, name, angle_deg, workers, progress, options).solution
+    return solve_guide_direction(config, name, angle_deg, workers, progress, options,
+                                 train_deg).solution
 
 
 def solve_guides(config, train_deg, elevation_deg, workers=-1, progress=None,
@@ -126,7 +139,7 @@ def solve_guides(config, train_deg, elevation_deg, workers=-1, progress=None,
         config, train_deg, elevation_deg, workers, progress)
     return {name: solve_guide_direction(
         config, name, guide_angle(config, name, train_deg, elevation_deg), workers,
-        for_guide(progress, name), options) for name in GUIDES}
+        for_guide(progress, name), options, train_deg) for name in GUIDES}
 
 
 def direction_arguments(config, train_deg, elevation_deg, workers=-1, progress=None,

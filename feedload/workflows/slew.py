@@ -25,6 +25,7 @@ from feedload.io.schema import apply_dtypes
 from feedload.loadmap import slack_column
 from feedload.mount import (
     GUIDES,
+    check_train_independent_upper,
     guide_angle,
     guide_loads,
     models_for,
@@ -271,6 +272,7 @@ def run_path(config, points: pd.DataFrame, model=None, workers=-1, progress=None
         (:class:`feedload.arguments.TrajectoryError`), or another bad argument
     """
     config = arguments.config(config)
+    check_train_independent_upper(config, "a path")
     out = check_trajectory(points, require_time=False)
     model, workers = arguments.model(model), arguments.workers(workers, map_ok=True)
     progress = arguments.progress(progress)

@@ -30,6 +30,7 @@ from feedload.loadmap import (
 )
 from feedload.mount import (
     GUIDES,
+    check_train_independent_upper,
     MountLoads,
     guide_entry_load,
     models_for,
@@ -454,6 +455,7 @@ def sweep_arguments(config, train, elevation, model, workers, progress, with_att
     """:func:`run_sweep`'s arguments checked (:mod:`feedload.arguments`), before any solve:
     (config, train, elevation, model, workers, progress), the grid overrides as GridAxis."""
     config = arguments.config(config)
+    check_train_independent_upper(config, "a sweep")
     train, elevation = arguments.grid_axis(train, "train"), arguments.grid_axis(elevation,
                                                                                "elevation")
     arguments.flag(with_attitudes, "with_attitudes")

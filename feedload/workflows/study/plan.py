@@ -13,6 +13,7 @@ import yaml
 
 from feedload import arguments
 from feedload.config import ConfigError, check_load_model, parse_config
+from feedload.mount import check_train_independent_upper
 from feedload.config.mapping import text_data
 from feedload.workflows.study.fields import set_field, vary_error
 from feedload.workflows.study.vary import Vary, parse_vary
@@ -228,6 +229,7 @@ def plan_study(config, varies, *, sample=None, seed=None, train=None, elevation=
         try:
             variant_config = parse_config(text, config.source_path)
             check_load_model(variant_config, model)
+            check_train_independent_upper(variant_config, "a study's variant")
         except ConfigError as err:
             reason = str(err)
         else:
