@@ -45,7 +45,8 @@ from feedload.text import format_value
               metavar="FILE.parquet|FILE.csv",
               help="Write both guides' attitudes, one row per piece (.parquet or .csv).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
-              metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as PNG.")
+              metavar="FILE.png", help="Draw both guides' attitudes in 3D (ship frame) as "
+              "PNG; a heavy guide's shape without its weight is drawn dashed beside it.")
 @overwrite_option
 @jobs_option
 @cache_option
@@ -92,10 +93,11 @@ def point(config_path, train, elev, model, as_json, attitude, plot_path, jobs, o
         wrote(progress, attitude, err=as_json)
     if plot_path is not None:
         from feedload.viz.attitude import plot_attitude
-        from feedload.workflows.attitude import point_attitude
+        from feedload.workflows.attitude import point_attitude, unweighted_shapes
         drawn = point_attitude(train, elev, solved, result)
         plot_attitude(config, train, elev, drawn.shapes, plot_path, loads=drawn.loads,
-                      stops=drawn.stops)
+                      stops=drawn.stops,
+                      unweighted=unweighted_shapes(config, train, elev, parse_jobs(jobs)))
         wrote(progress, plot_path, err=as_json)
     if not result["ok"]:
         sys.exit(1)

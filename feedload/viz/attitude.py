@@ -158,8 +158,9 @@ def attitude_figure(config, train_deg, elevation_deg, shapes, loads=None,
                 ax.quiver(*origin, *(triad * vector), color=c, lw=1.8,
                           arrow_length_ratio=0.25, zorder=6)
     for name, centres in light.items():
-        ax.plot(*centres.T, color="0.4", lw=1.3, ls="--", zorder=1)
-        handles.append(Line2D([], [], color="0.4", lw=1.3, ls="--",
+        colour = guide_style[name][0]
+        ax.plot(*centres.T, color=colour, lw=1.4, ls="--", alpha=0.7, zorder=1)
+        handles.append(Line2D([], [], color=colour, lw=1.4, ls="--", alpha=0.7,
                               label=f"{name} guide without its weight"))
     on_stop = [at for name, (centres, _, _) in drawn.items()
                for at in stop_points(centres, (stops or {}).get(name))]

@@ -48,6 +48,25 @@ def result_loads(result) -> dict:
     return out
 
 
+def unweighted_shapes(config, train_deg, elevation_deg, workers=-1, progress=None) -> dict:
+    """The per-piece tables of each heavy guide's lowest minimum at one direction with the
+    same mount but massless guides: guide name -> table (None where it failed), for the
+    heavy guides only ({} for a massless mount). What ``feedload point --plot`` draws
+    dashed beside the heavy shapes, to show the sag."""
+    from feedload.mount import piece_mass
+    from feedload.workflows.point import solve_guides
+    heavy = [name for name in GUIDES if piece_mass(config, name) > 0]
+    if not heavy:
+        return {}
+    massless = config.with_values({**{f"guides.{name}.mass_per_piece": 0.0 for name in heavy},
+                                   **{f"guides.{name}.carries_belt_weight": False
+                                      for name in heavy}})
+    guides = solve_guides(massless, train_deg, elevation_deg, workers=workers,
+                          progress=progress)
+    shapes = solved_shapes({name: (g.problem, g.solution) for name, g in guides.items()})
+    return {name: shapes[name] for name in heavy}
+
+
 def point_attitude(train_deg, elevation_deg, solved, result) -> Attitude:
     """The attitude of one direction solved by ``feedload point``.
 

@@ -1,0 +1,1 @@
+../feedload/data/heavy-guides.yaml
