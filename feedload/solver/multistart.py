@@ -176,16 +176,28 @@ def weighted_minima(problem, angle, seeds, options) -> list[Minimum]:
 
     Where weight dominates, the shooting's basin of the hanging shape is far smaller than
     the spread of any start wrench (its sensitivity grows like exp(L sqrt(T / EI))), so the
-    massless minima, each carried along as the weight grows, are the starts.
+    massless minima, each carried along as the weight grows, are the starts. Only when
+    every one of them folds on the way does the descent (O(n^3) a step) take their last
+    shapes down under the full weight.
     """
-    from feedload.solver.sagging import sag
+    from feedload.solver.sagging import descended, sag
 
-    out = []
-    for hit in anchor_search(problem.without_weight(), angle, seeds, options.anchor_iterations):
-        minimum = sag(problem, angle, hit.minimum.wrench, hit.minimum.joints, options)
+    out, stalled = [], []
+
+    def add(minimum):
         if minimum is not None and not any(
                 kernels.same_shape(minimum.joints, m.joints, SAME_MINIMUM_TOL) for m in out):
             out.append(minimum)
+
+    for hit in anchor_search(problem.without_weight(), angle, seeds, options.anchor_iterations):
+        minimum, last = sag(problem, angle, hit.minimum.wrench, hit.minimum.joints, options,
+                            descend=False)
+        add(minimum)
+        if minimum is None:
+            stalled.append(last)
+    if not out:
+        for last in stalled:
+            add(descended(problem, angle, last, options))
     return out
 
 

@@ -25,13 +25,14 @@ GROWTH = 1.5
 STEP_ITERATIONS = 30
 
 
-def sag(problem, angle_rad, wrench, joints, options):
+def sag(problem, angle_rad, wrench, joints, options, descend=True):
     """The certified minimum of the heavy guide ``problem`` at ``angle_rad`` [rad] that its
     massless equilibrium (``wrench`` (6,), ``joints`` (n-1, 4)) becomes under the weight,
-    or None.
+    and the last shape the continuation reached (n-1, 4); the minimum is None when there
+    is none.
 
     Continuation in the weight fraction s from 0 (:mod:`this module's docstring
-    <feedload.solver.sagging>`); where it stalls before s = 1, the descent
+    <feedload.solver.sagging>`); where it stalls before s = 1 and ``descend``, the descent
     (:func:`feedload.solver.descent.descend`) from the last shape reached.
     """
     targets = problem.targets([angle_rad])
@@ -57,10 +58,16 @@ def sag(problem, angle_rad, wrench, joints, options):
     if s >= 1.0:
         minimum = certified_minimum(problem, angle_rad, lam, q, 0)
         if minimum is not None:
-            return minimum
+            return minimum, q
+    return (descended(problem, angle_rad, q, options) if descend else None), q
+
+
+def descended(problem, angle_rad, joints, options):
+    """The certified minimum the descent in the joint coordinates reaches from ``joints``
+    under the full weight (:func:`feedload.solver.descent.descend`), or None."""
     from feedload.solver import descent
 
-    sagged = descent.descend(problem, angle_rad, q, options)
+    sagged = descent.descend(problem, angle_rad, joints, options)
     if not sagged.success:
         return None
     return certified_minimum(problem, angle_rad, sagged.wrench, sagged.joints,
