@@ -120,9 +120,19 @@ def study(config_path, varies, sample, seed, output_dir, backend, scheduler, job
         click.echo(f"{count} variant{'s' * (count != 1)} ({len(outcome.ran)} run now, "
                    f"{len(outcome.reused)} from an earlier run)")
         wrote(progress, outcome.path)
+    folds = []
+    if outcome.table is not None and len(outcome.table) and studies.mass_fields(plan):
+        folds = studies.weight_folds(plan, workers=parse_jobs(jobs) if not scheduler else -1)
+        for record in folds:
+            click.echo(studies.weight_fold_text(record))
     progress.result({"variants": len(outcome.table), "ran": list(outcome.ran),
                      "reused": list(outcome.reused), "errors": dict(outcome.errors),
-                     "output": str(outcome.path) if outcome.path else None})
+                     "output": str(outcome.path) if outcome.path else None,
+                     "weight_folds": [{"field": r.field, "guide": r.guide, "axis": r.axis,
+                                       "start_kg": r.start_kg, "stop_kg": r.stop_kg,
+                                       "angles": r.angles,
+                                       "folds": [{"angle_deg": a, "mass_kg": m}
+                                                 for a, m in r.folds]} for r in folds]})
     if outcome.errors:
         click.echo(f"{len(outcome.errors)} variant{'s' * (len(outcome.errors) != 1)} raised an "
                    "error and are not in study.parquet (--resume retries them): "

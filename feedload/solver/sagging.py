@@ -72,3 +72,52 @@ def descended(problem, angle_rad, joints, options):
         return None
     return certified_minimum(problem, angle_rad, sagged.wrench, sagged.joints,
                              sagged.iterations)
+
+
+def follow_weight(problem, angle_rad, wrench, joints, weights_at, start, stop,
+                  resolution=1e-4):
+    """Follow a certified minimum of ``problem`` at ``angle_rad`` [rad] as its pieces'
+    weights change with a parameter x from ``start`` to ``stop``, until it folds.
+
+    ``weights_at(x)`` gives the (n, 3) weights [N] at x; (``wrench``, ``joints``) is the
+    minimum at ``start``. Continuation in x with Newton on the end wrench, as :func:`sag`,
+    each step certified: a step that Newton cannot make, or whose equilibrium is not a
+    minimum, is halved, down to ``resolution`` times the range.
+
+    Returns
+    -------
+    reached : float  The last x at which the branch is a certified minimum
+    folded : bool  The branch ended before ``stop`` (it loses stability at a fold there,
+        to the resolution)
+    """
+    targets = problem.targets([angle_rad])
+    target = kernels.Target(targets.R[0], targets.r[0])
+    base = problem.arrays
+    lam, q = np.asarray(wrench, dtype=float).copy(), np.asarray(joints, dtype=float).copy()
+    span = float(stop) - float(start)
+    if span == 0.0:
+        return float(start), False
+    x, step, previous = float(start), FIRST_STEP * span, None
+    row = np.empty(kernels.CERT_SIZE)
+    while (stop - x) * span > 0.0:
+        trial = x + step
+        if (trial - stop) * span > 0.0:
+            trial = float(stop)
+        guess = lam if previous is None else \
+            lam + (lam - previous[1]) * (trial - x) / (x - previous[0])
+        weights = np.ascontiguousarray(weights_at(trial), dtype=float)
+        guide = base._replace(weights=weights, heavy=bool(np.any(weights)))
+        status, _, trial_lam, trial_q = kernels.newton(guide, problem.n_joints, guess, target,
+                                                       STEP_ITERATIONS)
+        ok = status == kernels.CONVERGED and np.abs(trial_q - q).max() <= 0.5
+        if ok:
+            kernels.certify_one(guide, trial_q, trial_lam, target, row)
+            ok = kernels.Certificate.from_row(row).is_minimum
+        if ok:
+            previous, x, lam, q = (x, lam), trial, trial_lam, trial_q
+            step *= GROWTH
+            continue
+        step *= 0.5
+        if abs(step) < resolution * abs(span):
+            return x, True
+    return x, False

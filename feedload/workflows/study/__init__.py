@@ -64,7 +64,9 @@ The package, one module per job (each imports only those above it):
 - :mod:`.backends`: the loky or dask workers (:class:`Workers`);
 - :mod:`.table`: the study as text (:func:`format_table`, and which guides' shapes the
   varied fields change, :func:`shaping_text`);
-- :mod:`.run`: :func:`run_study`.
+- :mod:`.run`: :func:`run_study`;
+- :mod:`.weight_folds`: where a guide's lowest branch folds as its ``mass_per_piece``
+  grows (:func:`weight_folds`, :func:`weight_fold_text`).
 
 The study's picture is :func:`feedload.viz.study.plot_study`.
 """
@@ -101,6 +103,12 @@ from feedload.workflows.study.table import (
 )
 from feedload.workflows.study.variant import import_variant_modules, solve_variant
 from feedload.workflows.study.vary import MAX_VALUES, Vary, parse_vary
+from feedload.workflows.study.weight_folds import (
+    WeightFold,
+    mass_fields,
+    weight_fold_text,
+    weight_folds,
+)
 
 __all__ = [
     "MAX_VALUES", "MAX_VARIANTS", "METRIC_DOC", "OPTION", "SAMPLE_DIGITS",
@@ -110,4 +118,5 @@ __all__ = [
     "set_field", "shaping_text", "solve_variant", "start_output", "study_table",
     "values_text",
     "variant_id", "variant_metrics", "vary_error", "write_study_table", "write_variant",
+    "WeightFold", "mass_fields", "weight_fold_text", "weight_folds",
 ]
