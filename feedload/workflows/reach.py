@@ -74,13 +74,16 @@ def reach_report(config, angles=None) -> list[dict]:
     return rows
 
 
-def weight_report(config) -> dict:
+def weight_report(config, solutions=None) -> dict:
     """What ``summary.json`` and ``validate`` say of the guides' weight: {} when both are
     massless (their output is then what it was before guides had weight), else
 
     - ``weight``: ``guides``, per guide ``weight_N``, ``euler_load_N`` and
       ``weight_to_euler`` (:func:`feedload.mount.guide_weights`), and ``notes``, one line
       per guide whose weight dominates (ratio over 1, :func:`feedload.mount.weight_note`);
+      with a sweep's ``solutions`` (name -> the lowest minimum per angle), also per guide
+      ``on_stops``, the angles whose lowest minimum rests on a joint stop, and a note for a
+      guide whose weight dominates and holds it on its stops;
     - ``upper_per_train``: whether the upper guide's shape depends on train as well
       (:func:`feedload.mount.upper_depends_on_train`), so that it is solved per train angle.
     """
@@ -88,6 +91,15 @@ def weight_report(config) -> dict:
         return {}
     records = guide_weights(config)
     notes = [note for name in GUIDES if (note := weight_note(name, records[name]))]
+    for name in GUIDES if solutions is not None else ():
+        solved = [s for s in solutions[name] if s.success]
+        resting = sum(1 for s in solved if s.active_limits)
+        records[name]["on_stops"] = resting
+        if resting and records[name]["weight_to_euler"] > 1.0:
+            notes.append(f"{name} guide: its lowest minimum rests on its joint stops at "
+                         f"{resting} of {len(solved)} angles, its weight "
+                         f"{records[name]['weight_to_euler']:.3g} times its Euler load: the "
+                         "weight holds it on them")
     return {"weight": {"guides": records, "notes": notes},
             "upper_per_train": upper_depends_on_train(config)}
 

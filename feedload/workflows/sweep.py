@@ -30,8 +30,8 @@ from feedload.loadmap import (
 )
 from feedload.mount import (
     GUIDES,
-    check_train_independent_upper,
     MountLoads,
+    check_train_independent_upper,
     guide_entry_load,
     models_for,
     mount_loads,
@@ -434,7 +434,7 @@ def run_sweep(config, train=None, elevation=None, model=None, workers=-1, progre
     if envelope is not None:
         summary["envelope"] = envelope.summary
     summary.update(checks.summary)
-    summary.update(weight_report(config))  # nothing for a massless mount
+    summary.update(weight_report(config, solutions))  # nothing for a massless mount
     # the headline: first in summary.json, as on stdout
     summary = {"design_load": design_load(loadmap, models, None if envelope is None
                                           else envelope.summary), **summary}

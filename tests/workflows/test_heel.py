@@ -73,6 +73,7 @@ def test_heavy_upper_on_a_tilted_gravity_is_refused(run):
 
 def test_cli_sweep_refuses_with_one_line(tmp_path):
     import yaml
+
     from tests.conftest import config_text
     data = yaml.safe_load(config_text({**COARSE, **HEAVY_UPPER}))
     data.pop("gravity", None)

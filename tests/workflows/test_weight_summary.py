@@ -10,7 +10,6 @@ import math
 import pytest
 from conftest import SMALL_MOUNT_CHANGES, make_config
 
-from feedload import mount
 from feedload.io.sweepdir import write_sweep
 from feedload.workflows import sweep
 
@@ -26,14 +25,9 @@ def test_a_massless_summary_has_no_weight(tmp_path):
     assert "weight" not in result.summary and "upper_per_train" not in result.summary
 
 
-def test_a_heavy_summary_gives_each_guides_weight(tmp_path, monkeypatch):
+def test_a_heavy_summary_gives_each_guides_weight(tmp_path):
     heavy = make_config(TINY).with_values({"guides.lower.mass_per_piece": 2.0,
-                                           "guides.upper.mass_per_piece": 0.5,
-                                           "ship.heel": 15})
-    # the massless shapes stand in for the heavy ones: what is checked is the summary,
-    # not the solver's heavy march (docs/model.md section 4)
-    massless = make_config(TINY)
-    monkeypatch.setattr(sweep, "problems", lambda config, *args: mount.problems(massless))
+                                           "guides.upper.mass_per_piece": 0.5})
     result = sweep.run_sweep(heavy, workers=1, with_attitudes=False)
     write_sweep(tmp_path / "out", result)
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -50,4 +44,14 @@ def test_a_heavy_summary_gives_each_guides_weight(tmp_path, monkeypatch):
     assert upper["weight_to_euler"] < 1
     (note,) = summary["weight"]["notes"]  # the lower's weight dominates, the upper's not
     assert note.startswith("lower guide: its weight (137.3 N) is 1.78 times its Euler load")
-    assert summary["upper_per_train"] is True  # heeled, and the upper guide has mass
+    assert summary["upper_per_train"] is False  # gravity along the train axis
+    # the lowest minima on a stop: none, the mount has no limits
+    assert lower["on_stops"] == 0 and upper["on_stops"] == 0
+
+
+def test_a_heeled_heavy_upper_is_said_to_depend_on_train():
+    from feedload.workflows.reach import weight_report
+    heeled = make_config(TINY).with_values({"guides.upper.mass_per_piece": 0.5,
+                                            "ship.heel": 15})
+    assert weight_report(heeled)["upper_per_train"] is True
+    assert weight_report(heeled.with_values({"ship.heel": 0}))["upper_per_train"] is False

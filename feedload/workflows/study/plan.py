@@ -13,8 +13,8 @@ import yaml
 
 from feedload import arguments
 from feedload.config import ConfigError, check_load_model, parse_config
-from feedload.mount import check_train_independent_upper
 from feedload.config.mapping import text_data
+from feedload.mount import check_train_independent_upper
 from feedload.workflows.study.fields import set_field, vary_error
 from feedload.workflows.study.vary import Vary, parse_vary
 

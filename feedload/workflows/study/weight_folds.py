@@ -75,9 +75,9 @@ def weight_folds(plan, workers=-1) -> list[WeightFold]:
                                    search_range_deg=search_range(config, name))
         record = WeightFold(vary.field, name, axis, start, stop, 0)
 
-        def weights_at(mass, n=problem.n_pieces):
-            return piece_weights(n, (mass + carried) * gravity) if mass + carried else \
-                np.zeros((n, 3))
+        def weights_at(mass, n=problem.n_pieces, carried=carried, gravity=gravity):
+            weights = piece_weights(n, (mass + carried) * gravity)
+            return np.zeros((n, 3)) if weights is None else weights
 
         for angle_deg, solution in zip(angles, branches.solutions):
             if not solution.success:
