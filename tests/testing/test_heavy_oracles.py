@@ -1,8 +1,9 @@
-"""The heavy-guide oracles (feedload.testing.heavy) against closed forms and each other.
+"""The heavy-guide oracles (feedload.testing.heavy and .hanging) against closed forms and
+each other.
 
 No feedload solver is involved: these tests make the oracles trustworthy before issue 29's
 tests compare feedload's heavy solver with them. Each reference value says where it comes
-from; the closed forms are derived by hand (in heavy.py's module docstring or below).
+from; the closed forms are derived by hand (in the two modules' docstrings or below).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from scipy.integrate import quad
 from scipy.optimize import minimize
 
 from feedload.solver import GuideProblem
-from feedload.testing import heavy
+from feedload.testing import hanging, heavy
 from feedload.testing.kinematics import forward_kinematics, pose_jacobian, rot_x, rot_y
 from feedload.testing.reference import slsqp_minimum
 
@@ -67,7 +68,7 @@ def test_potential_gradient_of_the_straight_guide_is_the_lever_rule():
     problem = guide(7, 0.12, [25, 35, 15, 4e4], start_R=tilt)
     masses = np.array([0.3, 0.1, 0.7, 0.2, 0.4])
     gravity = np.array([0.8, -1.1, -9.7])
-    linear = heavy.linear_cantilever_joints(problem, masses, gravity)
+    linear = hanging.linear_cantilever_joints(problem, masses, gravity)
     grad = heavy.potential_gradient(problem, np.zeros((6, 4)), masses, gravity)
     # q = -dV/dX / k at X = 0 is the linear solution without end load; same sums, round-off
     np.testing.assert_allclose(linear, -grad / problem.stiffness, rtol=1e-12, atol=1e-15)
@@ -139,7 +140,7 @@ def test_bad_masses_are_refused():
     with pytest.raises(ValueError, match="masses_kg"):
         heavy.potential(problem, np.zeros((5, 4)), -0.1, DOWN)
     with pytest.raises(ValueError, match="longer than the chord"):
-        heavy.discrete_catenary([0, 0, 0], [1, 0, 0], 4, 0.2, 0.1, DOWN)
+        hanging.discrete_catenary([0, 0, 0], [1, 0, 0], 4, 0.2, 0.1, DOWN)
 
 
 # ----------------------------------------------------------------------------------------
@@ -151,7 +152,7 @@ def test_two_links_one_mass_is_the_symmetric_triangle():
     mass hangs s = sqrt(l^2 - D^2/4) below, each support carries V = m g / 2 and
     H = V (D/2) / s (the link direction (D/2, -s))."""
     D, ell, m = 0.3, 0.25, 2.0
-    chain = heavy.discrete_catenary([0, 0, 0], [D, 0, 0], 2, ell, m, DOWN)
+    chain = hanging.discrete_catenary([0, 0, 0], [D, 0, 0], 2, ell, m, DOWN)
     s = np.sqrt(ell**2 - D**2 / 4)
     np.testing.assert_allclose(chain.nodes[1], [D / 2, 0, -s], atol=1e-13)
     assert chain.horizontal_N == pytest.approx(m * G / 2 * (D / 2) / s, rel=1e-12)
@@ -163,7 +164,7 @@ def test_three_links_two_masses_has_a_level_middle_link():
     """Symmetric, masses m, m: the middle link is level, each outer link drops at angle b
     with D = l + 2 l cos b (geometry), V = m g on each outer link, H = m g / tan b."""
     D, ell, m = 0.5, 0.2, 1.5
-    chain = heavy.discrete_catenary([0, 0, 0], [D, 0, 0], 3, ell, m, DOWN)
+    chain = hanging.discrete_catenary([0, 0, 0], [D, 0, 0], 3, ell, m, DOWN)
     b = np.arccos((D - ell) / (2 * ell))
     assert chain.horizontal_N == pytest.approx(m * G / np.tan(b), rel=1e-12)
     np.testing.assert_allclose(chain.nodes[1], [ell * np.cos(b), 0, -ell * np.sin(b)],
@@ -179,7 +180,7 @@ def test_a_tilted_chain_with_unequal_masses_is_the_least_potential():
     n_links, ell = 6, 0.1
     masses = np.array([0.3, 0.8, 0.2, 0.5, 0.4])
     gravity = np.array([0.7, 0.4, -9.7])
-    chain = heavy.discrete_catenary(a, b, n_links, ell, masses, gravity)
+    chain = hanging.discrete_catenary(a, b, n_links, ell, masses, gravity)
 
     def nodes(x):
         return np.vstack([a, x.reshape(-1, 3), b])
@@ -211,7 +212,7 @@ def test_continuous_catenary_has_its_defining_properties():
     """The closed form checked by its definition, with quadrature: through both supports,
     of the given length, y'' = sqrt(1 + y'^2) / a, and H = w a."""
     span, rise, length, w = 0.6, 0.1, 1.0, 9.0
-    cat = heavy.continuous_catenary(span, rise, length, w)
+    cat = hanging.continuous_catenary(span, rise, length, w)
     assert float(cat.y(0.0)) == pytest.approx(0.0, abs=1e-14)
     assert float(cat.y(span)) == pytest.approx(rise, abs=1e-14)
     arc, _ = quad(lambda x: np.sqrt(1 + float(cat.slope(x))**2), 0.0, span, epsabs=1e-14)
@@ -227,16 +228,16 @@ def test_continuous_catenary_has_its_defining_properties():
 def test_discrete_catenary_approaches_the_continuous_one_at_second_order():
     """A chain of length L and weight W lumped as issue 29's model lumps a guide: N links,
     each interior node carries W/N, each support the half link W/(2N) beside it. The links
-    then follow the continuous tangent at their midpoints (heavy.py docstring), so nodes, H
+    then follow the continuous tangent at their midpoints (hanging.py's docstring), so nodes, H
     and the support forces converge as 1/N^2. Measured on N = 16 ... 128 (errors x N^2 =
     0.265 m, 0.274 N, 0.032 N, steady to 1 %): observed orders 2.00 +- 0.01."""
     span, rise, length, weight = 0.6, 0.1, 1.0, 10.0
-    cat = heavy.continuous_catenary(span, rise, length, weight / length)
+    cat = hanging.continuous_catenary(span, rise, length, weight / length)
     cat_start, cat_end = cat.support_forces()
     ladder = (16, 32, 64, 128)
     errors = []
     for n in ladder:
-        chain = heavy.discrete_catenary([0, 0, 0], [span, 0, rise], n, length / n,
+        chain = hanging.discrete_catenary([0, 0, 0], [span, 0, rise], n, length / n,
                                         weight / n / G, DOWN)
         half = weight / (2 * n)
         shape = np.abs(chain.nodes[:, 2] - cat.y(chain.nodes[:, 0])).max()
@@ -263,7 +264,7 @@ def test_soft_guide_approaches_the_guide_catenary_as_stiffness_falls():
                         upper=[np.inf, np.inf, np.inf, 0.0], end_r=[0.6, 0.0, 0.05])
         result = heavy.slsqp_heavy_minimum(problem, 0.0, masses, DOWN, starts=1)
         assert result.success, result.message
-        ref = heavy.guide_catenary(problem, 0.0, masses, DOWN)
+        ref = hanging.guide_catenary(problem, 0.0, masses, DOWN)
         errors.append((np.abs(result.centres - ref.centres).max(),
                        np.abs(result.reaction_force_N - ref.reaction_force_N).max(),
                        np.abs(result.start_reaction_force_N - ref.start_reaction_force_N).max()))
@@ -284,13 +285,13 @@ def test_soft_guide_approaches_the_guide_catenary_as_stiffness_falls():
 
 @pytest.mark.parametrize("n_links", [1, 2, 3, 7, 24])
 def test_discrete_cantilever_matches_the_hand_sums(n_links):
-    """heavy.py's derivation: tip slope = w L^3/(6EI) (1 - 1/N^2) and tip deflection =
+    """hanging.py's derivation: tip slope = w L^3/(6EI) (1 - 1/N^2) and tip deflection =
     w L^4/(8EI) (1 - 1/N^2)(1 + 2/(3N)), and the root joint's M_1 = P l (N-1) N / 2. The
     oracle sums moments joint by joint, so the closed forms check the loops; round-off."""
     ell, k, m = 0.08, 30.0, 0.4
-    c = heavy.linear_cantilever(n_links + 1, ell, k, m, G)
+    c = hanging.linear_cantilever(n_links + 1, ell, k, m, G)
     w, L, EI = m * G / ell, n_links * ell, k * ell
-    deflection, slope = heavy.cantilever_continuum(w, L, EI)
+    deflection, slope = hanging.cantilever_continuum(w, L, EI)
     N = n_links
     assert c.tip_slope_rad == pytest.approx(slope * (1 - 1 / N**2), rel=1e-12, abs=1e-15)
     assert c.tip_deflection_m == pytest.approx(deflection * (1 - 1 / N**2) * (1 + 2 / (3 * N)),
@@ -305,13 +306,13 @@ def test_discrete_cantilever_converges_to_euler_bernoulli():
     at first order with the derived constant 2/3 (N x error -> 2/3 + O(1/N)), the slope
     error at second order (N^2 x error = -1 exactly)."""
     L, EI, w = 1.92, 2.4, 0.3 * G / 0.08
-    deflection, slope = heavy.cantilever_continuum(w, L, EI)
+    deflection, slope = hanging.cantilever_continuum(w, L, EI)
     assert deflection == pytest.approx(w * L**4 / (8 * EI)) and slope == pytest.approx(
         w * L**3 / (6 * EI))
     rel = []
     for n in (24, 48, 96, 192):
         ell = L / n
-        c = heavy.linear_cantilever(n + 1, ell, EI / ell, w * ell / G, G)
+        c = hanging.linear_cantilever(n + 1, ell, EI / ell, w * ell / G, G)
         rel.append((c.tip_deflection_m / deflection - 1, c.tip_slope_rad / slope - 1))
     rel = np.array(rel)
     orders = np.log2(rel[:-1] / rel[1:])
@@ -329,11 +330,11 @@ def test_guide_at_the_linear_tip_pose_carries_almost_no_end_load():
     joints within 0.06 to 0.14 (deflection / L)^2 of linear."""
     problem = guide(9, 0.1, [30, 40, 20, 1e5])
     for mass in (1e-3, 1e-2):
-        R, r = heavy.linear_cantilever_tip_pose(problem, mass, DOWN)
+        R, r = hanging.linear_cantilever_tip_pose(problem, mass, DOWN)
         held = dataclasses.replace(problem, end_R=R, end_r=r)
         result = heavy.slsqp_heavy_minimum(held, 0.0, mass, DOWN, starts=1)
         assert result.success, result.message
-        linear = heavy.linear_cantilever_joints(problem, mass, DOWN)
+        linear = hanging.linear_cantilever_joints(problem, mass, DOWN)
         weight = 7 * mass * G
         sag = -float(r[2]) / 0.8  # tip deflection / L
         # bounds about twice the measured constants (seven times for the joints)
