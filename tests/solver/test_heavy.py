@@ -1,0 +1,257 @@
+"""Heavy guides (issue 29, "Done means" 1-6): feedload's solver against answers known
+without it.
+
+The guides are made heavy at the solver level (``GuideProblem.weights``, one weight [N] per
+interior piece), not through a config. The references are the closed forms and the
+independent optimiser of :mod:`feedload.testing.heavy` and :mod:`feedload.testing.hanging`
+(plain numpy, no solver), the numbers of the massless solver before gravity came in, and
+the statics of a rigid body. Each tolerance says where it comes from.
+
+Energies: feedload measures gravity's potential from B_0's centre,
+E = 1/2 sum k q^2 - sum W_i . (p_i - p_0); the oracles use -sum m_i g . p_i. The two differ
+by the constant sum W_i . p_0, which :func:`oracle_shift` adds before any comparison.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import make_config, pose
+from scipy.linalg import null_space
+from scipy.spatial.transform import Rotation
+
+from feedload import mount
+from feedload.fittings import fitting_reactions
+from feedload.solver import GuideProblem, active_set, kernels, solve_branches, stability
+from feedload.solver.certify import certificate_at
+from feedload.solver.problem import piece_weights
+from feedload.testing import hanging, heavy
+from feedload.testing.kinematics import forward_kinematics, pose_jacobian, rot_y
+
+G = 9.80665
+DOWN = np.array([0.0, 0.0, -G])
+FREE = np.full(4, np.inf)
+EXAMPLE = mount.problems(make_config())
+#: the issue's heavy lower guide: 0.3 kg a piece plus its 18 kg/m belt over 0.08 m [kg]
+ISSUE_MASS = 1.74
+
+
+def with_mass(problem, mass_kg, gravity=DOWN):
+    """``problem`` with ``mass_kg`` on each interior piece under ``gravity`` [m/s^2]."""
+    return dataclasses.replace(problem, weights=piece_weights(
+        problem.n_pieces, mass_kg * np.asarray(gravity, dtype=float)))
+
+
+def oracle_shift(problem):
+    """sum W_i . p_0 [J]: feedload's energy minus the oracles' for the same shape."""
+    return float(np.sum(problem.weights @ problem.start_r))
+
+
+def horizontal_guide(n, length, stiffness, end_R=None, end_r=None, lower=-FREE, upper=FREE):
+    """A guide clamped at the origin with B_0's axis along +x (its x axis points down),
+    ending straight unless told; the end turns about the y axis through the origin."""
+    start_R = rot_y(np.pi / 2)
+    return GuideProblem(
+        name="test", n_pieces=n, piece_length=length, stiffness=np.array(stiffness, float),
+        lower=np.array(lower, float), upper=np.array(upper, float), start_R=start_R,
+        start_r=np.zeros(3), end_R=start_R if end_R is None else end_R,
+        end_r=start_R[:, 2] * (n - 1) * length if end_r is None else np.asarray(end_r, float),
+        axis_point=np.zeros(3), axis_direction=np.array([0.0, 1.0, 0.0]))
+
+
+def target(problem, angle_deg):
+    """The kernels' Target of ``problem`` at ``angle_deg``."""
+    targets = problem.targets([np.radians(angle_deg)])
+    return kernels.Target(targets.R[0], targets.r[0])
+
+
+def newton(problem, angle_deg_or_target, wrench, iterations=60):
+    """Newton on the end wrench from ``wrench``: (converged, wrench, joints)."""
+    aim = angle_deg_or_target if isinstance(angle_deg_or_target, kernels.Target) \
+        else target(problem, angle_deg_or_target)
+    lam, q = np.empty(6), np.empty((problem.n_joints, 4))
+    status, _ = kernels.newton_solve(problem.arrays, np.asarray(wrench, dtype=float), aim,
+                                     kernels.NewtonSettings(iterations, 0.0, False), lam, q,
+                                     np.empty(6), np.empty((6, 6)))
+    return status == kernels.CONVERGED, lam, q
+
+
+def centres_of(problem, joints):
+    return forward_kinematics(problem, joints)[1]
+
+
+# ----------------------------------------------------------------------------------------
+# 1. mass 0
+
+
+#: the lowest energies [J] and minima counts at these angles, from the solver before
+#: gravity came in (commit 35b38be, the same solve_branches call): bit for bit on the
+#: machine that wrote them; 1e-12 relative leaves room for another BLAS's last bits
+PRE_GRAVITY = {
+    "lower": ((-30.0, 0.0, 45.0), (-60.0, 60.0),
+              (3.1801117378966586, 3.0277917938294667, 3.371762558141031), (8, 8, 8)),
+    "upper": ((0.0, 30.0, 60.0), (-10.0, 80.0),
+              (23.138355662091996, 29.199469729442775, 24.299465742481107), (4, 4, 4)),
+}
+
+
+@pytest.mark.parametrize("name", ["lower", "upper"])
+def test_zero_weights_solve_as_the_massless_guide(name):
+    """Weights all zero are the massless guide: every minimum (energy, joints, wrench,
+    branch) bit for bit, and the lowest ones are today's (PRE_GRAVITY)."""
+    angles, search, energies, counts = PRE_GRAVITY[name]
+    problem = EXAMPLE[name]
+    zero = dataclasses.replace(problem, weights=np.zeros((problem.n_pieces, 3)))
+    assert not zero.is_heavy
+    runs = [solve_branches(p, angles, search_range_deg=search, folds=False)
+            for p in (problem, zero)]
+    for massless, weightless in zip(*(run.minima for run in runs)):
+        assert len(massless) == len(weightless)
+        for a, b in zip(massless, weightless):
+            assert a.energy_J == b.energy_J and a.branch_id == b.branch_id
+            assert a.joints.tobytes() == b.joints.tobytes()
+            assert a.wrench.tobytes() == b.wrench.tobytes()
+    assert [s.energy_J for s in runs[0].solutions] == pytest.approx(energies, rel=1e-12)
+    assert tuple(len(m) for m in runs[0].minima) == counts
+
+
+@pytest.mark.parametrize("name", ["lower", "upper"])
+def test_the_heavy_march_at_zero_weight_is_the_massless_one(name):
+    """The heavy kernels (which march from the end) with every weight 0 find the massless
+    minima again: Newton from a wrench 1 % off converges to the same shape. Both marches
+    hold the pose to 1e-12 m; the joints then agree to ~1e-12 rad (a well-conditioned
+    minimum), so 1e-9 fails any real difference, and the certificate is the same."""
+    problem = EXAMPLE[name]
+    arrays = problem.arrays._replace(heavy=True)  # zero weights, the heavy code path
+    forced = dataclasses.replace(problem)
+    object.__setattr__(forced, "arrays", arrays)  # the cached_property's slot
+    angle = PRE_GRAVITY[name][0][1]
+    minima = solve_branches(problem, [angle], search_range_deg=PRE_GRAVITY[name][1],
+                            folds=False).minima[0]
+    aim = target(problem, angle)
+    for minimum in minima:
+        ok, lam, q = newton(forced, aim, minimum.wrench * 1.01)
+        assert ok
+        np.testing.assert_allclose(q, minimum.joints, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(lam, minimum.wrench, rtol=0,
+                                   atol=1e-9 * np.abs(minimum.wrench).max())
+        rows = np.empty((2, kernels.CERT_SIZE))
+        kernels.certify_one(arrays, q, lam, aim, rows[0])
+        kernels.certify_one(problem.arrays, minimum.joints, minimum.wrench, aim, rows[1])
+        heavy_cert, massless_cert = kernels.Certificate.from_rows(rows)
+        assert heavy_cert.energy_J == pytest.approx(massless_cert.energy_J, rel=1e-12)
+        assert heavy_cert.stable and massless_cert.stable
+
+
+# ----------------------------------------------------------------------------------------
+# 2. small deflections: the clamped cantilever
+
+
+def cantilever(n=25, length=0.08, stiffness=(30.0, 80.0, 25.0, 5.0e5)):
+    """The example's lower guide's pieces and joints laid out straight and horizontal."""
+    return horizontal_guide(n, length, stiffness)
+
+
+def test_cantilever_at_the_linear_tip_pose_carries_almost_no_end_load():
+    """Issue 29 item 2: the end held where linear theory puts the free tip of the clamped
+    guide under its own weight. The reaction is then what the nonlinearity leaves: the end
+    force over the weight is first order in the sag s = deflection / L (an axial thrust:
+    the weights' arms shorten as the guide slopes), the moment over W L second order.
+
+    Measured on this 25-piece guide (sag 4.6 %, 2.3 %, 1.2 %): |F| / W = 0.34 s, 0.39 s,
+    0.40 s (so F itself is second order in the load: halving the weight divides it by 3.5,
+    then 3.8, tending to 4), |M| / (W L) = 0.05 s^2, and the joints within 0.08 s^2 of the
+    linear ones (relative). The bounds: |F| / W < 0.5 s, |M| / (W L) < 0.1 s^2, joints within
+    0.2 s^2, the halving ratio between 3.5 and 4.2; a first-order error anywhere (a wrong
+    weight, arm or sign) gives |F| ~ W.
+    """
+    problem = cantilever()
+    L = problem.length
+    forces = []
+    for mass in (5e-4, 2.5e-4):
+        R, r = hanging.linear_cantilever_tip_pose(problem, mass, DOWN)
+        held = with_mass(dataclasses.replace(problem, end_R=R, end_r=r), mass)
+        found = solve_branches(held, [0.0], search_range_deg=(-1.0, 1.0), folds=False)
+        solution = found.solutions[0]
+        assert solution.success, solution.message
+        weight = (problem.n_pieces - 2) * mass * G
+        sag = -float(r[2]) / L
+        force = np.linalg.norm(solution.wrench[:3])
+        assert force < 0.5 * sag * weight
+        assert np.linalg.norm(solution.wrench[3:]) < 0.1 * sag**2 * weight * L
+        linear = hanging.linear_cantilever_joints(problem, mass, DOWN)
+        assert np.abs(solution.joints - linear).max() < 0.2 * sag**2 * np.abs(linear).max()
+        forces.append(force)
+    assert 3.5 < forces[0] / forces[1] < 4.2
+
+
+def free_tip(problem, R, r):
+    """The end pose near (R, r) where feedload's equilibrium needs no end wrench: Newton
+    over the pose (position, rotation vector), its 6 x 6 Jacobian by central differences
+    of feedload's wrench. Returns (R, r, wrench, joints)."""
+    scale = np.array([problem.length] * 3 + [1.0] * 3)
+
+    def solved(x, start):
+        aim = kernels.Target(Rotation.from_rotvec(x[3:]).as_matrix() @ R, r + x[:3])
+        ok, lam, q = newton(problem, aim, start)
+        assert ok
+        return aim, lam, q
+
+    x, lam = np.zeros(6), np.zeros(6)
+    weight = np.abs(problem.weights).sum()
+    for _ in range(5):
+        aim, lam, q = solved(x, lam)
+        # the floor: Newton's pose tolerance (1e-12 m) times the tip's stiffness, measured
+        # 3e-10 to 3.5e-9 of the weight on 12 to 96 pieces
+        if np.abs(lam).max() < 1e-8 * weight:
+            return aim.R, aim.r, lam, q
+        jac = np.empty((6, 6))
+        for c in range(6):
+            step = np.zeros(6)
+            step[c] = 1e-7 * scale[c]  # lam is smooth in the pose: h^2 truncation ~1e-14
+            jac[:, c] = (solved(x + step, lam)[1] - solved(x - step, lam)[1]) / (2 * step[c])
+        x = x - np.linalg.solve(jac, lam)
+    raise AssertionError(f"no free tip: end wrench {lam}")
+
+
+def test_free_cantilever_tip_converges_to_euler_bernoulli():
+    """Issue 29 item 2, the tip itself: the free tip of feedload's heavy cantilever (where
+    its end wrench vanishes, to 1e-8 of the weight) against the discrete linear solution
+    and, along N = 12 ... 96 at fixed L, EI and w, against w L^4 / (8 EI) and w L^3 / (6 EI).
+
+    The load is small (sag s = 1e-3 of L), so the nonlinearity (measured: deflection
+    -0.80 s^2, slope -0.61 s^2 off the discrete linear values, relative) stays 1e4 times
+    below the discretisation: the discrete tip is the continuum one times
+    (1 - 1/N^2)(1 + 2/(3N)) in deflection and (1 - 1/N^2) in slope (hanging.py's
+    derivation). Bounds: 2 s^2 off the discrete linear values, and the two factors to
+    1e-5 (ten times the nonlinearity).
+    """
+    L, EI, sag = 1.92, 2.4, 1e-3                    # the example's lower guide's L and EI
+    w = sag * 8 * EI / L**3                         # [N/m] for that sag
+    deflection, slope = hanging.cantilever_continuum(w, L, EI)
+    errors = []
+    for N in (12, 24, 48, 96):
+        ell = L / N
+        k = EI / ell
+        problem = cantilever(N + 1, ell, (k, 8 / 3 * k, 5 / 6 * k, 5e5 * 0.08 / ell))
+        mass = w * ell / G
+        R, r, lam, q = free_tip(with_mass(problem, mass),
+                                *hanging.linear_cantilever_tip_pose(problem, mass, DOWN))
+        tip_deflection = -float(r[2])
+        tip_slope = float(np.arctan2(-R[2, 2], R[0, 2]))
+        linear = hanging.linear_cantilever(N + 1, ell, k, mass, G)
+        assert tip_deflection == pytest.approx(linear.tip_deflection_m, rel=2 * sag**2)
+        assert tip_slope == pytest.approx(linear.tip_slope_rad, rel=2 * sag**2)
+        assert tip_deflection / deflection == pytest.approx(
+            (1 - 1 / N**2) * (1 + 2 / (3 * N)), rel=1e-5)
+        assert tip_slope / slope == pytest.approx(1 - 1 / N**2, rel=1e-5)
+        errors.append((N * (tip_deflection / deflection - 1),
+                       N**2 * (tip_slope / slope - 1)))
+    errors = np.array(errors)
+    # the deflection converges at first order, N x error rising to its leading constant
+    # 2/3 (0.578, 0.624, 0.646, 0.656); the slope at second, N^2 x error = -1 (the
+    # nonlinearity adds N^2 x 0.6e-6 = 0.006 at N = 96)
+    assert (np.diff(errors[:, 0]) > 0).all() and errors[-1, 0] == pytest.approx(2 / 3, abs=0.02)
+    assert errors[:, 1] == pytest.approx(-1.0, abs=0.01)
