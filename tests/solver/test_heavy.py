@@ -255,3 +255,108 @@ def test_free_cantilever_tip_converges_to_euler_bernoulli():
     # nonlinearity adds N^2 x 0.6e-6 = 0.006 at N = 96)
     assert (np.diff(errors[:, 0]) > 0).all() and errors[-1, 0] == pytest.approx(2 / 3, abs=0.02)
     assert errors[:, 1] == pytest.approx(-1.0, abs=0.01)
+
+
+# ----------------------------------------------------------------------------------------
+# 3. large deflections: the catenary
+
+#: the hanging guide: 10 pieces of 0.1 m, 0.2 kg each, B_0 at the origin along +x, the end
+#: 0.6 m on and 0.05 m up, so that its 8 hanging links sag by about a third of the span
+CATENARY_MASS, CATENARY_PIECES, CATENARY_STEP = 0.2, 10, 0.1
+CATENARY_END = np.array([0.6, 0.0, 0.05])
+#: the slide's stiffness [N/m]: links of ~12 N tension stretch by ~1e-7 m, 200 times below
+#: the smallest shape gap of the ladder (2e-5 m); 1e6 N/m would not be (1e-5 m)
+CATENARY_AXIAL = 1e8
+
+
+def hanging_guide(k):
+    """The catenary test's guide with every rotation stiffness ``k`` [N m/rad]."""
+    return with_mass(horizontal_guide(CATENARY_PIECES, CATENARY_STEP, [k, k, k, CATENARY_AXIAL],
+                                      end_r=CATENARY_END), CATENARY_MASS)
+
+
+def catenary_joints(problem, chain_centres):
+    """Joint coordinates (n-1, 4) whose pieces' centres are ``chain_centres`` (n, 3) of a
+    chain in the x-z plane: each joint turns about y by the change of the link's angle."""
+    links = np.diff(chain_centres, axis=0)
+    # link j points along rot_y(pi/2 + a_j) e_z = (cos a_j, 0, -sin a_j): a_j is its drop
+    drops = np.arctan2(-links[:, 2], links[:, 0])
+    joints = np.zeros((problem.n_joints, 4))
+    joints[:, 0] = np.diff(np.concatenate([[0.0], drops]))
+    return joints
+
+
+def test_soft_guide_hangs_as_the_discrete_catenary():
+    """Issue 29 item 3: joints ever softer (k = f m g l, f = 1, 0.1, 0.01, 0.001) hanging
+    between two held ends approach the pin-jointed chain (hanging.guide_catenary): shapes
+    and end forces at first order in k, the links' forces along the links with the same
+    horizontal part in every link and a vertical part that changes by m g at each piece.
+
+    feedload's equilibrium comes from its Newton in the joint coordinates (active_set.solve,
+    started from the catenary's shape and wrench) and its certificate: the shooting on the
+    end wrench cannot reach this regime (its sensitivity grows like (T l / k)^N, 1e16 at
+    f = 0.01), see test_search_finds_the_soft_hanging_guide. Measured gaps: shape 1.2e-2,
+    1.84e-3, 1.95e-4, 1.96e-5 m, end force 1.1, 0.115, 0.0116, 0.00116 N (of ~12 N), ratios
+    6.5, 9.4, 9.9: first order once f <= 0.1. Bounds: below 0.025 f m and 1.5 f N, falling
+    8 to 12 times a decade from f = 0.1 on. In the links (measured, for f <= 0.1): the force
+    across a link 2.6 f N, H off the chain's by 0.42 f (relative), the vertical parts by
+    0.055 f N, the H each node's change of slope gives by 3.1 to 4.0 f; bounds 3 f N,
+    0.5 f, 0.1 f N and 5 f.
+    """
+    chain = hanging.guide_catenary(hanging_guide(1.0), 0.0, CATENARY_MASS, DOWN)
+    start = catenary_joints(hanging_guide(1.0), chain.centres)
+    np.testing.assert_allclose(centres_of(hanging_guide(1.0), start), chain.centres,
+                               atol=1e-13)  # the mapping itself, round-off
+    # the fitting's wrench on the guide: minus what the guide puts on it
+    wrench = -np.concatenate([chain.reaction_force_N, chain.reaction_moment_Nm])
+    unit = CATENARY_MASS * G * CATENARY_STEP
+    ladder = (1.0, 0.1, 0.01, 0.001)
+    gaps = []
+    for f in ladder:
+        problem = hanging_guide(f * unit)
+        found = active_set.solve(problem, target(problem, 0.0), start, wrench)
+        assert found is not None, f"no equilibrium at f = {f}"
+        lam, q, _ = found
+        cert = certificate_at(problem, 0.0, lam, q)
+        assert cert.is_minimum and cert.holds_pose(1e-9) and cert.stationarity < 1e-10
+        centres = centres_of(problem, q)
+        start_force, _, end_force, _ = fitting_reactions(lam, centres[0], centres[-1],
+                                                          centres, problem.weights)
+        force_gap = max(np.abs(end_force - chain.reaction_force_N).max(),
+                        np.abs(start_force - chain.start_reaction_force_N).max())
+        shape_gap = np.abs(centres - chain.centres).max()
+        assert shape_gap < 0.025 * f and force_gap < 1.5 * f
+        # each hanging link j (p_{j-1} -> p_j, j = 1 ... n-2) carries the end wrench's force
+        # and the weights beyond it: its tension, which a pin chain carries along the link
+        beyond = np.cumsum(problem.weights[::-1], axis=0)[::-1]  # weights of pieces >= i
+        tension = lam[:3][None, :] + beyond[1:-1]
+        links = np.diff(centres, axis=0)[:-1] / CATENARY_STEP
+        across = np.linalg.norm(tension - (tension * links).sum(axis=1)[:, None] * links,
+                                axis=1)
+        assert across.max() < 3.0 * f  # [N] of 2.8 to 12 N tensions
+        # the horizontal part: the chain's H, and the vertical part the chain's, rising by
+        # m g a piece
+        np.testing.assert_allclose(tension[:, 0], chain.chain.horizontal_N, rtol=0.5 * f)
+        np.testing.assert_allclose(tension[:, 2], chain.chain.vertical_N, rtol=0,
+                                   atol=0.1 * f)
+        # the same read off the shape alone: at each node of a pin chain the slope of the
+        # links rises by m g / H, so every node must give the one H
+        from_shape = CATENARY_MASS * G / np.diff(links[:, 2] / links[:, 0])
+        np.testing.assert_allclose(from_shape, chain.chain.horizontal_N, rtol=5 * f)
+        gaps.append((shape_gap, force_gap))
+    gaps = np.array(gaps)
+    assert (np.diff(gaps, axis=0) < 0).all()
+    ratios = gaps[1:-1] / gaps[2:]
+    assert ((ratios > 8) & (ratios < 12)).all(), ratios
+
+
+@pytest.mark.xfail(strict=True, reason="the search finds no minimum of a soft heavy guide "
+                   "(k = 0.1 m g l): its shooting starts cannot reach the hanging shape, and "
+                   "the descent from the massless minima does not converge")
+def test_search_finds_the_soft_hanging_guide():
+    """solve_branches on the catenary guide at f = 0.1, where the joint-coordinate Newton
+    above finds a certified minimum 1.8e-3 m from the catenary: the search should find it
+    (or a lower one)."""
+    problem = hanging_guide(0.1 * CATENARY_MASS * G * CATENARY_STEP)
+    found = solve_branches(problem, [0.0], search_range_deg=(-1.0, 1.0), folds=False)
+    assert found.solutions[0].success, found.solutions[0].message
