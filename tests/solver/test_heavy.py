@@ -360,3 +360,188 @@ def test_search_finds_the_soft_hanging_guide():
     problem = hanging_guide(0.1 * CATENARY_MASS * G * CATENARY_STEP)
     found = solve_branches(problem, [0.0], search_range_deg=(-1.0, 1.0), folds=False)
     assert found.solutions[0].success, found.solutions[0].message
+
+
+# ----------------------------------------------------------------------------------------
+# 5. force and moment balance
+
+#: the example's guides, heavy (the issue's 1.74 kg a piece), and its upper guide with
+#: 20 deg bend stops that the weight presses it onto: (name, problem, angles, search range)
+HEAVY_MOUNTS = (
+    ("lower", with_mass(EXAMPLE["lower"], ISSUE_MASS), (-30.0, 45.0), (-60.0, 60.0)),
+    ("upper", with_mass(EXAMPLE["upper"], ISSUE_MASS), (0.0, 60.0), (-10.0, 85.0)),
+    ("upper on stops", with_mass(mount.problems(make_config(
+        {"guides.upper.limits": {"bend_x": 20.0, "bend_y": 20.0}}))["upper"], ISSUE_MASS),
+     (20.0, 80.0), (0.0, 85.0)),
+)
+
+
+@pytest.fixture(scope="module")
+def heavy_minima():
+    """Every minimum feedload finds on HEAVY_MOUNTS at their angles: (problem, angle,
+    minimum) for each."""
+    out = []
+    for _, problem, angles, search in HEAVY_MOUNTS:
+        found = solve_branches(problem, angles, search_range_deg=search, folds=False)
+        assert found.success, found.message
+        out += [(problem, angle, minimum)
+                for angle, minima in zip(angles, found.minima) for minimum in minima]
+    return out
+
+
+def held_coordinates(problem, joints):
+    """(n-1, 4) bool: coordinates on a stop (the certificate's rule, 1e-12 relative)."""
+    lower = np.broadcast_to(problem.lower, joints.shape)
+    upper = np.broadcast_to(problem.upper, joints.shape)
+    with np.errstate(invalid="ignore"):
+        return (np.isfinite(upper) & (joints >= upper - 1e-12 * np.maximum(1, np.abs(upper)))) \
+            | (np.isfinite(lower) & (joints <= lower + 1e-12 * np.maximum(1, np.abs(lower))))
+
+
+def test_reactions_and_weights_balance(heavy_minima):
+    """Issue 29 item 5, on every minimum of three heavy guides (one on its stops): what
+    the guide puts on its two fittings is its weight, forces and moments, to round-off;
+    and the start fitting's share, which feedload gets from the end wrench and the weights,
+    is what joint 1's springs carry (a second route, through the shape: k q = a . M_start
+    about joint 1's pivot r_0 for its three rotations, k_d dz = F_start . t_1 for its
+    slide). The end wrench itself is the one the oracle's own kinematics and potential
+    gradient explain the springs with (heavy.end_wrench, a least squares on the free
+    coordinates). Tolerances: round-off of sums of ~25 terms of ~400 N (1e-12 of the
+    weight is ~10 ulps each); joint 1 and the oracle's wrench to 1e-9 of the largest
+    generalised force (the stationarity residual is ~1e-14)."""
+    assert len(heavy_minima) >= 15
+    on_stops = 0
+    for problem, angle, minimum in heavy_minima:
+        frames, centres = forward_kinematics(problem, minimum.joints)
+        weights = problem.weights
+        weight = np.linalg.norm(weights.sum(axis=0))
+        start_force, start_moment, end_force, end_moment = fitting_reactions(
+            minimum.wrench, centres[0], centres[-1], centres, weights)
+        arms = centres - centres[0]
+        np.testing.assert_allclose(start_force + end_force, weights.sum(axis=0), rtol=0,
+                                   atol=1e-12 * weight)
+        np.testing.assert_allclose(
+            start_moment + end_moment + np.cross(arms[-1], end_force),
+            np.cross(arms, weights).sum(axis=0), rtol=0, atol=1e-12 * weight * problem.length)
+        held = held_coordinates(problem, minimum.joints)
+        on_stops += bool(held.any())
+        theta, _psi, _phi, dz = minimum.joints[0]
+        axes = (frames[0][:, 1], frames[0] @ rot_y(theta)[:, 0], frames[1][:, 2])
+        load = max(np.abs(problem.stiffness * minimum.joints).max(), weight * problem.length)
+        for c, axis in enumerate(axes):
+            if not held[0, c]:
+                assert axis @ start_moment == pytest.approx(
+                    problem.stiffness[c] * minimum.joints[0, c], rel=0, abs=1e-9 * load)
+        if not held[0, 3]:
+            assert start_force @ frames[1][:, 2] == pytest.approx(
+                problem.stiffness[3] * dz, rel=0, abs=1e-9 * load)
+        lam, residual = heavy.end_wrench(problem, minimum.joints, ISSUE_MASS, DOWN,
+                                         ~held.ravel())
+        assert residual < 1e-10
+        np.testing.assert_allclose(minimum.wrench, lam, rtol=0, atol=1e-9 * load)
+    assert on_stops >= 2
+
+
+# ----------------------------------------------------------------------------------------
+# 6. the certificate against dense Hessians, saddles included
+
+#: eigenvalues this close to zero (relative to the largest) are not counted: the dense
+#: reduced Hessian carries round-off ~1e-16 of its largest, the finite-difference one
+#: ~1e-9 (h = 1e-6: truncation h^2, round-off 1e-16 / h)
+COUNT_GAP = 1e-10
+DIFFERENCE_GAP = 1e-6
+FD_STEP = 1e-6
+
+
+def oracle_reduced_eigenvalues(problem, joints, wrench, mass_kg, held):
+    """Eigenvalues of the heavy Lagrangian's Hessian on the motions that keep the end pose,
+    without feedload's kernels: central differences of the analytic gradient
+    k q + dV/dq - J^T lambda (feedload.testing's kinematics and potential gradient),
+    projected on scipy's null space of J's free columns."""
+    k = np.tile(problem.stiffness, problem.n_joints)
+    x = joints.ravel()
+
+    def gradient(y):
+        return (k * y + heavy.potential_gradient(problem, y, mass_kg, DOWN).ravel()
+                - pose_jacobian(problem, y.reshape(-1, 4)).T @ wrench)
+
+    hess = np.empty((x.size, x.size))
+    for c in range(x.size):
+        step = np.zeros(x.size)
+        step[c] = FD_STEP
+        hess[:, c] = (gradient(x + step) - gradient(x - step)) / (2 * FD_STEP)
+    hess = 0.5 * (hess + hess.T)
+    free = ~held.ravel()
+    basis = null_space(pose_jacobian(problem, joints)[:, free])
+    return np.linalg.eigvalsh(basis.T @ hess[np.ix_(free, free)] @ basis)
+
+
+def certificate_counts(problem, aim, joints, wrench, mass_kg, with_oracle):
+    """Negative directions by the O(n) inertia, the dense reduced Hessian and (when
+    ``with_oracle`` and the gap allows) the oracle; asserts the three and the certificate's
+    verdict agree. Returns the count, or None when an eigenvalue is too near zero."""
+    row = np.empty(kernels.CERT_SIZE)
+    kernels.certify_one(problem.arrays, joints, wrench, aim, row)
+    cert = kernels.Certificate.from_row(row)
+    assert cert.position_error_m < 1e-9 and cert.rotation_error_rad < 1e-9
+    assert cert.stationarity < 1e-9 and cert.dual_feasible
+    screws = kernels.empty_screws(problem.n_joints)
+    kernels.shape_screws(problem.arrays, joints, aim, screws)
+    k = np.tile(problem.stiffness, problem.n_joints)
+    held = held_coordinates(problem, joints)
+    flat_held = np.ascontiguousarray(held.ravel())
+    loads = np.empty((problem.n_joints, 6))
+    kernels.joint_wrenches(wrench, problem.arrays.weights, screws.centres, loads)
+    negative, zero, unsure = stability.reduced_inertia_heavy(
+        screws.jacobian, loads, problem.arrays.weights, screws.centres, k, flat_held)
+    dense = np.linalg.eigvalsh(kernels.dense_reduced_hessian_heavy(
+        screws.axes, screws.pivots, screws.is_rotation, screws.centres[-1], wrench, k,
+        screws.jacobian, flat_held, screws.centres, problem.arrays.weights))
+    assert cert.stable == bool(dense.min() > 0)
+    gap = np.abs(dense).min() / np.abs(dense).max()
+    if gap < COUNT_GAP:
+        return None
+    assert not unsure and zero == 0
+    assert negative == int((dense < 0).sum())
+    if with_oracle and gap >= DIFFERENCE_GAP:
+        oracle = oracle_reduced_eigenvalues(problem, joints, wrench, mass_kg, held)
+        assert negative == int((oracle < 0).sum())
+        np.testing.assert_allclose(oracle, dense, rtol=0, atol=1e-5 * np.abs(dense).max())
+    return negative
+
+
+@pytest.mark.parametrize("name, mass, angles, trials, index", [
+    ("lower", ISSUE_MASS, (0.0, 40.0), 10, 10),  # measured indices 4 ... 17
+    ("upper", 0.5, (40.0, -68.75), 20, 1),
+    ("upper", 5.0, (0.0, 40.0), 15, 2),
+])
+def test_certificate_counts_as_the_dense_oracles_on_heavy_guides(name, mass, angles, trials,
+                                                                 index):
+    """Issue 29 item 6: equilibria that Newton on the end wrench reaches from assorted
+    wrenches (minima and saddles with up to ~25 negative directions on the lower guide):
+    the O(n) inertia count, the dense reduced Hessian with gravity's second variation, and
+    the oracle's finite differences count the same negative directions, and the
+    certificate says stable exactly when the dense Hessian is positive definite."""
+    problem = with_mass(EXAMPLE[name], mass)
+    rng = np.random.default_rng(3)
+    counts = []
+    for angle in angles:
+        aim = target(problem, angle)
+        for _ in range(trials):
+            start = rng.normal(size=6) * np.array([100, 100, 100, 10, 10, 10]) \
+                * 10.0 ** rng.uniform(-2, 0.5)
+            ok, lam, q = newton(problem, aim, start)
+            if ok:
+                counts.append(certificate_counts(problem, aim, q, lam, mass, len(counts) < 6))
+    counted = [c for c in counts if c is not None]
+    assert len(counted) >= 0.8 * len(counts) >= 4
+    assert max(counted) >= index  # saddles were tested, of several indices on the lower
+
+
+def test_certificate_counts_as_the_dense_oracles_on_stops(heavy_minima):
+    """The same on the heavy minima of HEAVY_MOUNTS (count 0), stops held, the guide on
+    its stops among them."""
+    for problem, angle, minimum in heavy_minima:
+        count = certificate_counts(problem, target(problem, angle), minimum.joints,
+                                   minimum.wrench, ISSUE_MASS, problem.n_pieces <= 12)
+        assert count in (0, None)
