@@ -363,6 +363,89 @@ def test_search_finds_the_soft_hanging_guide():
 
 
 # ----------------------------------------------------------------------------------------
+# 4. an independent optimiser
+
+#: the asymmetric mount: the example's upper guide with 20 deg bend stops, which its weight
+#: presses it onto (at 9 of the 10 angles below), and its lower guide cut into 13 pieces of 0.16 m (the same L and EI; the same mass per
+#: length, 3.48 kg a piece) with its end moved off the axis and tilted
+STOPPED_UPPER = mount.problems(make_config(
+    {"guides.upper.limits": {"bend_x": 20.0, "bend_y": 20.0}}))["upper"]
+TILTED_LOWER = mount.problems(make_config({
+    "guides.lower.pieces": 13, "guides.lower.piece_length": 0.16,
+    "guides.lower.stiffness": {"bend_x": 40.0, "bend_y": 15.0, "twist": 12.5, "axial": 2.5e5},
+    "guides.lower.end": pose([0.25, 0.08, 1.70], [0.25, 0.0, 1.0], [1.0, 0.3, 0.0])}))["lower"]
+
+
+def lowest_against_slsqp(problem, mass_kg, angles, search, starts):
+    """feedload's lowest minimum and SLSQP's lowest over ``starts`` at each angle: a list
+    of (angle, feedload's GuideSolution, the oracle's HeavyResult or None where none of its
+    runs succeeded, the tolerance [J]) and the heavy problem.
+
+    The tolerance: SLSQP holds the end pose only to 1e-9 m and 1e-9 rad, and the lowest
+    energy moves with the end pose by the end wrench (its multipliers), so SLSQP may sit
+    |F| e_r + |M| e_R below the true minimum; plus 1e-12 relative for round-off.
+    """
+    heavy_problem = with_mass(problem, mass_kg)
+    found = solve_branches(heavy_problem, angles, search_range_deg=search)
+    rows = []
+    for angle, solution in zip(angles, found.solutions):
+        assert solution.success, solution.message
+        oracle = heavy.slsqp_heavy_minimum(problem, angle, mass_kg, DOWN, starts=starts)
+        tolerance = 0.0
+        if oracle.success:
+            tolerance = (np.linalg.norm(oracle.reaction_force_N) * oracle.position_error_m
+                         + np.linalg.norm(oracle.reaction_moment_Nm)
+                         * oracle.rotation_error_rad + 1e-12 * abs(solution.energy_J))
+        rows.append((angle, solution, oracle if oracle.success else None, tolerance))
+    return rows, heavy_problem
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, problem, mass, angles, search", [
+    ("upper on stops", STOPPED_UPPER, ISSUE_MASS, tuple(np.arange(-10.0, 81.0, 10.0)),
+     (-10.0, 85.0)),
+    ("tilted lower", TILTED_LOWER, 3.48, tuple(np.arange(-162.0, 180.0, 36.0)),
+     (-180.0, 180.0)),
+])
+def test_no_lower_minimum_than_feedloads_for_an_independent_optimiser(name, problem, mass,
+                                                                       angles, search):
+    """Issue 29 item 4: SLSQP with the gravity potential and its analytic gradient, bounded
+    by the stops (heavy.slsqp_heavy_minimum, 6 starts), at 10 angles of each guide of an
+    asymmetric heavy mount with stops on one guide: feedload's lowest energy is never
+    higher than SLSQP's (within what SLSQP's looser end pose allows, see
+    lowest_against_slsqp). Where the two found the same shape (joints within 1e-6), their
+    reactions at both fittings agree to what SLSQP's stationarity allows (~1e-8 of the
+    forces, here 1e-6 of the weight).
+
+    Measured (51 s and 40 s): SLSQP succeeds at 9 of the upper guide's angles (at 80 deg
+    none of its runs holds the end pose) and at all 10 of the lower guide's; the lowest
+    energies agree to 4e-11 J (round-off of ~300 J) at all 19, so feedload is strictly
+    lower at none of them and higher at none.
+    """
+    rows, heavy_problem = lowest_against_slsqp(problem, mass, angles, search, starts=6)
+    compared = [row for row in rows if row[2] is not None]
+    assert len(compared) >= 8, [(a, s.energy_J) for a, s, _, _ in rows]
+    weight = np.linalg.norm(heavy_problem.weights.sum(axis=0))
+    shift = oracle_shift(heavy_problem)
+    same = 0
+    for angle, solution, oracle, tolerance in compared:
+        assert solution.energy_J <= oracle.energy_J + shift + tolerance, (
+            name, angle, solution.energy_J, oracle.energy_J + shift)
+        if np.abs(solution.joints - oracle.joints).max() < 1e-6:
+            same += 1
+            start_force, start_moment, end_force, end_moment = fitting_reactions(
+                solution.wrench, solution.centres[0], solution.centres[-1],
+                solution.centres, heavy_problem.weights)
+            for ours, theirs, scale in (
+                    (end_force, oracle.reaction_force_N, weight),
+                    (end_moment, oracle.reaction_moment_Nm, weight * problem.length),
+                    (start_force, oracle.start_reaction_force_N, weight),
+                    (start_moment, oracle.start_reaction_moment_Nm, weight * problem.length)):
+                np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6 * scale)
+    assert same == len(compared)  # measured: the same shape at every angle
+
+
+# ----------------------------------------------------------------------------------------
 # 5. force and moment balance
 
 #: the example's guides, heavy (the issue's 1.74 kg a piece), and its upper guide with
@@ -370,9 +453,7 @@ def test_search_finds_the_soft_hanging_guide():
 HEAVY_MOUNTS = (
     ("lower", with_mass(EXAMPLE["lower"], ISSUE_MASS), (-30.0, 45.0), (-60.0, 60.0)),
     ("upper", with_mass(EXAMPLE["upper"], ISSUE_MASS), (0.0, 60.0), (-10.0, 85.0)),
-    ("upper on stops", with_mass(mount.problems(make_config(
-        {"guides.upper.limits": {"bend_x": 20.0, "bend_y": 20.0}}))["upper"], ISSUE_MASS),
-     (20.0, 80.0), (0.0, 85.0)),
+    ("upper on stops", with_mass(STOPPED_UPPER, ISSUE_MASS), (20.0, 80.0), (0.0, 85.0)),
 )
 
 
@@ -411,7 +492,7 @@ def test_reactions_and_weights_balance(heavy_minima):
     generalised force (the stationarity residual is ~1e-14)."""
     assert len(heavy_minima) >= 15
     on_stops = 0
-    for problem, angle, minimum in heavy_minima:
+    for problem, _angle, minimum in heavy_minima:
         frames, centres = forward_kinematics(problem, minimum.joints)
         weights = problem.weights
         weight = np.linalg.norm(weights.sum(axis=0))
