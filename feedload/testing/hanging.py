@@ -36,7 +36,7 @@ chain, used to start the root find and as the n -> infinity limit. Lumping a con
 support the half link w l / 2 next to it, the discrete link directions are the continuous
 tangent at the link midpoints: the nodes are the midpoint rule of the tangent's integral, so
 nodes and forces approach the continuous chain as O(1/N^2). Use: issue 29 test 3 (very soft
-joints approach :func:`guide_catenary` as k -> 0, O(k), with a locked or very stiff slide).
+joints approach :func:`guide_catenary` as k -> 0, O(k), with a very stiff slide).
 
 2. The clamped cantilever, small deflections: :func:`linear_cantilever`
 ------------------------------------------------------------------------
@@ -70,11 +70,15 @@ How issue 29's tests should use them
 ------------------------------------
 - Test 3: ``guide_catenary(problem, angle_deg, masses, g)`` is the k -> 0 limit of a guide
   whose slides do not move; with a finite ``axial`` stiffness the links stretch by about
-  T / k_d, so lock the slide (limits.axial [0, 0]) or keep T / (k_d l) well below the gap
-  measured. Measured here (10 pieces of 0.1 m, 0.2 kg, soft bend_y): shape gap 9.7e-4 m at
-  k = 1e-2 N m/rad and 1.0e-4 m at k = 1e-3, first order in k. SLSQP itself stalls (1000
-  iterations, no convergence) when bend_x and twist are soft too, since those directions
-  then cost almost nothing; the catenary oracle does not care.
+  T / k_d, so keep T / (k_d l) well below the gap measured (k_d = 1e8 N/m in
+  tests/solver/test_heavy.py). SLSQP's bounds can lock the slide; feedload cannot: the
+  config refuses limits.axial [0, 0] and a GuideProblem with lower == upper stops the
+  solver with a ZeroDivisionError. Measured here (10 pieces of 0.1 m, 0.2 kg, soft bend_y,
+  SLSQP): shape gap 9.7e-4 m at k = 1e-2 N m/rad and 1.0e-4 m at k = 1e-3, first order in
+  k. SLSQP itself stalls (1000 iterations, no convergence) when bend_x and twist are soft
+  too, since those directions then cost almost nothing; the catenary oracle does not care.
+  Nor does feedload's Newton in the joint coordinates, but its shooting on the end wrench
+  cannot get there: its sensitivity grows like (T l / k)^N.
 - Test 2: ``R, r = linear_cantilever_tip_pose(problem, masses, g)``, then
   ``dataclasses.replace(problem, end_R=R, end_r=r)`` solved at angle 0. The end reaction
   is then first order in the load relative to the weight (measured 0.42 x weight x tip
