@@ -11,6 +11,8 @@ weight. Either way the result is certified.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from feedload.solver import kernels
@@ -46,10 +48,9 @@ def sag(problem, angle_rad, wrench, joints, options, descend=True):
         guess = lam if previous is None else \
             lam + (lam - previous[1]) * (trial - s) / (s - previous[0])
         guide = full._replace(weights=full.weights * trial, heavy=True)
-        status, _, trial_lam, trial_q = kernels.newton(guide, problem.n_joints, guess, target,
-                                                       STEP_ITERATIONS)
-        if status == kernels.CONVERGED and np.abs(trial_q - q).max() <= 0.5:
-            previous, s, lam, q = (s, lam), trial, trial_lam, trial_q
+        found = _step(problem, guide, trial, guess, q, target)
+        if found is not None:
+            previous, s, (lam, q) = (s, lam), trial, found
             step *= GROWTH
             continue
         step *= 0.5
@@ -60,6 +61,24 @@ def sag(problem, angle_rad, wrench, joints, options, descend=True):
         if minimum is not None:
             return minimum, q
     return (descended(problem, angle_rad, q, options) if descend else None), q
+
+
+def _step(problem, guide, fraction, guess, joints, target):
+    """One step of the continuation: the equilibrium (wrench, joints) of ``guide`` (the
+    kernels' record at the weight ``fraction``) near ``joints``, or None. Newton on the
+    end wrench first; where it fails (a guide soft beside its weight: the shooting's
+    sensitivity grows like (T l / k)^n), the Newton in the joint coordinates
+    (:func:`feedload.solver.active_set.solve`), which stays well conditioned there."""
+    status, _, lam, q = kernels.newton(guide, problem.n_joints, guess, target,
+                                       STEP_ITERATIONS)
+    if status == kernels.CONVERGED and np.abs(q - joints).max() <= 0.5:
+        return lam, q
+    from feedload.solver import active_set
+    scaled = dataclasses.replace(problem, weights=problem.weights * fraction)
+    solved = active_set.solve(scaled, target, joints, guess)
+    if solved is None or np.abs(solved[1] - joints).max() > 0.5:
+        return None
+    return solved[0], solved[1]
 
 
 def descended(problem, angle_rad, joints, options):

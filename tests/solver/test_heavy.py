@@ -350,16 +350,36 @@ def test_soft_guide_hangs_as_the_discrete_catenary():
     assert ((ratios > 8) & (ratios < 12)).all(), ratios
 
 
-@pytest.mark.xfail(strict=True, reason="the search finds no minimum of a soft heavy guide "
-                   "(k = 0.1 m g l): its shooting starts cannot reach the hanging shape, and "
-                   "the descent from the massless minima does not converge")
-def test_search_finds_the_soft_hanging_guide():
-    """solve_branches on the catenary guide at f = 0.1, where the joint-coordinate Newton
-    above finds a certified minimum 1.8e-3 m from the catenary: the search should find it
-    (or a lower one)."""
+def soft_hanging_minima():
+    """The soft guide (f = 0.1) as the search finds it, and its hanging minimum from the
+    joint-coordinate Newton started on the catenary (energy [J])."""
     problem = hanging_guide(0.1 * CATENARY_MASS * G * CATENARY_STEP)
     found = solve_branches(problem, [0.0], search_range_deg=(-1.0, 1.0), folds=False)
-    assert found.solutions[0].success, found.solutions[0].message
+    chain = hanging.guide_catenary(hanging_guide(1.0), 0.0, CATENARY_MASS, DOWN)
+    start = catenary_joints(hanging_guide(1.0), chain.centres)
+    wrench = -np.concatenate([chain.reaction_force_N, chain.reaction_moment_Nm])
+    lam, q, _ = active_set.solve(problem, target(problem, 0.0), start, wrench)
+    hanging_energy = certificate_at(problem, 0.0, lam, q).energy_J
+    return found.solutions[0], hanging_energy
+
+
+def test_search_finds_a_minimum_of_the_soft_hanging_guide():
+    """solve_branches on the catenary guide at f = 0.1: the shooting cannot reach its
+    shapes from any start, so the minimum comes from the continuation in the weight, which
+    falls back on the Newton in the joint coordinates (solver/sagging.py): a certified
+    minimum holding the end pose."""
+    solution, _ = soft_hanging_minima()
+    assert solution.success and solution.stable, solution.message
+    assert solution.position_error_m < 1e-9 and solution.rotation_error_rad < 1e-9
+
+
+@pytest.mark.xfail(strict=True, reason="the search's minimum of the soft heavy guide "
+                   "(k = 0.1 m g l, weight 165 times the Euler load) is a twisted one, "
+                   "-2.088 J, above the planar hanging one, -2.126 J: no massless minimum "
+                   "or saddle it starts from sags onto the hanging shape")
+def test_search_finds_the_lowest_minimum_of_the_soft_hanging_guide():
+    solution, hanging_energy = soft_hanging_minima()
+    assert solution.energy_J <= hanging_energy + 1e-9 * abs(hanging_energy)
 
 
 # ----------------------------------------------------------------------------------------
