@@ -56,7 +56,7 @@ def main():
     median = {label: statistics.median(values) for label, values in times.items()}
     ratio = median["heavy"] / median["massless"]
     cells = {label: int(result.loadmap["ok"].sum()) for label, result in results.items()}
-    design = {label: result.summary["design_load"].get("value_N")
+    design = {label: result.summary["design_load"].get("load_N")
               for label, result in results.items()}
     rows = [
         "| sweep | median wall [s] | certified cells | design load [N] |",

@@ -25,6 +25,8 @@ SMALLEST_STEP = 1.0 / 4096.0
 GROWTH = 1.5
 #: Newton iterations per step
 STEP_ITERATIONS = 30
+#: failed steps in the joint coordinates after which a continuation uses the shooting alone
+JOINT_FAILURES = 8
 
 
 def sag(problem, angle_rad, wrench, joints, options, descend=True):
@@ -42,13 +44,16 @@ def sag(problem, angle_rad, wrench, joints, options, descend=True):
     full = problem.arrays
     lam, q = np.asarray(wrench, dtype=float).copy(), np.asarray(joints, dtype=float).copy()
     previous = None  # (s, lam) of the point before the current one
-    s, step = 0.0, FIRST_STEP
+    s, step, joint_failures = 0.0, FIRST_STEP, 0
     while s < 1.0:
         trial = min(1.0, s + step)
         guess = lam if previous is None else \
             lam + (lam - previous[1]) * (trial - s) / (s - previous[0])
         guide = full._replace(weights=full.weights * trial, heavy=True)
-        found = _step(problem, guide, trial, guess, q, target)
+        found = _shooting_step(problem, guide, guess, q, target)
+        if found is None and joint_failures < JOINT_FAILURES:
+            found = _joint_step(problem, trial, guess, q, target)
+            joint_failures += found is None
         if found is not None:
             previous, s, (lam, q) = (s, lam), trial, found
             step *= GROWTH
@@ -63,16 +68,23 @@ def sag(problem, angle_rad, wrench, joints, options, descend=True):
     return (descended(problem, angle_rad, q, options) if descend else None), q
 
 
-def _step(problem, guide, fraction, guess, joints, target):
-    """One step of the continuation: the equilibrium (wrench, joints) of ``guide`` (the
-    kernels' record at the weight ``fraction``) near ``joints``, or None. Newton on the
-    end wrench first; where it fails (a guide soft beside its weight: the shooting's
-    sensitivity grows like (T l / k)^n), the Newton in the joint coordinates
-    (:func:`feedload.solver.active_set.solve`), which stays well conditioned there."""
+def _shooting_step(problem, guide, guess, joints, target):
+    """One step of the continuation by Newton on the end wrench: the equilibrium (wrench,
+    joints) of ``guide`` (the kernels' record at the step's weight) near ``joints``, or
+    None."""
     status, _, lam, q = kernels.newton(guide, problem.n_joints, guess, target,
                                        STEP_ITERATIONS)
     if status == kernels.CONVERGED and np.abs(q - joints).max() <= 0.5:
         return lam, q
+    return None
+
+
+def _joint_step(problem, fraction, guess, joints, target):
+    """:func:`_shooting_step` by the Newton in the joint coordinates
+    (:func:`feedload.solver.active_set.solve`) at the weight ``fraction``: where a guide is
+    soft beside its weight the shooting's sensitivity grows like (T l / k)^n and its basin
+    vanishes, while this stays well conditioned. It costs O(n^3) a step, so a continuation
+    tries it only until it has failed JOINT_FAILURES times (at a true fold it fails)."""
     from feedload.solver import active_set
     scaled = dataclasses.replace(problem, weights=problem.weights * fraction)
     solved = active_set.solve(scaled, target, joints, guess)
