@@ -199,17 +199,26 @@ def march_soft(guide, lam, target, q, residual, jacobian, with_jacobian,
         q[j, 1] = psi
         q[j, 2] = phi
         q[j, 3] = dz
+    # R_end R_target^T, world frame
+    _pose_error(R, r, target.R, target.r, w, dr, residual, jacobian, with_jacobian, T1)
+
+
+@njit(cache=True, nogil=True)
+def _pose_error(R, r, goal_R, goal_r, w, dr, residual, jacobian, with_jacobian, turn):
+    """A march's residual: position r - goal_r [m], rotation vector of R goal_R^T [rad]
+    (world frame); its Jacobian from the marched derivatives (``dr``, and ``w``, for
+    vee(dR R^T) = w). ``turn`` (3, 3) is scratch."""
     for i in range(3):
-        residual[i] = r[i] - target.r[i]
+        residual[i] = r[i] - goal_r[i]
     for a in range(3):
         for b in range(3):
-            T1[a, b] = R[a, 0] * target.R[b, 0] + R[a, 1] * target.R[b, 1] + R[a, 2] * target.R[b, 2]
-    rotation_vector_to(T1, residual[3:6])  # R_end R_target^T, world frame
+            turn[a, b] = R[a, 0] * goal_R[b, 0] + R[a, 1] * goal_R[b, 1] + R[a, 2] * goal_R[b, 2]
+    rotation_vector_to(turn, residual[3:6])
     if with_jacobian:
         for p in range(6):
             for i in range(3):
                 jacobian[i, p] = dr[p, i]
-                jacobian[3 + i, p] = w[p, i]  # vee(dR R^T) = w
+                jacobian[3 + i, p] = w[p, i]
 
 
 @njit(cache=True, nogil=True)
@@ -335,18 +344,9 @@ def march_heavy(guide, lam, target, q, residual, jacobian, with_jacobian, softne
         q[j, 1] = psi
         q[j, 2] = phi
         q[j, 3] = dz
-    for i in range(3):
-        residual[i] = r[i] - guide.start_r[i]
-    for a in range(3):
-        for b in range(3):
-            T1[a, b] = (R[a, 0] * guide.start_R[b, 0] + R[a, 1] * guide.start_R[b, 1]
-                        + R[a, 2] * guide.start_R[b, 2])
-    rotation_vector_to(T1, residual[3:6])  # R_0 R_start^T, world frame
-    if with_jacobian:
-        for p in range(6):
-            for i in range(3):
-                jacobian[i, p] = dr[p, i]
-                jacobian[3 + i, p] = w[p, i]
+    # R_0 R_start^T, world frame
+    _pose_error(R, r, guide.start_R, guide.start_r, w, dr, residual, jacobian, with_jacobian,
+                T1)
 
 
 @njit(cache=True, nogil=True)
