@@ -21,17 +21,11 @@ import shutil
 import tempfile
 from pathlib import Path
 
-# BLAS single-threaded, as the CLI runs it (feedload/__main__.py), before numpy loads: on
-# 2 cores each xdist worker's BLAS pool would otherwise fight the other's (a heavy guide's
-# bounded least squares ran 4 to 8 times slower)
-for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+import numpy as np
+import pytest
+import yaml
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import yaml  # noqa: E402
-
-from feedload.config import example_config_path, parse_config  # noqa: E402
+from feedload.config import example_config_path, parse_config
 
 EXAMPLE_TEXT = example_config_path().read_text(encoding="utf-8")
 _EXAMPLE = yaml.safe_load(EXAMPLE_TEXT)

@@ -112,6 +112,11 @@ def _fit_pose(problem, target, x0):
     def jac(x):
         return scale[:, None] * _kinematics(problem, x, target)[1]
 
+    # least_squares wants lo < hi: a locked coordinate (stops that meet) gets a round-off gap
+    locked = hi <= lo
+    if locked.any():
+        hi = hi.copy()
+        hi[locked] = lo[locked] + 1e-12 * np.maximum(1.0, np.abs(lo[locked]))
     return least_squares(fun, np.clip(np.ravel(x0), lo, hi), jac=jac, bounds=(lo, hi),
                          xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200).x
 

@@ -66,10 +66,8 @@ class GuideProblem:
         if not (self.stiffness > 0).all():
             raise arguments.ArgumentError("stiffness", "must be > 0 in every coordinate, got "
                                           f"{self.stiffness.tolist()}")
-        if (self.lower >= self.upper).any():
-            # stops that meet lock the coordinate: the march's rounded stops divide by
-            # their gap (a locked coordinate is a very stiff spring)
-            raise arguments.ArgumentError("lower", "must be < upper in every coordinate, got "
+        if (self.lower > self.upper).any():
+            raise arguments.ArgumentError("lower", "must be <= upper in every coordinate, got "
                                           f"{self.lower.tolist()} and {self.upper.tolist()}")
         if not np.linalg.norm(self.axis_direction) > 0:
             raise arguments.ArgumentError("axis_direction", "must be a non-zero vector")

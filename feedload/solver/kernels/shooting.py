@@ -37,6 +37,8 @@ def _clip(value, lo, hi, softness):
     free) with a _softplus: the law of a smooth, convex stop energy whose coordinate stays
     strictly inside [lo, hi] and tends to the hard law as ``softness`` goes to 0.
     """
+    if hi <= lo:
+        return lo, 0.0  # stops that meet lock the coordinate (no width to round over)
     lo_ok = softness > 0.0 and np.isfinite(lo)
     hi_ok = softness > 0.0 and np.isfinite(hi)
     if not (lo_ok or hi_ok):
