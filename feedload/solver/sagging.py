@@ -3,10 +3,12 @@
 :func:`sag` follows an equilibrium from the guide without weight to the guide with its full
 weight, by continuation in the fraction s of the weight (0 to 1) with Newton on the end
 wrench at each step: each step's start is the wrench extrapolated from the last two, so
-it stays inside the shooting's basin even where weight makes that basin tiny. A branch
-that folds on the way (the shape snaps as the weight grows) ends the continuation; the
-descent in the joint coordinates then takes the last shape reached down under the full
-weight. Either way the result is certified.
+it stays inside the shooting's basin even where weight makes that basin tiny; where the
+shooting cannot make a step, the Newton in the joint coordinates tries it. A branch that
+folds on the way (the shape snaps as the weight grows) ends the continuation; the descent
+in the joint coordinates can then take the last shape reached down under the full weight
+(:func:`descended`). Every result is certified. :func:`follow_weight` follows a minimum
+as the weight changes with any parameter, to where it folds.
 """
 
 from __future__ import annotations
