@@ -44,16 +44,12 @@ def _bounds(problem):
     return np.tile(problem.lower, problem.n_joints), np.tile(problem.upper, problem.n_joints)
 
 
-def _kkt_step(problem, screws, lam, x, free, k, hess):
+def _kkt_step(problem, screws, lam, x, free, k):
     """Newton step (dx over the free coordinates, d lambda) of the equilibrium with the
     other coordinates held, or None when the KKT matrix is singular (the free coordinates
     no longer move the end in all six ways)."""
     J, residual = screws.jacobian, screws.residual
-    if problem.is_heavy:
-        hess[:, :] = pieces.lagrangian_hessian(problem, screws, lam)
-    else:
-        kernels.lagrangian_hessian(screws.axes, screws.pivots, screws.is_rotation,
-                                   screws.centres[-1], lam, k, hess)
+    hess = pieces.lagrangian_hessian(problem, screws, lam)
     n_free = int(free.sum())
     Jf = J[:, free]
     kkt = np.zeros((n_free + 6, n_free + 6))
@@ -92,7 +88,6 @@ def solve(problem, target, joints, wrench, on_stop=ON_STOP):
     near_lo = np.isfinite(lo) & (x <= lo + band_lo)
     near_hi = np.isfinite(hi) & (x >= hi - band_hi)
     side = np.where(near_hi, 1, np.where(near_lo, -1, 0))
-    hess = np.empty((x.size, x.size))
     released = {}
     for iteration in range(NEWTON_ITERATIONS + ACTIVE_SET_CHANGES):
         x[side < 0] = lo[side < 0]
@@ -120,7 +115,7 @@ def solve(problem, target, joints, wrench, on_stop=ON_STOP):
                 return None  # the set cycles
             side[worst] = 0
             continue
-        step = _kkt_step(problem, screws, lam, x, free, k, hess)
+        step = _kkt_step(problem, screws, lam, x, free, k)
         if step is None:
             return None
         dx = np.zeros_like(x)
